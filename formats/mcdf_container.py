@@ -1,0 +1,359 @@
+"""Reader and writer for the ``.mcdf`` container, version 1 (``spec/mcdf-v1.md``).
+
+The layout is PNG-like: a 9-byte signature, then chunks of
+``u32 length | 4-byte type | data | u32 CRC-32(type + data)``, all little-endian.
+Comments cite the spec's anchors (``# spec: #chunk-head``).
+
+The reader trusts nothing: every length is checked against what is left of the
+file and against :data:`MAX_PIXELS` before anything is allocated, every chunk's
+CRC is verified, compressed channels are inflated with an output cap, and any
+problem raises :class:`~mcdf.errors.McdfFormatError` naming the chunk.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import struct
+import zlib
+from pathlib import Path
+
+import numpy as np
+
+from mcdf.atomic import atomic_write_bytes
+from mcdf.errors import McdfFormatError
+from mcdf.model import N_REGION_IDS, OUTLINE_METRICS, McdfImage, RenderParameters
+
+# spec: #signature
+SIGNATURE = b"\x8dMCDF\r\n\x1a\n"
+VERSION_MAJOR = 1
+VERSION_MINOR = 0
+
+# spec: #limits
+MAX_DIMENSION = 16384
+#: Default cap on texels per channel, checked from the header before allocation.
+MAX_PIXELS = 1 << 25
+MAX_INFO_BYTES = 1 << 20
+MAX_CHUNKS = 64
+MAX_FILE_BYTES = 1 << 30
+
+# spec: #chunk-chan (semantic codes)
+SEMANTIC_OUTLINE = 1
+SEMANTIC_REGION_FIELD = 2
+SEMANTIC_REGION_INDEX = 3
+SAMPLE_TYPES = {1: np.dtype("<u1"), 2: np.dtype("<u2")}
+ENCODING_RAW, ENCODING_ZLIB = 0, 1
+FILTER_NONE, FILTER_SUB = 0, 1
+
+_HEAD = struct.Struct("<BBHIIII")  # spec: #chunk-head (20 bytes)
+_PARM = struct.Struct("<B3xfffff4B")  # spec: #chunk-parm (28 bytes)
+_CLUT_HEADER = struct.Struct("<HH")  # spec: #chunk-clut
+_CHAN_HEADER = struct.Struct("<BBBBB3x")  # spec: #chunk-chan (8 bytes)
+
+_KNOWN_CRITICAL = (b"HEAD", b"PARM", b"CLUT", b"CHAN", b"DONE")
+
+
+def is_critical(chunk_type: bytes) -> bool:
+    """Bit 5 of the first type byte clear (upper-case letter) marks a critical chunk."""
+    return not chunk_type[0] & 0x20
+
+
+def accept(prefix: bytes) -> bool:
+    """True if ``prefix`` starts with the ``.mcdf`` signature (cheap format sniffing)."""
+    return prefix[: len(SIGNATURE)] == SIGNATURE
+
+
+# --------------------------------------------------------------------------- writing
+
+
+def _chunk(chunk_type: bytes, data: bytes) -> bytes:
+    crc = zlib.crc32(data, zlib.crc32(chunk_type))
+    return struct.pack("<I", len(data)) + chunk_type + data + struct.pack("<I", crc)
+
+
+def _filter_sub(samples: np.ndarray) -> np.ndarray:
+    # spec: #filters. Differences along rows, modulo 2^bits, so smooth fields deflate well.
+    out = samples.copy()
+    out[:, 1:] = samples[:, 1:] - samples[:, :-1]  # unsigned arithmetic wraps
+    return out
+
+
+def _unfilter_sub(filtered: np.ndarray) -> np.ndarray:
+    return np.cumsum(filtered, axis=1, dtype=filtered.dtype)
+
+
+def _channel_chunk(semantic: int, slot: int, samples: np.ndarray, compress: bool) -> bytes:
+    sample_type = 1 if samples.dtype == np.uint8 else 2
+    filt = FILTER_SUB if semantic != SEMANTIC_REGION_INDEX else FILTER_NONE
+    filtered = _filter_sub(samples) if filt == FILTER_SUB else samples
+    payload = np.ascontiguousarray(filtered, dtype=SAMPLE_TYPES[sample_type]).tobytes()
+    encoding = ENCODING_RAW
+    if compress:
+        payload = zlib.compress(payload, 9)
+        encoding = ENCODING_ZLIB
+    return _chunk(b"CHAN", _CHAN_HEADER.pack(semantic, slot, sample_type, encoding, filt) + payload)
+
+
+def encode_bytes(image: McdfImage, *, compress: bool = True) -> bytes:
+    """Serialise ``image`` to ``.mcdf`` bytes. Deterministic: same image, same bytes."""
+    image.validate()
+    p = image.params
+    parts = [SIGNATURE]
+    sw, sh = image.source_size
+    parts.append(_chunk(b"HEAD", _HEAD.pack(VERSION_MAJOR, VERSION_MINOR, 0, image.width, image.height, sw, sh)))
+    parts.append(
+        _chunk(
+            b"PARM",
+            _PARM.pack(
+                OUTLINE_METRICS.index(p.outline_metric),
+                p.relsdf_base,
+                p.relsdf_rate,
+                p.outline_spread,
+                p.region_spread,
+                p.cutoff,
+                *p.outline_colour,
+            ),
+        )
+    )
+    parts.append(_chunk(b"CLUT", _CLUT_HEADER.pack(len(image.lut), 0) + image.lut.tobytes()))
+    if image.outline is not None:
+        parts.append(_channel_chunk(SEMANTIC_OUTLINE, 0, image.outline, compress))
+    for k in range(N_REGION_IDS):
+        parts.append(_channel_chunk(SEMANTIC_REGION_FIELD, k + 1, image.region_fields[k], compress))
+    for k in range(N_REGION_IDS):
+        parts.append(_channel_chunk(SEMANTIC_REGION_INDEX, k + 1, image.region_indices[k], compress))
+    if image.info:
+        text = json.dumps(image.info, sort_keys=True, separators=(",", ":")).encode("utf-8")
+        parts.append(_chunk(b"iNFO", text))
+    parts.append(_chunk(b"DONE", b""))
+    return b"".join(parts)
+
+
+def write_mcdf(image: McdfImage, path: str | os.PathLike, *, compress: bool = True) -> None:
+    """Write ``image`` to ``path`` atomically (temporary file in the same folder, then rename)."""
+    atomic_write_bytes(path, encode_bytes(image, compress=compress))
+
+
+# --------------------------------------------------------------------------- reading
+
+
+class _Reader:
+    def __init__(self, data: bytes, name: str, max_pixels: int):
+        self.data = memoryview(data)
+        self.name = name
+        self.max_pixels = max_pixels
+        self.pos = 0
+
+    def fail(self, message: str) -> McdfFormatError:
+        return McdfFormatError(f"{self.name}: {message}")
+
+    def next_chunk(self) -> tuple[bytes, memoryview]:
+        left = len(self.data) - self.pos
+        if left < 12:
+            raise self.fail(f"truncated file: {left} bytes left where a chunk (at least 12 bytes) was expected")
+        (length,) = struct.unpack_from("<I", self.data, self.pos)
+        chunk_type = bytes(self.data[self.pos + 4 : self.pos + 8])
+        if not all(65 <= c <= 90 or 97 <= c <= 122 for c in chunk_type):
+            raise self.fail(f"invalid chunk type {chunk_type!r} at offset {self.pos}")
+        if length > left - 12:
+            raise self.fail(f"truncated {chunk_type.decode()} chunk: declares {length} bytes, {left - 12} left")
+        start = self.pos + 8
+        body = self.data[start : start + length]
+        (crc,) = struct.unpack_from("<I", self.data, start + length)
+        if zlib.crc32(body, zlib.crc32(chunk_type)) != crc:
+            raise self.fail(f"CRC mismatch in {chunk_type.decode()} chunk at offset {self.pos}")
+        self.pos = start + length + 4
+        return chunk_type, body
+
+
+def _parse_head(r: _Reader, body: memoryview) -> tuple[int, int, tuple[int, int]]:
+    # spec: #chunk-head
+    if len(body) != _HEAD.size:
+        raise r.fail(f"HEAD chunk must be {_HEAD.size} bytes, got {len(body)}")
+    major, minor, flags, w, h, sw, sh = _HEAD.unpack(body)
+    if major != VERSION_MAJOR:
+        raise r.fail(f"unsupported format version {major}.{minor} (this reader reads {VERSION_MAJOR}.x)")
+    if flags != 0:
+        raise r.fail(f"HEAD flags must be 0 in version 1, got {flags:#06x}")
+    if not (1 <= w <= MAX_DIMENSION and 1 <= h <= MAX_DIMENSION):
+        raise r.fail(f"impossible field size {w}x{h} (each side must be 1..{MAX_DIMENSION})")
+    if w * h > r.max_pixels:
+        raise r.fail(f"field size {w}x{h} exceeds the limit of {r.max_pixels} texels")
+    if sw > 1 << 20 or sh > 1 << 20:
+        raise r.fail(f"impossible source size {sw}x{sh}")
+    return w, h, (sw, sh)
+
+
+def _parse_parm(r: _Reader, body: memoryview) -> RenderParameters:
+    # spec: #chunk-parm
+    if len(body) != _PARM.size:
+        raise r.fail(f"PARM chunk must be {_PARM.size} bytes, got {len(body)}")
+    metric, b, rate, ospread, rspread, cutoff, *colour = _PARM.unpack(body)
+    if metric >= len(OUTLINE_METRICS):
+        raise r.fail(f"unknown outline metric code {metric} in PARM")
+    values = np.array([b, rate, ospread, rspread, cutoff])
+    if not np.all(np.isfinite(values)):
+        raise r.fail("non-finite value in PARM")
+    try:
+        return RenderParameters(OUTLINE_METRICS[metric], b, rate, ospread, rspread, cutoff, tuple(colour))
+    except ValueError as exc:
+        raise r.fail(f"invalid PARM: {exc}") from None
+
+
+def _parse_clut(r: _Reader, body: memoryview) -> np.ndarray:
+    # spec: #chunk-clut
+    if len(body) < _CLUT_HEADER.size:
+        raise r.fail("CLUT chunk too short")
+    n, reserved = _CLUT_HEADER.unpack_from(body)
+    if not 1 <= n <= 256:
+        raise r.fail(f"CLUT must hold 1 to 256 colours, declares {n}")
+    if len(body) != _CLUT_HEADER.size + 4 * n:
+        raise r.fail(f"CLUT declares {n} colours but holds {len(body) - _CLUT_HEADER.size} bytes")
+    return np.frombuffer(body, np.uint8, offset=_CLUT_HEADER.size).reshape(n, 4).copy()
+
+
+def _parse_chan(r: _Reader, body: memoryview, w: int, h: int) -> tuple[int, int, np.ndarray]:
+    # spec: #chunk-chan
+    if len(body) < _CHAN_HEADER.size:
+        raise r.fail("CHAN chunk too short")
+    semantic, slot, sample_type, encoding, filt = _CHAN_HEADER.unpack_from(body)
+    label = f"CHAN (semantic {semantic}, slot {slot})"
+    if semantic == SEMANTIC_OUTLINE:
+        if slot != 0:
+            raise r.fail(f"{label}: outline channel must use slot 0")
+    elif semantic in (SEMANTIC_REGION_FIELD, SEMANTIC_REGION_INDEX):
+        if not 1 <= slot <= N_REGION_IDS:
+            raise r.fail(f"{label}: region slot must be 1..{N_REGION_IDS}")
+    else:
+        raise r.fail(f"{label}: unknown channel semantic")
+    if sample_type not in SAMPLE_TYPES:
+        raise r.fail(f"{label}: unknown sample type {sample_type}")
+    if semantic == SEMANTIC_REGION_INDEX and sample_type != 1:
+        raise r.fail(f"{label}: index channels must use sample type 1 (u8)")
+    if filt not in (FILTER_NONE, FILTER_SUB):
+        raise r.fail(f"{label}: unknown filter {filt}")
+    dtype = SAMPLE_TYPES[sample_type]
+    expected = w * h * dtype.itemsize
+    payload = body[_CHAN_HEADER.size :]
+    if encoding == ENCODING_RAW:
+        raw = bytes(payload)
+    elif encoding == ENCODING_ZLIB:
+        inflater = zlib.decompressobj()
+        try:
+            # Cap the output: a small chunk must not inflate into gigabytes.
+            raw = inflater.decompress(payload, expected + 1)
+        except zlib.error as exc:
+            raise r.fail(f"{label}: corrupt zlib stream ({exc})") from None
+        if not inflater.eof or inflater.unconsumed_tail or inflater.unused_data:
+            raise r.fail(f"{label}: zlib stream does not inflate to exactly {expected} bytes")
+    else:
+        raise r.fail(f"{label}: unknown encoding {encoding}")
+    if len(raw) != expected:
+        raise r.fail(f"{label}: holds {len(raw)} bytes of samples, {w}x{h} needs {expected}")
+    samples = np.frombuffer(raw, dtype).reshape(h, w).astype(dtype.newbyteorder("="))
+    if filt == FILTER_SUB:
+        samples = _unfilter_sub(samples)
+    return semantic, slot, samples
+
+
+def decode_bytes(data: bytes, *, name: str = "<bytes>", max_pixels: int = MAX_PIXELS) -> McdfImage:
+    """Parse ``.mcdf`` bytes; raise :class:`McdfFormatError` for anything malformed."""
+    r = _Reader(data, name, max_pixels)
+    if len(data) < len(SIGNATURE) or not accept(bytes(data[: len(SIGNATURE)])):
+        raise r.fail("not an .mcdf file (bad signature)")
+    r.pos = len(SIGNATURE)
+
+    chunk_type, body = r.next_chunk()
+    if chunk_type != b"HEAD":
+        raise r.fail(f"first chunk must be HEAD, got {chunk_type.decode()}")
+    w, h, source_size = _parse_head(r, body)
+
+    params = lut = None
+    channels: dict[tuple[int, int], np.ndarray] = {}
+    info: dict = {}
+    for _ in range(MAX_CHUNKS):
+        chunk_type, body = r.next_chunk()
+        if chunk_type == b"DONE":
+            break
+        if chunk_type == b"PARM":
+            if params is not None:
+                raise r.fail("more than one PARM chunk")
+            params = _parse_parm(r, body)
+        elif chunk_type == b"CLUT":
+            if lut is not None:
+                raise r.fail("more than one CLUT chunk")
+            lut = _parse_clut(r, body)
+        elif chunk_type == b"CHAN":
+            if params is None or lut is None:
+                raise r.fail("CHAN chunk before PARM and CLUT")
+            semantic, slot, samples = _parse_chan(r, body, w, h)
+            if (semantic, slot) in channels:
+                raise r.fail(f"duplicate CHAN (semantic {semantic}, slot {slot})")
+            channels[(semantic, slot)] = samples
+        elif chunk_type == b"HEAD":
+            raise r.fail("more than one HEAD chunk")
+        elif chunk_type == b"iNFO":
+            info = _parse_info(r, body)
+        elif is_critical(chunk_type):
+            raise r.fail(f"unknown critical chunk {chunk_type.decode()}")
+        # Unknown ancillary chunks are skipped (spec: #conformance-reader).
+    else:
+        raise r.fail(f"more than {MAX_CHUNKS} chunks")
+    if r.pos != len(r.data):
+        raise r.fail(f"{len(r.data) - r.pos} bytes of trailing data after DONE")
+    if params is None or lut is None:
+        raise r.fail("missing PARM or CLUT chunk")
+    return _assemble(r, params, lut, channels, source_size, info)
+
+
+def _parse_info(r: _Reader, body: memoryview) -> dict:
+    # Ancillary: a reader may ignore it, but must not return garbage from it.
+    if len(body) > MAX_INFO_BYTES:
+        raise r.fail(f"iNFO chunk larger than {MAX_INFO_BYTES} bytes")
+    try:
+        info = json.loads(bytes(body).decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError):
+        raise r.fail("iNFO chunk is not UTF-8 JSON") from None
+    if not isinstance(info, dict):
+        raise r.fail("iNFO chunk must hold a JSON object")
+    return info
+
+
+def _assemble(r, params, lut, channels, source_size, info) -> McdfImage:
+    # spec: #required-channels
+    want = [(SEMANTIC_REGION_FIELD, k) for k in range(1, 5)] + [(SEMANTIC_REGION_INDEX, k) for k in range(1, 5)]
+    if params.outline_metric != "none":
+        want.append((SEMANTIC_OUTLINE, 0))
+    missing = [key for key in want if key not in channels]
+    if missing:
+        raise r.fail(f"missing channels (semantic, slot): {missing}")
+    if params.outline_metric == "none" and (SEMANTIC_OUTLINE, 0) in channels:
+        raise r.fail("outline channel present but PARM says outline metric 'none'")
+    fields = [channels[(SEMANTIC_REGION_FIELD, k)] for k in range(1, 5)]
+    if len({f.dtype for f in fields}) != 1:
+        raise r.fail("region field channels must share one sample type")
+    indices = np.stack([channels[(SEMANTIC_REGION_INDEX, k)] for k in range(1, 5)])
+    if int(indices.max()) >= len(lut):
+        raise r.fail(f"index channel refers to colour {int(indices.max())}, CLUT holds {len(lut)}")
+    return McdfImage(
+        region_fields=np.stack(fields),
+        region_indices=indices,
+        lut=lut,
+        params=params,
+        outline=channels.get((SEMANTIC_OUTLINE, 0)),
+        source_size=source_size,
+        info=info,
+    )
+
+
+def read_mcdf(path: str | os.PathLike, *, max_pixels: int = MAX_PIXELS) -> McdfImage:
+    """Read a ``.mcdf`` file; raise :class:`McdfFormatError` naming the file on any problem."""
+    path = Path(path)
+    try:
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise McdfFormatError(f"{path}: file of {size} bytes exceeds the limit of {MAX_FILE_BYTES}")
+        data = path.read_bytes()
+    except OSError as exc:
+        raise McdfFormatError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    return decode_bytes(data, name=str(path), max_pixels=max_pixels)

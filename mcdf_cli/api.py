@@ -1,0 +1,288 @@
+"""The library API: load an image, encode it to an :class:`McdfImage`, render one.
+
+Each step runs a registered stage by name, so a plugin's stage is used exactly like a
+built-in one.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from mcdf import __version__
+from mcdf.errors import InputImageError, StageError
+from mcdf.model import N_REGION_IDS, OUTLINE_METRICS, McdfImage, RenderParameters
+from mcdf.pluginmanager import default_registry
+from mcdf.stages import Colouring, FlatImage, Outline, StageRegistry
+
+MAX_FIELD_SIZE = 8192
+
+
+def load_image(path: str | os.PathLike, *, target_size: int | None = 512, registry: StageRegistry | None = None,
+               max_pixels: int | None = None) -> np.ndarray:
+    """Read an input image as (H, W, 4) uint8 RGBA with the source stage for its suffix.
+
+    ``target_size`` is the longest side vector inputs are rasterised at.
+    """
+    registry = registry or default_registry()
+    path = Path(path)
+    suffix = path.suffix.lower()
+    for name in registry.names("source"):
+        stage = registry.get("source", name)
+        if suffix in stage.attributes.get("suffixes", ()):
+            kwargs = {"target_size": target_size}
+            if max_pixels is not None:
+                kwargs["max_pixels"] = max_pixels
+            return _checked_rgba(stage, stage(path, **kwargs))
+    raise InputImageError(f"{path}: unsupported input type {suffix or '(no suffix)'!r}")
+
+
+def encode(
+    rgba: np.ndarray,
+    *,
+    size: int = 256,
+    outline_metric: str = "relsdf",
+    relsdf_base: float = 2.0,
+    relsdf_rate: float = 10.0,
+    spread: float = 4.0,
+    reach: float = 2.0,
+    cutoff: float = 0.5,
+    sample_bits: int = 8,
+    min_region_area: int = 4,
+    flatten: str = "default",
+    flatten_options: dict | None = None,
+    outline: str = "dark",
+    outline_options: dict | None = None,
+    colouring: str = "graph",
+    regions: str = "regsdf",
+    registry: StageRegistry | None = None,
+) -> McdfImage:
+    """Encode an RGBA image into multi-colour distance fields.
+
+    Parameters
+    ----------
+    rgba : (H, W, 4) ndarray of uint8
+        The input, sRGB with straight alpha; fields are computed at this resolution.
+    size : int
+        Longest side of the field textures, in texels.
+    outline_metric : {'relsdf', 'sdf', 'df', 'none'}
+        Outline channel metric; 'none' keeps dark strokes as colour regions.
+    relsdf_base, relsdf_rate : float
+        b and r of eq. 1-2.
+    spread : float
+        Texels over which DF/SDF and region fields ramp from 0.5 to 0 or 1.
+    reach : float
+        Texels within which two regions of different colours must get different IDs.
+    cutoff : float
+        Default outline cutoff stored in the file.
+    sample_bits : {8, 16}
+        Field sample precision.
+    min_region_area : int
+        Connected regions smaller than this many input pixels join their neighbours.
+    flatten, outline, colouring, regions : str
+        Names of the stages to use; ``*_options`` are passed to them as keywords.
+
+    Returns
+    -------
+    McdfImage
+        ``info["warnings"]`` lists anything the caller should tell the user (for example
+        regions that four IDs could not separate).
+    """
+    registry = registry or default_registry()
+    if rgba.ndim != 3 or rgba.shape[2] != 4 or rgba.dtype != np.uint8:
+        raise InputImageError(f"encode needs an (H, W, 4) uint8 image, got {rgba.dtype} {rgba.shape}")
+    if outline_metric not in OUTLINE_METRICS:
+        raise ValueError(f"outline_metric must be one of {', '.join(OUTLINE_METRICS)}, got {outline_metric!r}")
+    if not 1 <= size <= MAX_FIELD_SIZE:
+        raise ValueError(f"size must lie in 1..{MAX_FIELD_SIZE}, got {size}")
+    if sample_bits not in (8, 16):
+        raise ValueError(f"sample_bits must be 8 or 16, got {sample_bits}")
+    h, w = rgba.shape[:2]
+    out_w = max(1, round(w * size / max(w, h)))
+    out_h = max(1, round(h * size / max(w, h)))
+    px_per_texel = 0.5 * (w / out_w + h / out_h)
+    params = RenderParameters(
+        outline_metric=outline_metric,
+        relsdf_base=relsdf_base,
+        relsdf_rate=relsdf_rate,
+        outline_spread=spread,
+        region_spread=spread,
+        cutoff=cutoff,
+    )
+    warnings: list[str] = []
+
+    flat_stage = registry.get("flatten", flatten)
+    flat = flat_stage(rgba, **(flatten_options or {}))
+    _check_flat(flat_stage, flat, (h, w))
+
+    outline_samples = None
+    layer = flat
+    if outline_metric != "none":
+        outline_stage = registry.get("outline", outline)
+        found = outline_stage(flat, **(outline_options or {}))
+        if not isinstance(found, Outline):
+            raise StageError(f"outline stage {outline!r} (plugin {outline_stage.plugin}) returned {type(found).__name__}, not Outline")
+        _check_flat(outline_stage, found.regions, (h, w))
+        metric = registry.get("field_metric", outline_metric)
+        field = metric(found, spread=spread * px_per_texel, base=relsdf_base, rate=relsdf_rate)
+        _check_field(metric, field, (h, w))
+        outline_samples = _quantise(cv2.resize(field, (out_w, out_h), interpolation=cv2.INTER_AREA), sample_bits)
+        params = RenderParameters(**{**params.__dict__, "outline_colour": found.colour})
+        layer = found.regions
+
+    region_map, region_colour = connected_regions(layer.labels, min_area=min_region_area)
+    used, lut_index = np.unique(region_colour, return_inverse=True)
+    lut = layer.palette[used]
+    if len(lut) > 256:
+        raise StageError(f"{len(lut)} colours after flattening; the LUT holds at most 256")
+
+    colour_stage = registry.get("colouring", colouring)
+    result = colour_stage(region_map, lut_index, reach=reach * px_per_texel)
+    if not isinstance(result, Colouring) or result.ids.shape != region_colour.shape:
+        raise StageError(f"colouring stage {colouring!r} (plugin {colour_stage.plugin}) returned no ID per region")
+    if result.ids.size and not (1 <= int(result.ids.min()) and int(result.ids.max()) <= N_REGION_IDS):
+        raise StageError(f"colouring stage {colouring!r} returned IDs outside 1..{N_REGION_IDS}")
+    if result.conflicts:
+        pixels = sum(c[2] for c in result.conflicts)
+        warnings.append(
+            f"{len(result.conflicts)} pairs of nearby regions had to share a region ID "
+            f"({pixels} pixel pairs); colours may bleed there (fallback: {result.method})"
+        )
+
+    region_stage = registry.get("regions", regions)
+    fields, indices = region_stage(region_map, result.ids, lut_index, spread=spread * px_per_texel, size=(out_w, out_h))
+    if fields.shape != (N_REGION_IDS, out_h, out_w) or indices.shape != fields.shape:
+        raise StageError(f"regions stage {regions!r} returned channels of shape {fields.shape}, not {(4, out_h, out_w)}")
+
+    image = McdfImage(
+        region_fields=_quantise(fields, sample_bits),
+        region_indices=indices.astype(np.uint8),
+        lut=np.ascontiguousarray(lut, np.uint8),
+        params=params,
+        outline=outline_samples,
+        source_size=(w, h),
+        info={
+            "encoder": f"mcdf {__version__}",
+            "stages": {"flatten": flatten, "outline": outline if outline_metric != "none" else None,
+                       "colouring": colouring, "regions": regions},
+            "regions": int(region_colour.size),
+            "colouring": {"method": result.method, "conflicts": [list(c) for c in result.conflicts[:64]]},
+            "warnings": warnings,
+        },
+    )
+    image.validate()
+    return image
+
+
+def connected_regions(labels: np.ndarray, *, min_area: int = 4) -> tuple[np.ndarray, np.ndarray]:
+    """Split a colour label map into 8-connected regions.
+
+    Regions smaller than ``min_area`` pixels are given to their nearest larger region.
+
+    Returns
+    -------
+    regions : (H, W) ndarray of int32, labels 0..R-1 in raster order of first pixel
+    region_colour : (R,) ndarray of int, the colour label of each region
+    """
+    from mcdf.distance import nearest_source
+
+    regions = np.zeros(labels.shape, np.int32)
+    next_label = 0
+    for colour in np.unique(labels):
+        count, comp = cv2.connectedComponents((labels == colour).view(np.uint8), connectivity=8, ltype=cv2.CV_32S)
+        inside = comp > 0
+        regions[inside] = comp[inside] + (next_label - 1)
+        next_label += count - 1
+    areas = np.bincount(regions.ravel(), minlength=next_label)
+    small = areas[regions] < min_area
+    if small.any() and not small.all():
+        regions = regions.ravel()[nearest_source(~small)].reshape(regions.shape)
+    # Renumber in raster order of each region's first pixel: stable and deterministic.
+    flat = regions.ravel()
+    _, first = np.unique(flat, return_index=True)
+    order = np.argsort(first)
+    renumber = np.empty(int(flat.max()) + 1, np.int32)
+    renumber[np.unique(flat)[order]] = np.arange(len(order), dtype=np.int32)
+    regions = renumber[regions]
+    region_colour = np.empty(len(order), labels.dtype)
+    region_colour[regions.ravel()] = labels.ravel()
+    return regions, region_colour
+
+
+def render(
+    image: McdfImage,
+    *,
+    width: int | None = None,
+    height: int | None = None,
+    scale: float | None = None,
+    cutoff: float | None = None,
+    background: tuple[int, int, int, int] | None = None,
+    renderer: str = "cpu",
+    registry: StageRegistry | None = None,
+) -> np.ndarray:
+    """Render ``image`` to (height, width, 4) uint8 RGBA with the named renderer stage.
+
+    Give ``width``, ``height``, both, or ``scale`` (relative to the source size); the
+    missing side follows the source's aspect ratio. By default the source size.
+    """
+    registry = registry or default_registry()
+    width, height = output_size(image, width=width, height=height, scale=scale)
+    stage = registry.get("renderer", renderer)
+    pixels = stage(image, width=width, height=height, cutoff=cutoff, background=background)
+    if not isinstance(pixels, np.ndarray) or pixels.shape != (height, width, 4) or pixels.dtype != np.uint8:
+        raise StageError(f"renderer {renderer!r} (plugin {stage.plugin}) did not return a ({height}, {width}, 4) uint8 image")
+    return pixels
+
+
+def output_size(image: McdfImage, *, width=None, height=None, scale=None) -> tuple[int, int]:
+    """Resolve a render size from any of width, height and scale."""
+    sw, sh = image.source_size
+    if not (sw and sh):
+        sw, sh = image.width, image.height
+    if scale is not None:
+        if width is not None or height is not None:
+            raise ValueError("give either scale or width/height, not both")
+        if not scale > 0:
+            raise ValueError(f"scale must be > 0, got {scale}")
+        width, height = round(sw * scale), round(sh * scale)
+    elif width is None and height is None:
+        width, height = sw, sh
+    elif height is None:
+        height = round(width * sh / sw)
+    elif width is None:
+        width = round(height * sw / sh)
+    width, height = max(1, int(width)), max(1, int(height))
+    if width > 32768 or height > 32768 or width * height > 1 << 28:
+        raise ValueError(f"render size {width}x{height} is too large")
+    return width, height
+
+
+def _quantise(field: np.ndarray, bits: int) -> np.ndarray:
+    top = (1 << bits) - 1
+    return np.clip(np.rint(field * top), 0, top).astype(np.uint8 if bits == 8 else np.uint16)
+
+
+def _checked_rgba(stage, rgba) -> np.ndarray:
+    if not isinstance(rgba, np.ndarray) or rgba.ndim != 3 or rgba.shape[2] != 4 or rgba.dtype != np.uint8:
+        raise StageError(f"source stage {stage.name!r} (plugin {stage.plugin}) did not return an (H, W, 4) uint8 image")
+    return rgba
+
+
+def _check_flat(stage, flat, shape) -> None:
+    if (
+        not isinstance(flat, FlatImage)
+        or flat.labels.shape != shape
+        or flat.palette.ndim != 2
+        or flat.palette.shape[1] != 4
+        or flat.labels.min(initial=0) < 0
+        or flat.labels.max(initial=0) >= len(flat.palette)
+    ):
+        raise StageError(f"{stage.kind} stage {stage.name!r} (plugin {stage.plugin}) returned an invalid FlatImage")
+
+
+def _check_field(stage, field, shape) -> None:
+    if not isinstance(field, np.ndarray) or field.shape != shape or not np.isfinite(field).all():
+        raise StageError(f"field metric {stage.name!r} (plugin {stage.plugin}) returned an invalid field")

@@ -1,0 +1,84 @@
+"""Hook specifications: the whole plugin contract of mcdf, documented where it is declared.
+
+A plugin is a module (or object) with functions marked ``@mcdf.hookimpl``, exposed
+through the ``mcdf`` entry-point group in its distribution's ``pyproject.toml``::
+
+    [project.entry-points.mcdf]
+    posterise = "my_package.posterise"
+
+mcdf's own stages are registered exactly this way (see mcdf's ``pyproject.toml``).
+An implementation may accept any subset of a hook's parameters.
+
+Stage kinds
+-----------
+Every stage is a plain function registered under a *kind* and a *name*. The kind fixes
+its call signature; the built-in implementation of each kind is a worked example.
+
+``source``
+    ``load(path, *, target_size, max_pixels) -> (H, W, 4) uint8 RGBA``. Reads an input
+    file. ``target_size`` is the longest side wanted for vector inputs (rasters ignore it).
+    Registered with ``suffixes=(".png", ...)``.
+``flatten``
+    ``flatten(rgba, **params) -> FlatImage``: an antialiased RGBA raster to a label map of
+    flat colours plus palette (``mcdf.stages.FlatImage``).
+``outline``
+    ``extract(flat, **params) -> Outline``: outline mask, skeleton, half-width per pixel,
+    outline colour, and the flat image with the outline removed (``mcdf.stages.Outline``).
+``field_metric``
+    ``metric(outline, *, spread, base, rate) -> (H, W) float32 in [0, 1]``: the outline
+    field at input resolution; ``spread`` is in input pixels.
+``colouring``
+    ``colour(regions, region_colours, *, reach) -> Colouring``: region IDs 1-4 such that
+    no two regions closer than ``reach`` input pixels share an ID (``mcdf.stages.Colouring``).
+``regions``
+    ``build(regions, region_ids, region_lut_index, *, spread, size) -> (fields, indices)``:
+    the RegSDF channels at field resolution, ``fields`` float32 (4, h, w) in [0, 1] and
+    ``indices`` uint8 (4, h, w).
+``renderer``
+    ``render(image, *, width, height, cutoff, background) -> (height, width, 4) uint8``.
+``quality_metric``
+    ``metric(reference, test) -> float`` on (H, W, 3) uint8 images; registered with
+    ``higher_is_better=True|False``.
+"""
+
+from __future__ import annotations
+
+import pluggy
+
+hookspec = pluggy.HookspecMarker("mcdf")
+
+
+# --------------------------------------------------------------------------- stages
+
+
+@hookspec
+def mcdf_register_stages(register):
+    """Register pipeline stages.
+
+    :param register: call ``register(kind, name, function, *, description="", **attributes)``
+        once per stage. ``kind`` is one of :data:`mcdf.stages.STAGE_KINDS`; ``name`` must be
+        unique within its kind across all plugins (a clash raises an error naming both
+        plugins); ``function`` follows the signature of its kind (see this module's
+        docstring); ``attributes`` carry kind-specific facts (``suffixes`` for sources,
+        ``higher_is_better`` for quality metrics).
+
+    Return value is ignored.
+
+    .. versionadded:: 0.1
+    """
+
+
+# --------------------------------------------------------------------------- command line
+
+
+@hookspec
+def mcdf_register_commands(cli):
+    """Add commands to the ``mcdf`` command line.
+
+    :param cli: the root :class:`click.Group`; call ``cli.add_command(...)`` or use
+        ``@cli.command()``.
+
+    Return value is ignored.
+
+    .. versionadded:: 0.1
+    """

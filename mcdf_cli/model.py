@@ -1,0 +1,114 @@
+"""The in-memory form of a ``.mcdf`` file.
+
+:class:`McdfImage` holds exactly what the container stores (spec ``#chunk-chan``):
+channels keep their quantised sample type, so what the encoder returns, what is
+written and what a reader returns render identically.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+OutlineMetric = Literal["none", "df", "sdf", "relsdf"]
+OUTLINE_METRICS: tuple[OutlineMetric, ...] = ("none", "df", "sdf", "relsdf")
+
+#: Number of region IDs (and so RegSDF field channels and index channels).
+N_REGION_IDS = 4
+
+
+@dataclass(frozen=True)
+class RenderParameters:
+    """Everything a renderer needs besides the channels (spec ``#chunk-parm``).
+
+    Distances are in texels of the field textures.
+    """
+
+    outline_metric: OutlineMetric = "relsdf"
+    relsdf_base: float = 2.0  # b in eq. 1-2
+    relsdf_rate: float = 10.0  # r in eq. 1-2
+    outline_spread: float = 4.0  # DF/SDF: texels from the 0.5 level to 0 (or 1)
+    region_spread: float = 4.0  # RegSDF: texels from the 0.5 level to 0 (or 1)
+    cutoff: float = 0.5  # default outline cutoff
+    outline_colour: tuple[int, int, int, int] = (0, 0, 0, 255)  # sRGB, straight alpha
+
+    def __post_init__(self):
+        if self.outline_metric not in OUTLINE_METRICS:
+            raise ValueError(f"outline_metric must be one of {OUTLINE_METRICS}, got {self.outline_metric!r}")
+        if not self.relsdf_base > 1.0:
+            raise ValueError(f"relsdf_base (b) must be > 1, got {self.relsdf_base}")
+        if not self.relsdf_rate > 0.0:
+            raise ValueError(f"relsdf_rate (r) must be > 0, got {self.relsdf_rate}")
+        for name in ("outline_spread", "region_spread"):
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if not 0.0 <= self.cutoff <= 1.0:
+            raise ValueError(f"cutoff must lie in [0, 1], got {self.cutoff}")
+
+
+@dataclass
+class McdfImage:
+    """A multi-colour distance field image.
+
+    Attributes
+    ----------
+    outline : (H, W) ndarray of uint8 or uint16, or None
+        The outline field (RelSDF, SDF or DF, per ``params.outline_metric``);
+        None when the metric is ``"none"``. Unsigned normalised samples.
+    region_fields : (4, H, W) ndarray of uint8 or uint16
+        RegSDF: one signed distance field per region ID 1-4, 0.5 on region boundaries.
+    region_indices : (4, H, W) ndarray of uint8
+        For each region ID, the LUT index of the nearest region with that ID.
+    lut : (N, 4) ndarray of uint8
+        Colour look-up table, sRGB with straight alpha; 1 <= N <= 256.
+    params : RenderParameters
+    source_size : (width, height) of the image the fields were computed from.
+    info : dict
+        Free metadata (JSON-serialisable), stored in the ancillary ``iNFO`` chunk.
+    """
+
+    region_fields: np.ndarray
+    region_indices: np.ndarray
+    lut: np.ndarray
+    params: RenderParameters = field(default_factory=RenderParameters)
+    outline: np.ndarray | None = None
+    source_size: tuple[int, int] = (0, 0)
+    info: dict = field(default_factory=dict)
+
+    @property
+    def width(self) -> int:
+        return int(self.region_fields.shape[2])
+
+    @property
+    def height(self) -> int:
+        return int(self.region_fields.shape[1])
+
+    def validate(self) -> None:
+        """Raise ValueError if the arrays are inconsistent with each other or the params."""
+        h, w = self.height, self.width
+        if self.region_fields.shape != (N_REGION_IDS, h, w):
+            raise ValueError(f"region_fields must have shape (4, H, W), got {self.region_fields.shape}")
+        if self.region_fields.dtype not in (np.uint8, np.uint16):
+            raise ValueError(f"region_fields must be uint8 or uint16, got {self.region_fields.dtype}")
+        if self.region_indices.shape != (N_REGION_IDS, h, w) or self.region_indices.dtype != np.uint8:
+            raise ValueError("region_indices must be a uint8 array of shape (4, H, W)")
+        if self.lut.ndim != 2 or self.lut.shape[1] != 4 or self.lut.dtype != np.uint8:
+            raise ValueError(f"lut must be a uint8 array of shape (N, 4), got {self.lut.dtype} {self.lut.shape}")
+        if not 1 <= len(self.lut) <= 256:
+            raise ValueError(f"lut must have 1 to 256 entries, got {len(self.lut)}")
+        if int(self.region_indices.max(initial=0)) >= len(self.lut):
+            raise ValueError("region_indices refer past the end of the LUT")
+        if (self.params.outline_metric == "none") != (self.outline is None):
+            raise ValueError("outline must be present exactly when outline_metric is not 'none'")
+        if self.outline is not None:
+            if self.outline.shape != (h, w) or self.outline.dtype not in (np.uint8, np.uint16):
+                raise ValueError("outline must be a uint8 or uint16 array of shape (H, W)")
+
+    def nbytes(self) -> int:
+        """Bytes the channels and LUT occupy in memory, uncompressed."""
+        arrays = [self.region_fields, self.region_indices, self.lut]
+        if self.outline is not None:
+            arrays.append(self.outline)
+        return sum(a.nbytes for a in arrays)

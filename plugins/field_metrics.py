@@ -1,0 +1,71 @@
+"""Outline field metrics: DF and SDF (paper 3.1, after Green 2007) and RelSDF (paper 3.2).
+
+All three are computed at input resolution and return values in [0, 1], where the
+renderer's cutoff (default 0.5) selects the drawn line.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mcdf import hookimpl
+from mcdf.distance import distance_to, nearest_source, signed_distance
+from mcdf.stages import Outline
+
+
+def sdf_field(outline: Outline, *, spread: float, **_) -> np.ndarray:
+    """Signed distance field of the outline mask, normalised to [0, 1].
+
+    ``n = 0.5 + d / (2 * spread)`` with ``d`` the signed distance to the outline's edge
+    (positive inside), clamped: 0.5 on the edge, 1 at ``spread`` pixels inside.
+    """
+    d = signed_distance(outline.mask)
+    return np.clip(0.5 + d / (2.0 * spread), 0.0, 1.0).astype(np.float32)
+
+
+def df_field(outline: Outline, *, spread: float, **_) -> np.ndarray:
+    """Unsigned distance field from the outline's skeleton (line centres), in [0, 1].
+
+    ``n = 1 - f / (2 * spread)`` with ``f`` the distance to the nearest skeleton pixel:
+    1 on line centres, 0 from ``2 * spread`` pixels away. It stores no line thickness.
+    """
+    f = distance_to(outline.skeleton)
+    return np.clip(1.0 - f / (2.0 * spread), 0.0, 1.0).astype(np.float32)
+
+
+def relsdf_field(outline: Outline, *, base: float = 2.0, rate: float = 10.0, **_) -> np.ndarray:
+    """Relative signed distance field (RelSDF, eq. 1-2).
+
+    ``n = 0.5 - log_b(f / w) / r``, clamped to [0, 1], where ``f`` is the distance to the
+    nearest skeleton pixel and ``w`` the line's half thickness there. With b=2, r=10:
+    n=1 within w/32 of a line centre, 0.5 at the line's edge (f = w), 0 from 32 w away.
+    Because n depends on f/w only, any cutoff scales every line by the same factor, so
+    relative thickness is kept.
+
+    Examples
+    --------
+    A vertical line 5 pixels wide (half thickness 2.5):
+
+    >>> from mcdf.stages import FlatImage
+    >>> from mcdf.plugins.outline import extract_outline
+    >>> labels = np.zeros((9, 15), np.int32); labels[:, 5:10] = 1
+    >>> pal = np.array([[255, 255, 255, 255], [0, 0, 0, 255]], np.uint8)
+    >>> field = relsdf_field(extract_outline(FlatImage(labels, pal)))
+    >>> [round(float(v), 3) for v in field[4, 7:15]]
+    [1.0, 0.632, 0.5, 0.423, 0.368, 0.326, 0.291, 0.262]
+    """
+    skeleton = outline.skeleton
+    if not skeleton.any():
+        return np.zeros(skeleton.shape, np.float32)
+    f = distance_to(skeleton)
+    w = outline.half_width.ravel()[nearest_source(skeleton)]
+    with np.errstate(divide="ignore"):
+        n = 0.5 - np.log(f / w) / (np.log(base) * rate)
+    return np.clip(n, 0.0, 1.0).astype(np.float32)
+
+
+@hookimpl
+def mcdf_register_stages(register):
+    register("field_metric", "df", df_field, description="Distance from line centres (no thickness)")
+    register("field_metric", "sdf", sdf_field, description="Signed distance to the outline edge (Green 2007)")
+    register("field_metric", "relsdf", relsdf_field, description="Relative SDF: log distance over line thickness")

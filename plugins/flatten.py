@@ -1,0 +1,136 @@
+"""Colour flattening: an antialiased RGBA raster to flat colour regions plus a palette.
+
+Cartoon art is flat colour regions joined by thin antialiased edges. The edges must not
+become regions of their own (slivers would each need a field), so the palette is built
+only from *flat* pixels (those whose 3x3 neighbourhood is nearly uniform), and every
+other pixel then joins the nearest flat pixel's colour, which splits an edge band at
+its middle, where the true edge lies.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from mcdf import hookimpl
+from mcdf.distance import nearest_source
+from mcdf.errors import InputImageError
+from mcdf.stages import FlatImage
+
+MAX_PALETTE = 256
+
+
+def flatten_colours(
+    rgba: np.ndarray,
+    *,
+    merge_threshold: float = 8.0,
+    flat_tolerance: int = 10,
+    alpha_threshold: int = 128,
+    min_area: int = 8,
+    max_colours: int = MAX_PALETTE,
+) -> FlatImage:
+    """Flatten an RGBA image to a label map and palette.
+
+    Parameters
+    ----------
+    rgba : (H, W, 4) ndarray of uint8
+        sRGB colour with straight alpha.
+    merge_threshold : float, optional
+        Colours closer than this (CIE76 delta E, in CIELAB) merge into one palette entry.
+    flat_tolerance : int, optional
+        A pixel is flat if no channel in its 3x3 neighbourhood differs by more than this.
+    alpha_threshold : int, optional
+        Pixels with alpha below this are transparent background.
+    min_area : int, optional
+        Palette colours covering fewer flat pixels than this are dropped (their pixels
+        join a neighbour), so noise does not become regions.
+    max_colours : int, optional
+        Palette size cap; further colours join their nearest palette entry.
+
+    Returns
+    -------
+    FlatImage
+        ``labels`` (H, W) int32 and ``palette`` (P, 4) uint8. A transparent background,
+        if any, is the entry (0, 0, 0, 0).
+
+    Notes
+    -----
+    Deterministic: palette entries are taken in order of decreasing pixel count, ties
+    broken by colour value, and each entry is its most frequent member colour, so
+    colours straight from a vector source are kept exactly.
+    """
+    if rgba.ndim != 3 or rgba.shape[2] != 4 or rgba.dtype != np.uint8:
+        raise InputImageError(f"flatten needs an (H, W, 4) uint8 image, got {rgba.dtype} {rgba.shape}")
+    opaque = rgba[..., 3] >= alpha_threshold
+    rgb = np.where(opaque[..., None], rgba[..., :3], 0).astype(np.uint8)
+    keyed = np.dstack([rgb, opaque.astype(np.uint8) * 255])
+    spread = cv2.morphologyEx(keyed, cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8)).max(axis=2)
+    flat = spread <= flat_tolerance
+    if not flat.any():  # e.g. noise or a 1x1 image: fall back to every pixel
+        flat = np.ones_like(flat)
+
+    # Colour keys: 24-bit RGB for opaque pixels, -1 for transparent.
+    key = (rgb[..., 0].astype(np.int32) << 16) | (rgb[..., 1].astype(np.int32) << 8) | rgb[..., 2]
+    key = np.where(opaque, key, -1)
+    unique, inverse, counts = np.unique(key[flat], return_inverse=True, return_counts=True)
+    order = np.lexsort((unique, -counts))  # decreasing count, ties by colour value
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    colours, counts = unique[order], counts[order]
+
+    representatives, palette_id = _merge_colours(colours, counts, merge_threshold, min_area, max_colours)
+    labels = np.full(key.shape, -1, np.int32)
+    labels[flat] = palette_id[rank[inverse.ravel()]]
+    assigned = labels >= 0
+    if not assigned.all():
+        labels = labels.ravel()[nearest_source(assigned)].reshape(labels.shape)
+
+    palette = np.zeros((len(representatives), 4), np.uint8)
+    for i, k in enumerate(colours[representatives]):
+        if k >= 0:
+            palette[i] = ((k >> 16) & 255, (k >> 8) & 255, k & 255, 255)
+    return FlatImage(labels=labels, palette=palette)
+
+
+def _merge_colours(colours, counts, threshold, min_area, max_colours):
+    """Group colours (sorted by decreasing count) around representatives.
+
+    Returns the representatives' indices into ``colours`` (in palette order) and, per
+    colour, its palette entry (-1 for colours dropped for covering too few pixels).
+    """
+    lab = _to_lab(colours)
+    palette_id = np.full(len(colours), -1, np.int32)
+    representatives: list[int] = []
+    # One vectorised pass per palette entry; bounded so that noisy photos stay fast.
+    for i in range(min(len(colours), 4 * max_colours)):
+        if palette_id[i] >= 0 or counts[i] == 0:
+            continue
+        if len(representatives) >= max_colours:
+            break
+        members = (palette_id < 0) & (np.linalg.norm(lab - lab[i], axis=1) <= threshold)
+        members[:i] = False
+        members[i] = True
+        if counts[members].sum() < min_area and representatives:
+            counts = np.where(members, 0, counts)  # too small: these pixels join neighbours
+            continue
+        palette_id[members] = len(representatives)
+        representatives.append(i)
+    # Past the palette cap, the remaining colours join their nearest representative.
+    rest = (palette_id < 0) & (counts > 0)
+    if rest.any():
+        reps = np.array(representatives)
+        d = np.linalg.norm(lab[rest][:, None, :] - lab[reps][None, :, :], axis=2)
+        palette_id[rest] = np.argmin(d, axis=1)
+    return np.array(representatives, np.int64), palette_id
+
+
+def _to_lab(keys: np.ndarray) -> np.ndarray:
+    rgb = np.stack([(keys >> 16) & 255, (keys >> 8) & 255, keys & 255], axis=1).astype(np.float32) / 255
+    lab = cv2.cvtColor(rgb[None], cv2.COLOR_RGB2Lab)[0]
+    lab[keys < 0] = (-1000.0, 0.0, 0.0)  # transparent: far from every colour
+    return lab
+
+
+@hookimpl
+def mcdf_register_stages(register):
+    register("flatten", "default", flatten_colours, description="Flat colours from flat pixels; edges join the nearest")

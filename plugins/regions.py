@@ -1,0 +1,73 @@
+"""RegSDF: four region fields, four index channels and the colour LUT (paper 3.3).
+
+Field k is the signed distance to the union of the regions with ID k, normalised like
+an SDF (0.5 on region boundaries), computed at input resolution and area-downsampled.
+Index channel k holds, at each texel centre, the LUT index of the nearest region with
+ID k. Since nearby regions never share an ID (see the colouring stage), that is the
+region whose field the renderer reads there.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from mcdf import hookimpl
+from mcdf.distance import nearest_source, signed_distance
+
+N_IDS = 4
+
+
+def texel_centres(source: int, target: int) -> np.ndarray:
+    """Source pixel under each target texel centre when ``source`` pixels map onto ``target`` texels."""
+    return np.minimum(((np.arange(target) + 0.5) * source / target).astype(np.int64), source - 1)
+
+
+def region_channels(
+    regions: np.ndarray,
+    region_ids: np.ndarray,
+    region_lut_index: np.ndarray,
+    *,
+    spread: float,
+    size: tuple[int, int],
+) -> tuple[np.ndarray, np.ndarray]:
+    """Build the RegSDF channels.
+
+    Parameters
+    ----------
+    regions : (H, W) ndarray of int
+        Region label of every pixel, 0..R-1.
+    region_ids : (R,) ndarray of uint8
+        ID 1..4 of each region.
+    region_lut_index : (R,) ndarray of int
+        LUT colour of each region.
+    spread : float
+        Pixels (input resolution) from a boundary to where a field saturates at 0 or 1.
+    size : (width, height)
+        Field resolution.
+
+    Returns
+    -------
+    fields : (4, h, w) ndarray of float32 in [0, 1]
+    indices : (4, h, w) ndarray of uint8
+    """
+    width, height = size
+    h, w = regions.shape
+    id_map = region_ids[regions]
+    rows, cols = texel_centres(h, height), texel_centres(w, width)
+    fields = np.zeros((N_IDS, height, width), np.float32)
+    indices = np.zeros((N_IDS, height, width), np.uint8)
+    for k in range(N_IDS):
+        mask = id_map == k + 1
+        if not mask.any():
+            continue  # unused ID: field 0 everywhere, index 0
+        n = np.clip(0.5 + signed_distance(mask) / (2.0 * spread), 0.0, 1.0)
+        fields[k] = cv2.resize(n, (width, height), interpolation=cv2.INTER_AREA)
+        nearest = nearest_source(mask).reshape(h, w)[np.ix_(rows, cols)]
+        indices[k] = region_lut_index[regions.ravel()[nearest]]
+    return fields, indices
+
+
+@hookimpl
+def mcdf_register_stages(register):
+    register("regions", "regsdf", region_channels, description="Four region SDFs, index channels and LUT")

@@ -1,0 +1,126 @@
+"""CPU renderer (numpy + OpenCV): the reference implementation of the spec's shading.
+
+It samples as a GPU does with clamp-to-edge textures and no mipmaps: fields bilinearly
+at texel centres, index channels by nearest texel, then shades per pixel exactly as
+``spec/mcdf-v1.md#rendering`` says:
+
+1. the two largest region fields f1 >= f2 (IDs a, b) pick two LUT colours;
+2. they blend by ``t = clamp(0.5 + (f1 - f2) * region_spread / texels_per_pixel)``,
+   a one-pixel-wide ramp centred on the region boundary;
+3. the outline covers them by ``clamp(0.5 + (o - cutoff) / fwidth(o))``, where fwidth is
+   the screen-space change of the outline field over one pixel;
+4. blending happens on premultiplied colours, so transparency stays transparent.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from mcdf import hookimpl
+from mcdf.model import McdfImage
+
+
+def _sample_linear(channel: np.ndarray, width: int, height: int, scale: float) -> np.ndarray:
+    """Bilinear samples at output pixel centres, clamp-to-edge, as float32 in [0, 1]."""
+    data = channel.astype(np.float32) * np.float32(1.0 / scale)
+    # cv2.resize maps pixel centres ((x + 0.5) * src / dst - 0.5) and replicates borders,
+    # which is GPU bilinear filtering with clamp-to-edge; float input keeps weights exact.
+    return cv2.resize(data, (width, height), interpolation=cv2.INTER_LINEAR)
+
+
+def _sample_nearest(channels: np.ndarray, width: int, height: int) -> np.ndarray:
+    """Nearest-texel samples: texel floor((x + 0.5) * src / dst), as a GPU's nearest filter."""
+    h, w = channels.shape[-2:]
+    rows = np.minimum(((np.arange(height) + 0.5) * h / height).astype(np.int64), h - 1)
+    cols = np.minimum(((np.arange(width) + 0.5) * w / width).astype(np.int64), w - 1)
+    return channels[..., rows[:, None], cols[None, :]]
+
+
+def fwidth(v: np.ndarray) -> np.ndarray:
+    """``abs(dFdx(v)) + abs(dFdy(v))`` with fine derivatives over 2x2 pixel quads, as a GPU."""
+    return _quad_difference(v, axis=1) + _quad_difference(v, axis=0)
+
+
+def _quad_difference(v: np.ndarray, axis: int) -> np.ndarray:
+    n = v.shape[axis]
+    if n < 2:
+        return np.zeros_like(v)
+    a = np.moveaxis(v, axis, 0)
+    out = np.empty_like(a)
+    even = n - n % 2
+    d = np.abs(a[1:even:2] - a[0:even:2])
+    out[0:even:2] = d
+    out[1:even:2] = d
+    if n % 2:  # a lone last row/column pairs with its neighbour
+        out[-1] = np.abs(a[-1] - a[-2])
+    return np.moveaxis(out, 0, axis)
+
+
+def render_cpu(
+    image: McdfImage,
+    *,
+    width: int,
+    height: int,
+    cutoff: float | None = None,
+    background: tuple[int, int, int, int] | None = None,
+) -> np.ndarray:
+    """Render ``image`` at ``width`` x ``height``.
+
+    Parameters
+    ----------
+    image : McdfImage
+    width, height : int
+        Output size in pixels.
+    cutoff : float, optional
+        Outline cutoff; higher draws thinner lines. Defaults to the file's.
+    background : (r, g, b, a) of int, optional
+        Composite over this colour; None keeps transparency.
+
+    Returns
+    -------
+    (height, width, 4) ndarray of uint8
+        sRGB with straight alpha.
+    """
+    p = image.params
+    cutoff = p.cutoff if cutoff is None else float(cutoff)
+    field_max = float(np.iinfo(image.region_fields.dtype).max)
+    fields = np.stack([_sample_linear(f, width, height, field_max) for f in image.region_fields])
+    indices = _sample_nearest(image.region_indices, width, height)
+
+    # Top two fields and their IDs.
+    first = np.argmax(fields, axis=0)[None]
+    f1 = np.take_along_axis(fields, first, 0)[0]
+    np.put_along_axis(fields, first, -1.0, 0)
+    second = np.argmax(fields, axis=0)[None]
+    f2 = np.take_along_axis(fields, second, 0)[0]
+
+    lut = image.lut.astype(np.float32) / 255.0
+    lut[:, :3] *= lut[:, 3:4]  # premultiplied
+    c1 = lut[np.take_along_axis(indices, first, 0)[0]]
+    c2 = lut[np.take_along_axis(indices, second, 0)[0]]
+    texels_per_pixel = 0.5 * (image.width / width + image.height / height)
+    t = np.clip(0.5 + (f1 - f2) * (p.region_spread / texels_per_pixel), 0.0, 1.0)[..., None]
+    colour = c2 + (c1 - c2) * t
+
+    if image.outline is not None:
+        o = _sample_linear(image.outline, width, height, float(np.iinfo(image.outline.dtype).max))
+        coverage = np.clip(0.5 + (o - cutoff) / np.maximum(fwidth(o), 1e-6), 0.0, 1.0)[..., None]
+        ink = np.array(p.outline_colour, np.float32) / 255.0
+        ink[:3] *= ink[3]
+        colour = colour * (1.0 - coverage) + ink * coverage
+
+    if background is not None:
+        bg = np.array(background, np.float32) / 255.0
+        bg[:3] *= bg[3]
+        colour = colour + bg * (1.0 - colour[..., 3:4])
+
+    alpha = colour[..., 3:4]
+    straight = np.where(alpha > 0, colour[..., :3] / np.maximum(alpha, 1e-12), 0.0)
+    out = np.concatenate([straight, alpha], axis=2)
+    return np.clip(out * 255.0 + 0.5, 0, 255).astype(np.uint8)
+
+
+@hookimpl
+def mcdf_register_stages(register):
+    register("renderer", "cpu", render_cpu, description="numpy/OpenCV reference renderer")
