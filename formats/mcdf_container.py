@@ -31,9 +31,12 @@ VERSION_MINOR = 0
 
 # spec: #limits
 MAX_DIMENSION = 16384
+#: Largest source width or height HEAD may record (0 means unknown).
+MAX_SOURCE_DIMENSION = 1 << 20
 #: Default cap on texels per channel, checked from the header before allocation.
 MAX_PIXELS = 1 << 25
 MAX_INFO_BYTES = 1 << 20
+#: Most chunks in a file, HEAD and DONE included.
 MAX_CHUNKS = 64
 MAX_FILE_BYTES = 1 << 30
 
@@ -123,7 +126,10 @@ def encode_bytes(image: McdfImage, *, compress: bool = True) -> bytes:
     for k in range(N_REGION_IDS):
         parts.append(_channel_chunk(SEMANTIC_REGION_INDEX, k + 1, image.region_indices[k], compress))
     if image.info:
-        text = json.dumps(image.info, sort_keys=True, separators=(",", ":")).encode("utf-8")
+        # spec: #chunk-info. RFC 8259 JSON: NaN and Infinity are refused (ValueError).
+        text = json.dumps(image.info, sort_keys=True, separators=(",", ":"), allow_nan=False).encode("utf-8")
+        if len(text) > MAX_INFO_BYTES:
+            raise ValueError(f"info serialises to {len(text)} bytes, more than the iNFO limit of {MAX_INFO_BYTES}")
         parts.append(_chunk(b"iNFO", text))
     parts.append(_chunk(b"DONE", b""))
     return b"".join(parts)
@@ -179,8 +185,8 @@ def _parse_head(r: _Reader, body: memoryview) -> tuple[int, int, tuple[int, int]
         raise r.fail(f"impossible field size {w}x{h} (each side must be 1..{MAX_DIMENSION})")
     if w * h > r.max_pixels:
         raise r.fail(f"field size {w}x{h} exceeds the limit of {r.max_pixels} texels")
-    if sw > 1 << 20 or sh > 1 << 20:
-        raise r.fail(f"impossible source size {sw}x{sh}")
+    if sw > MAX_SOURCE_DIMENSION or sh > MAX_SOURCE_DIMENSION:
+        raise r.fail(f"impossible source size {sw}x{sh} (each side must be 0..{MAX_SOURCE_DIMENSION})")
     return w, h, (sw, sh)
 
 
@@ -270,10 +276,13 @@ def decode_bytes(data: bytes, *, name: str = "<bytes>", max_pixels: int = MAX_PI
 
     params = lut = None
     channels: dict[tuple[int, int], np.ndarray] = {}
-    info: dict = {}
-    for _ in range(MAX_CHUNKS):
+    info: dict | None = None
+    for _ in range(MAX_CHUNKS - 1):  # HEAD was the first
         chunk_type, body = r.next_chunk()
         if chunk_type == b"DONE":
+            # spec: #chunk-done
+            if len(body):
+                raise r.fail(f"DONE chunk must be empty, holds {len(body)} bytes")
             break
         if chunk_type == b"PARM":
             if params is not None:
@@ -293,6 +302,8 @@ def decode_bytes(data: bytes, *, name: str = "<bytes>", max_pixels: int = MAX_PI
         elif chunk_type == b"HEAD":
             raise r.fail("more than one HEAD chunk")
         elif chunk_type == b"iNFO":
+            if info is not None:
+                raise r.fail("more than one iNFO chunk")
             info = _parse_info(r, body)
         elif is_critical(chunk_type):
             raise r.fail(f"unknown critical chunk {chunk_type.decode()}")
@@ -303,16 +314,20 @@ def decode_bytes(data: bytes, *, name: str = "<bytes>", max_pixels: int = MAX_PI
         raise r.fail(f"{len(r.data) - r.pos} bytes of trailing data after DONE")
     if params is None or lut is None:
         raise r.fail("missing PARM or CLUT chunk")
-    return _assemble(r, params, lut, channels, source_size, info)
+    return _assemble(r, params, lut, channels, source_size, info or {})
+
+
+def _reject_constant(name: str):
+    raise ValueError(f"{name} is not JSON")
 
 
 def _parse_info(r: _Reader, body: memoryview) -> dict:
-    # Ancillary: a reader may ignore it, but must not return garbage from it.
+    # spec: #chunk-info. Ancillary: a reader may ignore it, but must not return garbage from it.
     if len(body) > MAX_INFO_BYTES:
         raise r.fail(f"iNFO chunk larger than {MAX_INFO_BYTES} bytes")
     try:
-        info = json.loads(bytes(body).decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError):
+        info = json.loads(bytes(body).decode("utf-8"), parse_constant=_reject_constant)
+    except (ValueError, RecursionError):  # UnicodeDecodeError and JSONDecodeError are ValueErrors
         raise r.fail("iNFO chunk is not UTF-8 JSON") from None
     if not isinstance(info, dict):
         raise r.fail("iNFO chunk must hold a JSON object")

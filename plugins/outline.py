@@ -22,6 +22,50 @@ def luminance(rgb: np.ndarray) -> np.ndarray:
     return linear @ np.array([0.2126, 0.7152, 0.0722])
 
 
+def zhang_suen_skeleton(mask: np.ndarray, inside: np.ndarray | None = None) -> np.ndarray:
+    """Zhang-Suen skeleton (OpenCV contrib), completed with the medial axis where thinning loses lines.
+
+    Zhang-Suen thinning erases some shapes entirely (short or two-pixel-thick diagonal
+    strokes) and prunes short branches (a stroke end poking out past another line), so
+    those lines would vanish from any field built on the skeleton. Medial-axis pixels
+    are added back: two neighbouring pixels straddle the medial axis when their nearest
+    edge points lie in opposite directions (more than 90 degrees apart), which also
+    leaves out the spurs of convex corners. Every added pixel is the
+    centre of a disc inside the outline, so the additions never widen a line.
+
+    Parameters
+    ----------
+    mask : (H, W) ndarray of bool
+    inside : (H, W) ndarray of float32, optional
+        ``distance_to(~mask)``, if already computed.
+
+    Returns
+    -------
+    (H, W) ndarray of bool
+    """
+    if not mask.any():
+        return np.zeros_like(mask)
+    if inside is None:
+        inside = distance_to(~mask)
+    thin = cv2.ximgproc.thinning(mask.view(np.uint8) * 255, thinningType=cv2.ximgproc.THINNING_ZHANGSUEN) > 0
+    if mask.all():
+        return thin
+    h, w = mask.shape
+    fy, fx = np.divmod(nearest_source(~mask), w)  # nearest non-outline pixel
+    yy, xx = np.mgrid[0:h, 0:w]
+    vy, vx = (fy - yy).astype(np.float32), (fx - xx).astype(np.float32)
+    medial = np.zeros_like(mask)
+    for dy, dx in ((0, 1), (1, 0)):
+        a = (slice(0, h - dy), slice(0, w - dx))
+        b = (slice(dy, h), slice(dx, w))
+        # Neighbours whose nearest edge points lie in opposite directions straddle the axis.
+        opposite = vy[a] * vy[b] + vx[a] * vx[b] < 0
+        far = mask[a] & mask[b] & opposite
+        medial[a] |= far
+        medial[b] |= far
+    return thin | medial
+
+
 def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02) -> Outline:
     """Find the outline of a flattened image.
 
@@ -46,8 +90,9 @@ def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02) -> Outline:
     palette = flat.palette
     is_outline_colour = (palette[:, 3] > 0) & (luminance(palette[:, :3]) <= max_luminance)
     mask = is_outline_colour[flat.labels]
-    skeleton = cv2.ximgproc.thinning(mask.view(np.uint8) * 255, thinningType=cv2.ximgproc.THINNING_ZHANGSUEN) > 0
-    half_width = np.maximum(distance_to(~mask) - 0.5, 0.5).astype(np.float32)
+    inside = distance_to(~mask)
+    skeleton = zhang_suen_skeleton(mask, inside)
+    half_width = np.maximum(inside - 0.5, 0.5).astype(np.float32)
 
     colour = (0, 0, 0, 255)
     if mask.any():

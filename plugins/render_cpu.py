@@ -34,7 +34,7 @@ def _sample_nearest(channels: np.ndarray, width: int, height: int) -> np.ndarray
     h, w = channels.shape[-2:]
     rows = np.minimum(((np.arange(height) + 0.5) * h / height).astype(np.int64), h - 1)
     cols = np.minimum(((np.arange(width) + 0.5) * w / width).astype(np.int64), w - 1)
-    return channels[..., rows[:, None], cols[None, :]]
+    return channels.take(rows, axis=-2).take(cols, axis=-1)
 
 
 def fwidth(v: np.ndarray) -> np.ndarray:
@@ -85,40 +85,67 @@ def render_cpu(
     p = image.params
     cutoff = p.cutoff if cutoff is None else float(cutoff)
     field_max = float(np.iinfo(image.region_fields.dtype).max)
-    fields = np.stack([_sample_linear(f, width, height, field_max) for f in image.region_fields])
+    fields = [_sample_linear(f, width, height, field_max) for f in image.region_fields]
     indices = _sample_nearest(image.region_indices, width, height)
 
-    # Top two fields and their IDs.
-    first = np.argmax(fields, axis=0)[None]
-    f1 = np.take_along_axis(fields, first, 0)[0]
-    np.put_along_axis(fields, first, -1.0, 0)
-    second = np.argmax(fields, axis=0)[None]
-    f2 = np.take_along_axis(fields, second, 0)[0]
-
+    (f1, i1), (f2, i2) = top_two(fields, indices)
     lut = image.lut.astype(np.float32) / 255.0
     lut[:, :3] *= lut[:, 3:4]  # premultiplied
-    c1 = lut[np.take_along_axis(indices, first, 0)[0]]
-    c2 = lut[np.take_along_axis(indices, second, 0)[0]]
     texels_per_pixel = 0.5 * (image.width / width + image.height / height)
-    t = np.clip(0.5 + (f1 - f2) * (p.region_spread / texels_per_pixel), 0.0, 1.0)[..., None]
-    colour = c2 + (c1 - c2) * t
+    t = np.clip(0.5 + (f1 - f2) * np.float32(p.region_spread / texels_per_pixel), 0.0, 1.0)[..., None]
+    c2 = lut[i2]
+    colour = c2 + (lut[i1] - c2) * t
 
     if image.outline is not None:
         o = _sample_linear(image.outline, width, height, float(np.iinfo(image.outline.dtype).max))
         coverage = np.clip(0.5 + (o - cutoff) / np.maximum(fwidth(o), 1e-6), 0.0, 1.0)[..., None]
         ink = np.array(p.outline_colour, np.float32) / 255.0
         ink[:3] *= ink[3]
-        colour = colour * (1.0 - coverage) + ink * coverage
+        colour += (ink - colour) * coverage
 
     if background is not None:
         bg = np.array(background, np.float32) / 255.0
         bg[:3] *= bg[3]
-        colour = colour + bg * (1.0 - colour[..., 3:4])
+        colour += bg * (1.0 - colour[..., 3:4])
+    return to_straight_rgba8(colour)
 
-    alpha = colour[..., 3:4]
-    straight = np.where(alpha > 0, colour[..., :3] / np.maximum(alpha, 1e-12), 0.0)
-    out = np.concatenate([straight, alpha], axis=2)
-    return np.clip(out * 255.0 + 0.5, 0, 255).astype(np.uint8)
+
+def top_two(fields, indices):
+    """Per pixel, the largest and second largest of four fields, with their index values.
+
+    A comparison tournament (ties go to the lower ID), as a shader would write it.
+
+    Returns
+    -------
+    (f1, i1), (f2, i2)
+        Field values and LUT indices, f1 >= f2.
+    """
+    (a, b, c, d), (ia, ib, ic, id_) = fields, indices
+    ab = a >= b
+    hi1, lo1 = np.where(ab, a, b), np.where(ab, b, a)
+    ih1, il1 = np.where(ab, ia, ib), np.where(ab, ib, ia)
+    cd = c >= d
+    hi2, lo2 = np.where(cd, c, d), np.where(cd, d, c)
+    ih2, il2 = np.where(cd, ic, id_), np.where(cd, id_, ic)
+    first = hi1 >= hi2
+    f1 = np.where(first, hi1, hi2)
+    i1 = np.where(first, ih1, ih2)
+    # second best: the other pair's winner, or this pair's runner-up
+    run1 = lo1 >= hi2  # pair 1 won: its runner-up vs pair 2's winner
+    run2 = lo2 > hi1  # pair 2 won: its runner-up vs pair 1's winner
+    f2 = np.where(first, np.where(run1, lo1, hi2), np.where(run2, lo2, hi1))
+    i2 = np.where(first, np.where(run1, il1, ih2), np.where(run2, il2, ih1))
+    return (f1, i1), (f2, i2)
+
+
+def to_straight_rgba8(premultiplied: np.ndarray) -> np.ndarray:
+    """Premultiplied float RGBA in [0, 1] to straight-alpha uint8 (round half up)."""
+    alpha = premultiplied[..., 3:4]
+    rgb = np.divide(premultiplied[..., :3], alpha, out=np.zeros_like(premultiplied[..., :3]), where=alpha > 0)
+    out = np.empty(premultiplied.shape, np.uint8)
+    np.clip(rgb * 255.0 + 0.5, 0, 255, out=out[..., :3], casting="unsafe")
+    np.clip(alpha * 255.0 + 0.5, 0, 255, out=out[..., 3:4], casting="unsafe")
+    return out
 
 
 @hookimpl

@@ -1,0 +1,208 @@
+"""The ``mcdf`` command line: a thin layer over :mod:`mcdf.api`.
+
+Exit status: 0 on success, 1 when some items of a batch failed, 2 on bad input or usage.
+Errors are one line on stderr, never a traceback.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import click
+import numpy as np
+from PIL import Image, ImageColor
+
+import mcdf
+from mcdf import api
+from mcdf.atomic import atomic_output
+from mcdf.errors import McdfError
+from mcdf.inspect import contact_sheet, describe, format_description
+from mcdf.model import OUTLINE_METRICS
+
+CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
+
+
+class UserError(click.ClickException):
+    """A one-line error with exit status 2."""
+
+    exit_code = 2
+
+    def show(self, file=None):
+        click.echo(f"mcdf: error: {self.format_message()}", err=True)
+
+
+def _fail(exc: Exception) -> UserError:
+    return UserError(str(exc))
+
+
+def parse_colour(text: str) -> tuple[int, int, int, int] | None:
+    """'transparent', a CSS name, '#rgb[a]', '#rrggbb[aa]' or 'r,g,b[,a]' to RGBA (None for transparent)."""
+    text = text.strip()
+    if text.lower() in ("transparent", "none"):
+        return None
+    try:
+        if "," in text:
+            parts = [int(v) for v in text.split(",")]
+            if len(parts) not in (3, 4) or not all(0 <= v <= 255 for v in parts):
+                raise ValueError
+            return tuple(parts + [255] * (4 - len(parts)))
+        rgba = ImageColor.getcolor(text, "RGBA")
+        return tuple(int(v) for v in rgba)
+    except ValueError:
+        raise click.BadParameter(f"{text!r} is not a colour (try white, #ff8800, 255,136,0 or transparent)") from None
+
+
+def save_png(pixels: np.ndarray, path: Path) -> None:
+    """Write an image atomically as PNG."""
+    with atomic_output(path, suffix=".png") as tmp:
+        Image.fromarray(pixels).save(tmp, format="PNG")
+
+
+@click.group(context_settings=CONTEXT)
+@click.version_option(mcdf.__version__, "-V", "--version", prog_name="mcdf")
+def cli():
+    """Multi-colour distance fields for sprites, icons and clip art.
+
+    \b
+    Quick start:
+      mcdf encode sprite.svg -o sprite.mcdf        # RelSDF outline + RegSDF colours
+      mcdf render sprite.mcdf -o big.png --scale 4 # crisp at any zoom
+      mcdf inspect sprite.mcdf --channels sheet.png
+    """
+
+
+@cli.command(context_settings=CONTEXT)
+@click.argument("inputs", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("-o", "--output", required=True, type=click.Path(path_type=Path),
+              help="Output .mcdf file; a folder when several inputs are given.")
+@click.option("--size", default=256, show_default=True, type=click.IntRange(1, api.MAX_FIELD_SIZE),
+              help="Longest side of the fields, in texels.")
+@click.option("--input-size", type=click.IntRange(1, 16384),
+              help="Longest side SVG inputs are rasterised at [default: 2 x --size].")
+@click.option("--outline-metric", type=click.Choice(OUTLINE_METRICS), default="relsdf", show_default=True,
+              help="Metric of the outline channel; 'none' keeps dark strokes as colour regions.")
+@click.option("--cutoff", default=0.5, show_default=True, type=click.FloatRange(0, 1),
+              help="Default outline cutoff stored in the file.")
+@click.option("--spread", default=4.0, show_default=True, type=click.FloatRange(0.5, 64),
+              help="Texels over which DF/SDF and region fields ramp.")
+@click.option("--reach", default=2.0, show_default=True, type=click.FloatRange(0.5, 64),
+              help="Texels within which regions of different colours get different IDs.")
+@click.option("-b", "--relsdf-base", default=2.0, show_default=True, type=click.FloatRange(1, None, min_open=True),
+              help="RelSDF base b (eq. 1-2).")
+@click.option("-r", "--relsdf-rate", default=10.0, show_default=True, type=click.FloatRange(0, None, min_open=True),
+              help="RelSDF rate r (eq. 1-2).")
+@click.option("--bits", default="8", type=click.Choice(["8", "16"]), show_default=True, help="Field sample precision.")
+@click.option("--merge-threshold", default=8.0, show_default=True, type=click.FloatRange(0, 200),
+              help="Colours closer than this (CIELAB delta E) merge when flattening.")
+def encode(inputs, output, size, input_size, outline_metric, cutoff, spread, reach, relsdf_base, relsdf_rate,
+           bits, merge_threshold):
+    """Encode images (PNG, JPEG, WebP, SVG, ...) into .mcdf files.
+
+    \b
+    Examples:
+      mcdf encode cat.png -o cat.mcdf
+      mcdf encode icon.svg -o icon.mcdf --size 128 --outline-metric sdf
+      mcdf encode sprites/*.png -o fields/      # a batch; a bad file does not stop it
+    """
+    batch = len(inputs) > 1 or output.is_dir() or str(output).endswith(("/", "\\"))
+    if batch and output.exists() and not output.is_dir():
+        raise UserError(f"{output}: several inputs need an output folder")
+    failed = 0
+    for path in inputs:
+        target = output / f"{path.stem}.mcdf" if batch else output
+        try:
+            rgba = api.load_image(path, target_size=input_size or 2 * size)
+            image = api.encode(
+                rgba, size=size, outline_metric=outline_metric, cutoff=cutoff, spread=spread, reach=reach,
+                relsdf_base=relsdf_base, relsdf_rate=relsdf_rate, sample_bits=int(bits),
+                flatten_options={"merge_threshold": merge_threshold},
+            )
+            image.info["source"] = path.name
+            mcdf.write_mcdf(image, target)
+        except (McdfError, ValueError, OSError) as exc:
+            if not batch:
+                raise _fail(exc if str(path) in str(exc) else f"{path}: {exc}")
+            click.echo(f"mcdf: error: {exc if str(path) in str(exc) else f'{path}: {exc}'}", err=True)
+            failed += 1
+            continue
+        for warning in image.info.get("warnings", []):
+            click.echo(f"mcdf: warning: {path}: {warning}", err=True)
+        click.echo(f"{path} -> {target} ({image.width}x{image.height}, {len(image.lut)} colours, "
+                   f"{image.info['regions']} regions)")
+    if failed:
+        click.echo(f"mcdf: {failed} of {len(inputs)} inputs failed", err=True)
+        sys.exit(1)
+
+
+@cli.command(context_settings=CONTEXT)
+@click.argument("source", type=click.Path(path_type=Path))
+@click.option("-o", "--output", required=True, type=click.Path(path_type=Path), help="Output PNG.")
+@click.option("--width", type=click.IntRange(1, 32768), help="Output width (height follows the aspect ratio).")
+@click.option("--height", type=click.IntRange(1, 32768), help="Output height (width follows the aspect ratio).")
+@click.option("--scale", type=click.FloatRange(0, 64, min_open=True), help="Output size relative to the source.")
+@click.option("--cutoff", type=click.FloatRange(0, 1), help="Outline cutoff (higher: thinner) [default: the file's].")
+@click.option("--background", default="transparent", show_default=True, help="Colour to composite over.")
+@click.option("--renderer", default="cpu", show_default=True, help="Renderer stage.")
+def render(source, output, width, height, scale, cutoff, background, renderer):
+    """Render a .mcdf file to PNG at any size.
+
+    \b
+    Examples:
+      mcdf render cat.mcdf -o cat.png --width 1024
+      mcdf render cat.mcdf -o thin.png --scale 4 --cutoff 0.65 --background white
+    """
+    bg = parse_colour(background)
+    if scale is not None and (width or height):
+        raise click.UsageError("give --scale or --width/--height, not both")
+    try:
+        image = mcdf.read_mcdf(source)
+        pixels = api.render(image, width=width, height=height, scale=scale, cutoff=cutoff, background=bg,
+                            renderer=renderer)
+        save_png(pixels, output)
+    except (McdfError, ValueError, OSError) as exc:
+        raise _fail(exc)
+    click.echo(f"{source} -> {output} ({pixels.shape[1]}x{pixels.shape[0]})")
+
+
+@cli.command(name="inspect", context_settings=CONTEXT)
+@click.argument("source", type=click.Path(path_type=Path))
+@click.option("--json", "as_json", is_flag=True, help="Print JSON instead of text.")
+@click.option("--channels", type=click.Path(path_type=Path), help="Write a contact sheet of every channel (PNG).")
+def inspect_command(source, as_json, channels):
+    """Show a .mcdf file's header, parameters, channels, LUT and problems.
+
+    \b
+    Examples:
+      mcdf inspect cat.mcdf
+      mcdf inspect cat.mcdf --json | jq .channels
+      mcdf inspect cat.mcdf --channels cat-channels.png
+    """
+    try:
+        image = mcdf.read_mcdf(source)
+        facts = describe(image, file_bytes=source.stat().st_size, path=str(source))
+        if channels is not None:
+            preview = api.render(image, width=image.width * 2, background=(255, 255, 255, 255))
+            save_png(contact_sheet(image, render=preview), channels)
+    except (McdfError, ValueError, OSError) as exc:
+        raise _fail(exc)
+    click.echo(json.dumps(facts, indent=2) if as_json else format_description(facts))
+    if channels is not None and not as_json:
+        click.echo(f"channels -> {channels}")
+
+
+def main(argv=None):
+    """Console entry point: load plugins' commands, then run."""
+    from mcdf.pluginmanager import make_plugin_manager
+
+    try:
+        make_plugin_manager().hook.mcdf_register_commands(cli=cli)
+    except McdfError as exc:
+        click.echo(f"mcdf: error: {exc}", err=True)
+        sys.exit(2)
+    cli.main(args=argv, prog_name="mcdf")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,147 @@
+"""Describing a ``.mcdf`` file: facts, channel statistics, problems, and a contact sheet."""
+
+from __future__ import annotations
+
+import numpy as np
+from PIL import Image, ImageDraw
+
+from mcdf.model import McdfImage
+
+#: False colours of region IDs 1-4 in the ID map (paper, Fig. 5).
+ID_COLOURS = np.array([[0, 0, 0], [230, 60, 60], [60, 170, 75], [60, 100, 230], [240, 200, 40]], np.uint8)
+
+
+def _stats(samples: np.ndarray) -> dict:
+    top = float(np.iinfo(samples.dtype).max)
+    return {
+        "sample_type": f"u{samples.dtype.itemsize * 8}",
+        "min": round(float(samples.min()) / top, 4),
+        "max": round(float(samples.max()) / top, 4),
+        "mean": round(float(samples.mean()) / top, 4),
+    }
+
+
+def region_id_map(image: McdfImage) -> np.ndarray:
+    """(H, W) uint8: the region ID (1-4) whose field is largest at each texel."""
+    return (np.argmax(image.region_fields, axis=0) + 1).astype(np.uint8)
+
+
+def problems(image: McdfImage) -> list[str]:
+    """Validation problems: inconsistencies a renderer would show as wrong colours."""
+    found = []
+    try:
+        image.validate()
+    except ValueError as exc:
+        return [str(exc)]
+    found.extend(image.info.get("warnings", []))
+    for k in range(4):
+        if image.region_fields[k].max() == 0 and np.any(image.region_indices[k]):
+            found.append(f"region ID {k + 1} has no field but non-zero indices")
+    return found
+
+
+def describe(image: McdfImage, *, file_bytes: int | None = None, path: str | None = None) -> dict:
+    """A JSON-serialisable description of ``image`` (what ``mcdf inspect`` prints)."""
+    p = image.params
+    channels = []
+    if image.outline is not None:
+        channels.append({"name": f"outline ({p.outline_metric})", **_stats(image.outline)})
+    for k in range(4):
+        channels.append({"name": f"region field {k + 1}", **_stats(image.region_fields[k])})
+    for k in range(4):
+        used = np.unique(image.region_indices[k])
+        channels.append({"name": f"region index {k + 1}", "sample_type": "u8", "lut_entries": used.tolist()})
+    ids = region_id_map(image)
+    return {
+        "file": path,
+        "file_bytes": file_bytes,
+        "memory_bytes": image.nbytes(),
+        "width": image.width,
+        "height": image.height,
+        "source_size": list(image.source_size),
+        "parameters": {
+            "outline_metric": p.outline_metric,
+            "relsdf_base": p.relsdf_base,
+            "relsdf_rate": p.relsdf_rate,
+            "outline_spread": p.outline_spread,
+            "region_spread": p.region_spread,
+            "cutoff": p.cutoff,
+            "outline_colour": list(p.outline_colour),
+        },
+        "channels": channels,
+        "lut": ["#" + "".join(f"{c:02x}" for c in entry) for entry in image.lut.tolist()],
+        "region_id_coverage": {str(k): round(float(np.mean(ids == k)), 4) for k in range(1, 5)},
+        "info": image.info,
+        "problems": problems(image),
+    }
+
+
+def format_description(d: dict) -> str:
+    """Human-readable text of :func:`describe`'s result."""
+    p = d["parameters"]
+    lines = [
+        f"{d['file'] or '<image>'}: mcdf v1, {d['width']}x{d['height']} texels from a "
+        f"{d['source_size'][0]}x{d['source_size'][1]} source",
+        f"  size: {d['file_bytes']} bytes on disk, {d['memory_bytes']} bytes uncompressed in memory",
+        f"  outline: {p['outline_metric']} (b={p['relsdf_base']:g}, r={p['relsdf_rate']:g}, "
+        f"spread {p['outline_spread']:g} texels), cutoff {p['cutoff']:g}, colour {p['outline_colour']}",
+        f"  regions: spread {p['region_spread']:g} texels; ID coverage "
+        + ", ".join(f"{k}: {v:.1%}" for k, v in d["region_id_coverage"].items()),
+        f"  LUT ({len(d['lut'])}): " + " ".join(d["lut"]),
+        "  channels:",
+    ]
+    for c in d["channels"]:
+        if "lut_entries" in c:
+            lines.append(f"    {c['name']:<22} u8   LUT entries {c['lut_entries']}")
+        else:
+            lines.append(
+                f"    {c['name']:<22} {c['sample_type']:<4} min {c['min']:.3f}  max {c['max']:.3f}  mean {c['mean']:.3f}"
+            )
+    if d["problems"]:
+        lines.append("  problems:")
+        lines.extend(f"    - {msg}" for msg in d["problems"])
+    else:
+        lines.append("  problems: none")
+    return "\n".join(lines)
+
+
+def contact_sheet(image: McdfImage, *, tile: int = 192, render: np.ndarray | None = None) -> np.ndarray:
+    """Every channel as a labelled tile, the region-ID false-colour map and the LUT.
+
+    Returns an (H, W, 3) uint8 sheet: row 1 the outline, region-ID map, LUT and render;
+    row 2 the four region fields; row 3 the four index channels shown in LUT colours.
+    """
+
+    def grey(samples):
+        top = float(np.iinfo(samples.dtype).max)
+        g = (samples.astype(np.float32) / top * 255 + 0.5).astype(np.uint8)
+        return np.dstack([g, g, g])
+
+    def fit(rgb):
+        return np.array(Image.fromarray(rgb).resize((tile, tile), Image.NEAREST))
+
+    lut_rgb = _over_grey(image.lut)
+    blank = np.full((image.height, image.width, 3), 40, np.uint8)
+    swatch = np.repeat(lut_rgb[None], 8, axis=0)
+    tiles = [
+        ("outline" if image.outline is not None else "outline (none)", grey(image.outline) if image.outline is not None else blank),
+        ("region IDs", ID_COLOURS[region_id_map(image)]),
+        (f"LUT ({len(image.lut)})", swatch),
+        ("render", render[..., :3] if render is not None else blank),
+    ]
+    tiles += [(f"field {k + 1}", grey(image.region_fields[k])) for k in range(4)]
+    tiles += [(f"index {k + 1}", lut_rgb[image.region_indices[k]]) for k in range(4)]
+    label_h = 16
+    sheet = Image.new("RGB", (4 * tile, 3 * (tile + label_h)), (24, 24, 24))
+    draw = ImageDraw.Draw(sheet)
+    for i, (label, rgb) in enumerate(tiles):
+        x, y = (i % 4) * tile, (i // 4) * (tile + label_h)
+        sheet.paste(Image.fromarray(fit(rgb)), (x, y + label_h))
+        draw.text((x + 4, y + 2), label, fill=(235, 235, 235))
+    return np.array(sheet)
+
+
+def _over_grey(lut: np.ndarray) -> np.ndarray:
+    """LUT colours composited over mid grey, so transparent entries are visible."""
+    a = lut[:, 3:4].astype(np.float32) / 255
+    return (lut[:, :3] * a + 128 * (1 - a)).astype(np.uint8)
