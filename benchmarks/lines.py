@@ -14,15 +14,22 @@ the 512 input raster:
 * ``recall``: share of the input's line centres (skeleton pixels) that the render still
   inks, which shows lost lines.
 
-DF stores no thickness, so its "0.5" is a fixed cutoff fitted per (variant, field size):
-the one of a sweep with the best mean PSNR over all images (the paper, too, uses a fixed
-DF value that approximates the 0.5 edge).
+DF stores no thickness, so its "0.5" is a fixed cutoff fitted per (flatten, variant,
+field size): the one of a sweep with the best mean PSNR over the images (every
+``--fit-stride``-th; the paper, too, uses a fixed DF value that approximates the 0.5 edge).
+
+Everything runs twice, once per flatten stage: ``default`` is the library's pipeline as a
+user gets it; ``binarise`` (defined here, registered in a private registry) cuts the
+input at 50 % ink instead, because the default flatten drops most antialiased strokes
+under about 4 px wide before any field is computed (see :func:`binarise_flatten`), so
+only ``binarise`` shows what the field metrics themselves do with thin lines.
 
 Run::
 
     /work/venv/bin/python benchmarks/lines.py [--data DIR] [--limit N] [--out docs/img/lines]
 
-Writes ``results.md`` and ``comparison.png`` to ``--out``.
+Writes ``results.md``, ``comparison.png`` (flatten=default) and
+``comparison_binarise.png`` to ``--out``.
 """
 
 from __future__ import annotations
@@ -48,15 +55,24 @@ ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_DATA = Path("/work/shared/data/openmoji/black")
 
 METRICS = ("df", "sdf", "relsdf")
-CONFIGS = (("thick", 128), ("thick", 256), ("thin", 128))  # (variant, field size)
-#: Cutoffs rendered for every metric; "fit" is DF's fitted stand-in for 0.5.
+#: Flatten stages: the library's ("default") and this benchmark's 50 % threshold ("binarise").
+FLATTENS = ("default", "binarise")
+#: (variant, field size) encoded per flatten stage.
+CONFIGS = {
+    "default": (("thick", 128), ("thick", 256), ("thin", 128)),
+    "binarise": (("thick", 128), ("thin", 128)),
+}
+#: Cutoffs rendered for every metric; "fit" is DF's fitted stand-in for 0.5. 0.515 is the
+#: paper's "thinner" SDF cutoff (Table 2), 0.65 its RelSDF one.
 CUTOFFS = {
-    "df": ("0.35", "fit", "0.65", "0.75"),
+    "df": ("0.35", "fit", "0.65"),
     "sdf": ("0.35", "0.5", "0.515", "0.65"),
     "relsdf": ("0.35", "0.5", "0.65"),
 }
+#: Cutoffs at which FLIP (0.37 s a call) is computed unless --flip-all.
+FLIP_AT = ("fit", "0.5")
 #: DF cutoffs swept to find the fixed value that best stands in for the 0.5 edge.
-DF_SWEEP = tuple(round(0.5 + 0.025 * i, 3) for i in range(20))  # 0.5 .. 0.975
+DF_SWEEP = tuple(round(0.55 + 0.025 * i, 3) for i in range(18))  # 0.55 .. 0.975
 WHITE = (255, 255, 255, 255)
 
 
@@ -175,7 +191,12 @@ def skeleton_length(sk: np.ndarray) -> float:
     v = np.count_nonzero(sk[:-1, :] & sk[1:, :])
     a, b, c, d = sk[:-1, :-1], sk[:-1, 1:], sk[1:, :-1], sk[1:, 1:]
     diag = np.count_nonzero(a & d & ~b & ~c) + np.count_nonzero(b & c & ~a & ~d)
-    return float(h + v + math.sqrt(2.0) * diag)
+    # A lone pixel (a dot, or a fragment of a broken line) counts as length 1.
+    padded = np.pad(sk, 1)
+    neighbours = sum(np.roll(np.roll(padded, dy, 0), dx, 1) for dy in (-1, 0, 1) for dx in (-1, 0, 1)
+                     if dy or dx)[1:-1, 1:-1]
+    lone = np.count_nonzero(sk & (neighbours == 0))
+    return float(h + v + math.sqrt(2.0) * diag + lone)
 
 
 def line_stats(rgb: np.ndarray) -> dict:
@@ -185,23 +206,68 @@ def line_stats(rgb: np.ndarray) -> dict:
     mask = g < 128.0
     sk = skeleton(mask) if mask.any() else mask
     length = skeleton_length(sk)
-    return {"ink": ink, "mask": mask, "skeleton": sk, "width": ink / length if length > 0 else float("nan")}
+    return {"ink": ink, "mask": mask, "skeleton": sk, "length": length,
+            "width": ink / length if length > 0 else float("nan")}
 
 
-def compare(reference: np.ndarray, ref_stats: dict, test: np.ndarray, *, full: bool = True) -> dict:
+def compare(reference: np.ndarray, ref_stats: dict, test: np.ndarray, *, ssim_too: bool = True,
+            flip_too: bool = False) -> dict:
+    """Metrics of one render against the input raster (and its line statistics)."""
     from mcdf.plugins.quality_metrics import flip, psnr, ssim
 
+    row = {"psnr": psnr(reference, test)}
+    if not ssim_too:  # DF sweep: PSNR only
+        return row
     st = line_stats(test)
-    row = {
-        "psnr": psnr(reference, test),
-        "ink": st["ink"] / ref_stats["ink"],
-        "width": st["width"] / ref_stats["width"],
-        "recall": float(st["mask"][ref_stats["skeleton"]].mean()),
-    }
-    if full:
-        row["ssim"] = ssim(reference, test)
+    hits = int(np.count_nonzero(st["mask"][ref_stats["skeleton"]]))
+    centres = int(np.count_nonzero(ref_stats["skeleton"]))
+    row.update(
+        # Raw sums, so that means over images can be taken as ratios of sums (robust when a
+        # render is almost empty); the per-image ratios are kept too.
+        ink_px=st["ink"], len_px=st["length"], ref_ink_px=ref_stats["ink"], ref_len_px=ref_stats["length"],
+        hits=hits, centres=centres,
+        ink=st["ink"] / ref_stats["ink"],
+        width=st["width"] / ref_stats["width"],
+        recall=hits / max(centres, 1),
+        ssim=ssim(reference, test),
+    )
+    if flip_too:
         row["flip"] = flip(reference, test)
     return row
+
+
+# ------------------------------------------------------------------------ stages
+
+
+def binarise_flatten(rgba: np.ndarray, *, threshold: float = 128.0, **_):
+    """Flatten black-on-white line art at the 50 % ink level: black where grey < threshold.
+
+    The library's default flatten builds its palette from *flat* pixels only (3x3
+    neighbourhood within 10 levels); an antialiased stroke under about 4 px wide has
+    hardly any, so most of it joins the white background and never reaches the outline
+    stage. This stage keeps every stroke at its half-coverage edge, which isolates the
+    behaviour of the field metrics. Only meant for opaque black-on-white line art.
+    """
+    from mcdf.stages import FlatImage
+
+    labels = (grey(over_white(rgba)) < threshold).astype(np.int32)
+    palette = np.array([[255, 255, 255, 255], [0, 0, 0, 255]], np.uint8)
+    return FlatImage(labels=labels, palette=palette)
+
+
+_REGISTRY = None
+
+
+def registry():
+    """The installed stages plus this benchmark's ``binarise`` flatten (built once per process)."""
+    global _REGISTRY
+    if _REGISTRY is None:
+        from mcdf.pluginmanager import build_registry, make_plugin_manager
+
+        _REGISTRY = build_registry(make_plugin_manager())
+        _REGISTRY.register_from("benchmarks/lines.py")(
+            "flatten", "binarise", binarise_flatten, description="Black where grey < 128 (line art only)")
+    return _REGISTRY
 
 
 # ------------------------------------------------------------------------ workers
@@ -214,37 +280,41 @@ def _init_worker():
 
 
 def load_variant(svg_path: Path, variant: str, tmpdir: Path) -> tuple[np.ndarray, np.ndarray]:
-    """Rasterise one variant at 512: (RGBA over white as the encoder input, RGB reference)."""
+    """Rasterise one variant at 512 over white: (opaque RGBA encoder input, RGB reference)."""
     import mcdf
 
     path = svg_path
     if variant == "thin":
-        path = tmpdir / svg_path.name
-        path.write_text(thin_svg(svg_path.read_text(encoding="utf-8")), encoding="utf-8")
+        path = Path(tmpdir) / svg_path.name
+        if not path.exists():
+            path.write_text(thin_svg(svg_path.read_text(encoding="utf-8")), encoding="utf-8")
     rgb = over_white(mcdf.load_image(path, target_size=512))
     rgba = np.dstack([rgb, np.full(rgb.shape[:2], 255, np.uint8)])
     return rgba, rgb
 
 
-def _render(img, cutoff: float) -> np.ndarray:
+def encode(rgba: np.ndarray, size: int, metric: str, flatten: str):
     import mcdf
 
-    return mcdf.render(img, width=512, height=512, cutoff=cutoff, background=WHITE)[..., :3]
+    return mcdf.encode(rgba, size=size, outline_metric=metric, flatten=flatten, registry=registry())
+
+
+def render(img, cutoff: float) -> np.ndarray:
+    import mcdf
+
+    return mcdf.render(img, width=512, height=512, cutoff=cutoff, background=WHITE, registry=registry())[..., :3]
 
 
 def sweep_df(args) -> dict:
-    """Pass 1 for one SVG: PSNR / ink of DF renders over :data:`DF_SWEEP` per config."""
-    svg_path, tmpdir = args
-    import mcdf
-
-    out = {"file": svg_path.name, "rows": [], "error": None}
+    """Pass 1 for one (SVG, flatten): PSNR of DF renders over :data:`DF_SWEEP` per config."""
+    svg_path, flatten, tmpdir = args
+    out = {"file": svg_path.name, "flatten": flatten, "rows": [], "error": None}
     try:
-        for variant, size in CONFIGS:
-            rgba, rgb = load_variant(svg_path, variant, Path(tmpdir))
-            ref = line_stats(rgb)
-            img = mcdf.encode(rgba, size=size, outline_metric="df")
+        for variant, size in CONFIGS[flatten]:
+            rgba, rgb = load_variant(svg_path, variant, tmpdir)
+            img = encode(rgba, size, "df", flatten)
             for c in DF_SWEEP:
-                row = compare(rgb, ref, _render(img, c), full=False)
+                row = compare(rgb, None, render(img, c), ssim_too=False)
                 out["rows"].append({"variant": variant, "size": size, "cutoff": c, **row})
     except Exception as exc:  # noqa: BLE001 - reported per file
         out["error"] = f"{type(exc).__name__}: {exc}"
@@ -252,26 +322,28 @@ def sweep_df(args) -> dict:
 
 
 def measure(args) -> dict:
-    """Pass 2 for one SVG: every (config, metric, cutoff) row."""
-    svg_path, tmpdir, df_fit = args
-    import mcdf
-
-    out = {"file": svg_path.name, "rows": [], "warnings": [], "error": None}
+    """Pass 2 for one (SVG, flatten): every (config, metric, cutoff) row."""
+    svg_path, flatten, tmpdir, df_fit, flip_all = args
+    out = {"file": svg_path.name, "flatten": flatten, "rows": [], "warnings": [], "error": None,
+           "input_width": {}, "outline_recall": {}}
     try:
-        text = svg_path.read_text(encoding="utf-8")
-        out["filled"] = filled_shapes(text)
-        for variant, size in CONFIGS:
-            rgba, rgb = load_variant(svg_path, variant, Path(tmpdir))
+        out["filled"] = filled_shapes(svg_path.read_text(encoding="utf-8"))
+        for variant, size in CONFIGS[flatten]:
+            rgba, rgb = load_variant(svg_path, variant, tmpdir)
             ref = line_stats(rgb)
-            out.setdefault("input_width", {})[variant] = ref["width"]
+            out["input_width"][variant] = ref["width"]
             for metric in METRICS:
-                img = mcdf.encode(rgba, size=size, outline_metric=metric)
-                out["warnings"] += [f"{variant}/{size}/{metric}: {w}" for w in img.info["warnings"]]
+                img = encode(rgba, size, metric, flatten)
+                out["warnings"] += [f"{flatten}/{variant}/{size}/{metric}: {w}" for w in img.info["warnings"]]
                 for label in CUTOFFS[metric]:
-                    c = df_fit[(variant, size)] if label == "fit" else float(label)
-                    row = compare(rgb, ref, _render(img, c))
+                    c = df_fit[(flatten, variant, size)] if label == "fit" else float(label)
+                    row = compare(rgb, ref, render(img, c), flip_too=flip_all or label in FLIP_AT)
                     out["rows"].append({"variant": variant, "size": size, "metric": metric,
                                         "label": label, "cutoff": c, **row})
+            # Share of the input's line centres that the outline stage found at all.
+            flat = registry().get("flatten", flatten)(rgba)
+            mask = registry().get("outline", "dark")(flat).mask
+            out["outline_recall"][variant] = float(mask[ref["skeleton"]].mean())
     except Exception as exc:  # noqa: BLE001 - reported per file
         out["error"] = f"{type(exc).__name__}: {exc}"
     return out
@@ -281,66 +353,114 @@ def measure(args) -> dict:
 
 
 def _mean(values) -> float:
-    values = [v for v in values if v == v]  # drop NaN
+    values = [v for v in values if v is not None and v == v]  # drop missing and NaN
     return float(np.mean(values)) if values else float("nan")
+
+
+def pooled(rows: list[dict]) -> dict:
+    """Ink, width and recall ratios render / input pooled over images (ratios of sums)."""
+    if not rows:
+        return {"ink": float("nan"), "width": float("nan"), "recall": float("nan")}
+    ink = sum(r["ink_px"] for r in rows)
+    length = sum(r["len_px"] for r in rows)
+    ref_ink = sum(r["ref_ink_px"] for r in rows)
+    ref_len = sum(r["ref_len_px"] for r in rows)
+    width = (ink / length) / (ref_ink / ref_len) if length > 0 and ref_len > 0 else float("nan")
+    return {"ink": ink / ref_ink, "width": width,
+            "recall": sum(r["hits"] for r in rows) / max(sum(r["centres"] for r in rows), 1)}
 
 
 def md_table(header: list[str], rows: list[list]) -> str:
     def cell(v):
-        return f"{v:.3f}" if isinstance(v, float) else str(v)
+        if isinstance(v, float):
+            return "–" if v != v else f"{v:.3f}"
+        return str(v)
 
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     lines += ["| " + " | ".join(cell(v) for v in r) + " |" for r in rows]
     return "\n".join(lines)
 
 
-def summarise(results: list[dict], sweep: list[dict], df_fit: dict) -> tuple[str, dict]:
-    """Markdown report; also returns the main means keyed by (variant, size, metric, label)."""
+def fit_df(sweep: list[dict]) -> dict:
+    """Per (flatten, variant, size): the swept DF cutoff with the best mean PSNR."""
+    fit = {}
+    for flatten in FLATTENS:
+        for variant, size in CONFIGS[flatten]:
+            scores = {c: _mean(row["psnr"] for r in sweep if r["flatten"] == flatten for row in r["rows"]
+                               if row["variant"] == variant and row["size"] == size and row["cutoff"] == c)
+                      for c in DF_SWEEP}
+            scores = {c: v for c, v in scores.items() if v == v}
+            if scores:
+                fit[(flatten, variant, size)] = max(scores, key=lambda c: scores[c])
+    return fit
+
+
+def summarise(results: list[dict], sweep: list[dict], df_fit: dict, flattens) -> str:
+    """The Markdown report of both passes."""
     parts = []
+    ok = [r for r in results if not r["error"]]
+
+    # Inputs and outline extraction.
+    rows = []
+    for flatten in flattens:
+        for variant in ("thick", "thin"):
+            if not any(v == variant for v, _ in CONFIGS[flatten]):
+                continue
+            rs = [r for r in ok if r["flatten"] == flatten and variant in r["input_width"]]
+            rows.append([flatten, variant, _mean(r["input_width"][variant] for r in rs),
+                         _mean(r["outline_recall"][variant] for r in rs), len(rs)])
+    parts.append("## Inputs and outline extraction\n\n"
+                 "input width: mean stroke width of the 512 input raster (ink area / skeleton length, px). "
+                 "outline recall: share of the input's line-centre pixels inside the outline mask the encoder "
+                 "found (before any field is computed).\n\n"
+                 + md_table(["flatten", "variant", "input width px", "outline recall", "n"], rows))
 
     # DF sweep.
     acc = defaultdict(list)
     for r in sweep:
         for row in r["rows"]:
-            acc[(row["variant"], row["size"], row["cutoff"])].append(row)
+            acc[(r["flatten"], row["variant"], row["size"], row["cutoff"])].append(row["psnr"])
+    header = ["DF cutoff"] + [f"{f} {v} {s}" for f in flattens for v, s in CONFIGS[f]]
     rows = []
-    for variant, size in CONFIGS:
-        for c in DF_SWEEP:
-            vals = acc[(variant, size, c)]
-            mark = " *" if df_fit[(variant, size)] == c else ""
-            rows.append([f"{variant}", size, f"{c:.3f}{mark}", _mean(v["psnr"] for v in vals),
-                         _mean(v["ink"] for v in vals), _mean(v["width"] for v in vals)])
-    parts.append("## DF cutoff fit (best mean PSNR = *)\n\n" + md_table(
-        ["variant", "field", "DF cutoff", "PSNR", "ink", "width"], rows))
+    for c in DF_SWEEP:
+        row = [f"{c:.3f}"]
+        for f in flattens:
+            for v, s in CONFIGS[f]:
+                m = _mean(acc[(f, v, s, c)])
+                row.append(f"**{m:.3f}**" if df_fit.get((f, v, s)) == c else m)
+        rows.append(row)
+    parts.append("## DF cutoff fit: mean PSNR per swept DF cutoff (best in bold, used as DF's 0.5)\n\n"
+                 + md_table(header, rows))
 
-    # Main table.
+    # Main tables.
     acc = defaultdict(list)
-    for r in results:
+    for r in ok:
         for row in r["rows"]:
-            acc[(row["variant"], row["size"], row["metric"], row["label"])].append(row)
-    means = {}
-    rows = []
-    for variant, size in CONFIGS:
-        for metric in METRICS:
-            for label in CUTOFFS[metric]:
-                vals = acc[(variant, size, metric, label)]
-                m = {k: _mean(v[k] for v in vals) for k in ("psnr", "ssim", "flip", "ink", "width", "recall")}
-                means[(variant, size, metric, label)] = m
-                shown = f"{df_fit[(variant, size)]:.3f} (fit)" if label == "fit" else label
-                rows.append([variant, size, metric, shown, m["psnr"], m["ssim"], m["flip"],
-                             m["ink"], m["width"], m["recall"], len(vals)])
-    parts.append(
-        "## Means per (variant, field size, metric, cutoff)\n\n"
-        "ink, width: render / input (ink area; mean stroke width = ink area / skeleton length). "
-        "recall: share of input line-centre pixels the render still inks. FLIP: lower is better.\n\n"
-        + md_table(["variant", "field", "metric", "cutoff", "PSNR", "SSIM", "FLIP", "ink", "width", "recall", "n"],
-                   rows))
+            acc[(r["flatten"], row["variant"], row["size"], row["metric"], row["label"])].append(row)
+    for flatten in flattens:
+        rows = []
+        for variant, size in CONFIGS[flatten]:
+            for metric in METRICS:
+                for label in CUTOFFS[metric]:
+                    vals = acc[(flatten, variant, size, metric, label)]
+                    m = {k: _mean(v.get(k) for v in vals) for k in ("psnr", "ssim", "flip")} | pooled(vals)
+                    shown = f"{df_fit[(flatten, variant, size)]:.3f} (fit)" if label == "fit" else label
+                    rows.append([variant, size, metric, shown, m["psnr"], m["ssim"], m["flip"],
+                                 m["ink"], m["width"], m["recall"], len(vals)])
+        parts.append(
+            f"## Means per (variant, field size, metric, cutoff), flatten = {flatten}\n\n"
+            "PSNR, SSIM, FLIP: means over images. ink, width, recall: render / input pooled over images "
+            "(ink = darkness summed over pixels; mean stroke width = ink / skeleton length; recall = share of "
+            "the input's line-centre pixels the render still inks, grey < 128). "
+            "FLIP (lower is better) only at the 0.5 / DF-fit cutoff unless --flip-all.\n\n"
+            + md_table(["variant", "field", "metric", "cutoff", "PSNR", "SSIM", "FLIP", "ink", "width", "recall", "n"],
+                       rows))
 
     # Relative thickness at 128: thick vs thin side by side.
-    def thickness_table(files: set | None) -> str:
+    def thickness_table(flatten: str, files: set | None) -> str:
         acc = defaultdict(list)
-        for r in results:
-            if files is not None and r["file"] not in files:
+        for r in ok:
+            if r["flatten"] != flatten or (files is not None and r["file"] not in files):
                 continue
             for row in r["rows"]:
                 if row["size"] == 128:
@@ -348,47 +468,46 @@ def summarise(results: list[dict], sweep: list[dict], df_fit: dict) -> tuple[str
         rows = []
         for metric in METRICS:
             for label in CUTOFFS[metric]:
-                thick = acc[("thick", metric, label)]
-                thin = acc[("thin", metric, label)]
-                wt, wn = _mean(v["width"] for v in thick), _mean(v["width"] for v in thin)
-                shown = "fit" if label == "fit" else label
-                rows.append([metric, shown, wt, wn, wn / wt if wt else float("nan"),
-                             _mean(v["ink"] for v in thick), _mean(v["ink"] for v in thin),
-                             _mean(v["recall"] for v in thick), _mean(v["recall"] for v in thin)])
+                pt, pn = pooled(acc[("thick", metric, label)]), pooled(acc[("thin", metric, label)])
+                wt, wn = pt["width"], pn["width"]
+                rows.append([metric, label, wt, wn, wn / wt if wt else float("nan"),
+                             pt["ink"], pn["ink"], pt["recall"], pn["recall"], len(acc[("thin", metric, label)])])
         return md_table(["metric", "cutoff", "width thick", "width thin", "thin/thick",
-                         "ink thick", "ink thin", "recall thick", "recall thin"], rows)
+                         "ink thick", "ink thin", "recall thick", "recall thin", "n"], rows)
 
-    parts.append("## Relative thickness, 128 fields, all images\n\n"
-                 "width = mean stroke width render / input; equal thick and thin ratios (thin/thick = 1) "
-                 "mean every line is scaled by the same factor.\n\n" + thickness_table(None))
-    stroke_only = {r["file"] for r in results if r.get("filled") == 0 and not r["error"]}
-    parts.append(f"## Relative thickness, 128 fields, stroke-only images ({len(stroke_only)}: no filled shapes, "
-                 "so every line of the thin variant is thin)\n\n" + thickness_table(stroke_only))
-
-    widths = {v: _mean(r.get("input_width", {}).get(v, float("nan")) for r in results) for v in ("thick", "thin")}
-    parts.insert(0, f"Input mean stroke width at 512 px (ink area / skeleton length): "
-                    f"thick {widths['thick']:.2f} px, thin {widths['thin']:.2f} px.")
-    return "\n\n".join(parts), means
+    stroke_only = {r["file"] for r in ok if r.get("filled") == 0}
+    for flatten in flattens:
+        parts.append(f"## Relative thickness, 128 fields, flatten = {flatten}, all images\n\n"
+                     "width = mean stroke width render / input (thin/thick = 1: every line scaled by the same "
+                     "factor; the width of surviving line pieces only, so read it with recall); ink = ink area "
+                     "render / input; recall as above; all pooled over images.\n\n"
+                     + thickness_table(flatten, None))
+        parts.append(f"## Relative thickness, 128 fields, flatten = {flatten}, stroke-only images "
+                     f"({len(stroke_only)} with no filled shapes, so every line of the thin variant is thin)\n\n"
+                     + thickness_table(flatten, stroke_only))
+    return "\n\n".join(parts)
 
 
 # ------------------------------------------------------------------------ picture
 
 
-def comparison_picture(svgs: list[Path], tmpdir: Path, df_fit: dict, out: Path, tile: int = 512) -> None:
+def comparison_picture(svgs: list[Path], tmpdir: Path, df_fit: dict, flatten: str, out: Path,
+                       tile: int = 512) -> None:
     """input | DF | SDF | RelSDF for a few thin-variant emoji at 128 fields, rows at 0.5 and 0.65."""
-    import mcdf
     from PIL import Image, ImageDraw
 
     label_h = 14
     rows = []
     for svg in svgs:
         rgba, rgb = load_variant(svg, "thin", tmpdir)
-        imgs = {m: mcdf.encode(rgba, size=128, outline_metric=m) for m in METRICS}
+        imgs = {m: encode(rgba, 128, m, flatten) for m in METRICS}
         for cut in (0.5, 0.65):
-            tiles = [(rgb, f"{svg.stem} thin input 512")]
+            tiles = [(rgb, f"{svg.stem} thin input 512 px")]
             for m in METRICS:
-                c = df_fit[("thin", 128)] if (m == "df" and cut == 0.5) else cut
-                tiles.append((_render(imgs[m], c), f"{m.upper() if m != 'relsdf' else 'RelSDF'} 128 cutoff {c:.3f}"))
+                c = df_fit[(flatten, "thin", 128)] if (m == "df" and cut == 0.5) else cut
+                name = {"df": "DF", "sdf": "SDF", "relsdf": "RelSDF"}[m]
+                fit = " (DF fit)" if (m == "df" and cut == 0.5) else ""
+                tiles.append((render(imgs[m], c), f"{name} 128 cutoff {c:.3f}{fit}  flatten={flatten}"))
             rows.append(tiles)
     cols = len(rows[0])
     sheet = Image.new("RGB", (cols * tile, len(rows) * (tile + label_h)), (255, 255, 255))
@@ -401,9 +520,9 @@ def comparison_picture(svgs: list[Path], tmpdir: Path, df_fit: dict, out: Path, 
                 im = im.resize((tile, tile), Image.LANCZOS)
             sheet.paste(im, (x, y + label_h))
             draw.text((x + 4, y + 1), text, fill=(200, 0, 0))
-            draw.rectangle([x, y + label_h, x + tile - 1, y + label_h + tile - 1], outline=(180, 180, 180))
+            draw.rectangle([x, y + label_h, x + tile - 1, y + label_h + tile - 1], outline=(160, 160, 160))
     out.parent.mkdir(parents=True, exist_ok=True)
-    sheet.save(out)
+    sheet.save(out, optimize=True)
 
 
 # ---------------------------------------------------------------------------- main
@@ -413,50 +532,67 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--data", type=Path, default=DEFAULT_DATA, help="folder of black line-art SVGs")
     ap.add_argument("--limit", type=int, default=None, help="use only the first N SVGs (sorted)")
-    ap.add_argument("--out", type=Path, default=ROOT / "docs/img/lines", help="folder for results.md and comparison.png")
-    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes")
+    ap.add_argument("--out", type=Path, default=ROOT / "docs/img/lines", help="folder for results.md and pictures")
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
+    ap.add_argument("--flatten", nargs="+", choices=FLATTENS, default=list(FLATTENS),
+                    help="flatten stages to run (default: both)")
+    ap.add_argument("--fit-stride", type=int, default=2,
+                    help="fit DF's cutoff on every N-th SVG only (default 2; 1 = all)")
+    ap.add_argument("--flip-all", action="store_true", help="FLIP at every cutoff (slow), not only at 0.5 / DF fit")
     ap.add_argument("--picture", nargs="*", default=["1F335", "1F604", "1F6DE"],
-                    help="stems of the SVGs shown in comparison.png")
+                    help="stems of the SVGs shown in the comparison pictures")
     args = ap.parse_args(argv)
+    argv = sys.argv[1:] if argv is None else argv
 
     svgs = sorted(args.data.glob("*.svg"))[: args.limit]
     if not svgs:
         print(f"no SVGs in {args.data}", file=sys.stderr)
         return 1
+    flattens = [f for f in FLATTENS if f in args.flatten]
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="mcdf-lines-") as tmp, \
             ProcessPoolExecutor(max_workers=args.jobs, initializer=_init_worker) as pool:
-        sweep = list(pool.map(sweep_df, [(s, tmp) for s in svgs]))
-        df_fit = {}
-        for variant, size in CONFIGS:
-            scores = {c: _mean(row["psnr"] for r in sweep for row in r["rows"]
-                               if row["variant"] == variant and row["size"] == size and row["cutoff"] == c)
-                      for c in DF_SWEEP}
-            df_fit[(variant, size)] = max(scores, key=lambda c: scores[c])
+        tmp = Path(tmp)
+        for s in svgs:  # thin variants, written once before the workers read them
+            (tmp / s.name).write_text(thin_svg(s.read_text(encoding="utf-8")), encoding="utf-8")
+        jobs = [(s, f) for f in flattens for s in svgs]
+        fit_svgs = svgs[:: max(1, args.fit_stride)]
+        sweep = list(pool.map(sweep_df, [(s, f, tmp) for f in flattens for s in fit_svgs]))
+        df_fit = fit_df(sweep)
         t1 = time.perf_counter()
-        results = list(pool.map(measure, [(s, tmp, df_fit) for s in svgs]))
+        results = list(pool.map(measure, [(s, f, tmp, df_fit, args.flip_all) for s, f in jobs]))
         t2 = time.perf_counter()
         by_stem = {s.stem: s for s in svgs}
         chosen = [by_stem[s] for s in args.picture if s in by_stem] or svgs[:3]
-        comparison_picture(chosen, Path(tmp), df_fit, args.out / "comparison.png")
+        pictures = []
+        for f in flattens:
+            if ("thin" in [v for v, _ in CONFIGS[f]]) and (f, "thin", 128) in df_fit:
+                name = "comparison.png" if f == "default" else f"comparison_{f}.png"
+                comparison_picture(chosen, tmp, df_fit, f, args.out / name)
+                pictures.append((f, name))
     t3 = time.perf_counter()
 
-    report, _ = summarise(results, sweep, df_fit)
-    errors = [f"{r['file']}: {r['error']}" for r in sweep + results if r["error"]]
+    report = summarise(results, sweep, df_fit, flattens)
+    errors = [f"{r['flatten']} {r['file']}: {r['error']}" for r in sweep + results if r["error"]]
     warnings = [f"{r['file']}: {w}" for r in results for w in r.get("warnings", [])]
-    filled = {r["file"]: r["filled"] for r in results if r.get("filled")}
+    filled = {r["file"]: r["filled"] for r in results if r.get("filled") and r["flatten"] == flattens[0]}
     notes = [
-        f"{len(svgs)} SVGs from `{args.data}`, {args.jobs} worker processes; "
-        f"wall time {t3 - t0:.1f} s (DF sweep {t1 - t0:.1f} s, measures {t2 - t1:.1f} s, picture {t3 - t2:.1f} s).",
-        "DF fitted cutoffs: " + ", ".join(f"{v} {s}: {df_fit[(v, s)]:.3f}" for v, s in CONFIGS) + ".",
-        f"Files with filled shapes (kept thick in the thin variant): {len(filled)} "
-        + (f"({', '.join(f'{k} {v}' for k, v in sorted(filled.items()))})" if filled else "") + ".",
+        f"{len(svgs)} SVGs from `{args.data}`; flatten stages: {', '.join(flattens)}; {args.jobs} worker processes; "
+        f"wall time {t3 - t0:.1f} s (DF sweep {t1 - t0:.1f} s, measures {t2 - t1:.1f} s, pictures {t3 - t2:.1f} s).",
+        "Thin variant: every stroke width x 0.25 (`thin_svg`). Inputs rasterised at 512 and composited over white; "
+        "renders at 512 over white.",
+        f"DF fitted cutoffs (best mean PSNR of the sweep over {len(fit_svgs)} SVGs, every {max(1, args.fit_stride)}"
+        "-th; DF's stand-in for 0.5): "
+        + ", ".join(f"{f} {v} {s}: {c:.3f}" for (f, v, s), c in df_fit.items()) + ".",
+        f"Files with filled black shapes (not thinned in the thin variant): {len(filled)}"
+        + (f" ({', '.join(f'{k[:-4]}: {v}' for k, v in sorted(filled.items()))})" if filled else "") + ".",
         f"Errors: {len(errors)}" + ("".join(f"\n- {e}" for e in errors) if errors else "") + ".",
         f"Encoder warnings: {len(warnings)}" + ("".join(f"\n- {w}" for w in warnings[:20]) if warnings else "") + ".",
     ]
-    text = ("# Line-art benchmark: thick vs thin strokes\n\n"
-            "`" + " ".join(["benchmarks/lines.py"] + (argv if argv is not None else sys.argv[1:])) + "`\n\n"
-            + "\n\n".join(notes) + "\n\n" + report + "\n\n![comparison](comparison.png)\n")
+    text = ("# Line-art benchmark: thick vs thin strokes, DF / SDF / RelSDF\n\n"
+            "`python " + " ".join(["benchmarks/lines.py"] + list(argv)) + "`\n\n"
+            + "\n\n".join(notes) + "\n\n" + report + "\n\n"
+            + "\n\n".join(f"![thin variant, flatten={f}]({name})" for f, name in pictures) + "\n")
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "results.md").write_text(text, encoding="utf-8")
     print(text)

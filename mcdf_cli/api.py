@@ -153,7 +153,8 @@ def encode(
         )
 
     region_stage = registry.get("regions", regions)
-    fields, indices = region_stage(region_map, result.ids, lut_index, spread=spread * px_per_texel, size=(out_w, out_h))
+    fields, indices = region_stage(layer, region_map, result.ids, lut_index, spread=spread * px_per_texel,
+                                   size=(out_w, out_h))
     if fields.shape != (N_REGION_IDS, out_h, out_w) or indices.shape != fields.shape:
         raise StageError(f"regions stage {regions!r} returned channels of shape {fields.shape}, not {(4, out_h, out_w)}")
 

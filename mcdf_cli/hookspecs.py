@@ -31,7 +31,7 @@ its call signature; the built-in implementation of each kind is a worked example
     ``colour(regions, region_colours, *, reach) -> Colouring``: region IDs 1-4 such that
     no two regions closer than ``reach`` input pixels share an ID (``mcdf.stages.Colouring``).
 ``regions``
-    ``build(regions, region_ids, region_lut_index, *, spread, size) -> (fields, indices)``:
+    ``build(layer, regions, region_ids, region_lut_index, *, spread, size) -> (fields, indices)``:
     the RegSDF channels at field resolution, ``fields`` float32 (4, h, w) in [0, 1] and
     ``indices`` uint8 (4, h, w).
 ``renderer``

@@ -36,10 +36,22 @@ class FlatImage:
         Palette index of every pixel; every pixel has one.
     palette : (P, 4) ndarray of uint8
         sRGB colours with straight alpha; alpha 0 marks transparent background.
+    source : (H, W, 4) ndarray of uint8, optional
+        The antialiased input, from which later stages place edges with sub-pixel
+        accuracy (:func:`mcdf.distance.subpixel_signed_distance`).
     """
 
     labels: np.ndarray
     palette: np.ndarray
+    source: np.ndarray | None = None
+
+    def signed_distance(self, mask: np.ndarray) -> np.ndarray:
+        """Signed distance to the edge of ``mask`` (a union of labels), sub-pixel where possible."""
+        from mcdf.distance import premultiplied, signed_distance, subpixel_signed_distance
+
+        if self.source is None:
+            return signed_distance(mask)
+        return subpixel_signed_distance(mask, premultiplied(self.source), premultiplied(self.palette)[self.labels])
 
 
 @dataclass
@@ -52,9 +64,11 @@ class Outline:
         Outline (dark stroke) pixels.
     skeleton : (H, W) ndarray of bool
         Zhang-Suen skeleton of ``mask``.
+    signed_distance : (H, W) ndarray of float32
+        Signed distance to the outline's edge, positive inside, sub-pixel accurate.
     half_width : (H, W) ndarray of float32
-        Distance from each pixel to the nearest non-outline pixel boundary; at skeleton
-        pixels this is the line's half thickness (w in eq. 1-2).
+        Half thickness of the line at the skeleton pixel nearest to each pixel (w in
+        eq. 1-2), at least half a pixel.
     colour : tuple of 4 ints
         Outline colour, sRGB with straight alpha.
     regions : FlatImage
@@ -64,6 +78,7 @@ class Outline:
 
     mask: np.ndarray
     skeleton: np.ndarray
+    signed_distance: np.ndarray
     half_width: np.ndarray
     colour: tuple[int, int, int, int]
     regions: FlatImage

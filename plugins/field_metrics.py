@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from mcdf import hookimpl
-from mcdf.distance import distance_to, nearest_source, signed_distance
+from mcdf.distance import distance_to
 from mcdf.stages import Outline
 
 
@@ -19,7 +19,7 @@ def sdf_field(outline: Outline, *, spread: float, **_) -> np.ndarray:
     ``n = 0.5 + d / (2 * spread)`` with ``d`` the signed distance to the outline's edge
     (positive inside), clamped: 0.5 on the edge, 1 at ``spread`` pixels inside.
     """
-    d = signed_distance(outline.mask)
+    d = outline.signed_distance
     return np.clip(0.5 + d / (2.0 * spread), 0.0, 1.0).astype(np.float32)
 
 
@@ -37,7 +37,10 @@ def relsdf_field(outline: Outline, *, base: float = 2.0, rate: float = 10.0, **_
     """Relative signed distance field (RelSDF, eq. 1-2).
 
     ``n = 0.5 - log_b(f / w) / r``, clamped to [0, 1], where ``f`` is the distance to the
-    nearest skeleton pixel and ``w`` the line's half thickness there. With b=2, r=10:
+    line centre and ``w`` the line's half thickness at the nearest skeleton pixel. ``f``
+    is taken as ``w - d`` with ``d`` the signed distance to the line's edge, which equals
+    the distance to the centre for straight lines and round caps and puts the 0.5 level
+    exactly on the (sub-pixel) edge. With b=2, r=10:
     n=1 within w/32 of a line centre, 0.5 at the line's edge (f = w), 0 from 32 w away.
     Because n depends on f/w only, any cutoff scales every line by the same factor, so
     relative thickness is kept.
@@ -54,11 +57,12 @@ def relsdf_field(outline: Outline, *, base: float = 2.0, rate: float = 10.0, **_
     >>> [round(float(v), 3) for v in field[4, 7:15]]
     [1.0, 0.632, 0.5, 0.423, 0.368, 0.326, 0.291, 0.262]
     """
-    skeleton = outline.skeleton
-    if not skeleton.any():
-        return np.zeros(skeleton.shape, np.float32)
-    f = distance_to(skeleton)
-    w = outline.half_width.ravel()[nearest_source(skeleton)]
+    if not outline.skeleton.any():
+        return np.zeros(outline.mask.shape, np.float32)
+    w = outline.half_width
+    # f = w - d: the distance to the line centre, from the sub-pixel edge distance d
+    # (exact for straight lines and round caps, and free of the skeleton's pixel jitter).
+    f = np.maximum(w - outline.signed_distance, 0.0)
     with np.errstate(divide="ignore"):
         n = 0.5 - np.log(f / w) / (np.log(base) * rate)
     return np.clip(n, 0.0, 1.0).astype(np.float32)

@@ -89,7 +89,7 @@ def flatten_colours(
     for i, k in enumerate(colours[representatives]):
         if k >= 0:
             palette[i] = ((k >> 16) & 255, (k >> 8) & 255, k & 255, 255)
-    return FlatImage(labels=labels, palette=palette)
+    return FlatImage(labels=labels, palette=palette, source=rgba)
 
 
 def _merge_colours(colours, counts, threshold, min_area, max_colours):

@@ -12,7 +12,7 @@ import cv2
 import numpy as np
 
 from mcdf import hookimpl
-from mcdf.distance import distance_to, nearest_source
+from mcdf.distance import nearest_source
 from mcdf.stages import FlatImage, Outline
 
 
@@ -22,7 +22,7 @@ def luminance(rgb: np.ndarray) -> np.ndarray:
     return linear @ np.array([0.2126, 0.7152, 0.0722])
 
 
-def zhang_suen_skeleton(mask: np.ndarray, inside: np.ndarray | None = None) -> np.ndarray:
+def zhang_suen_skeleton(mask: np.ndarray) -> np.ndarray:
     """Zhang-Suen skeleton (OpenCV contrib), completed with the medial axis where thinning loses lines.
 
     Zhang-Suen thinning erases some shapes entirely (short or two-pixel-thick diagonal
@@ -36,8 +36,6 @@ def zhang_suen_skeleton(mask: np.ndarray, inside: np.ndarray | None = None) -> n
     Parameters
     ----------
     mask : (H, W) ndarray of bool
-    inside : (H, W) ndarray of float32, optional
-        ``distance_to(~mask)``, if already computed.
 
     Returns
     -------
@@ -45,8 +43,6 @@ def zhang_suen_skeleton(mask: np.ndarray, inside: np.ndarray | None = None) -> n
     """
     if not mask.any():
         return np.zeros_like(mask)
-    if inside is None:
-        inside = distance_to(~mask)
     thin = cv2.ximgproc.thinning(mask.view(np.uint8) * 255, thinningType=cv2.ximgproc.THINNING_ZHANGSUEN) > 0
     if mask.all():
         return thin
@@ -79,35 +75,37 @@ def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02) -> Outline:
     Returns
     -------
     Outline
-        ``half_width`` holds, at every pixel, the distance from the pixel centre to the
-        outline's edge (the EDT of the mask less half a pixel); at skeleton pixels this
-        is the half thickness *w* of eq. 1-2, never below half a pixel.
 
     Notes
     -----
-    The outline colour is the palette colour covering most outline pixels.
+    The half thickness *w* at a skeleton pixel is the largest signed distance to the
+    edge in its 3x3 neighbourhood: the skeleton of a line of even width lies half a
+    pixel off its true centre, where the distance to the edge peaks. The outline colour
+    is the palette colour covering most outline pixels.
     """
     palette = flat.palette
     is_outline_colour = (palette[:, 3] > 0) & (luminance(palette[:, :3]) <= max_luminance)
     mask = is_outline_colour[flat.labels]
-    inside = distance_to(~mask)
-    skeleton = zhang_suen_skeleton(mask, inside)
-    half_width = np.maximum(inside - 0.5, 0.5).astype(np.float32)
+    skeleton = zhang_suen_skeleton(mask)
+    sd = flat.signed_distance(mask)
+    half_width = np.full(mask.shape, 0.5, np.float32)
+    if skeleton.any():
+        ridge = np.maximum(cv2.dilate(sd, np.ones((3, 3), np.uint8)), 0.5)
+        half_width = ridge.ravel()[nearest_source(skeleton)].reshape(mask.shape)
 
     colour = (0, 0, 0, 255)
+    regions = flat
     if mask.any():
         counts = np.bincount(flat.labels[mask], minlength=len(palette))
         colour = tuple(int(c) for c in palette[int(np.argmax(counts))])
-
-    regions = flat
-    rest = ~mask
-    if mask.any():
+        rest = ~mask
         if rest.any():
             labels = flat.labels.ravel()[nearest_source(rest)].reshape(flat.labels.shape)
-            regions = FlatImage(labels=labels, palette=palette)
+            regions = FlatImage(labels=labels, palette=palette, source=flat.source)
         else:  # outline only: the colour layer is transparent background
             regions = FlatImage(labels=np.zeros_like(flat.labels), palette=np.zeros((1, 4), np.uint8))
-    return Outline(mask=mask, skeleton=skeleton, half_width=half_width, colour=colour, regions=regions)
+    return Outline(mask=mask, skeleton=skeleton, signed_distance=sd, half_width=half_width, colour=colour,
+                   regions=regions)
 
 
 @hookimpl

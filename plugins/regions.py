@@ -13,7 +13,8 @@ import cv2
 import numpy as np
 
 from mcdf import hookimpl
-from mcdf.distance import nearest_source, signed_distance
+from mcdf.distance import nearest_source, premultiplied, signed_distance, subpixel_signed_distance
+from mcdf.stages import FlatImage
 
 N_IDS = 4
 
@@ -24,6 +25,7 @@ def texel_centres(source: int, target: int) -> np.ndarray:
 
 
 def region_channels(
+    layer: FlatImage,
     regions: np.ndarray,
     region_ids: np.ndarray,
     region_lut_index: np.ndarray,
@@ -35,6 +37,9 @@ def region_channels(
 
     Parameters
     ----------
+    layer : FlatImage
+        The colour layer the regions were cut from (with its antialiased source, edges
+        are placed with sub-pixel accuracy).
     regions : (H, W) ndarray of int
         Region label of every pixel, 0..R-1.
     region_ids : (R,) ndarray of uint8
@@ -57,13 +62,20 @@ def region_channels(
     rows, cols = texel_centres(h, height), texel_centres(w, width)
     fields = np.zeros((N_IDS, height, width), np.float32)
     indices = np.zeros((N_IDS, height, width), np.uint8)
+    if layer.source is not None:
+        observed, label_colour = premultiplied(layer.source), premultiplied(layer.palette)[layer.labels]
     for k in range(N_IDS):
         mask = id_map == k + 1
         if not mask.any():
             continue  # unused ID: field 0 everywhere, index 0
-        n = np.clip(0.5 + signed_distance(mask) / (2.0 * spread), 0.0, 1.0)
+        nearest = nearest_source(mask)
+        if layer.source is not None:
+            sd = subpixel_signed_distance(mask, observed, label_colour, nearest_in=nearest)
+        else:
+            sd = signed_distance(mask)
+        n = np.clip(0.5 + sd / (2.0 * spread), 0.0, 1.0)
         fields[k] = cv2.resize(n, (width, height), interpolation=cv2.INTER_AREA)
-        nearest = nearest_source(mask).reshape(h, w)[np.ix_(rows, cols)]
+        nearest = nearest.reshape(h, w)[np.ix_(rows, cols)]
         indices[k] = region_lut_index[regions.ravel()[nearest]]
     return fields, indices
 

@@ -1,0 +1,398 @@
+"""Build the ``.mcdf`` v1 conformance vectors (``spec/mcdf-v1.md#conformance-vectors``).
+
+Usage::
+
+    python spec/vectors/make_vectors.py [OUTPUT_DIR]
+
+``OUTPUT_DIR`` defaults to the folder holding this script. For every valid vector
+``NAME`` it writes ``NAME.mcdf``, its expected render ``NAME.png`` (made by the CPU
+reference renderer) and ``NAME.json`` (the render settings and the facts a reader must
+find in the file). For every file a reader must reject it writes ``invalid-NAME.mcdf``
+and ``invalid-NAME.txt`` (one line: why it must be rejected).
+
+The sprites are drawn with numpy (hard-edged, no antialiasing) and encoded with
+``mcdf.encode``; the ``iNFO`` chunk is replaced by a fixed one, so the files do not
+change with the package version. Running the script twice gives byte-identical
+``.mcdf`` files. Files that a careful reader must handle but the writer never produces
+(chunk order, unknown chunks, a higher minor version) are built by rewriting chunks.
+"""
+
+from __future__ import annotations
+
+import json
+import struct
+import sys
+import zlib
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+import mcdf
+from mcdf.formats.mcdf_container import decode_bytes, encode_bytes
+
+SIGNATURE = b"\x8dMCDF\r\n\x1a\n"
+SEMANTICS = {1: "outline", 2: "region-field", 3: "region-index"}
+SAMPLE_TYPES = {1: "u8", 2: "u16"}
+ENCODINGS = {0: "raw", 1: "zlib"}
+FILTERS = {0: "none", 1: "sub"}
+
+WHITE = (255, 255, 255, 255)
+BLACK = (0, 0, 0, 255)
+CLEAR = (0, 0, 0, 0)
+
+
+# --------------------------------------------------------------------------- chunks
+# Written from the spec, not taken from the module, so the vectors cross-check it.
+
+
+def chunk(chunk_type: bytes, data: bytes) -> bytes:
+    """``u32 length | type | data | u32 CRC-32(type + data)``, little-endian (spec #file-structure)."""
+    return struct.pack("<I", len(data)) + chunk_type + data + struct.pack("<I", zlib.crc32(chunk_type + data))
+
+
+def split_chunks(data: bytes) -> list[tuple[bytes, bytes]]:
+    """The (type, data) chunks of a well-formed file."""
+    assert data[:9] == SIGNATURE
+    pos, out = 9, []
+    while pos < len(data):
+        (length,) = struct.unpack_from("<I", data, pos)
+        out.append((data[pos + 4 : pos + 8], data[pos + 8 : pos + 8 + length]))
+        pos += 12 + length
+    return out
+
+
+def join_chunks(chunks: list[tuple[bytes, bytes]]) -> bytes:
+    return SIGNATURE + b"".join(chunk(t, d) for t, d in chunks)
+
+
+def describe_chunks(data: bytes) -> tuple[list[str], list[dict]]:
+    """Chunk types in file order, and each CHAN chunk's header fields."""
+    types, channels = [], []
+    for chunk_type, body in split_chunks(data):
+        types.append(chunk_type.decode("ascii"))
+        if chunk_type == b"CHAN":
+            semantic, slot, sample_type, encoding, filt = body[:5]
+            channels.append(
+                {
+                    "semantic": SEMANTICS[semantic],
+                    "slot": slot,
+                    "sample_type": SAMPLE_TYPES[sample_type],
+                    "encoding": ENCODINGS[encoding],
+                    "filter": FILTERS[filt],
+                }
+            )
+    return types, channels
+
+
+# --------------------------------------------------------------------------- sprites
+
+
+def canvas(size: int, colour) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """An RGBA canvas filled with ``colour`` and the x, y coordinates of its pixel centres."""
+    rgba = np.empty((size, size, 4), np.uint8)
+    rgba[...] = colour
+    y, x = np.mgrid[0:size, 0:size] + 0.5
+    return rgba, x, y
+
+
+def two_colour_disc() -> np.ndarray:
+    """A disc, left half red, right half yellow, with a black ring, on white."""
+    rgba, x, y = canvas(192, WHITE)
+    r = np.hypot(x - 96, y - 96)
+    rgba[(r < 70) & (x < 96)] = (220, 40, 40, 255)
+    rgba[(r < 70) & (x >= 96)] = (250, 200, 30, 255)
+    rgba[(r >= 62) & (r < 70)] = BLACK
+    return rgba
+
+
+def pinwheel() -> np.ndarray:
+    """Four blades meeting at the centre, filling the square: needs all four region IDs."""
+    rgba, x, y = canvas(192, WHITE)
+    angle = (np.degrees(np.arctan2(y - 96, x - 96)) + 30.0 + 20.0 * np.hypot(x - 96, y - 96) / 96) % 360.0
+    colours = [(230, 60, 60, 255), (60, 170, 75, 255), (60, 100, 230, 255), (240, 200, 40, 255)]
+    for k, colour in enumerate(colours):
+        rgba[(angle >= 90 * k) & (angle < 90 * (k + 1))] = colour
+    return rgba
+
+
+def transparent_sprite() -> np.ndarray:
+    """A green ellipse with a black outline and a white eye, on a transparent background."""
+    rgba, x, y = canvas(192, CLEAR)
+    e = np.hypot((x - 96) / 80, (y - 100) / 56)
+    rgba[e < 1.0] = BLACK
+    rgba[e < 0.88] = (90, 190, 80, 255)
+    eye = np.hypot(x - 120, y - 86)
+    rgba[eye < 14] = BLACK
+    rgba[eye < 10] = WHITE
+    return rgba
+
+
+def rounded_square() -> np.ndarray:
+    """A blue rounded square with a thick black outline and a thin black bar, on white."""
+    rgba, x, y = canvas(192, WHITE)
+    dx = np.maximum(np.abs(x - 96) - 50, 0)
+    dy = np.maximum(np.abs(y - 96) - 50, 0)
+    d = np.hypot(dx, dy)
+    rgba[d < 24] = BLACK
+    rgba[d < 14] = (40, 90, 220, 255)
+    rgba[(np.abs(y - 96) < 3) & (np.abs(x - 96) < 40)] = BLACK
+    return rgba
+
+
+def line_drawing() -> np.ndarray:
+    """Black strokes of three thicknesses on white: a ring, a bar and a diagonal."""
+    rgba, x, y = canvas(144, WHITE)
+    r = np.hypot(x - 72, y - 72)
+    rgba[np.abs(r - 50) < 5] = BLACK
+    rgba[(np.abs(y - 72) < 2) & (np.abs(x - 72) < 40)] = BLACK
+    rgba[(np.abs((x - 72) - (y - 72)) < 3) & (r < 36) & (y < 64)] = BLACK
+    return rgba
+
+
+def tiny_sprite() -> np.ndarray:
+    """A small red square with a black border on white: the base of the invalid files."""
+    rgba, x, y = canvas(32, WHITE)
+    rgba[(np.abs(x - 16) < 10) & (np.abs(y - 16) < 10)] = BLACK
+    rgba[(np.abs(x - 16) < 7) & (np.abs(y - 16) < 7)] = (220, 40, 40, 255)
+    return rgba
+
+
+# --------------------------------------------------------------------------- vectors
+
+
+def encoded(name: str, rgba: np.ndarray, *, compress: bool = True, **options) -> bytes:
+    image = mcdf.encode(rgba, **options)
+    image.info = {"generator": "spec/vectors/make_vectors.py", "vector": name}
+    return encode_bytes(image, compress=compress)
+
+
+def tolerant_reader_file(base: bytes) -> bytes:
+    """The transparent sprite, rewritten into a layout the reference writer never produces but a reader must accept.
+
+    HEAD says version 1.3; iNFO comes first and CLUT before PARM; an unknown public
+    ancillary chunk (``tEST``) and a private ancillary chunk (``prIV``) are present;
+    the CHAN chunks are in reverse order; region index 1 uses the sub filter and the raw
+    encoding; reserved bytes stay zero.
+    """
+    chunks = dict.fromkeys([b"HEAD", b"PARM", b"CLUT", b"iNFO", b"DONE"])
+    chans = []
+    for chunk_type, body in split_chunks(base):
+        if chunk_type == b"CHAN":
+            chans.append(body)
+        else:
+            chunks[chunk_type] = body
+    head = bytearray(chunks[b"HEAD"])
+    head[1] = 3  # minor version
+    width, height = struct.unpack_from("<II", head, 4)
+    for i, body in enumerate(chans):
+        if body[0] == 3 and body[1] == 1:  # region index 1: sub filter, raw
+            samples = np.frombuffer(zlib.decompress(body[8:]), np.uint8).reshape(height, width)
+            filtered = samples.copy()
+            filtered[:, 1:] = samples[:, 1:] - samples[:, :-1]  # modulo 256
+            chans[i] = bytes([3, 1, 1, 0, 1, 0, 0, 0]) + filtered.tobytes()
+    info = json.dumps({"generator": "spec/vectors/make_vectors.py", "vector": "tolerant-reader"}).encode()
+    layout = [(b"HEAD", bytes(head)), (b"iNFO", info), (b"CLUT", chunks[b"CLUT"]),
+              (b"tEST", b"unknown public ancillary chunk: skip me"), (b"PARM", chunks[b"PARM"])]
+    layout += [(b"CHAN", body) for body in reversed(chans)]
+    layout += [(b"prIV", bytes(range(16))), (b"DONE", b"")]
+    return join_chunks(layout)
+
+
+VALID = [
+    # name, description, builder, render settings
+    (
+        "disc",
+        "Two-colour disc with a black RelSDF outline, 8-bit, zlib; rendered at 2x.",
+        lambda: encoded("disc", two_colour_disc(), size=64),
+        {"width": 128, "height": 128, "cutoff": None, "background": None},
+    ),
+    (
+        "pinwheel",
+        "Four curved blades meeting at the centre (all four region IDs), outline metric 'none'; "
+        "stretched to 2.5x across and 2x down.",
+        lambda: encoded("pinwheel", pinwheel(), size=64, outline_metric="none"),
+        {"width": 160, "height": 128, "cutoff": None, "background": None},
+    ),
+    (
+        "transparent",
+        "Sprite on a transparent background (LUT entry with alpha 0) with outline; kept transparent; 4x.",
+        lambda: encoded("transparent", transparent_sprite(), size=48),
+        {"width": 192, "height": 192, "cutoff": None, "background": None},
+    ),
+    (
+        "sdf-u16",
+        "SDF outline metric and 16-bit samples; rendered at 2x with a thinner cutoff.",
+        lambda: encoded("sdf-u16", rounded_square(), size=64, outline_metric="sdf", sample_bits=16),
+        {"width": 128, "height": 128, "cutoff": 0.55, "background": None},
+    ),
+    (
+        "df-raw",
+        "DF outline metric, uncompressed (raw) channels; composited over white at 2x, cutoff 0.75.",
+        lambda: encoded("df-raw", line_drawing(), size=48, outline_metric="df", compress=False),
+        {"width": 96, "height": 96, "cutoff": 0.75, "background": [255, 255, 255, 255]},
+    ),
+    (
+        "tolerant-reader",
+        "The transparent sprite with version 1.3, iNFO first, CLUT before PARM, unknown public "
+        "and private ancillary chunks, CHAN chunks reversed, a sub-filtered raw index channel; "
+        "composited over a translucent blue at 2x, cutoff 0.6.",
+        lambda: tolerant_reader_file(encoded("transparent", transparent_sprite(), size=48)),
+        {"width": 96, "height": 96, "cutoff": 0.6, "background": [40, 60, 200, 128]},
+    ),
+]
+
+
+def _head_with(chunks, **fields):
+    """Rewrite HEAD fields: major, minor, width, height."""
+    out = []
+    for chunk_type, body in chunks:
+        if chunk_type == b"HEAD":
+            major, minor, flags, w, h, sw, sh = struct.unpack("<BBHIIII", body)
+            major = fields.get("major", major)
+            w, h = fields.get("width", w), fields.get("height", h)
+            body = struct.pack("<BBHIIII", major, minor, flags, w, h, sw, sh)
+        out.append((chunk_type, body))
+    return out
+
+
+def _replace_chan(chunks, semantic, slot, body):
+    return [(t, body if t == b"CHAN" and d[0] == semantic and d[1] == slot else d) for t, d in chunks]
+
+
+def invalid_files(base: bytes) -> list[tuple[str, str, bytes]]:
+    """(name, reason, bytes): each has exactly one defect a reader MUST reject."""
+    chunks = split_chunks(base)
+    types = [t for t, _ in chunks]
+    _, _, _, w, h, _, _ = struct.unpack("<BBHIIII", chunks[0][1])
+    out = []
+
+    out.append(("bad-signature", "the signature's first byte is 0x89 (PNG's), not 0x8D", b"\x89" + base[1:]))
+
+    last_chan = max(i for i, t in enumerate(types) if t == b"CHAN")
+    cut = len(join_chunks(chunks[:last_chan])) + 12 + len(chunks[last_chan][1]) // 2
+    out.append(("truncated", "the file ends in the middle of the last CHAN chunk", base[:cut]))
+
+    data = bytearray(base)
+    parm_at = len(join_chunks(chunks[:1]))
+    data[parm_at + 8 + 8] ^= 0x01  # a bit of relsdf_rate; the CRC no longer matches
+    out.append(("bad-crc", "one bit of the PARM chunk's data is flipped, so its CRC-32 does not match", bytes(data)))
+
+    out.append(
+        (
+            "unknown-critical",
+            "holds an unknown critical chunk XTRA (upper-case first letter)",
+            join_chunks(chunks[:-1] + [(b"XTRA", b"must not be skipped")] + chunks[-1:]),
+        )
+    )
+    out.append(("zero-size", "HEAD gives a field width of 0", join_chunks(_head_with(chunks, width=0))))
+    out.append(
+        (
+            "huge-size",
+            "HEAD claims a 16384x16384 field: over MAX_PIXELS (and the channels do not match it)",
+            join_chunks(_head_with(chunks, width=16384, height=16384)),
+        )
+    )
+    out.append(("version-2", "HEAD gives major version 2", join_chunks(_head_with(chunks, major=2))))
+
+    index = np.full((h, w), 200, np.uint8)  # the LUT holds far fewer colours
+    body = bytes([3, 2, 1, 0, 0, 0, 0, 0]) + index.tobytes()
+    out.append(
+        ("index-past-lut", "region index channel 2 holds 200, past the end of the CLUT", join_chunks(_replace_chan(chunks, 3, 2, body)))
+    )
+    out.append(
+        (
+            "missing-channel",
+            "the region index channel of slot 4 is missing",
+            join_chunks([(t, d) for t, d in chunks if not (t == b"CHAN" and d[0] == 3 and d[1] == 4)]),
+        )
+    )
+    bomb = bytes([2, 3, 1, 1, 0, 0, 0, 0]) + zlib.compress(bytes(1 << 20), 9)
+    out.append(
+        (
+            "zlib-bomb",
+            f"region field channel 3's zlib stream inflates to 1 MiB, not the {w * h} bytes a {w}x{h} field needs",
+            join_chunks(_replace_chan(chunks, 2, 3, bomb)),
+        )
+    )
+    none_parm = [(t, bytes([0]) + d[1:] if t == b"PARM" else d) for t, d in chunks]
+    out.append(("outline-with-none", "PARM says outline metric 'none' but an outline channel is present", join_chunks(none_parm)))
+    out.append(("trailing-data", "16 bytes follow the DONE chunk", base + bytes(16)))
+    return out
+
+
+def lut_hex(lut: np.ndarray) -> list[str]:
+    return ["#" + "".join(f"{c:02x}" for c in entry) for entry in lut.tolist()]
+
+
+def facts(data: bytes) -> dict:
+    """What a reader must find in the file (``mcdf inspect``-like)."""
+    image = decode_bytes(data)
+    major, minor = data[9 + 8], data[9 + 9]
+    types, channels = describe_chunks(data)
+    p = image.params
+    return {
+        "version": f"{major}.{minor}",
+        "width": image.width,
+        "height": image.height,
+        "source_size": list(image.source_size),
+        "parameters": {
+            "outline_metric": p.outline_metric,
+            "relsdf_base": p.relsdf_base,
+            "relsdf_rate": p.relsdf_rate,
+            "outline_spread": p.outline_spread,
+            "region_spread": p.region_spread,
+            "cutoff": p.cutoff,
+            "outline_colour": list(p.outline_colour),
+        },
+        "lut": lut_hex(image.lut),
+        "chunks": types,
+        "channels": channels,
+        "info": image.info,
+    }
+
+
+def main(out_dir: Path) -> list[Path]:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = []
+
+    def write(name: str, content: bytes) -> None:
+        path = out_dir / name
+        path.write_bytes(content)
+        written.append(path)
+
+    for name, description, build, settings in VALID:
+        data = build()
+        write(f"{name}.mcdf", data)
+        image = decode_bytes(data, name=f"{name}.mcdf")
+        bg = settings["background"]
+        pixels = mcdf.render(
+            image,
+            width=settings["width"],
+            height=settings["height"],
+            cutoff=settings["cutoff"],
+            background=None if bg is None else tuple(bg),
+        )
+        Image.fromarray(pixels, "RGBA").save(out_dir / f"{name}.png")
+        written.append(out_dir / f"{name}.png")
+        record = {
+            "description": description,
+            "file": f"{name}.mcdf",
+            "facts": facts(data),
+            "render": {"png": f"{name}.png", **settings},
+        }
+        write(f"{name}.json", (json.dumps(record, indent=2) + "\n").encode())
+
+    base = encoded("tiny", tiny_sprite(), size=8)
+    decode_bytes(base)  # the base itself is valid
+    for name, reason, data in invalid_files(base):
+        write(f"invalid-{name}.mcdf", data)
+        write(f"invalid-{name}.txt", (reason + "\n").encode())
+    return written
+
+
+if __name__ == "__main__":
+    target = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).resolve().parent
+    paths = main(target)
+    total = sum(p.stat().st_size for p in paths)
+    print(f"wrote {len(paths)} files, {total} bytes, to {target}")

@@ -1,0 +1,187 @@
+"""The conformance vectors in ``spec/vectors/`` (spec ``#conformance-vectors``).
+
+Every valid vector must read, hold the facts its JSON lists, and render with the CPU
+reference renderer to its PNG; every ``invalid-*`` file must be rejected with an error
+naming the file; and the generator must be deterministic.
+"""
+
+from __future__ import annotations
+
+import json
+import struct
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import mcdf
+from mcdf.formats.mcdf_container import SIGNATURE
+
+VECTORS = Path(__file__).resolve().parents[2] / "spec" / "vectors"
+VALID = sorted(p for p in VECTORS.glob("*.mcdf") if not p.name.startswith("invalid-"))
+INVALID = sorted(VECTORS.glob("invalid-*.mcdf"))
+
+#: What the reference reader's message must say for each invalid vector.
+REJECTION = {
+    "invalid-bad-crc.mcdf": "CRC mismatch in PARM",
+    "invalid-bad-signature.mcdf": "bad signature",
+    "invalid-huge-size.mcdf": "exceeds the limit",
+    "invalid-index-past-lut.mcdf": "index channel refers to colour 200",
+    "invalid-missing-channel.mcdf": "missing channels",
+    "invalid-outline-with-none.mcdf": "outline channel present",
+    "invalid-trailing-data.mcdf": "trailing data after DONE",
+    "invalid-truncated.mcdf": "truncated CHAN chunk",
+    "invalid-unknown-critical.mcdf": "unknown critical chunk XTRA",
+    "invalid-version-2.mcdf": "unsupported format version 2",
+    "invalid-zero-size.mcdf": "impossible field size 0x",
+    "invalid-zlib-bomb.mcdf": "does not inflate to exactly",
+}
+
+SEMANTICS = {1: "outline", 2: "region-field", 3: "region-index"}
+SAMPLE_TYPES = {1: "u8", 2: "u16"}
+ENCODINGS = {0: "raw", 1: "zlib"}
+FILTERS = {0: "none", 1: "sub"}
+
+
+def walk_chunks(data: bytes) -> list[tuple[bytes, bytes]]:
+    """An independent, minimal chunk walker (the files here are known to be well formed)."""
+    assert data[: len(SIGNATURE)] == SIGNATURE
+    pos, chunks = len(SIGNATURE), []
+    while pos < len(data):
+        (length,) = struct.unpack_from("<I", data, pos)
+        chunks.append((data[pos + 4 : pos + 8], data[pos + 8 : pos + 8 + length]))
+        pos += 12 + length
+    assert pos == len(data)
+    return chunks
+
+
+def record(path: Path) -> dict:
+    return json.loads(path.with_suffix(".json").read_text())
+
+
+def test_the_vector_set_is_complete():
+    assert len(VALID) >= 4
+    assert {p.name for p in INVALID} == set(REJECTION)
+    for path in VALID:
+        assert path.with_suffix(".json").is_file(), path
+        assert path.with_suffix(".png").is_file(), path
+    for path in INVALID:
+        reason = path.with_suffix(".txt").read_text()
+        assert reason.endswith("\n") and reason.count("\n") == 1 and len(reason) > 10, path
+    total = sum(p.stat().st_size for p in VECTORS.iterdir() if p.is_file())
+    assert total < 300_000
+
+
+@pytest.mark.parametrize("path", VALID, ids=lambda p: p.stem)
+def test_vector_facts(path):
+    expected = record(path)["facts"]
+    image = mcdf.read_mcdf(path)
+    assert image.width == expected["width"]
+    assert image.height == expected["height"]
+    assert list(image.source_size) == expected["source_size"]
+    p = image.params
+    got_params = {
+        "outline_metric": p.outline_metric,
+        "relsdf_base": p.relsdf_base,
+        "relsdf_rate": p.relsdf_rate,
+        "outline_spread": p.outline_spread,
+        "region_spread": p.region_spread,
+        "cutoff": p.cutoff,
+        "outline_colour": list(p.outline_colour),
+    }
+    assert got_params == expected["parameters"]
+    assert ["#" + bytes(entry).hex() for entry in image.lut.tolist()] == expected["lut"]
+    assert image.info == expected["info"]
+
+    # The container layout, read independently of the module.
+    chunks = walk_chunks(path.read_bytes())
+    assert [t.decode() for t, _ in chunks] == expected["chunks"]
+    major, minor = struct.unpack_from("<BB", chunks[0][1])
+    assert f"{major}.{minor}" == expected["version"]
+    channels = [
+        {
+            "semantic": SEMANTICS[body[0]],
+            "slot": body[1],
+            "sample_type": SAMPLE_TYPES[body[2]],
+            "encoding": ENCODINGS[body[3]],
+            "filter": FILTERS[body[4]],
+        }
+        for t, body in chunks
+        if t == b"CHAN"
+    ]
+    assert channels == expected["channels"]
+
+    # ... and consistent with what the reader returned.
+    bits = {c["semantic"]: c["sample_type"] for c in channels}
+    assert (image.outline is not None) == ("outline" in bits) == (p.outline_metric != "none")
+    assert f"u{image.region_fields.dtype.itemsize * 8}" == bits["region-field"]
+    if image.outline is not None:
+        assert f"u{image.outline.dtype.itemsize * 8}" == bits["outline"]
+
+
+@pytest.mark.parametrize("path", VALID, ids=lambda p: p.stem)
+def test_vector_renders_to_its_png(path):
+    settings = record(path)["render"]
+    background = settings["background"]
+    pixels = mcdf.render(
+        mcdf.read_mcdf(path),
+        width=settings["width"],
+        height=settings["height"],
+        cutoff=settings["cutoff"],
+        background=None if background is None else tuple(background),
+        renderer="cpu",
+    )
+    with Image.open(VECTORS / settings["png"]) as png:
+        assert png.mode == "RGBA"
+        expected = np.asarray(png)
+    assert pixels.shape == expected.shape == (settings["height"], settings["width"], 4)
+    difference = np.abs(pixels.astype(np.int16) - expected.astype(np.int16))
+    assert int(difference.max()) <= 1, f"{path.name}: {int((difference > 1).any(axis=2).sum())} pixels differ by more than 1"
+
+
+def test_transparent_vectors_stay_transparent():
+    """Where the sprite's LUT colour has alpha 0 the render does too (spec #chunk-clut)."""
+    with Image.open(VECTORS / "transparent.png") as png:
+        alpha = np.asarray(png)[..., 3]
+    assert alpha[0, 0] == alpha[-1, -1] == 0
+    assert alpha.max() == 255
+
+
+@pytest.mark.parametrize("path", INVALID, ids=lambda p: p.stem)
+def test_invalid_vector_is_rejected(path):
+    with pytest.raises(mcdf.McdfFormatError) as info:
+        mcdf.read_mcdf(path)
+    message = str(info.value)
+    assert message.startswith(f"{path}: ")
+    assert REJECTION[path.name] in message
+
+
+def _generate(folder: Path) -> dict[str, bytes]:
+    result = subprocess.run(
+        [sys.executable, str(VECTORS / "make_vectors.py"), str(folder)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 0, result.stderr
+    return {p.name: p.read_bytes() for p in folder.iterdir()}
+
+
+def test_generator_is_deterministic(tmp_path):
+    """Running make_vectors.py twice gives byte-identical .mcdf files (and the same JSON and reasons).
+
+    The committed vectors are frozen conformance files: they are not compared with a fresh
+    run, since any change to the encoder stages changes the bytes (not the validity) of the
+    files it makes. After an intended change, re-running ``python spec/vectors/make_vectors.py``
+    refreshes them; note it in spec/CHANGES.md.
+    """
+    first = _generate(tmp_path / "first")
+    second = _generate(tmp_path / "second")
+    kept = sorted(p.name for p in VECTORS.iterdir() if p.suffix in (".mcdf", ".json", ".png", ".txt"))
+    assert sorted(first) == sorted(second) == kept
+    for name in sorted(first):
+        if name.endswith((".mcdf", ".json", ".txt")):
+            assert first[name] == second[name], name
