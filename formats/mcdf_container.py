@@ -265,6 +265,8 @@ def _parse_chan(r: _Reader, body: memoryview, w: int, h: int) -> tuple[int, int,
 def decode_bytes(data: bytes, *, name: str = "<bytes>", max_pixels: int = MAX_PIXELS) -> McdfImage:
     """Parse ``.mcdf`` bytes; raise :class:`McdfFormatError` for anything malformed."""
     r = _Reader(data, name, max_pixels)
+    if len(data) > MAX_FILE_BYTES:
+        raise r.fail(f"{len(data)} bytes exceed the file size limit of {MAX_FILE_BYTES}")
     if len(data) < len(SIGNATURE) or not accept(bytes(data[: len(SIGNATURE)])):
         raise r.fail("not an .mcdf file (bad signature)")
     r.pos = len(SIGNATURE)

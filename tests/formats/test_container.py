@@ -687,6 +687,17 @@ def test_read_mcdf_names_the_file(tmp_path, good):
     assert str(info.value).startswith(f"{path}: truncated")
 
 
+def test_file_size_limit(tmp_path, good, monkeypatch):
+    monkeypatch.setattr(mc, "MAX_FILE_BYTES", len(good) - 1)
+    rejects(good, "exceed the file size limit")
+    path = tmp_path / "big.mcdf"
+    path.write_bytes(good)
+    with pytest.raises(mcdf.McdfFormatError, match=re.escape(f"{path}: file of {len(good)} bytes exceeds the limit")):
+        mcdf.read_mcdf(path)
+    monkeypatch.setattr(mc, "MAX_FILE_BYTES", len(good))
+    decode_bytes(good)
+
+
 def test_read_mcdf_of_a_missing_file(tmp_path):
     path = tmp_path / "absent.mcdf"
     with pytest.raises(mcdf.McdfFormatError, match=re.escape(f"{path}: cannot read")):

@@ -8,6 +8,7 @@ naming the file; and the generator must be deterministic.
 from __future__ import annotations
 
 import json
+import re
 import struct
 import subprocess
 import sys
@@ -140,6 +141,26 @@ def test_vector_renders_to_its_png(path):
     assert pixels.shape == expected.shape == (settings["height"], settings["width"], 4)
     difference = np.abs(pixels.astype(np.int16) - expected.astype(np.int16))
     assert int(difference.max()) <= 1, f"{path.name}: {int((difference > 1).any(axis=2).sum())} pixels differ by more than 1"
+    # ... which is within the tolerance the spec sets for every conforming renderer.
+    d = conformance_difference(pixels, expected)
+    assert np.mean(d <= 1) >= 0.99 and d.max() <= 8
+
+
+def conformance_difference(rendered: np.ndarray, expected: np.ndarray) -> np.ndarray:
+    """Per pixel D of spec #conformance-renderer: alpha, and colour weighted by alpha, in 8-bit levels."""
+    r, e = rendered.astype(np.float64), expected.astype(np.float64)
+    alpha = np.abs(r[..., 3] - e[..., 3])
+    colour = np.abs(r[..., :3] * r[..., 3:] - e[..., :3] * e[..., 3:]).max(axis=2) / 255.0
+    return np.maximum(alpha, colour)
+
+
+def test_conformance_difference():
+    a = np.zeros((1, 3, 4), np.uint8)
+    b = a.copy()
+    b[0, 0] = (255, 0, 0, 0)  # colour of a transparent pixel: no difference
+    b[0, 1] = (0, 0, 0, 2)  # alpha off by 2
+    b[0, 2] = (0, 0, 0, 0)
+    np.testing.assert_allclose(conformance_difference(b, a), [[0, 2, 0]])
 
 
 def test_transparent_vectors_stay_transparent():
@@ -157,6 +178,20 @@ def test_invalid_vector_is_rejected(path):
     message = str(info.value)
     assert message.startswith(f"{path}: ")
     assert REJECTION[path.name] in message
+
+
+def test_spec_examples_match_the_vectors():
+    """The annotated bytes of the spec's Appendix B are the start of disc.mcdf, and the HEAD example its HEAD."""
+    spec = (VECTORS.parent / "mcdf-v1.md").read_text()
+    appendix = spec[spec.index('<a id="example"></a>') :]
+    listing = appendix[appendix.index("    8D 4D") : appendix.index("    ...")]
+    hex_bytes = [re.match(r"\s*((?:[0-9A-F]{2}\s{1,2})*[0-9A-F]{2})", line) for line in listing.splitlines()]
+    expected = bytes.fromhex(" ".join(m.group(1) for m in hex_bytes if m))
+    data = (VECTORS / "disc.mcdf").read_bytes()
+    assert data.startswith(expected) and len(expected) == 9 + 32 + 40 + 28
+    assert data.endswith(bytes.fromhex("00 00 00 00 44 4F 4E 45 1F 0D B8 26"))
+    head_example = re.search(r"Example: `(14 00 00 00 48 45 41 44[0-9A-F \n]+)` is the `HEAD` chunk", spec)
+    assert bytes.fromhex(head_example.group(1)) == data[9 : 9 + 32]
 
 
 def _generate(folder: Path) -> dict[str, bytes]:
