@@ -49,7 +49,7 @@ def encode(
     relsdf_rate: float = 10.0,
     spread: float = 4.0,
     reach: float = 2.0,
-    cutoff: float = 0.5,
+    cutoff: float | None = None,
     sample_bits: int = 8,
     min_region_area: int = 4,
     flatten: str = "default",
@@ -76,8 +76,11 @@ def encode(
         Texels over which DF/SDF and region fields ramp from 0.5 to 0 or 1.
     reach : float
         Texels within which two regions of different colours must get different IDs.
-    cutoff : float
-        Default outline cutoff stored in the file.
+    cutoff : float, optional
+        Default outline cutoff stored in the file. None calibrates it: the cutoff at
+        which the outline, rendered at input resolution, covers as many pixels as the
+        input's outline (RelSDF thickens lines slightly when area-downsampled; the paper
+        tuned this by hand between 0.45 and 0.55).
     sample_bits : {8, 16}
         Field sample precision.
     min_region_area : int
@@ -110,7 +113,7 @@ def encode(
         relsdf_rate=relsdf_rate,
         outline_spread=spread,
         region_spread=spread,
-        cutoff=cutoff,
+        cutoff=0.5 if cutoff is None else cutoff,
     )
     warnings: list[str] = []
 
@@ -130,7 +133,10 @@ def encode(
         field = metric(found, spread=spread * px_per_texel, base=relsdf_base, rate=relsdf_rate)
         _check_field(metric, field, (h, w))
         outline_samples = _quantise(cv2.resize(field, (out_w, out_h), interpolation=cv2.INTER_AREA), sample_bits)
-        params = RenderParameters(**{**params.__dict__, "outline_colour": found.colour})
+        changes = {"outline_colour": found.colour}
+        if cutoff is None:
+            changes["cutoff"] = calibrated_cutoff(outline_samples, found.mask)
+        params = RenderParameters(**{**params.__dict__, **changes})
         layer = found.regions
 
     region_map, region_colour = connected_regions(layer.labels, min_area=min_region_area)
@@ -176,6 +182,18 @@ def encode(
     )
     image.validate()
     return image
+
+
+def calibrated_cutoff(samples: np.ndarray, mask: np.ndarray, *, limits=(0.4, 0.6)) -> float:
+    """The cutoff at which the outline channel, bilinearly magnified to the mask's size, covers the mask's area."""
+    if not mask.any():
+        return 0.5
+    h, w = mask.shape
+    top = float(np.iinfo(samples.dtype).max)
+    magnified = cv2.resize(samples.astype(np.float32) / top, (w, h), interpolation=cv2.INTER_LINEAR)
+    inked = int(mask.sum())
+    value = float(np.partition(magnified.ravel(), magnified.size - inked)[magnified.size - inked])
+    return round(min(max(value, limits[0]), limits[1]), 4)
 
 
 def connected_regions(labels: np.ndarray, *, min_area: int = 4) -> tuple[np.ndarray, np.ndarray]:

@@ -101,13 +101,13 @@ def subpixel_signed_distance(
     A binary mask puts every edge on pixel boundaries, so its distance field draws
     staircases and facets. The source's antialiased edge pixels say where the edge
     really lies: a pixel whose colour is a mix ``a * c_in + (1 - a) * c_out`` of the
-    colours on either side is a fraction ``a`` inside. Along the line from a boundary
-    pixel to its nearest pixel across the edge the two coverages add up to the edge's
-    position, and every other pixel measures its distance to the edge through the
-    nearest boundary pixel across (as the "anti-aliased EDT" of Gustavson and Strand,
-    2011, to first order). Where a pixel is no such two-colour mix (a third colour
-    covers the edge, as an outline does over region boundaries) its coverage is taken
-    as binary, which gives :func:`signed_distance` exactly.
+    colours on either side is a fraction ``a`` inside. As in the anti-aliased EDT of
+    Gustavson and Strand (2011), each edge pixel then gives a point on the true edge (its
+    centre moved along the coverage gradient by the distance that coverage implies for
+    a straight edge of that direction), and every pixel measures its distance to the
+    edge point of the nearest edge pixel. Where a pixel is no such two-colour mix (a
+    third colour covers the edge, as an outline does over region boundaries) its
+    coverage is taken as binary.
 
     Parameters
     ----------
@@ -132,43 +132,77 @@ def subpixel_signed_distance(
     flat_mask = mask.ravel()
     nearest_in = (nearest_source(mask) if nearest_in is None else nearest_in).ravel()
     nearest_out = nearest_source(~mask).ravel()
-    across = np.where(flat_mask, nearest_out, nearest_in)  # nearest pixel on the other side
 
-    # Coverage of the boundary pixels (those are the only pixels "across" ever points at).
-    in_band = np.zeros(h * w, bool)
-    in_band[across] = True
-    in_band[across[across]] = True
-    band = np.flatnonzero(in_band)
+    # Boundary pixels: the mask's pixels next to non-mask pixels, and vice versa.
+    kernel = np.ones((3, 3), np.uint8)
+    m8 = mask.view(np.uint8)
+    boundary = (cv2.dilate(m8, kernel) != cv2.erode(m8, kernel)).ravel()
+    band = np.flatnonzero(boundary)
     inside = flat_mask[band]
+    across = np.where(inside, nearest_out[band], nearest_in[band])
+
+    # Coverage of the boundary pixels, from the two colours either side.
     obs = observed.reshape(-1, 4)[band]
     own = label_colour.reshape(-1, 4)[band]
-    other = label_colour.reshape(-1, 4)[across[band]]
+    other = label_colour.reshape(-1, 4)[across]
     c_in = np.where(inside[:, None], own, other)
     c_out = np.where(inside[:, None], other, own)
     axis = c_in - c_out
     norm2 = np.einsum("ij,ij->i", axis, axis)
-    alpha = np.einsum("ij,ij->i", obs - c_out, axis) / np.maximum(norm2, 1e-12)
-    alpha = np.clip(alpha, 0.0, 1.0)
+    alpha = np.clip(np.einsum("ij,ij->i", obs - c_out, axis) / np.maximum(norm2, 1e-12), 0.0, 1.0)
     residual = np.linalg.norm(obs - c_out - alpha[:, None] * axis, axis=1)
     trusted = (norm2 > 0.01) & (residual <= tolerance)
-    alpha = np.where(trusted, alpha, inside.astype(np.float32))
-    coverage = np.zeros(h * w, np.float32)
+    alpha = np.where(trusted, alpha, inside.astype(np.float32)).astype(np.float32)
+    coverage = mask.astype(np.float32).ravel()
     coverage[band] = alpha
+    coverage = coverage.reshape(h, w)
 
-    # Signed distance from each boundary pixel's centre to the edge.
-    edge = np.zeros(h * w, np.float32)
-    partner = across[band]
-    edge[band] = coverage[band] + coverage[partner] - np.where(inside, 0.5, 1.5)
+    # Edge pixels: partly covered ones, and inside boundary pixels of sharp or untrusted edges.
+    edge = np.zeros(h * w, bool)
+    partner_sharp = coverage.ravel()[across] <= 0.0  # the pixel across holds none of the edge
+    edge[band] = ((alpha > 0.0) & (alpha < 1.0)) | (inside & (~trusted | ((alpha >= 1.0) & partner_sharp)))
+    if not edge.any():
+        return signed_distance(mask)
+    gy = cv2.Sobel(coverage, cv2.CV_32F, 0, 1, ksize=3).ravel()
+    gx = cv2.Sobel(coverage, cv2.CV_32F, 1, 0, ksize=3).ravel()
+    e = np.flatnonzero(edge)
+    length = np.hypot(gx[e], gy[e])
+    ux = np.divide(gx[e], length, out=np.zeros_like(length), where=length > 1e-6)
+    uy = np.divide(gy[e], length, out=np.zeros_like(length), where=length > 1e-6)
+    offset = _edge_offset(ux, uy, coverage.ravel()[e])  # > 0: the centre lies outside
+    ey, ex = np.divmod(e, w)
+    qx = np.zeros(h * w, np.float32)
+    qy = np.zeros(h * w, np.float32)
+    qx[e] = ex + offset * ux  # the point on the true edge nearest this pixel's centre
+    qy[e] = ey + offset * uy
 
-    ty, tx = np.divmod(across, w)
+    nearest_edge = nearest_source(edge.reshape(h, w)).ravel()
     yy, xx = _grid(h, w)
-    dist = np.hypot((ty - yy).astype(np.float32), (tx - xx).astype(np.float32))
-    offset = edge[across]
-    return np.where(flat_mask, dist + offset, offset - dist).reshape(h, w)
+    dist = np.hypot(xx - qx[nearest_edge], yy - qy[nearest_edge])
+    sd = np.where(flat_mask, dist, -dist)
+    sd[e] = -offset  # edge pixels know their side from their coverage
+    return sd.reshape(h, w).astype(np.float32)
+
+
+def _edge_offset(ux: np.ndarray, uy: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """Distance from a pixel centre to a straight edge of unit normal (ux, uy) covering a fraction a.
+
+    Positive when the centre lies outside (a < 0.5). Gustavson and Strand (2011), eq. 4.
+    """
+    gx, gy = np.abs(ux), np.abs(uy)
+    hi, lo = np.maximum(gx, gy), np.minimum(gx, gy)
+    flat = hi < 1e-6
+    hi = np.where(flat, 1.0, hi)
+    lo = np.where(flat, 0.0, lo)
+    a1 = 0.5 * lo / hi
+    near_out = 0.5 * (hi + lo) - np.sqrt(2.0 * hi * lo * a)
+    middle = (0.5 - a) * hi
+    near_in = -0.5 * (hi + lo) + np.sqrt(2.0 * hi * lo * (1.0 - a))
+    return np.where(a < a1, near_out, np.where(a < 1.0 - a1, middle, near_in)).astype(np.float32)
 
 
 @lru_cache(maxsize=8)
 def _grid(h: int, w: int) -> tuple[np.ndarray, np.ndarray]:
-    yy, xx = np.divmod(np.arange(h * w, dtype=np.int32), np.int32(w))
+    yy, xx = np.divmod(np.arange(h * w, dtype=np.float32), np.float32(w))
     yy.flags.writeable = xx.flags.writeable = False
     return yy, xx

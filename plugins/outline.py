@@ -59,7 +59,9 @@ def zhang_suen_skeleton(mask: np.ndarray) -> np.ndarray:
         far = mask[a] & mask[b] & opposite
         medial[a] |= far
         medial[b] |= far
-    return thin | medial
+    # Only where thinning left no skeleton nearby: elsewhere its one-pixel line is kept as is.
+    missing = medial & ~cv2.dilate(thin.view(np.uint8), np.ones((3, 3), np.uint8)).view(bool)
+    return thin | missing
 
 
 def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02) -> Outline:

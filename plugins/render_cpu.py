@@ -5,8 +5,9 @@ at texel centres, index channels by nearest texel, then shades per pixel exactly
 ``spec/mcdf-v1.md#rendering`` says:
 
 1. the two largest region fields f1 >= f2 (IDs a, b) pick two LUT colours;
-2. they blend by ``t = clamp(0.5 + (f1 - f2) * region_spread / texels_per_pixel)``,
-   a one-pixel-wide ramp centred on the region boundary;
+2. they blend by ``t = clamp(0.5 + (f1 - f2) / (fwidth(F_a) + fwidth(F_b)))``, a
+   one-pixel-wide ramp centred on the region boundary (the derivatives are taken of
+   the two fields themselves, which are smooth there, not of f1 - f2, which has a kink);
 3. the outline covers them by ``clamp(0.5 + (o - cutoff) / fwidth(o))``, where fwidth is
    the screen-space change of the outline field over one pixel;
 4. blending happens on premultiplied colours, so transparency stays transparent.
@@ -39,7 +40,7 @@ def _sample_nearest(channels: np.ndarray, width: int, height: int) -> np.ndarray
 
 def fwidth(v: np.ndarray) -> np.ndarray:
     """``abs(dFdx(v)) + abs(dFdy(v))`` with fine derivatives over 2x2 pixel quads, as a GPU."""
-    return _quad_difference(v, axis=1) + _quad_difference(v, axis=0)
+    return _quad_difference(v, axis=-1) + _quad_difference(v, axis=-2)
 
 
 def _quad_difference(v: np.ndarray, axis: int) -> np.ndarray:
@@ -85,14 +86,14 @@ def render_cpu(
     p = image.params
     cutoff = p.cutoff if cutoff is None else float(cutoff)
     field_max = float(np.iinfo(image.region_fields.dtype).max)
-    fields = [_sample_linear(f, width, height, field_max) for f in image.region_fields]
+    fields = np.stack([_sample_linear(f, width, height, field_max) for f in image.region_fields])
     indices = _sample_nearest(image.region_indices, width, height)
+    widths = fwidth(fields)  # each field is smooth across its own 0.5 level, unlike max/min of fields
 
-    (f1, i1), (f2, i2) = top_two(fields, indices)
+    (f1, i1, w1), (f2, i2, w2) = top_two(fields, indices, widths)
     lut = image.lut.astype(np.float32) / 255.0
     lut[:, :3] *= lut[:, 3:4]  # premultiplied
-    texels_per_pixel = 0.5 * (image.width / width + image.height / height)
-    t = np.clip(0.5 + (f1 - f2) * np.float32(p.region_spread / texels_per_pixel), 0.0, 1.0)[..., None]
+    t = np.clip(0.5 + (f1 - f2) / np.maximum(w1 + w2, 1e-6), 0.0, 1.0)[..., None]
     c2 = lut[i2]
     colour = c2 + (lut[i1] - c2) * t
 
@@ -110,32 +111,39 @@ def render_cpu(
     return to_straight_rgba8(colour)
 
 
-def top_two(fields, indices):
-    """Per pixel, the largest and second largest of four fields, with their index values.
+def top_two(fields, *payloads):
+    """Per pixel, the largest and second largest of four fields, each with its payload values.
 
     A comparison tournament (ties go to the lower ID), as a shader would write it.
 
+    Parameters
+    ----------
+    fields : (4, H, W) array
+    payloads : (4, H, W) arrays
+        Values that travel with their field (LUT indices, derivative widths).
+
     Returns
     -------
-    (f1, i1), (f2, i2)
-        Field values and LUT indices, f1 >= f2.
+    (f1, *p1), (f2, *p2)
+        The largest and second largest field, f1 >= f2, and their payloads.
     """
-    (a, b, c, d), (ia, ib, ic, id_) = fields, indices
-    ab = a >= b
+    a, b, c, d = fields
+    ab, cd = a >= b, c >= d
     hi1, lo1 = np.where(ab, a, b), np.where(ab, b, a)
-    ih1, il1 = np.where(ab, ia, ib), np.where(ab, ib, ia)
-    cd = c >= d
     hi2, lo2 = np.where(cd, c, d), np.where(cd, d, c)
-    ih2, il2 = np.where(cd, ic, id_), np.where(cd, id_, ic)
     first = hi1 >= hi2
-    f1 = np.where(first, hi1, hi2)
-    i1 = np.where(first, ih1, ih2)
-    # second best: the other pair's winner, or this pair's runner-up
     run1 = lo1 >= hi2  # pair 1 won: its runner-up vs pair 2's winner
     run2 = lo2 > hi1  # pair 2 won: its runner-up vs pair 1's winner
-    f2 = np.where(first, np.where(run1, lo1, hi2), np.where(run2, lo2, hi1))
-    i2 = np.where(first, np.where(run1, il1, ih2), np.where(run2, il2, ih1))
-    return (f1, i1), (f2, i2)
+
+    def pick(v):
+        vh1, vl1 = np.where(ab, v[0], v[1]), np.where(ab, v[1], v[0])
+        vh2, vl2 = np.where(cd, v[2], v[3]), np.where(cd, v[3], v[2])
+        best = np.where(first, vh1, vh2)
+        second = np.where(first, np.where(run1, vl1, vh2), np.where(run2, vl2, vh1))
+        return best, second
+
+    picked = [pick(v) for v in (fields, *payloads)]
+    return tuple(p[0] for p in picked), tuple(p[1] for p in picked)
 
 
 def to_straight_rgba8(premultiplied: np.ndarray) -> np.ndarray:

@@ -1,0 +1,139 @@
+"""CPU renderer: GPU-exact sampling, the shading rules of the spec, and renders of synthetic shapes."""
+
+import cv2
+import numpy as np
+import pytest
+
+import mcdf
+from mcdf import testing
+from mcdf.model import McdfImage, RenderParameters
+from mcdf.plugins.render_cpu import _sample_linear, _sample_nearest, fwidth, top_two
+
+
+def reference_bilinear(tex: np.ndarray, width: int, height: int) -> np.ndarray:
+    """Textbook GPU bilinear filtering: texel centres at +0.5, clamp to edge."""
+    h, w = tex.shape
+    u = (np.arange(width) + 0.5) * w / width - 0.5
+    v = (np.arange(height) + 0.5) * h / height - 0.5
+    x0 = np.floor(u).astype(int)
+    y0 = np.floor(v).astype(int)
+    fx, fy = u - x0, v - y0
+    cx = lambda x: np.clip(x, 0, w - 1)  # noqa: E731
+    cy = lambda y: np.clip(y, 0, h - 1)  # noqa: E731
+    t = tex.astype(np.float64)
+    top = t[cy(y0)][:, cx(x0)] * (1 - fx) + t[cy(y0)][:, cx(x0 + 1)] * fx
+    bottom = t[cy(y0 + 1)][:, cx(x0)] * (1 - fx) + t[cy(y0 + 1)][:, cx(x0 + 1)] * fx
+    return top * (1 - fy)[:, None] + bottom * fy[:, None]
+
+
+@pytest.mark.parametrize("size", [(64, 64), (333, 97), (16, 40), (7, 3), (1000, 1000)])
+def test_linear_sampling_matches_gpu_bilinear(size):
+    tex = np.random.default_rng(1).integers(0, 256, (23, 31)).astype(np.uint8)
+    ours = _sample_linear(tex, *size, 255.0)
+    assert ours == pytest.approx(reference_bilinear(tex, *size) / 255.0, abs=2e-5)
+
+
+@pytest.mark.parametrize("size", [(64, 64), (333, 97), (100, 50), (7, 3), (255, 255)])
+def test_nearest_sampling_uses_texel_under_pixel_centre(size):
+    tex = np.random.default_rng(2).integers(0, 256, (2, 32, 32)).astype(np.uint8)
+    width, height = size
+    out = _sample_nearest(tex, width, height)
+    for x, y in [(0, 0), (width - 1, height - 1), (width // 3, height // 2)]:
+        tx, ty = int((x + 0.5) * 32 / width), int((y + 0.5) * 32 / height)
+        assert out[1, y, x] == tex[1, ty, tx]
+
+
+def test_top_two_agrees_with_sorting():
+    rng = np.random.default_rng(3)
+    fields = [rng.random((50, 50)).astype(np.float32) for _ in range(4)]
+    fields[2][:10] = fields[1][:10]  # ties
+    indices = [np.full((50, 50), k, np.uint8) for k in range(4)]
+    (f1, i1), (f2, i2) = top_two(np.stack(fields), np.stack(indices))
+    stack = np.stack(fields)
+    order = np.argsort(-stack, axis=0, kind="stable")
+    assert np.array_equal(f1, np.take_along_axis(stack, order[:1], 0)[0])
+    assert np.array_equal(f2, np.take_along_axis(stack, order[1:2], 0)[0])
+    assert np.array_equal(i1, order[0]) and np.array_equal(i2, order[1])
+
+
+def test_fwidth_of_a_linear_ramp_is_its_slope():
+    ramp = np.add.outer(np.arange(9) * 0.25, np.arange(11) * 0.5).astype(np.float32)
+    assert fwidth(ramp) == pytest.approx(np.full(ramp.shape, 0.75))
+
+
+def half_plane_image(size=8) -> McdfImage:
+    """Left half colour 1 (red), right half colour 2 (transparent): boundary at x = size / 2."""
+    d = np.arange(size) + 0.5 - size / 2  # signed distance to the boundary, positive right
+    spread = 4.0
+    right = np.clip(0.5 + d / (2 * spread), 0, 1)
+    fields = np.zeros((4, size, size), np.uint8)
+    fields[0] = np.round((1 - right) * 255)[None, :]
+    fields[1] = np.round(right * 255)[None, :]
+    indices = np.zeros((4, size, size), np.uint8)
+    indices[0], indices[1] = 1, 0
+    lut = np.array([[0, 0, 0, 0], [255, 0, 0, 255]], np.uint8)
+    return McdfImage(fields, indices, lut, RenderParameters(outline_metric="none", region_spread=spread),
+                     source_size=(size, size))
+
+
+def test_region_boundary_is_a_one_pixel_ramp_at_the_right_place():
+    # width 65: the boundary (half way) passes through the centre of pixel 32
+    out = mcdf.render(half_plane_image(), width=65, height=4)
+    alpha = out[0, :, 3].astype(int)
+    assert (alpha[:32] == 255).all() and (alpha[33:] == 0).all()
+    assert abs(alpha[32] - 128) <= 3
+    assert (out[0, :33, :3] == (255, 0, 0)).all()  # straight alpha keeps the colour at the edge
+    # width 64: the boundary lies on a pixel edge, so a one-pixel box filter leaves it sharp
+    alpha = mcdf.render(half_plane_image(), width=64, height=64)[10, :, 3]
+    assert alpha[31] == 255 and alpha[32] == 0
+
+
+def test_region_ramp_follows_each_axis_scale():
+    # squashed 16x vertically: the horizontal ramp must stay one pixel wide
+    alpha = mcdf.render(half_plane_image(), width=65, height=2)[0, :, 3].astype(int)
+    assert alpha[31] == 255 and alpha[33] == 0 and abs(alpha[32] - 128) <= 3
+
+
+def test_background_is_composited_and_transparency_kept():
+    image = half_plane_image()
+    over = mcdf.render(image, width=16, background=(0, 0, 255, 255))
+    assert (over[..., 3] == 255).all()
+    assert tuple(over[0, -1]) == (0, 0, 255, 255)
+    assert tuple(over[0, 0]) == (255, 0, 0, 255)
+
+
+def test_outline_cutoff_changes_thickness(smiley):
+    image = mcdf.encode(smiley, size=64)
+    ink = [(mcdf.render(image, width=256, cutoff=c)[..., :3].max(axis=2) < 60).sum() for c in (0.35, 0.5, 0.65)]
+    assert ink[0] > ink[1] > ink[2] > 0
+
+
+@pytest.mark.parametrize("width,height", [(128, 128), (37, 300), (1, 1), (513, 257)])
+def test_any_output_size(smiley, width, height):
+    image = mcdf.encode(smiley, size=32)
+    out = mcdf.render(image, width=width, height=height)
+    assert out.shape == (height, width, 4) and out.dtype == np.uint8
+
+
+def test_render_of_synthetic_sprite_is_close_to_a_supersampled_reference():
+    source = testing.smiley(128)
+    truth = testing.over_white(testing.smiley(512))
+    image = mcdf.encode(source, size=64)
+    render = mcdf.render(image, width=512, background=(255, 255, 255, 255))[..., :3]
+    from mcdf.plugins.quality_metrics import psnr, ssim
+
+    # 64x64 fields beat the 128x128 source raster magnified bilinearly
+    raster = cv2.resize(testing.over_white(source), (512, 512), interpolation=cv2.INTER_LINEAR)
+    assert psnr(truth, render) > psnr(truth, raster)
+    assert ssim(truth, render) > ssim(truth, raster)
+    # colours come from the LUT exactly: face centre yellow, mouth red, outside white
+    assert tuple(render[200, 256]) == testing.YELLOW[:3]
+    assert tuple(render[336, 256]) == testing.RED[:3]
+    assert tuple(render[5, 5]) == (255, 255, 255)
+    assert tuple(render[256, 60]) == (0, 0, 0)  # on the outline ring (radius 200 at 512)
+
+
+def test_transparent_sprite_stays_transparent(smiley):
+    out = mcdf.render(mcdf.encode(smiley, size=64), width=128)
+    assert out[0, 0, 3] == 0 and out[64, 64, 3] == 255
+    assert np.mean(np.abs(out[..., 3].astype(int) - smiley[..., 3])) < 4
