@@ -33,10 +33,6 @@ class UserError(click.ClickException):
         click.echo(f"mcdf: error: {self.format_message()}", err=True)
 
 
-def _fail(exc: Exception) -> UserError:
-    return UserError(str(exc))
-
-
 def parse_colour(text: str) -> tuple[int, int, int, int] | None:
     """'transparent', a CSS name, '#rgb[a]', '#rrggbb[aa]' or 'r,g,b[,a]' to RGBA (None for transparent)."""
     text = text.strip()
@@ -51,7 +47,7 @@ def parse_colour(text: str) -> tuple[int, int, int, int] | None:
         rgba = ImageColor.getcolor(text, "RGBA")
         return tuple(int(v) for v in rgba)
     except ValueError:
-        raise click.BadParameter(f"{text!r} is not a colour (try white, #ff8800, 255,136,0 or transparent)") from None
+        raise ValueError(f"{text!r} is not a colour (try white, #ff8800, 255,136,0 or transparent)") from None
 
 
 def save_png(pixels: np.ndarray, path: Path) -> None:
@@ -83,8 +79,8 @@ def cli():
               help="Longest side SVG inputs are rasterised at [default: 2 x --size].")
 @click.option("--outline-metric", type=click.Choice(OUTLINE_METRICS), default="relsdf", show_default=True,
               help="Metric of the outline channel; 'none' keeps dark strokes as colour regions.")
-@click.option("--cutoff", default=0.5, show_default=True, type=click.FloatRange(0, 1),
-              help="Default outline cutoff stored in the file.")
+@click.option("--cutoff", type=click.FloatRange(0, 1),
+              help="Default outline cutoff stored in the file [default: calibrated to the input's line area].")
 @click.option("--spread", default=4.0, show_default=True, type=click.FloatRange(0.5, 64),
               help="Texels over which DF/SDF and region fields ramp.")
 @click.option("--reach", default=2.0, show_default=True, type=click.FloatRange(0.5, 64),
@@ -106,64 +102,85 @@ def encode(inputs, output, size, input_size, outline_metric, cutoff, spread, rea
       mcdf encode icon.svg -o icon.mcdf --size 128 --outline-metric sdf
       mcdf encode sprites/*.png -o fields/      # a batch; a bad file does not stop it
     """
+    def work(path: Path, target: Path) -> str:
+        rgba = api.load_image(path, target_size=input_size or 2 * size)
+        image = api.encode(
+            rgba, size=size, outline_metric=outline_metric, cutoff=cutoff, spread=spread, reach=reach,
+            relsdf_base=relsdf_base, relsdf_rate=relsdf_rate, sample_bits=int(bits),
+            flatten_options={"merge_threshold": merge_threshold},
+        )
+        image.info["source"] = path.name
+        mcdf.write_mcdf(image, target)
+        for warning in image.info.get("warnings", []):
+            click.echo(f"mcdf: warning: {path}: {warning}", err=True)
+        return f"({image.width}x{image.height}, {len(image.lut)} colours, {image.info['regions']} regions)"
+
+    run_batch(inputs, output, ".mcdf", work)
+
+
+def run_batch(inputs, output: Path, suffix: str, work) -> None:
+    """Run ``work(input, target)`` per input; one input's failure is reported and the rest go on.
+
+    With several inputs (or an output ending in a slash, or an existing folder) ``output``
+    is a folder and each target is ``output/STEM{suffix}``. Exit status 2 when the only
+    input fails, 1 when some of several fail.
+    """
     batch = len(inputs) > 1 or output.is_dir() or str(output).endswith(("/", "\\"))
     if batch and output.exists() and not output.is_dir():
         raise UserError(f"{output}: several inputs need an output folder")
     failed = 0
     for path in inputs:
-        target = output / f"{path.stem}.mcdf" if batch else output
+        target = output / f"{path.stem}{suffix}" if batch else output
         try:
-            rgba = api.load_image(path, target_size=input_size or 2 * size)
-            image = api.encode(
-                rgba, size=size, outline_metric=outline_metric, cutoff=cutoff, spread=spread, reach=reach,
-                relsdf_base=relsdf_base, relsdf_rate=relsdf_rate, sample_bits=int(bits),
-                flatten_options={"merge_threshold": merge_threshold},
-            )
-            image.info["source"] = path.name
-            mcdf.write_mcdf(image, target)
+            note = work(path, target)
         except (McdfError, ValueError, OSError) as exc:
+            message = str(exc) if str(path) in str(exc) else f"{path}: {exc}"
             if not batch:
-                raise _fail(exc if str(path) in str(exc) else f"{path}: {exc}")
-            click.echo(f"mcdf: error: {exc if str(path) in str(exc) else f'{path}: {exc}'}", err=True)
+                raise UserError(message) from None
+            click.echo(f"mcdf: error: {message}", err=True)
             failed += 1
             continue
-        for warning in image.info.get("warnings", []):
-            click.echo(f"mcdf: warning: {path}: {warning}", err=True)
-        click.echo(f"{path} -> {target} ({image.width}x{image.height}, {len(image.lut)} colours, "
-                   f"{image.info['regions']} regions)")
+        click.echo(f"{path} -> {target} {note}")
     if failed:
         click.echo(f"mcdf: {failed} of {len(inputs)} inputs failed", err=True)
         sys.exit(1)
 
 
 @cli.command(context_settings=CONTEXT)
-@click.argument("source", type=click.Path(path_type=Path))
-@click.option("-o", "--output", required=True, type=click.Path(path_type=Path), help="Output PNG.")
+@click.argument("sources", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("-o", "--output", required=True, type=click.Path(path_type=Path),
+              help="Output PNG; a folder when several files are given.")
 @click.option("--width", type=click.IntRange(1, 32768), help="Output width (height follows the aspect ratio).")
 @click.option("--height", type=click.IntRange(1, 32768), help="Output height (width follows the aspect ratio).")
 @click.option("--scale", type=click.FloatRange(0, 64, min_open=True), help="Output size relative to the source.")
 @click.option("--cutoff", type=click.FloatRange(0, 1), help="Outline cutoff (higher: thinner) [default: the file's].")
-@click.option("--background", default="transparent", show_default=True, help="Colour to composite over.")
+@click.option("--background", default="transparent", show_default=True,
+              help="Colour to composite over: a name, #rrggbb[aa], r,g,b[,a] or transparent.")
 @click.option("--renderer", default="cpu", show_default=True, help="Renderer stage.")
-def render(source, output, width, height, scale, cutoff, background, renderer):
-    """Render a .mcdf file to PNG at any size.
+def render(sources, output, width, height, scale, cutoff, background, renderer):
+    """Render .mcdf files to PNG at any size.
 
     \b
     Examples:
       mcdf render cat.mcdf -o cat.png --width 1024
       mcdf render cat.mcdf -o thin.png --scale 4 --cutoff 0.65 --background white
+      mcdf render fields/*.mcdf -o renders/ --scale 2
     """
-    bg = parse_colour(background)
-    if scale is not None and (width or height):
-        raise click.UsageError("give --scale or --width/--height, not both")
     try:
-        image = mcdf.read_mcdf(source)
+        bg = parse_colour(background)
+    except ValueError as exc:
+        raise UserError(f"--background: {exc}") from None
+    if scale is not None and (width or height):
+        raise UserError("give --scale or --width/--height, not both")
+
+    def work(path: Path, target: Path) -> str:
+        image = mcdf.read_mcdf(path)
         pixels = api.render(image, width=width, height=height, scale=scale, cutoff=cutoff, background=bg,
                             renderer=renderer)
-        save_png(pixels, output)
-    except (McdfError, ValueError, OSError) as exc:
-        raise _fail(exc)
-    click.echo(f"{source} -> {output} ({pixels.shape[1]}x{pixels.shape[0]})")
+        save_png(pixels, target)
+        return f"({pixels.shape[1]}x{pixels.shape[0]})"
+
+    run_batch(sources, output, ".png", work)
 
 
 @cli.command(name="inspect", context_settings=CONTEXT)
@@ -186,7 +203,7 @@ def inspect_command(source, as_json, channels):
             preview = api.render(image, width=image.width * 2, background=(255, 255, 255, 255))
             save_png(contact_sheet(image, render=preview), channels)
     except (McdfError, ValueError, OSError) as exc:
-        raise _fail(exc)
+        raise UserError(str(exc)) from None
     click.echo(json.dumps(facts, indent=2) if as_json else format_description(facts))
     if channels is not None and not as_json:
         click.echo(f"channels -> {channels}")

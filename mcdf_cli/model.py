@@ -35,6 +35,10 @@ class RenderParameters:
     outline_colour: tuple[int, int, int, int] = (0, 0, 0, 255)  # sRGB, straight alpha
 
     def __post_init__(self):
+        # The file stores these as IEEE 754 binary32: keep exactly what a reader will get back.
+        for name in ("relsdf_base", "relsdf_rate", "outline_spread", "region_spread", "cutoff"):
+            object.__setattr__(self, name, float(np.float32(getattr(self, name))))
+        object.__setattr__(self, "outline_colour", tuple(int(c) for c in self.outline_colour))
         if self.outline_metric not in OUTLINE_METRICS:
             raise ValueError(f"outline_metric must be one of {OUTLINE_METRICS}, got {self.outline_metric!r}")
         if not self.relsdf_base > 1.0:

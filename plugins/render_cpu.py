@@ -5,9 +5,9 @@ at texel centres, index channels by nearest texel, then shades per pixel exactly
 ``spec/mcdf-v1.md#rendering`` says:
 
 1. the two largest region fields f1 >= f2 (IDs a, b) pick two LUT colours;
-2. they blend by ``t = clamp(0.5 + (f1 - f2) / (fwidth(F_a) + fwidth(F_b)))``, a
-   one-pixel-wide ramp centred on the region boundary (the derivatives are taken of
-   the two fields themselves, which are smooth there, not of f1 - f2, which has a kink);
+2. they blend by ``t = clamp(0.5 + (f1 - f2) / fwidth(s))``, a one-pixel-wide ramp
+   centred on the region boundary, where ``s = f1 - f2`` signed by whether a < b
+   (unsigned, f1 - f2 has a kink on the boundary and its derivative would be wrong);
 3. the outline covers them by ``clamp(0.5 + (o - cutoff) / fwidth(o))``, where fwidth is
    the screen-space change of the outline field over one pixel;
 4. blending happens on premultiplied colours, so transparency stays transparent.
@@ -39,7 +39,10 @@ def _sample_nearest(channels: np.ndarray, width: int, height: int) -> np.ndarray
 
 
 def fwidth(v: np.ndarray) -> np.ndarray:
-    """``abs(dFdx(v)) + abs(dFdy(v))`` with fine derivatives over 2x2 pixel quads, as a GPU."""
+    """``abs(dFdx(v)) + abs(dFdy(v))`` with fine derivatives over 2x2 pixel quads, as a GPU.
+
+    Works on the last two axes of ``v``.
+    """
     return _quad_difference(v, axis=-1) + _quad_difference(v, axis=-2)
 
 
@@ -88,12 +91,14 @@ def render_cpu(
     field_max = float(np.iinfo(image.region_fields.dtype).max)
     fields = np.stack([_sample_linear(f, width, height, field_max) for f in image.region_fields])
     indices = _sample_nearest(image.region_indices, width, height)
-    widths = fwidth(fields)  # each field is smooth across its own 0.5 level, unlike max/min of fields
-
-    (f1, i1, w1), (f2, i2, w2) = top_two(fields, indices, widths)
+    (f1, i1, id1), (f2, i2, id2) = top_two(fields, indices, np.arange(4, dtype=np.uint8))
+    # f1 - f2 has a kink on the boundary (the two IDs swap places there); oriented by ID
+    # order it is smooth, so its screen-space derivative is the ramp's true width.
+    gap = f1 - f2
+    oriented = np.where(id1 < id2, gap, -gap)
+    t = np.clip(0.5 + gap / np.maximum(fwidth(oriented), 1e-6), 0.0, 1.0)[..., None]
     lut = image.lut.astype(np.float32) / 255.0
     lut[:, :3] *= lut[:, 3:4]  # premultiplied
-    t = np.clip(0.5 + (f1 - f2) / np.maximum(w1 + w2, 1e-6), 0.0, 1.0)[..., None]
     c2 = lut[i2]
     colour = c2 + (lut[i1] - c2) * t
 
@@ -149,7 +154,10 @@ def top_two(fields, *payloads):
 def to_straight_rgba8(premultiplied: np.ndarray) -> np.ndarray:
     """Premultiplied float RGBA in [0, 1] to straight-alpha uint8 (round half up)."""
     alpha = premultiplied[..., 3:4]
-    rgb = np.divide(premultiplied[..., :3], alpha, out=np.zeros_like(premultiplied[..., :3]), where=alpha > 0)
+    if alpha.min() >= 1.0:  # opaque (over a background): nothing to divide
+        rgb = premultiplied[..., :3]
+    else:
+        rgb = np.divide(premultiplied[..., :3], alpha, out=np.zeros_like(premultiplied[..., :3]), where=alpha > 0)
     out = np.empty(premultiplied.shape, np.uint8)
     np.clip(rgb * 255.0 + 0.5, 0, 255, out=out[..., :3], casting="unsafe")
     np.clip(alpha * 255.0 + 0.5, 0, 255, out=out[..., 3:4], casting="unsafe")

@@ -162,6 +162,7 @@ def tiny_sprite() -> np.ndarray:
 
 
 def encoded(name: str, rgba: np.ndarray, *, compress: bool = True, **options) -> bytes:
+    options.setdefault("cutoff", 0.5)  # a fixed default cutoff keeps PARM (and Appendix B) stable
     image = mcdf.encode(rgba, **options)
     image.info = {"generator": "spec/vectors/make_vectors.py", "vector": name}
     return encode_bytes(image, compress=compress)

@@ -1,0 +1,87 @@
+"""Speed and memory: encode 512 -> 256 and render 1024, against OpenCV building blocks in the same run.
+
+    python benchmarks/speed.py [--data ../shared/data/openmoji/color] [--images 8] [--repeats 15]
+
+Prints medians in milliseconds, and each step's time as a multiple of one OpenCV exact EDT
+and one Zhang-Suen thinning of the same 512x512 outline mask, so the numbers carry over
+between machines.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+import tracemalloc
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+import mcdf
+from mcdf.plugins.flatten import flatten_colours
+from mcdf.plugins.outline import extract_outline
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def median_ms(function, repeats: int) -> float:
+    function()  # warm up (caches, lazy imports)
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        function()
+        times.append(time.perf_counter() - start)
+    return 1000 * statistics.median(times)
+
+
+def peak_mib(function) -> float:
+    tracemalloc.start()
+    function()
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    return peak / 2**20
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data" / "openmoji" / "color")
+    parser.add_argument("--images", type=int, default=8)
+    parser.add_argument("--repeats", type=int, default=15)
+    args = parser.parse_args(argv)
+    svgs = sorted(args.data.glob("*.svg"))[: args.images] or sorted((ROOT / "examples" / "openmoji").glob("*.svg"))
+    cv2.setNumThreads(1)  # comparable numbers: one core for everything
+
+    rows = []
+    for svg in svgs:
+        rgba = mcdf.load_image(svg, target_size=512)
+        mask = extract_outline(flatten_colours(rgba)).mask
+        mask8 = mask.view(np.uint8) * 255
+        image = mcdf.encode(rgba, size=256)
+        rows.append({
+            "image": svg.stem,
+            "edt": median_ms(lambda: cv2.distanceTransform(mask8, cv2.DIST_L2, cv2.DIST_MASK_PRECISE), args.repeats),
+            "thinning": median_ms(lambda: cv2.ximgproc.thinning(mask8, thinningType=cv2.ximgproc.THINNING_ZHANGSUEN),
+                                  args.repeats),
+            "encode": median_ms(lambda: mcdf.encode(rgba, size=256), args.repeats),
+            "render": median_ms(lambda: mcdf.render(image, width=1024), args.repeats),
+            "encode_mib": peak_mib(lambda: mcdf.encode(rgba, size=256)),
+            "render_mib": peak_mib(lambda: mcdf.render(image, width=1024)),
+        })
+    print(f"{len(rows)} images, 512x512 input, 256x256 fields, 1024x1024 render, 1 thread, "
+          f"median of {args.repeats} runs (ms)\n")
+    print("| image | encode | render | exact EDT | Zhang-Suen | encode / EDT | encode / thinning | render / EDT | "
+          "peak MiB encode | peak MiB render |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['image']} | {r['encode']:.1f} | {r['render']:.1f} | {r['edt']:.2f} | {r['thinning']:.2f} | "
+              f"{r['encode'] / r['edt']:.0f}x | {r['encode'] / r['thinning']:.1f}x | {r['render'] / r['edt']:.0f}x | "
+              f"{r['encode_mib']:.0f} | {r['render_mib']:.0f} |")
+    med = {k: statistics.median(r[k] for r in rows) for k in ("encode", "render", "edt", "thinning")}
+    print(f"\nmedian over images: encode {med['encode']:.1f} ms (budget 150), render {med['render']:.1f} ms "
+          f"(budget 150); encode = {med['encode'] / med['edt']:.0f} EDTs = {med['encode'] / med['thinning']:.1f} "
+          f"thinnings; render = {med['render'] / med['edt']:.0f} EDTs")
+
+
+if __name__ == "__main__":
+    main()

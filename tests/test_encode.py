@@ -1,0 +1,89 @@
+"""The encoder end to end: determinism, round trips, parameters, and odd inputs."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import mcdf
+from mcdf import testing
+from mcdf.formats import decode_bytes, encode_bytes
+
+SCRIPT = """
+import sys, hashlib, mcdf
+from mcdf import testing
+from mcdf.formats import encode_bytes
+print(hashlib.sha256(encode_bytes(mcdf.encode(testing.smiley(96), size=48))).hexdigest())
+"""
+
+
+def test_encoding_is_byte_identical_across_processes_and_hash_seeds():
+    digests = {
+        subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True, check=True,
+                       env={"PYTHONHASHSEED": seed, "PATH": ""}).stdout
+        for seed in ("0", "1", "12345")
+    }
+    assert len(digests) == 1
+
+
+def test_encode_write_read_render_is_identical(smiley, tmp_path):
+    image = mcdf.encode(smiley, size=64)
+    mcdf.write_mcdf(image, tmp_path / "a.mcdf")
+    again = mcdf.read_mcdf(tmp_path / "a.mcdf")
+    assert np.array_equal(mcdf.render(image, width=200), mcdf.render(again, width=200))
+    assert again.params == image.params and again.source_size == (128, 128)
+
+
+def test_field_sizes_follow_the_aspect_ratio():
+    wide = testing.draw((200, 50), [testing.line((20, 25), (180, 25), 8, testing.BLACK)], background=testing.WHITE)
+    image = mcdf.encode(wide, size=64)
+    assert (image.width, image.height) == (64, 16)
+    assert mcdf.render(image).shape == (50, 200, 4)  # default render size: the source's
+
+
+def test_sixteen_bit_samples(smiley):
+    image = mcdf.encode(smiley, size=32, sample_bits=16)
+    assert image.region_fields.dtype == np.uint16 and image.outline.dtype == np.uint16
+    assert decode_bytes(encode_bytes(image)).region_fields.dtype == np.uint16
+
+
+def test_fields_are_linear_distances_not_srgb():
+    # a 32 px black bar on white, SDF at full resolution: values step by 1 / (2 * spread) per pixel
+    rgba = np.full((64, 64, 4), 255, np.uint8)
+    rgba[:, 16:48, :3] = 0
+    image = mcdf.encode(rgba, size=64, outline_metric="sdf", spread=8.0, sample_bits=16)
+    row = image.outline[32].astype(np.float64) / 65535
+    assert np.diff(row[10:22]) == pytest.approx(np.full(11, 1 / 16), abs=1e-4)
+    assert row[15] == pytest.approx(0.5 - 0.5 / 16, abs=1e-4)  # the pixel just outside the edge
+
+
+@pytest.mark.parametrize("kwargs,message", [
+    ({"size": 0}, "size"),
+    ({"outline_metric": "msdf"}, "outline_metric"),
+    ({"sample_bits": 12}, "sample_bits"),
+    ({"relsdf_base": 1.0}, "relsdf_base"),
+    ({"cutoff": 1.5}, "cutoff"),
+])
+def test_bad_parameters_are_refused(smiley, kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        mcdf.encode(smiley, **kwargs)
+
+
+def test_not_an_rgba_image_is_refused():
+    with pytest.raises(mcdf.InputImageError, match="uint8"):
+        mcdf.encode(np.zeros((8, 8, 3), np.float32))
+
+
+@pytest.mark.parametrize("name,rgba", [
+    ("1x1", np.array([[[10, 200, 30, 255]]], np.uint8)),
+    ("transparent", np.zeros((32, 32, 4), np.uint8)),
+    ("single colour", np.full((32, 32, 4), (40, 90, 200, 255), np.uint8)),
+    ("outline only", testing.draw(64, [testing.line((8, 8), (56, 56), 6, testing.BLACK)])),
+])
+def test_odd_inputs_encode_and_render_correctly(name, rgba):
+    image = mcdf.encode(rgba, size=16)
+    out = mcdf.render(image, width=rgba.shape[1], height=rgba.shape[0])
+    centre = tuple(rgba[rgba.shape[0] // 2, rgba.shape[1] // 2])
+    assert tuple(out[rgba.shape[0] // 2, rgba.shape[1] // 2]) == pytest.approx(centre, abs=2), name
+    assert out[0, 0, 3] == rgba[0, 0, 3]
