@@ -151,6 +151,10 @@ def encode(
         raise StageError(f"colouring stage {colouring!r} (plugin {colour_stage.plugin}) returned no ID per region")
     if result.ids.size and not (1 <= int(result.ids.min()) and int(result.ids.max()) <= N_REGION_IDS):
         raise StageError(f"colouring stage {colouring!r} returned IDs outside 1..{N_REGION_IDS}")
+    unreported = touching_conflicts(region_map, result.ids, lut_index) - {(a, b) for a, b, _ in result.conflicts}
+    if unreported:
+        raise StageError(f"colouring stage {colouring!r} (plugin {colour_stage.plugin}) gave touching regions of "
+                         f"different colours one ID without reporting it: {sorted(unreported)[:5]}")
     if result.conflicts:
         pixels = sum(c[2] for c in result.conflicts)
         warnings.append(
@@ -182,6 +186,21 @@ def encode(
     )
     image.validate()
     return image
+
+
+def touching_conflicts(regions: np.ndarray, ids: np.ndarray, colours: np.ndarray) -> set[tuple[int, int]]:
+    """Pairs of 8-neighbouring regions of different colours that share an ID (a colouring's errors)."""
+    found: set[tuple[int, int]] = set()
+    h, w = regions.shape
+    for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        a = regions[0 : h - dy, max(0, -dx) : w - max(0, dx)]
+        b = regions[dy:h, max(0, dx) : w - max(0, -dx)]
+        bad = (ids[a] == ids[b]) & (colours[a] != colours[b])
+        if bad.any():
+            pa, pb = a[bad], b[bad]
+            pairs = np.unique(np.minimum(pa, pb).astype(np.int64) * len(ids) + np.maximum(pa, pb))
+            found.update((int(p // len(ids)), int(p % len(ids))) for p in pairs)
+    return found
 
 
 def calibrated_cutoff(samples: np.ndarray, mask: np.ndarray, *, limits=(0.4, 0.6)) -> float:

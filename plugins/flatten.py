@@ -2,9 +2,11 @@
 
 Cartoon art is flat colour regions joined by thin antialiased edges. The edges must not
 become regions of their own (slivers would each need a field), so the palette is built
-only from *flat* pixels (those whose 3x3 neighbourhood is nearly uniform), and every
-other pixel then joins the nearest flat pixel's colour, which splits an edge band at
-its middle, where the true edge lies.
+only from *flat* pixels (those whose 3x3 neighbourhood is nearly uniform). Every other
+pixel is a blend: it is explained as a mix of the nearest flat pixel's colour A and the
+palette colour B that fits best, and takes B if it is more than half B. That puts each
+edge where the source's coverage crosses one half, and keeps antialiased strokes too thin
+to have any flat pixel of their own (a 2-3 pixel line is all edge).
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ import cv2
 import numpy as np
 
 from mcdf import hookimpl
-from mcdf.distance import nearest_source
+from mcdf.distance import nearest_source, premultiplied
 from mcdf.errors import InputImageError
 from mcdf.stages import FlatImage
 
@@ -79,17 +81,79 @@ def flatten_colours(
     colours, counts = unique[order], counts[order]
 
     representatives, palette_id = _merge_colours(colours, counts, merge_threshold, min_area, max_colours)
-    labels = np.full(key.shape, -1, np.int32)
-    labels[flat] = palette_id[rank[inverse.ravel()]]
-    assigned = labels >= 0
-    if not assigned.all():
-        labels = labels.ravel()[nearest_source(assigned)].reshape(labels.shape)
+    seeds = np.full(key.shape, -1, np.int32)
+    seeds[flat] = palette_id[rank[inverse.ravel()]]
+    palette_keys = colours[representatives]
+    observed = premultiplied(rgba).reshape(-1, 4)
 
-    palette = np.zeros((len(representatives), 4), np.uint8)
-    for i, k in enumerate(colours[representatives]):
+    labels, unexplained = _label_blends(seeds, observed, _palette_rgba(palette_keys))
+    if unexplained.size and len(palette_keys) < max_colours:
+        # Colours that only occur in non-flat pixels (strokes too thin to have a flat
+        # pixel): the most frequent of the pixels no blend of palette colours explains.
+        extra_keys, extra_counts = np.unique(key.ravel()[unexplained], return_counts=True)
+        order = np.lexsort((extra_keys, -extra_counts))
+        extra_keys, extra_counts = extra_keys[order], extra_counts[order]
+        reps, _ = _merge_colours(extra_keys, extra_counts, merge_threshold, min_area, max_colours - len(palette_keys))
+        known = _to_lab(palette_keys)
+        new = [k for k in extra_keys[reps] if np.linalg.norm(known - _to_lab(np.array([k])), axis=1).min() > merge_threshold]
+        if new:
+            new = np.array(new)
+            near = np.linalg.norm(_to_lab(key.ravel()[unexplained])[:, None, :] - _to_lab(new)[None], axis=2)
+            match = near.min(axis=1) <= merge_threshold
+            seeds.ravel()[unexplained[match]] = len(palette_keys) + np.argmin(near[match], axis=1)
+            palette_keys = np.concatenate([palette_keys, new])
+            labels, _ = _label_blends(seeds, observed, _palette_rgba(palette_keys))
+    return FlatImage(labels=labels, palette=_palette_rgba(palette_keys), source=rgba)
+
+
+def _label_blends(seeds: np.ndarray, observed: np.ndarray, palette: np.ndarray):
+    """Give every unlabelled pixel of ``seeds`` a label (see module notes).
+
+    Returns the labels and the flat indices of pixels no two-colour blend explains.
+    """
+    assigned = seeds >= 0
+    if assigned.all():
+        return seeds, np.zeros(0, np.int64)
+    labels = seeds.ravel()[nearest_source(assigned)].reshape(seeds.shape)
+    blends = np.flatnonzero(~assigned.ravel())
+    labels.ravel()[blends], explained = _unmix(observed[blends], labels.ravel()[blends], premultiplied(palette))
+    return labels, blends[~explained]
+
+
+def _palette_rgba(keys: np.ndarray) -> np.ndarray:
+    palette = np.zeros((len(keys), 4), np.uint8)
+    for i, k in enumerate(keys):
         if k >= 0:
             palette[i] = ((k >> 16) & 255, (k >> 8) & 255, k & 255, 255)
-    return FlatImage(labels=labels, palette=palette, source=rgba)
+    return palette
+
+
+def _unmix(observed: np.ndarray, nearest: np.ndarray, palette: np.ndarray, *, tolerance: float = 0.06,
+           chunk: int = 8192) -> np.ndarray:
+    """Label blend pixels: B if the pixel is best explained as a mix of A (its nearest flat colour) and B, over half B.
+
+    ``observed`` and ``palette`` are premultiplied RGBA in [0, 1]; ``tolerance`` is the
+    largest distance from the A-B mixing line for B to count. Returns the labels and
+    whether any blend (or A alone) explains each pixel.
+    """
+    out = nearest.copy()
+    explained = np.zeros(len(observed), bool)
+    for start in range(0, len(observed), chunk):
+        c = observed[start : start + chunk]
+        a = palette[nearest[start : start + chunk]]
+        towards = palette[None, :, :] - a[:, None, :]  # (n, P, 4): from A to each B
+        norm2 = np.einsum("npk,npk->np", towards, towards)
+        offset = c - a
+        alpha = np.clip(np.einsum("nk,npk->np", offset, towards) / np.maximum(norm2, 1e-12), 0.0, 1.0)
+        residual = np.linalg.norm(offset[:, None, :] - alpha[..., None] * towards, axis=2)
+        residual[norm2 < 1e-6] = np.linalg.norm(offset, axis=1)[:, None].repeat(norm2.shape[1], 1)[norm2 < 1e-6]
+        best = np.argmin(residual, axis=1)
+        rows = np.arange(len(c))
+        fits = residual[rows, best] <= tolerance
+        take = fits & (alpha[rows, best] > 0.5)
+        out[start : start + chunk] = np.where(take, best, nearest[start : start + chunk])
+        explained[start : start + chunk] = fits
+    return out, explained
 
 
 def _merge_colours(colours, counts, threshold, min_area, max_colours):

@@ -87,3 +87,23 @@ def test_colouring_is_deterministic():
     first = colour_regions(regions, np.arange(7), reach=3)
     again = colour_regions(regions.copy(), np.arange(7), reach=3)
     assert first.ids.tolist() == again.ids.tolist()
+
+
+def test_encoder_refuses_an_unreported_invalid_colouring():
+    import pytest
+
+    from mcdf import hookimpl
+    from mcdf.errors import StageError
+    from mcdf.pluginmanager import build_registry, make_plugin_manager
+    from mcdf.stages import Colouring
+
+    class Lazy:
+        @hookimpl
+        def mcdf_register_stages(self, register):
+            register("colouring", "all-ones", lambda regions, colours, reach: Colouring(
+                ids=np.ones(int(regions.max()) + 1, np.uint8), method="lazy"))
+
+    pm = make_plugin_manager(autoload=False)
+    pm.register(Lazy(), name="lazy")
+    with pytest.raises(StageError, match="all-ones.*touching regions"):
+        mcdf.encode(testing.smiley(64), size=32, colouring="all-ones", registry=build_registry(pm))
