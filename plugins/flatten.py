@@ -74,15 +74,10 @@ def flatten_colours(
     # Colour keys: 24-bit RGB for opaque pixels, -1 for transparent.
     key = (rgb[..., 0].astype(np.int32) << 16) | (rgb[..., 1].astype(np.int32) << 8) | rgb[..., 2]
     key = np.where(opaque, key, -1)
-    unique, inverse, counts = np.unique(key[flat], return_inverse=True, return_counts=True)
-    order = np.lexsort((unique, -counts))  # decreasing count, ties by colour value
-    rank = np.empty_like(order)
-    rank[order] = np.arange(len(order))
-    colours, counts = unique[order], counts[order]
-
+    colours, counts, colour_of_pixel = _by_frequency(key[flat])
     representatives, palette_id = _merge_colours(colours, counts, merge_threshold, min_area, max_colours)
     seeds = np.full(key.shape, -1, np.int32)
-    seeds[flat] = palette_id[rank[inverse.ravel()]]
+    seeds[flat] = palette_id[colour_of_pixel]
     palette_keys = colours[representatives]
     observed = premultiplied(rgba).reshape(-1, 4)
 
@@ -90,20 +85,27 @@ def flatten_colours(
     if unexplained.size and len(palette_keys) < max_colours:
         # Colours that only occur in non-flat pixels (strokes too thin to have a flat
         # pixel): the most frequent of the pixels no blend of palette colours explains.
-        extra_keys, extra_counts = np.unique(key.ravel()[unexplained], return_counts=True)
-        order = np.lexsort((extra_keys, -extra_counts))
-        extra_keys, extra_counts = extra_keys[order], extra_counts[order]
+        extra_keys, extra_counts, _ = _by_frequency(key.ravel()[unexplained])
         reps, _ = _merge_colours(extra_keys, extra_counts, merge_threshold, min_area, max_colours - len(palette_keys))
-        known = _to_lab(palette_keys)
-        new = [k for k in extra_keys[reps] if np.linalg.norm(known - _to_lab(np.array([k])), axis=1).min() > merge_threshold]
-        if new:
-            new = np.array(new)
+        candidates = extra_keys[reps]
+        to_known = np.linalg.norm(_to_lab(candidates)[:, None, :] - _to_lab(palette_keys)[None], axis=2)
+        new = candidates[to_known.min(axis=1) > merge_threshold]
+        if new.size:
             near = np.linalg.norm(_to_lab(key.ravel()[unexplained])[:, None, :] - _to_lab(new)[None], axis=2)
             match = near.min(axis=1) <= merge_threshold
             seeds.ravel()[unexplained[match]] = len(palette_keys) + np.argmin(near[match], axis=1)
             palette_keys = np.concatenate([palette_keys, new])
             labels, _ = _label_blends(seeds, observed, _palette_rgba(palette_keys))
     return FlatImage(labels=labels, palette=_palette_rgba(palette_keys), source=rgba)
+
+
+def _by_frequency(keys: np.ndarray):
+    """Distinct colour keys by decreasing count (ties by value), their counts, and each key's rank."""
+    unique, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
+    order = np.lexsort((unique, -counts))
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    return unique[order], counts[order], rank[inverse.ravel()]
 
 
 def _label_blends(seeds: np.ndarray, observed: np.ndarray, palette: np.ndarray):
