@@ -238,6 +238,7 @@ def connected_regions(labels: np.ndarray, *, min_area: int = 4) -> tuple[np.ndar
     small = areas[regions] < min_area
     if small.any() and not small.all():
         regions = regions.ravel()[nearest_source(~small)].reshape(regions.shape)
+        labels = np.where(small, labels.ravel()[nearest_source(~small)].reshape(labels.shape), labels)
     # Renumber in raster order of each region's first pixel: stable and deterministic.
     flat = regions.ravel()
     _, first = np.unique(flat, return_index=True)
@@ -260,16 +261,35 @@ def render(
     background: tuple[int, int, int, int] | None = None,
     renderer: str = "cpu",
     registry: StageRegistry | None = None,
+    outline_colour=None,
+    shadow=None,
+    palette=None,
 ) -> np.ndarray:
     """Render ``image`` to (height, width, 4) uint8 RGBA with the named renderer stage.
 
     Give ``width``, ``height``, both, or ``scale`` (relative to the source size); the
     missing side follows the source's aspect ratio. By default the source size.
+
+    Effects (spec ``#effects``), passed to the renderer only when given:
+    ``outline_colour`` (r, g, b[, a]) or '#rrggbb[aa]' replaces the file's outline colour;
+    ``shadow`` (dx, dy, softness, colour) draws a drop shadow (a glow at offset 0) under the
+    sprite, offset and softness in texels; ``palette`` {LUT index or '#rrggbb[aa]': colour}
+    swaps LUT colours without re-encoding.
     """
     registry = registry or default_registry()
     width, height = output_size(image, width=width, height=height, scale=scale)
     stage = registry.get("renderer", renderer)
-    pixels = stage(image, width=width, height=height, cutoff=cutoff, background=background)
+    effects = {k: v for k, v in (("outline_colour", outline_colour), ("shadow", shadow), ("palette", palette))
+               if v is not None}
+    if effects:
+        import inspect
+
+        accepted = inspect.signature(stage.function).parameters
+        if not any(p.kind is p.VAR_KEYWORD for p in accepted.values()):
+            missing = [k for k in effects if k not in accepted]
+            if missing:
+                raise StageError(f"renderer {renderer!r} (plugin {stage.plugin}) does not support {', '.join(missing)}")
+    pixels = stage(image, width=width, height=height, cutoff=cutoff, background=background, **effects)
     if not isinstance(pixels, np.ndarray) or pixels.shape != (height, width, 4) or pixels.dtype != np.uint8:
         raise StageError(f"renderer {renderer!r} (plugin {stage.plugin}) did not return a ({height}, {width}, 4) uint8 image")
     return pixels

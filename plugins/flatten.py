@@ -82,9 +82,12 @@ def flatten_colours(
     observed = premultiplied(rgba).reshape(-1, 4)
 
     labels, unexplained = _label_blends(seeds, observed, _palette_rgba(palette_keys))
+    unexplained = unexplained[~_three_colour_blend(observed[unexplained], labels.ravel()[unexplained],
+                                                   premultiplied(_palette_rgba(palette_keys)))]
     if unexplained.size and len(palette_keys) < max_colours:
         # Colours that only occur in non-flat pixels (strokes too thin to have a flat
-        # pixel): the most frequent of the pixels no blend of palette colours explains.
+        # pixel): the most frequent of the pixels that no blend of two or three
+        # palette colours explains (three meet where a stroke's edge crosses a fill's).
         extra_keys, extra_counts, _ = _by_frequency(key.ravel()[unexplained])
         reps, _ = _merge_colours(extra_keys, extra_counts, merge_threshold, min_area, max_colours - len(palette_keys))
         candidates = extra_keys[reps]
@@ -97,6 +100,36 @@ def flatten_colours(
             palette_keys = np.concatenate([palette_keys, new])
             labels, _ = _label_blends(seeds, observed, _palette_rgba(palette_keys))
     return FlatImage(labels=labels, palette=_palette_rgba(palette_keys), source=rgba)
+
+
+def _three_colour_blend(observed: np.ndarray, nearest: np.ndarray, palette: np.ndarray, *,
+                        tolerance: float = 0.06, max_colours: int = 24) -> np.ndarray:
+    """Whether each pixel is a mix of its nearest flat colour A and two palette colours B, C.
+
+    Solves ``c - A = u (B - A) + v (C - A)`` with u, v >= 0, u + v <= 1, for every pair
+    (B, C) of the ``max_colours`` first palette entries (the most frequent).
+    """
+    n = min(len(palette), max_colours)
+    pairs = np.array([(b, c) for b in range(n) for c in range(b + 1, n)], np.int64).reshape(-1, 2)
+    found = np.zeros(len(observed), bool)
+    if not len(pairs) or not len(observed):
+        return found
+    a = palette[nearest]  # (N, 4)
+    d = observed - a
+    e1 = palette[pairs[:, 0]][None] - a[:, None]  # (N, Q, 4)
+    e2 = palette[pairs[:, 1]][None] - a[:, None]
+    g11 = np.einsum("nqk,nqk->nq", e1, e1)
+    g22 = np.einsum("nqk,nqk->nq", e2, e2)
+    g12 = np.einsum("nqk,nqk->nq", e1, e2)
+    r1 = np.einsum("nk,nqk->nq", d, e1)
+    r2 = np.einsum("nk,nqk->nq", d, e2)
+    det = g11 * g22 - g12 * g12
+    ok = np.abs(det) > 1e-9
+    u = np.where(ok, (r1 * g22 - r2 * g12) / np.where(ok, det, 1), 0.0)
+    v = np.where(ok, (r2 * g11 - r1 * g12) / np.where(ok, det, 1), 0.0)
+    inside = ok & (u >= -0.02) & (v >= -0.02) & (u + v <= 1.02)
+    residual = np.linalg.norm(d[:, None, :] - u[..., None] * e1 - v[..., None] * e2, axis=2)
+    return (inside & (residual <= tolerance)).any(axis=1)
 
 
 def _by_frequency(keys: np.ndarray):
