@@ -18,11 +18,12 @@ DF stores no thickness, so its "0.5" is a fixed cutoff fitted per (flatten, vari
 field size): the one of a sweep with the best mean PSNR over the images (every
 ``--fit-stride``-th; the paper, too, uses a fixed DF value that approximates the 0.5 edge).
 
-Everything runs twice, once per flatten stage: ``default`` is the library's pipeline as a
-user gets it; ``binarise`` (defined here, registered in a private registry) cuts the
-input at 50 % ink instead, because the default flatten drops most antialiased strokes
-under about 4 px wide before any field is computed (see :func:`binarise_flatten`), so
-only ``binarise`` shows what the field metrics themselves do with thin lines.
+``--flatten`` picks the flatten stage(s): ``default`` (the library's pipeline as a user
+gets it) and, optionally, ``binarise`` (defined here, registered in a private registry),
+which cuts the input at 50 % ink; it isolates the field metrics from the flatten stage,
+which up to commit 1b9addf dropped most antialiased strokes under about 4 px wide
+before any field was computed. The report's "outline recall" shows whether the outline
+stage found the thin lines at all.
 
 Run::
 
@@ -242,11 +243,12 @@ def compare(reference: np.ndarray, ref_stats: dict, test: np.ndarray, *, ssim_to
 def binarise_flatten(rgba: np.ndarray, *, threshold: float = 128.0, **_):
     """Flatten black-on-white line art at the 50 % ink level: black where grey < threshold.
 
-    The library's default flatten builds its palette from *flat* pixels only (3x3
-    neighbourhood within 10 levels); an antialiased stroke under about 4 px wide has
-    hardly any, so most of it joins the white background and never reaches the outline
-    stage. This stage keeps every stroke at its half-coverage edge, which isolates the
-    behaviour of the field metrics. Only meant for opaque black-on-white line art.
+    The library's default flatten built its palette from *flat* pixels only (3x3
+    neighbourhood within 10 levels) up to commit 1b9addf; an antialiased stroke under
+    about 4 px wide has hardly any, so most of it joined the white background and never
+    reached the outline stage. This stage keeps every stroke at its half-coverage edge
+    whatever the flatten does, which isolates the behaviour of the field metrics. Only
+    meant for opaque black-on-white line art.
     """
     from mcdf.stages import FlatImage
 
@@ -494,20 +496,24 @@ def summarise(results: list[dict], sweep: list[dict], df_fit: dict, flattens) ->
 def comparison_picture(svgs: list[Path], tmpdir: Path, df_fit: dict, flatten: str, out: Path,
                        tile: int = 512) -> None:
     """input | DF | SDF | RelSDF for a few thin-variant emoji at 128 fields, rows at 0.5 and 0.65."""
-    from PIL import Image, ImageDraw
+    from PIL import Image, ImageDraw, ImageFont
 
-    label_h = 14
+    try:  # Pillow's default font, at a size readable when the sheet is shown scaled down
+        font = ImageFont.load_default(size=22)
+    except TypeError:  # Pillow < 10.1: the fixed-size bitmap default
+        font = ImageFont.load_default()
+    label_h = 30
     rows = []
     for svg in svgs:
         rgba, rgb = load_variant(svg, "thin", tmpdir)
         imgs = {m: encode(rgba, 128, m, flatten) for m in METRICS}
         for cut in (0.5, 0.65):
-            tiles = [(rgb, f"{svg.stem} thin input 512 px")]
+            tiles = [(rgb, f"{svg.stem} thin, input (flatten={flatten})")]
             for m in METRICS:
                 c = df_fit[(flatten, "thin", 128)] if (m == "df" and cut == 0.5) else cut
                 name = {"df": "DF", "sdf": "SDF", "relsdf": "RelSDF"}[m]
                 fit = " (DF fit)" if (m == "df" and cut == 0.5) else ""
-                tiles.append((render(imgs[m], c), f"{name} 128 cutoff {c:.3f}{fit}  flatten={flatten}"))
+                tiles.append((render(imgs[m], c), f"{name} 128x128, cutoff {c:.3f}{fit}"))
             rows.append(tiles)
     cols = len(rows[0])
     sheet = Image.new("RGB", (cols * tile, len(rows) * (tile + label_h)), (255, 255, 255))
@@ -519,7 +525,7 @@ def comparison_picture(svgs: list[Path], tmpdir: Path, df_fit: dict, flatten: st
             if im.width != tile:
                 im = im.resize((tile, tile), Image.LANCZOS)
             sheet.paste(im, (x, y + label_h))
-            draw.text((x + 4, y + 1), text, fill=(200, 0, 0))
+            draw.text((x + 6, y + 3), text, fill=(200, 0, 0), font=font)
             draw.rectangle([x, y + label_h, x + tile - 1, y + label_h + tile - 1], outline=(160, 160, 160))
     out.parent.mkdir(parents=True, exist_ok=True)
     sheet.save(out, optimize=True)
@@ -528,14 +534,30 @@ def comparison_picture(svgs: list[Path], tmpdir: Path, df_fit: dict, flatten: st
 # ---------------------------------------------------------------------------- main
 
 
+def library_fingerprint() -> str:
+    """Short hash of the installed mcdf sources (others may edit them while this runs)."""
+    import hashlib
+
+    import mcdf
+    import mcdf.formats
+    import mcdf.plugins
+
+    digest = hashlib.sha256()
+    for package in (mcdf, mcdf.plugins, mcdf.formats):
+        for path in sorted(Path(package.__file__).parent.glob("*.py")):
+            digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()[:12]
+
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--data", type=Path, default=DEFAULT_DATA, help="folder of black line-art SVGs")
     ap.add_argument("--limit", type=int, default=None, help="use only the first N SVGs (sorted)")
     ap.add_argument("--out", type=Path, default=ROOT / "docs/img/lines", help="folder for results.md and pictures")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
-    ap.add_argument("--flatten", nargs="+", choices=FLATTENS, default=list(FLATTENS),
-                    help="flatten stages to run (default: both)")
+    ap.add_argument("--flatten", nargs="+", choices=FLATTENS, default=["default"],
+                    help="flatten stages to run (default: default; 'default binarise' runs both, twice as long)")
     ap.add_argument("--fit-stride", type=int, default=2,
                     help="fit DF's cutoff on every N-th SVG only (default 2; 1 = all)")
     ap.add_argument("--flip-all", action="store_true", help="FLIP at every cutoff (slow), not only at 0.5 / DF fit")
@@ -549,6 +571,7 @@ def main(argv=None) -> int:
         print(f"no SVGs in {args.data}", file=sys.stderr)
         return 1
     flattens = [f for f in FLATTENS if f in args.flatten]
+    fingerprint = library_fingerprint()
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="mcdf-lines-") as tmp, \
             ProcessPoolExecutor(max_workers=args.jobs, initializer=_init_worker) as pool:
@@ -576,7 +599,11 @@ def main(argv=None) -> int:
     errors = [f"{r['flatten']} {r['file']}: {r['error']}" for r in sweep + results if r["error"]]
     warnings = [f"{r['file']}: {w}" for r in results for w in r.get("warnings", [])]
     filled = {r["file"]: r["filled"] for r in results if r.get("filled") and r["flatten"] == flattens[0]}
+    changed = library_fingerprint() != fingerprint
     notes = [
+        f"mcdf sources fingerprint {fingerprint}"
+        + (" -- CHANGED during the run: the numbers may mix library versions; run again." if changed
+           else " (unchanged during the run)."),
         f"{len(svgs)} SVGs from `{args.data}`; flatten stages: {', '.join(flattens)}; {args.jobs} worker processes; "
         f"wall time {t3 - t0:.1f} s (DF sweep {t1 - t0:.1f} s, measures {t2 - t1:.1f} s, pictures {t3 - t2:.1f} s).",
         "Thin variant: every stroke width x 0.25 (`thin_svg`). Inputs rasterised at 512 and composited over white; "

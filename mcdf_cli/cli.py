@@ -50,6 +50,41 @@ def parse_colour(text: str) -> tuple[int, int, int, int] | None:
         raise ValueError(f"{text!r} is not a colour (try white, #ff8800, 255,136,0 or transparent)") from None
 
 
+def parse_effects(outline_colour: str | None, shadow: str | None, recolour) -> dict:
+    """The ``render`` command's effect options as keywords of :func:`mcdf.render` (UserError when malformed)."""
+    effects = {}
+    try:
+        if outline_colour is not None:
+            effects["outline_colour"] = parse_colour(outline_colour) or (0, 0, 0, 0)
+    except ValueError as exc:
+        raise UserError(f"--outline-colour: {exc}") from None
+    if shadow is not None:
+        parts = shadow.split(",", 3)
+        try:
+            dx, dy, softness = (float(v) for v in parts[:3])
+            if len(parts) != 4:
+                raise ValueError
+        except ValueError:
+            raise UserError(f"--shadow: {shadow!r} is not DX,DY,SOFTNESS,COLOUR (for example 2,3,1.5,#00000080)") from None
+        try:
+            effects["shadow"] = (dx, dy, softness, parse_colour(parts[3]) or (0, 0, 0, 0))
+        except ValueError as exc:
+            raise UserError(f"--shadow: {exc}") from None
+    palette = {}
+    for item in recolour:
+        old, sep, new = (part.strip() for part in item.partition("="))
+        try:
+            if not sep or not old:
+                raise ValueError(f"{item!r} is not OLD=NEW (for example '#dc2828=#2850dc' or 3=white)")
+            key = int(old) if old.isdigit() else "#%02x%02x%02x%02x" % (parse_colour(old) or (0, 0, 0, 0))
+            palette[key] = parse_colour(new) or (0, 0, 0, 0)
+        except ValueError as exc:
+            raise UserError(f"--recolour: {exc}") from None
+    if palette:
+        effects["palette"] = palette
+    return effects
+
+
 def save_png(pixels: np.ndarray, path: Path) -> None:
     """Write an image atomically as PNG."""
     with atomic_output(path, suffix=".png") as tmp:
@@ -156,8 +191,14 @@ def run_batch(inputs, output: Path, suffix: str, work) -> None:
 @click.option("--cutoff", type=click.FloatRange(0, 1), help="Outline cutoff (higher: thinner) [default: the file's].")
 @click.option("--background", default="transparent", show_default=True,
               help="Colour to composite over: a name, #rrggbb[aa], r,g,b[,a] or transparent.")
-@click.option("--renderer", default="cpu", show_default=True, help="Renderer stage.")
-def render(sources, output, width, height, scale, cutoff, background, renderer):
+@click.option("--renderer", default="cpu", show_default=True,
+              help="Renderer stage: cpu (numpy reference) or gl (the GLSL shader, headless through OSMesa).")
+@click.option("--outline-colour", help="Draw the outline in this colour instead of the file's.")
+@click.option("--shadow", metavar="DX,DY,SOFTNESS,COLOUR",
+              help="Drop shadow under the sprite: offset and softness in texels (0,0,S,C: a glow).")
+@click.option("--recolour", multiple=True, metavar="OLD=NEW",
+              help="Swap a LUT colour (#rrggbb[aa] or a LUT index) for another; repeatable.")
+def render(sources, output, width, height, scale, cutoff, background, renderer, outline_colour, shadow, recolour):
     """Render .mcdf files to PNG at any size.
 
     \b
@@ -165,6 +206,8 @@ def render(sources, output, width, height, scale, cutoff, background, renderer):
       mcdf render cat.mcdf -o cat.png --width 1024
       mcdf render cat.mcdf -o thin.png --scale 4 --cutoff 0.65 --background white
       mcdf render fields/*.mcdf -o renders/ --scale 2
+      mcdf render cat.mcdf -o fx.png --scale 4 --shadow 2,3,2,#00000080 --recolour '#dc2828=#2850dc'
+      mcdf render cat.mcdf -o gpu.png --scale 4 --renderer gl
     """
     try:
         bg = parse_colour(background)
@@ -172,11 +215,12 @@ def render(sources, output, width, height, scale, cutoff, background, renderer):
         raise UserError(f"--background: {exc}") from None
     if scale is not None and (width or height):
         raise UserError("give --scale or --width/--height, not both")
+    effects = parse_effects(outline_colour, shadow, recolour)
 
     def work(path: Path, target: Path) -> str:
         image = mcdf.read_mcdf(path)
         pixels = api.render(image, width=width, height=height, scale=scale, cutoff=cutoff, background=bg,
-                            renderer=renderer)
+                            renderer=renderer, **effects)
         save_png(pixels, target)
         return f"({pixels.shape[1]}x{pixels.shape[0]})"
 
@@ -207,6 +251,11 @@ def inspect_command(source, as_json, channels):
     click.echo(json.dumps(facts, indent=2) if as_json else format_description(facts))
     if channels is not None and not as_json:
         click.echo(f"channels -> {channels}")
+
+
+from mcdf import pipeline_cli  # noqa: E402  (the pipeline and plugins groups live in their own module)
+cli.add_command(pipeline_cli.pipeline_group)
+cli.add_command(pipeline_cli.plugins_group)
 
 
 def main(argv=None):

@@ -11,9 +11,17 @@ at texel centres, index channels by nearest texel, then shades per pixel exactly
 3. the outline covers them by ``clamp(0.5 + (o - cutoff) / fwidth(o))``, where fwidth is
    the screen-space change of the outline field over one pixel;
 4. blending happens on premultiplied colours, so transparency stays transparent.
+
+It also draws the effects of ``spec/mcdf-v1.md#effects`` (outline colour, palette swaps
+through the LUT, a drop shadow or glow from the fields), exactly as the GL renderer's shader
+(``plugins/mcdf.frag.glsl``) does; :func:`resolve_effects` checks and normalises them for
+both renderers.
 """
 
 from __future__ import annotations
+
+import math
+import re
 
 import cv2
 import numpy as np
@@ -68,6 +76,9 @@ def render_cpu(
     height: int,
     cutoff: float | None = None,
     background: tuple[int, int, int, int] | None = None,
+    outline_colour=None,
+    shadow=None,
+    palette=None,
 ) -> np.ndarray:
     """Render ``image`` at ``width`` x ``height``.
 
@@ -80,6 +91,13 @@ def render_cpu(
         Outline cutoff; higher draws thinner lines. Defaults to the file's.
     background : (r, g, b, a) of int, optional
         Composite over this colour; None keeps transparency.
+    outline_colour : (r, g, b[, a]) of int or '#rrggbb[aa]', optional
+        Draw the outline in this colour instead of the file's.
+    shadow : (dx, dy, softness, colour), optional
+        A drop shadow (or, at offset 0, a glow) under the sprite: offset and softness in
+        texels of the fields, ``colour`` as ``outline_colour``. See :func:`resolve_effects`.
+    palette : dict, optional
+        Palette swaps through the LUT: ``{index or '#rrggbb[aa]': colour}``.
 
     Returns
     -------
@@ -88,6 +106,9 @@ def render_cpu(
     """
     p = image.params
     cutoff = p.cutoff if cutoff is None else float(cutoff)
+    effects = None
+    if outline_colour is not None or shadow is not None or palette is not None:
+        effects = resolve_effects(image, outline_colour=outline_colour, shadow=shadow, palette=palette)
     field_max = float(np.iinfo(image.region_fields.dtype).max)
     fields = np.stack([_sample_linear(f, width, height, field_max) for f in image.region_fields])
     indices = _sample_nearest(image.region_indices, width, height)
@@ -97,17 +118,29 @@ def render_cpu(
     gap = f1 - f2
     oriented = np.where(id1 < id2, gap, -gap)
     t = np.clip(0.5 + gap / np.maximum(fwidth(oriented), 1e-6), 0.0, 1.0)[..., None]
-    lut = image.lut.astype(np.float32) / 255.0
+    lut = (image.lut if effects is None else effects.lut).astype(np.float32) / 255.0
     lut[:, :3] *= lut[:, 3:4]  # premultiplied
     c2 = lut[i2]
     colour = c2 + (lut[i1] - c2) * t
 
+    ink = np.array(p.outline_colour if effects is None else effects.outline_colour, np.float32) / 255.0
+    ink[:3] *= ink[3]
+    o = None
     if image.outline is not None:
         o = _sample_linear(image.outline, width, height, float(np.iinfo(image.outline.dtype).max))
         coverage = np.clip(0.5 + (o - cutoff) / np.maximum(fwidth(o), 1e-6), 0.0, 1.0)[..., None]
-        ink = np.array(p.outline_colour, np.float32) / 255.0
-        ink[:3] *= ink[3]
         colour += (ink - colour) * coverage
+
+    if effects is not None and effects.shadow is not None:
+        dx, dy, softness, shadow_rgba = effects.shadow
+        if dx == 0 and dy == 0:  # a glow: the sprite's own samples
+            alpha = _sprite_alpha(image, lut[:, 3], ink[3], cutoff, width, height, 0.0, 0.0, softness,
+                                  (gap, i1, i2), o)
+        else:
+            alpha = _sprite_alpha(image, lut[:, 3], ink[3], cutoff, width, height, dx, dy, softness)
+        sc = np.array(shadow_rgba, np.float32) / 255.0
+        sc[:3] *= sc[3]
+        colour += (sc * alpha[..., None]) * (1.0 - colour[..., 3:4])
 
     if background is not None:
         bg = np.array(background, np.float32) / 255.0
@@ -162,6 +195,168 @@ def to_straight_rgba8(premultiplied: np.ndarray) -> np.ndarray:
     np.clip(rgb * 255.0 + 0.5, 0, 255, out=out[..., :3], casting="unsafe")
     np.clip(alpha * 255.0 + 0.5, 0, 255, out=out[..., 3:4], casting="unsafe")
     return out
+
+
+# --------------------------------------------------------------------------- effects
+
+
+class Effects:
+    """Checked render effects (spec ``#effects``), as both renderers use them.
+
+    Attributes
+    ----------
+    lut : (N, 4) ndarray of uint8
+        The CLUT after palette swaps.
+    outline_colour : (r, g, b, a) of int
+    shadow : (dx, dy, softness, (r, g, b, a)) or None
+        Offset and softness in texels; None when there is no shadow (or it is transparent).
+    """
+
+    def __init__(self, lut, outline_colour, shadow):
+        self.lut, self.outline_colour, self.shadow = lut, outline_colour, shadow
+
+
+def resolve_effects(image: McdfImage, *, outline_colour=None, shadow=None, palette=None) -> Effects:
+    """Check and normalise the render effects; ValueError names the bad one.
+
+    Parameters
+    ----------
+    image : McdfImage
+    outline_colour : (r, g, b[, a]) of int or '#rrggbb[aa]', optional
+        Replaces ``PARM.outline_colour``.
+    shadow : (dx, dy, softness, colour), optional
+        Drop shadow: the sprite's alpha shifted by (dx, dy) texels (x right, y down), its
+        edges ramped over ``softness`` texels (at least one output pixel), drawn in
+        ``colour`` under the sprite. Offset (0, 0) makes a glow.
+    palette : dict, optional
+        ``{key: colour}``: key a LUT index, or '#rrggbbaa' (that exact entry) or '#rrggbb'
+        (the opaque entry of that colour); every entry the key names gets ``colour``. A key
+        naming no entry is an error.
+
+    Returns
+    -------
+    Effects
+    """
+    lut = image.lut
+    if palette:
+        lut = lut.copy()
+        for key, value in dict(palette).items():
+            rows = _palette_rows(image.lut, key)
+            lut[rows] = _rgba(value, f"palette[{key!r}]")
+    ink = image.params.outline_colour if outline_colour is None else _rgba(outline_colour, "outline_colour")
+    resolved = None
+    if shadow is not None:
+        try:
+            dx, dy, softness, colour = shadow
+            dx, dy, softness = float(dx), float(dy), float(softness)
+        except (TypeError, ValueError):
+            raise ValueError(f"shadow must be (dx, dy, softness, colour), got {shadow!r}") from None
+        if not all(math.isfinite(v) for v in (dx, dy, softness)) or softness < 0:
+            raise ValueError(f"shadow offset and softness must be finite, softness >= 0, got {shadow!r}")
+        rgba = _rgba(colour, "shadow colour")
+        # the shader takes these as binary32 uniforms: so does the CPU
+        dx, dy, softness = (float(np.float32(v)) for v in (dx, dy, softness))
+        resolved = (dx, dy, softness, rgba) if rgba[3] > 0 else None
+    return Effects(lut, tuple(int(c) for c in ink), resolved)
+
+
+_HEX = re.compile(r"#?([0-9a-fA-F]{6})([0-9a-fA-F]{2})?")
+
+
+def _rgba(value, what: str) -> tuple[int, int, int, int]:
+    """(r, g, b[, a]) ints 0-255 or '#rrggbb[aa]' to an RGBA tuple."""
+    if isinstance(value, str):
+        m = _HEX.fullmatch(value.strip())
+        if not m:
+            raise ValueError(f"{what}: {value!r} is not a colour (#rrggbb or #rrggbbaa)")
+        digits = m.group(1) + (m.group(2) or "ff")
+        return tuple(int(digits[i:i + 2], 16) for i in range(0, 8, 2))
+    try:
+        parts = [int(v) for v in value]
+    except (TypeError, ValueError):
+        raise ValueError(f"{what}: {value!r} is not a colour ((r, g, b[, a]) or #rrggbb[aa])") from None
+    if len(parts) not in (3, 4) or not all(0 <= v <= 255 for v in parts):
+        raise ValueError(f"{what}: {value!r} is not a colour ((r, g, b[, a]), each 0-255)")
+    return tuple(parts + [255] * (4 - len(parts)))
+
+
+def _palette_rows(lut: np.ndarray, key) -> np.ndarray:
+    """LUT rows a palette key names: an index, '#rrggbbaa' exactly, or '#rrggbb' opaque."""
+    if isinstance(key, (int, np.integer)) and not isinstance(key, bool):
+        if not 0 <= key < len(lut):
+            raise ValueError(f"palette: LUT index {key} out of range (the LUT has {len(lut)} entries)")
+        return np.array([int(key)])
+    rgba = np.array(_rgba(key, "palette key"), np.uint8)
+    rows = np.flatnonzero((lut == rgba).all(axis=1))
+    if not len(rows):
+        entries = " ".join("#" + "".join(f"{c:02x}" for c in e) for e in lut.tolist())
+        raise ValueError(f"palette: no LUT entry is {key!r} (LUT: {entries})")
+    return rows
+
+
+def _sprite_alpha(image, lut_alpha, ink_alpha, cutoff, width, height, dx, dy, softness, regions=None, o=None):
+    """The shadow's alpha: max(region alpha, outline coverage x ink alpha) at pixel centres shifted
+    by (dx, dy) texels, each ramped over ``softness`` texels (at least one pixel).
+
+    ``regions`` (gap, i1, i2) and ``o`` may be given when they are the sprite's own
+    samples (no shift).
+    """
+    cols, rows = _shifted_axis(width, image.width, dx), _shifted_axis(height, image.height, dy)
+    if regions is None:
+        field_max = float(np.iinfo(image.region_fields.dtype).max)
+        fields = np.stack([_sample_linear_at(f, cols, rows, field_max) for f in image.region_fields])
+        indices = image.region_indices.take(rows[3], axis=-2).take(cols[3], axis=-1)
+        (f1, i1), (f2, i2) = top_two(fields, indices)
+        regions = f1 - f2, i1, i2
+    gap, i1, i2 = regions
+    # the ramp: softness texels, at least one pixel (texels per pixel as fwidth of the texel
+    # position, spec #render-fwidth); g * region_spread is the distance to the boundary in texels
+    texels_per_pixel = 0.5 * ((image.width / width if width > 1 else 0.0)
+                              + (image.height / height if height > 1 else 0.0))
+    k = np.float32(max(softness, texels_per_pixel, 1e-6))
+    t = np.clip(0.5 + gap * np.float32(image.params.region_spread) / k, 0.0, 1.0)
+    a2 = lut_alpha[i2]
+    alpha = a2 + (lut_alpha[i1] - a2) * t
+    if image.outline is not None:
+        if o is None:
+            o = _sample_linear_at(image.outline, cols, rows, float(np.iinfo(image.outline.dtype).max))
+        coverage = np.clip(0.5 + outline_distance(o, image.params, cutoff) / k, 0.0, 1.0)
+        alpha = np.maximum(alpha, coverage * ink_alpha)
+    return alpha
+
+
+def outline_distance(o: np.ndarray, params, cutoff: float) -> np.ndarray:
+    """Signed distance in texels (positive inside) from the outline's drawn edge, for the shadow.
+
+    Exact for DF and SDF, ``(o - c) * 2 * outline_spread``. RelSDF stores distance relative
+    to each line's half thickness ``w``: its inverse ``b^(r (0.5 - o)) = f / w`` gives
+    ``(f_c - f) / w``, the distance of a line with ``w`` = 1 texel (thicker lines' shadows
+    soften in proportion to their thickness).
+    """
+    if params.outline_metric == "relsdf":
+        b, r = np.float32(params.relsdf_base), np.float32(params.relsdf_rate)
+        return np.power(b, r * np.float32(0.5 - cutoff)) - np.power(b, r * (np.float32(0.5) - o))
+    return (o - np.float32(cutoff)) * np.float32(2.0 * params.outline_spread)
+
+
+def _shifted_axis(n_out: int, n_in: int, shift: float):
+    """Bilinear taps and weights, and the nearest texel, of output pixel centres shifted by -shift texels."""
+    centre = (np.arange(n_out) + 0.5) * (n_in / n_out) - shift
+    u = centre - 0.5
+    i0 = np.floor(u)
+    weight = (u - i0).astype(np.float32)
+    i0 = i0.astype(np.int64)
+    nearest = np.clip(np.floor(centre).astype(np.int64), 0, n_in - 1)
+    return np.clip(i0, 0, n_in - 1), np.clip(i0 + 1, 0, n_in - 1), weight, nearest
+
+
+def _sample_linear_at(channel: np.ndarray, cols, rows, scale: float) -> np.ndarray:
+    """Separable bilinear samples (float32 weights), clamp-to-edge, at shifted pixel centres."""
+    data = channel.astype(np.float32) * np.float32(1.0 / scale)
+    c0, c1, a, _ = cols
+    r0, r1, b, _ = rows
+    across = data[:, c0] * (1 - a) + data[:, c1] * a
+    return across[r0] * (1 - b)[:, None] + across[r1] * b[:, None]
 
 
 @hookimpl

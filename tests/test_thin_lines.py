@@ -131,11 +131,9 @@ def test_binarise_flatten_keeps_an_antialiased_thin_diagonal(lines):
     assert mask[centre].mean() > 0.99
 
 
-@pytest.mark.xfail(reason="library: the default flatten builds its palette from pixels with a flat 3x3 "
-                          "neighbourhood, which an antialiased stroke under ~4 px wide hardly has, so most of "
-                          "it joins the background before the outline stage (see benchmarks/lines.py)",
-                   strict=False)
 def test_default_flatten_keeps_an_antialiased_thin_diagonal(lines):
+    # Up to commit 1b9addf the default flatten built its palette from flat 3x3 pixels only,
+    # which a 3.5 px antialiased diagonal has none of: the whole line was lost (recall 0.0).
     from mcdf.pluginmanager import default_registry
 
     rgba = _antialiased_diagonal()

@@ -1,0 +1,143 @@
+// mcdf reference shading for Godot 4 (canvas_item), the same shading as plugins/mcdf.frag.glsl
+// (spec/mcdf-v1.md section 9.4 and the effects of section 9.6); the block between the BEGIN and
+// END lines is the GLSL file's text, unchanged (tests/plugins/test_render_gl.py checks).
+//
+// Use: a Sprite2D or TextureRect with a ShaderMaterial of this shader; set the four textures
+// below (import them Lossless, without mipmaps, without "Fix Alpha Border" or premultiplied
+// alpha; they are data, not sRGB colour) and the uniforms from the file's PARM and CLUT.
+// The Sprite2D's own texture only gives the size: any texture of the sprite's aspect ratio.
+// Compatibility renderer: replace dFdxFine/dFdyFine below by dFdx/dFdy.
+shader_type canvas_item;
+render_mode blend_mix;
+
+uniform sampler2D mcdf_fields : filter_linear, repeat_disable;    // RGBA = region fields F1..F4
+uniform sampler2D mcdf_outline : filter_linear, repeat_disable;   // R = outline field O
+uniform sampler2D mcdf_indices : filter_nearest, repeat_disable;  // RGBA = region indices / 255
+uniform sampler2D mcdf_lut : filter_nearest, repeat_disable;      // N x 1 CLUT, straight alpha
+
+uniform bool mcdf_has_outline = true;
+uniform float mcdf_cutoff : hint_range(0.0, 1.0) = 0.5;
+uniform vec4 mcdf_outline_colour = vec4(0.0, 0.0, 0.0, 1.0);  // straight alpha, sRGB as is
+uniform vec4 mcdf_background = vec4(0.0, 0.0, 0.0, 0.0);      // (0, 0, 0, 0) for none
+uniform vec4 mcdf_shadow_colour = vec4(0.0, 0.0, 0.0, 0.0);   // alpha 0 turns the shadow off
+uniform vec2 mcdf_shadow_offset = vec2(0.0, 0.0);            // texels, x right, y down
+uniform float mcdf_shadow_softness = 0.0;                    // texels
+uniform float mcdf_region_spread = 4.0;                      // PARM.region_spread, texels
+uniform float mcdf_outline_spread = 4.0;                     // PARM.outline_spread, texels
+uniform vec2 mcdf_relsdf = vec2(2.0, 10.0);                  // (b, r) for RelSDF, (0, 0) for DF, SDF
+
+// fwidth with fine (per 2x2 quad row and column) derivatives, spec section 9.3.
+float mcdf_fwidth(float v) {
+    return abs(dFdxFine(v)) + abs(dFdyFine(v));
+}
+
+// BEGIN mcdf-shading
+// Written in the common subset of GLSL 3.30 and Godot's shading language:
+// plugins/mcdf.gdshader holds exactly the same text (tests/plugins/test_render_gl.py checks).
+
+vec4 mcdf_premultiply(vec4 c) {
+    return vec4(c.rgb * c.a, c.a);
+}
+
+// One of four values by slot 0-3, without dynamic indexing.
+float mcdf_pick(vec4 v, int slot) {
+    return slot == 0 ? v.x : (slot == 1 ? v.y : (slot == 2 ? v.z : v.w));
+}
+
+int mcdf_pick_index(ivec4 v, int slot) {
+    return slot == 0 ? v.x : (slot == 1 ? v.y : (slot == 2 ? v.z : v.w));
+}
+
+// The four CLUT indices of the texel under the texel-space point p (nearest, clamp to edge).
+ivec4 mcdf_indices_at(vec2 p) {
+    ivec2 last = textureSize(mcdf_indices, 0) - ivec2(1);
+    ivec2 texel = clamp(ivec2(floor(p)), ivec2(0), last);
+    return ivec4(floor(texelFetch(mcdf_indices, texel, 0) * 255.0 + vec4(0.5)));
+}
+
+// CLUT entry i, premultiplied.
+vec4 mcdf_lut_colour(int i) {
+    return mcdf_premultiply(texelFetch(mcdf_lut, ivec2(i, 0), 0));
+}
+
+// Slots of the largest and the second largest field; ties go to the lower slot.
+ivec2 mcdf_top_two(vec4 f) {
+    int s1 = 0;
+    if (f.y > mcdf_pick(f, s1)) { s1 = 1; }
+    if (f.z > mcdf_pick(f, s1)) { s1 = 2; }
+    if (f.w > mcdf_pick(f, s1)) { s1 = 3; }
+    int s2 = s1 == 0 ? 1 : 0;
+    for (int s = s2 + 1; s < 4; s++) {
+        if (s != s1 && mcdf_pick(f, s) > mcdf_pick(f, s2)) { s2 = s; }
+    }
+    return ivec2(s1, s2);
+}
+
+// Effect (section 9.6): signed distance in texels (positive inside) from the outline's drawn
+// edge: exact for DF and SDF; for RelSDF f / w - f_c / w, from its inverse b^(r (0.5 - o)),
+// that is the distance of a line of half thickness 1 texel.
+float mcdf_outline_distance(float o) {
+    if (mcdf_relsdf.y > 0.0) {
+        return pow(mcdf_relsdf.x, mcdf_relsdf.y * (0.5 - mcdf_cutoff)) - pow(mcdf_relsdf.x, mcdf_relsdf.y * (0.5 - o));
+    }
+    return (o - mcdf_cutoff) * 2.0 * mcdf_outline_spread;
+}
+
+// Effect (section 9.6): the sprite's alpha at the texel-space point shifted back by the
+// offset, its edges ramped over the softness (texels, at least one pixel), in the shadow
+// colour. g * region_spread is the distance in texels from a region boundary.
+vec4 mcdf_shadow(vec2 uv, vec2 size, vec4 ink) {
+    vec2 p = uv * size - mcdf_shadow_offset;
+    float texels_per_pixel = 0.5 * (mcdf_fwidth(p.x) + mcdf_fwidth(p.y));
+    float k = max(max(mcdf_shadow_softness, texels_per_pixel), 0.000001);
+    vec4 f = texture(mcdf_fields, p / size);
+    ivec4 idx = mcdf_indices_at(p);
+    ivec2 s = mcdf_top_two(f);
+    float g = mcdf_pick(f, s.x) - mcdf_pick(f, s.y);
+    float t = clamp(0.5 + g * mcdf_region_spread / k, 0.0, 1.0);
+    float a2 = texelFetch(mcdf_lut, ivec2(mcdf_pick_index(idx, s.y), 0), 0).a;
+    float a1 = texelFetch(mcdf_lut, ivec2(mcdf_pick_index(idx, s.x), 0), 0).a;
+    float alpha = a2 + (a1 - a2) * t;
+    if (mcdf_has_outline) {
+        float o = texture(mcdf_outline, p / size).r;
+        float coverage = clamp(0.5 + mcdf_outline_distance(o) / k, 0.0, 1.0);
+        alpha = max(alpha, coverage * ink.a);
+    }
+    return mcdf_premultiply(mcdf_shadow_colour) * alpha;
+}
+
+// The colour of the sprite at uv, straight alpha (section 9.4, then the effects).
+vec4 mcdf_shade(vec2 uv) {
+    vec2 size = vec2(textureSize(mcdf_fields, 0));
+    vec4 ink = mcdf_premultiply(mcdf_outline_colour);
+
+    // the two largest region fields blend their colours across a one-pixel ramp
+    vec4 f = texture(mcdf_fields, uv);
+    ivec4 idx = mcdf_indices_at(uv * size);
+    ivec2 s = mcdf_top_two(f);
+    float g = mcdf_pick(f, s.x) - mcdf_pick(f, s.y);
+    float t = clamp(0.5 + g / max(mcdf_fwidth(s.x < s.y ? g : -g), 0.000001), 0.0, 1.0);
+    vec4 c2 = mcdf_lut_colour(mcdf_pick_index(idx, s.y));
+    vec4 colour = c2 + (mcdf_lut_colour(mcdf_pick_index(idx, s.x)) - c2) * t;
+
+    // the outline over the colour
+    if (mcdf_has_outline) {
+        float o = texture(mcdf_outline, uv).r;
+        float coverage = clamp(0.5 + (o - mcdf_cutoff) / max(mcdf_fwidth(o), 0.000001), 0.0, 1.0);
+        colour = colour + (ink - colour) * coverage;
+    }
+
+    // the shadow under the sprite
+    if (mcdf_shadow_colour.a > 0.0) {
+        colour = colour + mcdf_shadow(uv, size, ink) * (1.0 - colour.a);
+    }
+
+    // the image over the background
+    colour = colour + mcdf_premultiply(mcdf_background) * (1.0 - colour.a);
+    return colour.a > 0.0 ? vec4(colour.rgb / colour.a, colour.a) : vec4(0.0);
+}
+// END mcdf-shading
+
+void fragment() {
+    COLOR = mcdf_shade(UV);
+}

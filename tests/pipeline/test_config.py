@@ -1,0 +1,239 @@
+"""Pipeline configs: defaults, and every kind of error named with file, line and key before any work."""
+
+from pathlib import Path
+
+import pytest
+
+from mcdf import pipeline
+from mcdf.pipeline import ConfigError
+
+ROOT = Path(__file__).resolve().parents[2]
+MINIMAL = """
+[input]
+paths = ["sprites/*.png"]
+
+[output]
+dir = "out"
+"""
+
+
+def test_minimal_config_has_sensible_defaults(sprites, write_config, tmp_path):
+    config = pipeline.load_config(write_config(MINIMAL))
+    assert [p.name for p in config.input.files] == ["a.png", "b.png", "c.png"]
+    assert config.output.dir == tmp_path / "out"
+    assert config.output.mcdf and config.output.summary and not config.output.renders
+    assert config.encode == pipeline.EncodeConfig()
+    assert (config.stages.flatten.name, config.stages.outline.name, config.stages.field_metric.name,
+            config.stages.colouring.name, config.stages.regions.name, config.stages.renderer.name) == (
+        "default", "dark", "relsdf", "graph", "regsdf", "cpu")
+    assert config.run.executor == "process" and config.run.workers == 0 and config.run.progress is None
+    assert config.svg_size == 512
+    assert config.outputs("a") == ["a.mcdf"]
+
+
+def test_inputs_from_files_globs_and_folders_relative_to_the_config(sprites, write_config, tmp_path):
+    (sprites / "notes.txt").write_text("not an image")
+    sub = sprites / "more"
+    sub.mkdir()
+    (sub / "d.png").write_bytes((sprites / "a.png").read_bytes())
+    config_dir = tmp_path / "configs"
+    config_dir.mkdir()
+    path = write_config("""
+        [input]
+        paths = ["../sprites", "../sprites/a.png", "../sprites/*.png"]
+        [output]
+        dir = "../out"
+    """, name="configs/c.toml")
+    config = pipeline.load_config(path)
+    assert [p.name for p in config.input.files] == ["a.png", "b.png", "c.png"]  # deduplicated, no .txt
+    assert config.output.dir == tmp_path / "out"
+    recursive = pipeline.load_config(write_config("""
+        [input]
+        paths = ["sprites"]
+        recursive = true
+        [output]
+        dir = "out"
+    """))
+    assert [p.name for p in recursive.input.files] == ["a.png", "b.png", "c.png", "d.png"]
+
+
+def test_full_config_maps_onto_encode_and_render(sprites, write_config):
+    config = pipeline.load_config(write_config("""
+        [input]
+        paths = ["sprites/a.png"]
+        svg_size = 300
+        [encode]
+        size = 64
+        spread = 3
+        reach = 1.5
+        cutoff = 0.5
+        bits = 16
+        [stages.flatten]
+        name = "default"
+        merge_threshold = 12
+        [stages.field_metric]
+        name = "sdf"
+        [output]
+        dir = "out"
+        metrics = ["psnr"]
+        [[output.render]]
+        scale = 2
+        background = "white"
+        [[output.render]]
+        width = 100
+        cutoff = 0.6
+        dir = "thin"
+        [run]
+        executor = "inprocess"
+        progress = false
+    """))
+    assert config.encode == pipeline.EncodeConfig(size=64, spread=3.0, reach=1.5, cutoff=0.5, bits=16)
+    assert config.stages.flatten.params == {"merge_threshold": 12.0}
+    assert config.stages.field_metric.name == "sdf"
+    assert config.svg_size == 300
+    assert config.outputs("a") == ["a.mcdf", "a@2x.png", "thin/a@w100-c0.6.png"]
+    assert config.output.renders[0].background == (255, 255, 255, 255)
+    assert config.output.renders[1].background is None
+    assert config.run == pipeline.RunConfig(executor="inprocess", progress=False)
+
+
+def test_the_bundled_example_config_is_valid(mcdf_cli):
+    result = mcdf_cli("pipeline", "check", ROOT / "examples" / "pipeline.toml")
+    assert result.exit_code == 0, result.output
+    assert "OK" in result.output and "6 files" in result.output and "renders/NAME@4x.png" in result.output
+
+
+def test_check_command_reports_ok_and_what_would_run(sprites, write_config, mcdf_cli):
+    result = mcdf_cli("pipeline", "check", write_config(MINIMAL))
+    assert result.exit_code == 0, result.output
+    assert "config.toml: OK" in result.output
+    assert "3 files (3 to run, 0 up to date)" in result.output
+    assert not (sprites.parent / "out").exists()  # checking writes nothing
+
+
+# Each case: what follows HEAD (lines 1-4), and the expected "FILE:LINE: KEY: message".
+HEAD = '[input]\npaths = ["sprites/*.png"]\n[output]\ndir = "out"\n'
+BAD = {
+    "unknown table": ("[inputs]\npaths = []\n", r"config.toml:5: inputs: unknown key .*did you mean 'input'"),
+    "unknown key": ('fromat = "png"\n', r"config.toml:5: output.fromat: unknown key \(allowed: dir, mcdf"),
+    "unknown stage": ('[stages.flatten]\nname = "nope"\n',
+                      r"config.toml:6: stages.flatten.name: no flatten stage named 'nope' \(available: default"),
+    "unknown stage kind": ('[stages.flaten]\nname = "default"\n',
+                           r"config.toml:5: stages.flaten: unknown key .*did you mean 'flatten'"),
+    "unknown stage parameter": ("[stages.flatten]\nlevels = 3\n",
+                                r"config.toml:6: stages.flatten.levels: unknown parameter of flatten stage 'default' "
+                                r"\(plugin flatten; parameters: merge_threshold"),
+    "bad parameter type": ('[stages.flatten]\nmerge_threshold = "big"\n',
+                           r'config.toml:6: stages.flatten.merge_threshold: must be a number, got "big"'),
+    "bad type": ('[encode]\nsize = "large"\n', r'config.toml:6: encode.size: must be an integer, got "large"'),
+    "float for int": ("[encode]\nsize = 64.5\n", r"config.toml:6: encode.size: must be an integer, got 64.5"),
+    "out of range": ("[encode]\nsize = 0\n", r"config.toml:6: encode.size: must be >= 1 and <= 8192, got 0"),
+    "bad choice": ("[encode]\nbits = 12\n", r"config.toml:6: encode.bits: must be one of 8, 16, got 12"),
+    "bad metric name": ('metrics = ["mse"]\n', r"config.toml:5: output.metrics: no quality_metric stage named 'mse'"),
+    "bad render": ("[[output.render]]\nscale = 2\n[[output.render]]\nscale = -1\n",
+                   r"config.toml:8: output.render\[1\].scale: must be > 0"),
+    "bad colour": ('[[output.render]]\nbackground = "blurple"\n',
+                   r"config.toml:6: output.render\[0\].background: 'blurple' is not a colour"),
+    "clashing renders": ("[[output.render]]\nscale = 2\n[[output.render]]\nscale = 2\n",
+                         r"config.toml:7: output.render\[1\].suffix: renders 1 and 2 would both write NAME@2x.png"),
+    "bad executor": ('[run]\nexecutor = "threads"\n',
+                     r'config.toml:6: run.executor: must be one of process, inprocess, dask, got "threads"'),
+    "address without dask": ('[run]\naddress = "tcp://localhost:8786"\n',
+                             r"config.toml:6: run.address: only the dask executor takes an address"),
+    "field metric not storable": ('[stages.field_metric]\nname = "log"\n',
+                                  r"config.toml:6: stages.field_metric.name: must be one of none, df, sdf, relsdf"),
+    "params on a fixed stage": ("[stages.colouring]\nreach = 3\n",
+                                r"config.toml:6: stages.colouring.reach: unknown key.*did you mean encode.reach"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_invalid_configs_give_one_error_with_file_line_and_key(case, sprites, write_config, mcdf_cli):
+    extra, expected = BAD[case]
+    path = write_config(HEAD + extra)
+    with pytest.raises(ConfigError, match=expected):
+        pipeline.load_config(path)
+    result = mcdf_cli("pipeline", "check", path)
+    assert result.exit_code == 2
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("mcdf: error: ") and "config.toml:" in lines[0], result.output
+    assert not (sprites.parent / "out").exists()
+
+
+def test_missing_inputs_are_named_with_their_line(sprites, write_config):
+    path = write_config("""
+        [input]
+        paths = [
+            "sprites/a.png",
+            "sprites/missing.png",
+        ]
+        [output]
+        dir = "out"
+    """)
+    with pytest.raises(ConfigError) as info:
+        pipeline.load_config(path)
+    assert info.value.key == "input.paths" and info.value.line == 4
+    assert "input 'sprites/missing.png' does not exist" in str(info.value)
+    with pytest.raises(ConfigError, match=r"config.toml:2: input.paths: 'nothing/\*.png' matches no input files"):
+        pipeline.load_config(write_config('[input]\npaths = ["nothing/*.png"]\n[output]\ndir = "out"\n'))
+    (sprites / "notes.txt").write_text("x")
+    with pytest.raises(ConfigError, match=r"'sprites/notes.txt': unsupported input type '.txt'"):
+        pipeline.load_config(write_config('[input]\npaths = ["sprites/notes.txt"]\n[output]\ndir = "out"\n'))
+
+
+def test_required_keys(sprites, write_config):
+    with pytest.raises(ConfigError, match=r"config.toml: output: missing table \[output\]"):
+        pipeline.load_config(write_config('[input]\npaths = ["sprites/*.png"]\n'))
+    with pytest.raises(ConfigError, match=r"config.toml:3: output.dir: missing \(required\)"):
+        pipeline.load_config(write_config('[input]\npaths = ["sprites/*.png"]\n[output]\nmcdf = true\n'))
+    with pytest.raises(ConfigError, match=r"config.toml: input: missing table \[input\]"):
+        pipeline.load_config(write_config('[output]\ndir = "out"\n'))
+    with pytest.raises(ConfigError, match=r"input.paths: must be a non-empty list"):
+        pipeline.load_config(write_config('[input]\npaths = []\n[output]\ndir = "out"\n'))
+
+
+def test_invalid_toml_and_missing_file(write_config, tmp_path, mcdf_cli):
+    with pytest.raises(ConfigError, match=r"config.toml:2: invalid TOML: .*line 2"):
+        pipeline.load_config(write_config('[input]\npaths = \n'))
+    result = mcdf_cli("pipeline", "run", tmp_path / "nope.toml")
+    assert result.exit_code == 2 and "nope.toml: no such file" in result.output
+
+
+def test_two_inputs_with_one_name_are_refused(sprites, write_config):
+    other = sprites / "more"
+    other.mkdir()
+    (other / "a.png").write_bytes((sprites / "a.png").read_bytes())
+    with pytest.raises(ConfigError, match=r"input.paths: two inputs would write the same outputs \(a\.\*\)"):
+        pipeline.load_config(write_config('[input]\npaths = ["sprites", "sprites/more"]\n[output]\ndir = "out"\n'))
+
+
+def test_dotted_keys_and_inline_tables_still_get_lines(sprites, write_config):
+    path = write_config('input.paths = ["sprites/a.png"]\noutput.dir = "out"\noutput.colour = 3\n')
+    with pytest.raises(ConfigError, match=r"config.toml:3: output.colour: unknown key"):
+        pipeline.load_config(path)
+    path = write_config('[input]\npaths = ["sprites/a.png"]\n[output]\ndir = "out"\n'
+                        'render = [{scale = 2}, {scale = "x"}]\n')
+    with pytest.raises(ConfigError, match=r"config.toml:5: output.render\[1\].scale: must be a number"):
+        pipeline.load_config(path)
+
+
+def test_parse_config_from_python_data(sprites, tmp_path):
+    config = pipeline.parse_config({"input": {"paths": ["sprites/*.png"]}, "output": {"dir": "out"}},
+                                   base_dir=tmp_path)
+    assert len(config.input.files) == 3
+    with pytest.raises(ConfigError, match=r"^config: encode.size: must be an integer"):
+        pipeline.parse_config({"input": {"paths": ["sprites"]}, "output": {"dir": "o"}, "encode": {"size": "x"}},
+                              base_dir=tmp_path)
+
+
+def test_the_output_folder_is_never_read_as_input(sprites, write_config):
+    (sprites / "out").mkdir()
+    (sprites / "out" / "a@4x.png").write_bytes((sprites / "a.png").read_bytes())
+    config = pipeline.load_config(write_config("""
+        [input]
+        paths = ["sprites"]
+        recursive = true
+        [output]
+        dir = "sprites/out"
+    """))
+    assert [p.name for p in config.input.files] == ["a.png", "b.png", "c.png"]
