@@ -92,7 +92,7 @@ def _channel_chunk(semantic: int, slot: int, samples: np.ndarray, compress: bool
     payload = np.ascontiguousarray(filtered, dtype=SAMPLE_TYPES[sample_type]).tobytes()
     encoding = ENCODING_RAW
     if compress:
-        payload = zlib.compress(payload, 9)
+        payload = zlib.compress(payload, 6)  # level 9 is 3x slower for about 1 % smaller files
         encoding = ENCODING_ZLIB
     return _chunk(b"CHAN", _CHAN_HEADER.pack(semantic, slot, sample_type, encoding, filt) + payload)
 

@@ -192,12 +192,13 @@ def touching_conflicts(regions: np.ndarray, ids: np.ndarray, colours: np.ndarray
     """Pairs of 8-neighbouring regions of different colours that share an ID (a colouring's errors)."""
     found: set[tuple[int, int]] = set()
     h, w = regions.shape
+    id_map, colour_map = ids[regions], np.asarray(colours)[regions]
     for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):
-        a = regions[0 : h - dy, max(0, -dx) : w - max(0, dx)]
-        b = regions[dy:h, max(0, dx) : w - max(0, -dx)]
-        bad = (ids[a] == ids[b]) & (colours[a] != colours[b])
+        window_a = (slice(0, h - dy), slice(max(0, -dx), w - max(0, dx)))
+        window_b = (slice(dy, h), slice(max(0, dx), w - max(0, -dx)))
+        bad = (id_map[window_a] == id_map[window_b]) & (colour_map[window_a] != colour_map[window_b])
         if bad.any():
-            pa, pb = a[bad], b[bad]
+            pa, pb = regions[window_a][bad], regions[window_b][bad]
             pairs = np.unique(np.minimum(pa, pb).astype(np.int64) * len(ids) + np.maximum(pa, pb))
             found.update((int(p // len(ids)), int(p % len(ids))) for p in pairs)
     return found

@@ -91,10 +91,10 @@ def premultiplied(rgba: np.ndarray) -> np.ndarray:
 def subpixel_signed_distance(
     mask: np.ndarray,
     observed: np.ndarray,
-    label_colour: np.ndarray,
+    labels: np.ndarray,
+    palette: np.ndarray,
     *,
     tolerance: float = 0.1,
-    nearest_in: np.ndarray | None = None,
 ) -> np.ndarray:
     """Signed distance to the edge of ``mask``, placed with sub-pixel accuracy from antialiasing.
 
@@ -112,15 +112,15 @@ def subpixel_signed_distance(
     Parameters
     ----------
     mask : (H, W) ndarray of bool
-    observed : (H, W, 4) ndarray of float32
-        The source image, premultiplied (:func:`premultiplied`).
-    label_colour : (H, W, 4) ndarray of float32
-        The flat colour each pixel was given, premultiplied.
+    observed : (H * W, 4) ndarray of float32
+        The source image, premultiplied (:func:`premultiplied`), one row per pixel.
+    labels : (H, W) ndarray of int
+        The flat colour each pixel was given, as an index into ``palette``.
+    palette : (P, 4) ndarray of float32
+        Premultiplied flat colours.
     tolerance : float
         Largest distance (premultiplied RGBA, 0-1 units) of a pixel's colour from the
         two-colour mix for its coverage to be trusted.
-    nearest_in : (H, W) ndarray of int, optional
-        ``nearest_source(mask)``, if the caller has it already.
 
     Returns
     -------
@@ -130,21 +130,20 @@ def subpixel_signed_distance(
         return signed_distance(mask)
     h, w = mask.shape
     flat_mask = mask.ravel()
-    nearest_in = (nearest_source(mask) if nearest_in is None else nearest_in).ravel()
-    nearest_out = nearest_source(~mask).ravel()
 
-    # Boundary pixels: the mask's pixels next to non-mask pixels, and vice versa.
+    # Boundary pixels (mask pixels next to non-mask pixels and vice versa), each with a
+    # partner: its nearest 8-neighbour on the other side.
     kernel = np.ones((3, 3), np.uint8)
     m8 = mask.view(np.uint8)
-    boundary = (cv2.dilate(m8, kernel) != cv2.erode(m8, kernel)).ravel()
-    band = np.flatnonzero(boundary)
+    band = np.flatnonzero((cv2.dilate(m8, kernel) != cv2.erode(m8, kernel)).ravel())
     inside = flat_mask[band]
-    across = np.where(inside, nearest_out[band], nearest_in[band])
+    partner = _neighbour_across(flat_mask, band, h, w)
 
     # Coverage of the boundary pixels, from the two colours either side.
-    obs = observed.reshape(-1, 4)[band]
-    own = label_colour.reshape(-1, 4)[band]
-    other = label_colour.reshape(-1, 4)[across]
+    flat_labels = labels.ravel()
+    obs = observed[band]
+    own = palette[flat_labels[band]]
+    other = palette[flat_labels[partner]]
     c_in = np.where(inside[:, None], own, other)
     c_out = np.where(inside[:, None], other, own)
     axis = c_in - c_out
@@ -155,22 +154,25 @@ def subpixel_signed_distance(
     alpha = np.where(trusted, alpha, inside.astype(np.float32)).astype(np.float32)
     coverage = mask.astype(np.float32).ravel()
     coverage[band] = alpha
-    coverage = coverage.reshape(h, w)
 
     # Edge pixels: partly covered ones, and inside boundary pixels of sharp or untrusted edges.
     edge = np.zeros(h * w, bool)
-    partner_sharp = coverage.ravel()[across] <= 0.0  # the pixel across holds none of the edge
+    partner_sharp = coverage[partner] <= 0.0  # the pixel across holds none of the edge
     edge[band] = ((alpha > 0.0) & (alpha < 1.0)) | (inside & (~trusted | ((alpha >= 1.0) & partner_sharp)))
     if not edge.any():
         return signed_distance(mask)
-    gy = cv2.Sobel(coverage, cv2.CV_32F, 0, 1, ksize=3).ravel()
-    gx = cv2.Sobel(coverage, cv2.CV_32F, 1, 0, ksize=3).ravel()
+    coverage = coverage.reshape(h, w)
     e = np.flatnonzero(edge)
-    length = np.hypot(gx[e], gy[e])
-    ux = np.divide(gx[e], length, out=np.zeros_like(length), where=length > 1e-6)
-    uy = np.divide(gy[e], length, out=np.zeros_like(length), where=length > 1e-6)
-    offset = _edge_offset(ux, uy, coverage.ravel()[e])  # > 0: the centre lies outside
     ey, ex = np.divmod(e, w)
+    # Coverage gradient (3x3 Sobel) at the edge pixels only.
+    padded = np.pad(coverage, 1, mode="edge")
+    window = lambda dy, dx: padded[ey + 1 + dy, ex + 1 + dx]  # noqa: E731
+    gx = (window(-1, 1) + 2 * window(0, 1) + window(1, 1)) - (window(-1, -1) + 2 * window(0, -1) + window(1, -1))
+    gy = (window(1, -1) + 2 * window(1, 0) + window(1, 1)) - (window(-1, -1) + 2 * window(-1, 0) + window(-1, 1))
+    length = np.hypot(gx, gy)
+    ux = np.divide(gx, length, out=np.zeros_like(length), where=length > 1e-6)
+    uy = np.divide(gy, length, out=np.zeros_like(length), where=length > 1e-6)
+    offset = _edge_offset(ux, uy, coverage.ravel()[e])  # > 0: the centre lies outside
     qx = np.zeros(h * w, np.float32)
     qy = np.zeros(h * w, np.float32)
     qx[e] = ex + offset * ux  # the point on the true edge nearest this pixel's centre
@@ -182,6 +184,23 @@ def subpixel_signed_distance(
     sd = np.where(flat_mask, dist, -dist)
     sd[e] = -offset  # edge pixels know their side from their coverage
     return sd.reshape(h, w).astype(np.float32)
+
+
+_NEIGHBOURS = ((0, 1), (0, -1), (1, 0), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1))
+
+
+def _neighbour_across(flat_mask: np.ndarray, pixels: np.ndarray, h: int, w: int) -> np.ndarray:
+    """For each pixel, an 8-neighbour on the other side of the mask (4-neighbours first)."""
+    y, x = np.divmod(pixels, w)
+    side = flat_mask[pixels]
+    partner = np.full(len(pixels), -1, np.int64)
+    for dy, dx in _NEIGHBOURS:
+        ny, nx = y + dy, x + dx
+        valid = (ny >= 0) & (ny < h) & (nx >= 0) & (nx < w)
+        candidate = np.where(valid, ny * w + nx, pixels)
+        take = (partner < 0) & valid & (flat_mask[candidate] != side)
+        partner[take] = candidate[take]
+    return np.where(partner < 0, pixels, partner)
 
 
 def _edge_offset(ux: np.ndarray, uy: np.ndarray, a: np.ndarray) -> np.ndarray:

@@ -44,6 +44,8 @@ class FlatImage:
     labels: np.ndarray
     palette: np.ndarray
     source: np.ndarray | None = None
+    #: ``source`` premultiplied, float32, one row per pixel; computed on first use if None.
+    observed: np.ndarray | None = field(default=None, repr=False)
 
     def signed_distance(self, mask: np.ndarray) -> np.ndarray:
         """Signed distance to the edge of ``mask`` (a union of labels), sub-pixel where possible."""
@@ -51,7 +53,9 @@ class FlatImage:
 
         if self.source is None:
             return signed_distance(mask)
-        return subpixel_signed_distance(mask, premultiplied(self.source), premultiplied(self.palette)[self.labels])
+        if self.observed is None:
+            self.observed = premultiplied(self.source).reshape(-1, 4)
+        return subpixel_signed_distance(mask, self.observed, self.labels, premultiplied(self.palette))
 
 
 @dataclass

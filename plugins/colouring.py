@@ -14,6 +14,7 @@ pairs are reported in :attr:`Colouring.conflicts` and the encoder warns about th
 
 from __future__ import annotations
 
+import cv2
 import networkx as nx
 import numpy as np
 
@@ -52,13 +53,18 @@ def region_graph(regions: np.ndarray, region_colours: np.ndarray, *, reach: floa
     h, w = regions.shape
     padded = np.full((h + 2 * r, w + 2 * r), -1, np.int64)
     padded[r : r + h, r : r + w] = regions
+    # Only pixels with another region within reach can pair up: look at those alone.
+    kernel = np.ones((2 * r + 1, 2 * r + 1), np.uint8)
+    as_float = regions.astype(np.float32)  # exact for fewer than 2**24 regions
+    near = np.flatnonzero((cv2.dilate(as_float, kernel) != cv2.erode(as_float, kernel)).ravel())
+    y, x = np.divmod(near, w)
+    a = regions.ravel()[near].astype(np.int64)
     keys = []
     for dy in range(0, r + 1):
         for dx in range(-r, r + 1):
             if (dy == 0 and dx <= 0) or dx * dx + dy * dy > reach * reach:
                 continue  # each unordered offset once
-            a = padded[r : r + h, r : r + w]
-            b = padded[r + dy : r + dy + h, r + dx : r + dx + w]
+            b = padded[y + r + dy, x + r + dx]
             differ = (a != b) & (b >= 0)
             if differ.any():
                 pa, pb = a[differ], b[differ]

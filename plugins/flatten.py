@@ -99,7 +99,7 @@ def flatten_colours(
             seeds.ravel()[unexplained[match]] = len(palette_keys) + np.argmin(near[match], axis=1)
             palette_keys = np.concatenate([palette_keys, new])
             labels, _ = _label_blends(seeds, observed, _palette_rgba(palette_keys))
-    return FlatImage(labels=labels, palette=_palette_rgba(palette_keys), source=rgba)
+    return FlatImage(labels=labels, palette=_palette_rgba(palette_keys), source=rgba, observed=observed)
 
 
 def _three_colour_blend(observed: np.ndarray, nearest: np.ndarray, palette: np.ndarray, *,

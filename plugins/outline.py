@@ -103,7 +103,7 @@ def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02) -> Outline:
         rest = ~mask
         if rest.any():
             labels = flat.labels.ravel()[nearest_source(rest)].reshape(flat.labels.shape)
-            regions = FlatImage(labels=labels, palette=palette, source=flat.source)
+            regions = FlatImage(labels=labels, palette=palette, source=flat.source, observed=flat.observed)
         else:  # outline only: the colour layer is transparent background
             regions = FlatImage(labels=np.zeros_like(flat.labels), palette=np.zeros((1, 4), np.uint8))
     return Outline(mask=mask, skeleton=skeleton, signed_distance=sd, half_width=half_width, colour=colour,

@@ -13,7 +13,7 @@ import cv2
 import numpy as np
 
 from mcdf import hookimpl
-from mcdf.distance import nearest_source, premultiplied, signed_distance, subpixel_signed_distance
+from mcdf.distance import nearest_source
 from mcdf.stages import FlatImage
 
 N_IDS = 4
@@ -62,20 +62,14 @@ def region_channels(
     rows, cols = texel_centres(h, height), texel_centres(w, width)
     fields = np.zeros((N_IDS, height, width), np.float32)
     indices = np.zeros((N_IDS, height, width), np.uint8)
-    if layer.source is not None:
-        observed, label_colour = premultiplied(layer.source), premultiplied(layer.palette)[layer.labels]
     for k in range(N_IDS):
         mask = id_map == k + 1
         if not mask.any():
             continue  # unused ID: field 0 everywhere, index 0
-        nearest = nearest_source(mask)
-        if layer.source is not None:
-            sd = subpixel_signed_distance(mask, observed, label_colour, nearest_in=nearest)
-        else:
-            sd = signed_distance(mask)
+        sd = layer.signed_distance(mask)
         n = np.clip(0.5 + sd / (2.0 * spread), 0.0, 1.0)
         fields[k] = cv2.resize(n, (width, height), interpolation=cv2.INTER_AREA)
-        nearest = nearest.reshape(h, w)[np.ix_(rows, cols)]
+        nearest = nearest_source(mask)[np.ix_(rows, cols)]
         indices[k] = region_lut_index[regions.ravel()[nearest]]
     return fields, indices
 
