@@ -32,6 +32,7 @@ workers load the installed plugins themselves (a custom ``registry`` needs ``inp
 from __future__ import annotations
 
 import dataclasses
+import functools
 import glob
 import hashlib
 import inspect
@@ -817,6 +818,7 @@ class _NamingRegistry:
     def get(self, kind: str, name: str):
         stage = self._registry.get(kind, name)
 
+        @functools.wraps(stage.function)  # keeps the signature, which callers may inspect
         def call(*args, **kwargs):
             try:
                 return stage.function(*args, **kwargs)
