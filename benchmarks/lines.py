@@ -53,14 +53,14 @@ SVG_NS = "http://www.w3.org/2000/svg"
 XLINK_NS = "http://www.w3.org/1999/xlink"
 SHAPES = {"path", "line", "circle", "ellipse", "polyline", "polygon", "rect"}
 ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_DATA = Path("/work/shared/data/openmoji/black")
+DEFAULT_DATA = ROOT.parent / "shared" / "data" / "openmoji" / "black"
 
 METRICS = ("df", "sdf", "relsdf")
 #: Flatten stages: the library's ("default") and this benchmark's 50 % threshold ("binarise").
 FLATTENS = ("default", "binarise")
 #: (variant, field size) encoded per flatten stage.
 CONFIGS = {
-    "default": (("thick", 128), ("thick", 256), ("thin", 128)),
+    "default": (("thick", 128), ("thick", 256), ("thin", 128), ("thin", 256)),
     "binarise": (("thick", 128), ("thin", 128)),
 }
 #: Cutoffs rendered for every metric; "fit" is DF's fitted stand-in for 0.5. 0.515 is the
