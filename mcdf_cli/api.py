@@ -223,7 +223,7 @@ def connected_regions(labels: np.ndarray, *, min_area: int = 4) -> tuple[np.ndar
 
     Returns
     -------
-    regions : (H, W) ndarray of int32, labels 0..R-1 in raster order of first pixel
+    regions : (H, W) ndarray of int32, labels 0..R-1
     region_colour : (R,) ndarray of int, the colour label of each region
     """
     from mcdf.distance import nearest_source
@@ -240,14 +240,12 @@ def connected_regions(labels: np.ndarray, *, min_area: int = 4) -> tuple[np.ndar
     if small.any() and not small.all():
         regions = regions.ravel()[nearest_source(~small)].reshape(regions.shape)
         labels = np.where(small, labels.ravel()[nearest_source(~small)].reshape(labels.shape), labels)
-    # Renumber in raster order of each region's first pixel: stable and deterministic.
-    flat = regions.ravel()
-    _, first = np.unique(flat, return_index=True)
-    order = np.argsort(first)
-    renumber = np.empty(int(flat.max()) + 1, np.int32)
-    renumber[np.unique(flat)[order]] = np.arange(len(order), dtype=np.int32)
+    # Close the gaps left by absorbed regions; the order (by colour, then raster order
+    # within a colour, as connectedComponents numbers them) is deterministic.
+    present = np.bincount(regions.ravel(), minlength=next_label) > 0
+    renumber = (np.cumsum(present) - 1).astype(np.int32)
     regions = renumber[regions]
-    region_colour = np.empty(len(order), labels.dtype)
+    region_colour = np.empty(int(present.sum()), labels.dtype)
     region_colour[regions.ravel()] = labels.ravel()
     return regions, region_colour
 
