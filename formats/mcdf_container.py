@@ -128,6 +128,10 @@ def encode_bytes(image: McdfImage, *, compress: bool = True) -> bytes:
     if image.info:
         # spec: #chunk-info. RFC 8259 JSON: NaN and Infinity are refused (ValueError).
         text = json.dumps(image.info, sort_keys=True, separators=(",", ":"), allow_nan=False).encode("utf-8")
+        try:  # escaped, a lone surrogate (from a file name that is not UTF-8) would pass: the reader rejects it
+            json.dumps(image.info, ensure_ascii=False).encode("utf-8")
+        except UnicodeEncodeError:
+            raise ValueError("info holds a lone surrogate (a name that is not UTF-8?), which is not text") from None
         if len(text) > MAX_INFO_BYTES:
             raise ValueError(f"info serialises to {len(text)} bytes, more than the iNFO limit of {MAX_INFO_BYTES}")
         parts.append(_chunk(b"iNFO", text))
@@ -323,12 +327,21 @@ def _reject_constant(name: str):
     raise ValueError(f"{name} is not JSON")
 
 
+def _finite_float(text: str) -> float:
+    value = float(text)
+    if value in (float("inf"), float("-inf")):  # 1e999 would be Infinity, which no writer can write back
+        raise ValueError(f"{text} is out of range")
+    return value
+
+
 def _parse_info(r: _Reader, body: memoryview) -> dict:
     # spec: #chunk-info. Ancillary: a reader may ignore it, but must not return garbage from it.
     if len(body) > MAX_INFO_BYTES:
         raise r.fail(f"iNFO chunk larger than {MAX_INFO_BYTES} bytes")
     try:
-        info = json.loads(bytes(body).decode("utf-8"), parse_constant=_reject_constant)
+        info = json.loads(bytes(body).decode("utf-8"), parse_constant=_reject_constant,
+                          parse_float=_finite_float)
+        json.dumps(info, ensure_ascii=False).encode("utf-8")  # "\ud800" escapes a lone surrogate: not text
     except (ValueError, RecursionError):  # UnicodeDecodeError and JSONDecodeError are ValueErrors
         raise r.fail("iNFO chunk is not UTF-8 JSON") from None
     if not isinstance(info, dict):

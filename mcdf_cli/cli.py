@@ -20,6 +20,7 @@ from mcdf.atomic import atomic_output
 from mcdf.errors import McdfError
 from mcdf.inspect import contact_sheet, describe, format_description
 from mcdf.model import OUTLINE_METRICS
+from mcdf.plugins.sources import MAX_INPUT_PIXELS
 
 CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
 
@@ -127,8 +128,11 @@ def cli():
 @click.option("--bits", default="8", type=click.Choice(["8", "16"]), show_default=True, help="Field sample precision.")
 @click.option("--merge-threshold", default=8.0, show_default=True, type=click.FloatRange(0, 200),
               help="Colours closer than this (CIELAB delta E) merge when flattening.")
+@click.option("--max-pixels", type=click.IntRange(1, None), metavar="N",
+              help="Refuse inputs (and SVG renders) of more pixels than this, before decoding them "
+                   f"[default: {MAX_INPUT_PIXELS}].")
 def encode(inputs, output, size, input_size, outline_metric, cutoff, spread, reach, relsdf_base, relsdf_rate,
-           bits, merge_threshold):
+           bits, merge_threshold, max_pixels):
     """Encode images (PNG, JPEG, WebP, SVG, ...) into .mcdf files.
 
     \b
@@ -138,13 +142,14 @@ def encode(inputs, output, size, input_size, outline_metric, cutoff, spread, rea
       mcdf encode sprites/*.png -o fields/      # a batch; a bad file does not stop it
     """
     def work(path: Path, target: Path) -> str:
-        rgba = api.load_image(path, target_size=input_size or 2 * size)
+        rgba = api.load_image(path, target_size=input_size or 2 * size, max_pixels=max_pixels)
         image = api.encode(
             rgba, size=size, outline_metric=outline_metric, cutoff=cutoff, spread=spread, reach=reach,
             relsdf_base=relsdf_base, relsdf_rate=relsdf_rate, sample_bits=int(bits),
             flatten_options={"merge_threshold": merge_threshold},
         )
-        image.info["source"] = path.name
+        # A name that is not UTF-8 gets U+FFFD, not lone surrogates, which iNFO cannot hold.
+        image.info["source"] = path.name.encode("utf-8", "surrogateescape").decode("utf-8", "replace")
         mcdf.write_mcdf(image, target)
         for warning in image.info.get("warnings", []):
             click.echo(f"mcdf: warning: {path}: {warning}", err=True)
@@ -256,6 +261,8 @@ def inspect_command(source, as_json, channels):
 from mcdf import pipeline_cli  # noqa: E402  (the pipeline and plugins groups live in their own module)
 cli.add_command(pipeline_cli.pipeline_group)
 cli.add_command(pipeline_cli.plugins_group)
+from mcdf.eval_cli import eval_command  # noqa: E402  (mcdf eval: the paper's Tables 1-3)
+cli.add_command(eval_command)
 
 
 def main(argv=None):

@@ -262,7 +262,8 @@ def parse_config(data: Mapping, *, base_dir: str | os.PathLike = ".", source: st
         [stages.colouring]    name = "graph"
         [stages.regions]      name = "regsdf"
         [stages.renderer]     name = "cpu"
-        [output]  dir, mcdf = true, summary = true, metrics = [], metrics_background = "white"
+        [output]  dir, mcdf = true, summary = true, metrics = [], metrics_background = "white",
+                  allow_outside = false (let render dirs leave the output folder: ../, absolute)
         [[output.render]]     scale | width | height, cutoff, background = "transparent",
                               suffix, dir = "."
         [run]     executor = "process" | "inprocess" | "dask", workers = 0 (all cores),
@@ -304,7 +305,8 @@ def parse_config(data: Mapping, *, base_dir: str | os.PathLike = ".", source: st
     stages = _parse_stages(ck, ck.table(data, ("stages",)), registry)
 
     table = ck.table(data, ("output",), required=True)
-    ck.keys(table, ("output",), ("dir", "mcdf", "summary", "render", "metrics", "metrics_background"))
+    ck.keys(table, ("output",), ("dir", "mcdf", "summary", "render", "metrics", "metrics_background",
+                                 "allow_outside"))
     out_dir = ck.get(table, ("output", "dir"), required=True)
     if not isinstance(out_dir, str) or not out_dir:
         raise ck.error(("output", "dir"), "must be a folder path (a string)")
@@ -316,7 +318,7 @@ def parse_config(data: Mapping, *, base_dir: str | os.PathLike = ".", source: st
     if not kept:
         raise ck.error(("input", "paths"), f"every input lies inside the output folder {out_dir}")
     inputs = InputConfig(tuple(paths), kept, recursive, svg_size, max_pixels)
-    renders = _parse_renders(ck, table)
+    renders = _parse_renders(ck, table, out_dir, ck.boolean(table, ("output", "allow_outside"), False))
     metrics = ck.get(table, ("output", "metrics"), [])
     if isinstance(metrics, str):
         metrics = [metrics]
@@ -398,7 +400,7 @@ def _parse_stages(ck: _Checker, table: dict, registry: StageRegistry) -> StagesC
     return StagesConfig(**chosen)
 
 
-def _parse_renders(ck: _Checker, table: dict) -> tuple[RenderConfig, ...]:
+def _parse_renders(ck: _Checker, table: dict, out_dir: Path, allow_outside: bool) -> tuple[RenderConfig, ...]:
     entries = ck.get(table, ("output", "render"), [])
     if isinstance(entries, dict):
         entries = [entries]
@@ -423,8 +425,12 @@ def _parse_renders(ck: _Checker, table: dict) -> tuple[RenderConfig, ...]:
         elif not isinstance(suffix, str) or not _SAFE_NAME.fullmatch(suffix or "x"):
             raise ck.error((*key, "suffix"), f"must be a string of letters, digits and ._@+-, got {suffix!r}")
         folder = ck.get(entry, (*key, "dir"), ".")
-        if not isinstance(folder, str) or Path(folder).is_absolute() or ".." in Path(folder).parts:
-            raise ck.error((*key, "dir"), f"must be a folder inside the output folder, got {folder!r}")
+        if not isinstance(folder, str) or not folder:
+            raise ck.error((*key, "dir"), f"must be a folder path (a string), got {_toml_repr(folder)}")
+        if not allow_outside and (Path(folder).is_absolute() or ".." in Path(folder).parts
+                                  or not (out_dir / folder).resolve().is_relative_to(out_dir)):  # links too
+            raise ck.error((*key, "dir"), f"must be a folder inside the output folder, got {folder!r} "
+                                          "(output.allow_outside = true allows others)")
         renders.append(RenderConfig(scale, width, height, cutoff, background, suffix, folder))
     return tuple(renders)
 
@@ -786,6 +792,40 @@ def stamp_path(out_dir: Path, name: str) -> Path:
     return Path(out_dir) / STAMP_DIR / f"{name}.json"
 
 
+def remove_stale_temporaries(paths) -> int:
+    """Delete the hidden temporary files a killed run left for the targets ``paths``; returns how many.
+
+    :func:`mcdf.atomic.atomic_output` writes ``.NAME.XXXXXXXX.tmp`` (``.NAME.XXXXXXXX.png.tmp``
+    for PNGs) beside each target, with 8 random characters from :func:`tempfile.mkstemp`;
+    only those of exactly these targets are removed, never another file. Each folder is
+    listed once.
+    """
+    by_folder: dict[Path, set[str]] = {}
+    for path in map(Path, paths):
+        by_folder.setdefault(path.parent, set()).add(path.name)
+    removed = 0
+    for folder, names in by_folder.items():
+        try:
+            entries = [e.name for e in os.scandir(folder) if e.name.startswith(".") and e.name.endswith(".tmp")]
+        except OSError:  # no such folder (yet)
+            continue
+        for entry in entries:
+            core = entry[1:-4]
+            for suffix in ("", ".png"):
+                stem = core[: len(core) - len(suffix)] if core.endswith(suffix) else ""
+                if stem[-9:-8] == "." and _TEMP_RANDOM.fullmatch(stem[-8:]) and stem[:-9] in names:
+                    try:
+                        (folder / entry).unlink()
+                        removed += 1
+                    except OSError:
+                        pass
+                    break
+    return removed
+
+
+_TEMP_RANDOM = re.compile(r"[a-z0-9_]{8}")
+
+
 def _read_stamp(out_dir: Path, name: str) -> dict | None:
     try:
         stamp = json.loads(stamp_path(out_dir, name).read_text(encoding="utf-8"))
@@ -882,7 +922,8 @@ def process_item(item: WorkItem, config: PipelineConfig, registry: StageRegistry
             outline=stages.outline.name, outline_options=stages.outline.params,
             colouring=stages.colouring.name, regions=stages.regions.name, registry=registry,
         )
-        image.info["source"] = Path(item.source).name
+        name = Path(item.source).name  # not UTF-8: U+FFFD, not lone surrogates, which iNFO cannot hold
+        image.info["source"] = name.encode("utf-8", "surrogateescape").decode("utf-8", "replace")
         result["warnings"] = list(image.info.get("warnings", []))
         result["image"] = {"size": [image.width, image.height], "colours": len(image.lut),
                            "regions": image.info.get("regions")}
@@ -951,12 +992,32 @@ def _over(rgba: np.ndarray, background) -> np.ndarray:
 def _worker_init(parent_pid: int | None = None) -> None:
     """Pool and cluster workers: one OpenCV thread each, so N workers use N cores, not N squared.
 
-    Not in the parent process itself (a Dask cluster of threads runs there).
+    Not in the parent process itself (a Dask cluster of threads runs there). Pool workers
+    (``parent_pid`` None) also exit when the process that started them dies, killed say,
+    instead of waiting for work as orphans for ever.
     """
     import cv2
 
     if os.getpid() != parent_pid:
         cv2.setNumThreads(1)
+    if parent_pid is None:
+        _exit_with_parent()
+
+
+def _exit_with_parent() -> None:
+    import multiprocessing
+    import multiprocessing.connection
+    import threading
+
+    parent = multiprocessing.parent_process()
+    if parent is None:  # not a multiprocessing child
+        return
+
+    def watch():
+        multiprocessing.connection.wait([parent.sentinel])
+        os._exit(1)  # nobody is left to take this worker's results; a re-run redoes its item
+
+    threading.Thread(target=watch, name="mcdf-exit-with-parent", daemon=True).start()
 
 
 # --------------------------------------------------------------------------- running
@@ -1002,6 +1063,11 @@ def run(config: PipelineConfig | Mapping | str | os.PathLike, *, executor: str |
     started = datetime.now(timezone.utc)
     t0 = time.perf_counter()
     the_plan = plan(config, force=force, registry=registry)
+    # A killed run leaves hidden temporaries (never partial outputs): remove those of this batch's targets.
+    remove_stale_temporaries([config.output.dir / SUMMARY_NAME] + [
+        path for item in the_plan.items
+        for path in (stamp_path(config.output.dir, item.name),
+                     *(config.output.dir / rel for rel in config.outputs(item.name)))])
     planned_s = time.perf_counter() - t0
     results: dict[int, dict] = {}
     bar = _Progress(len(the_plan.todo), enabled=bool(show))
