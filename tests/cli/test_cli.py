@@ -144,3 +144,14 @@ def test_outputs_are_written_atomically(runner, sprite, tmp_path, monkeypatch):
     assert result.exit_code == 2 and "disk full" in result.output
     assert out.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.mcdf", "sprite.png"]
+
+
+def test_outputs_get_the_usual_permissions(runner, sprite, tmp_path):
+    import os
+    import stat
+
+    out = tmp_path / "perm.mcdf"
+    run(runner, "encode", sprite, "-o", out, "--size", 16)
+    mask = os.umask(0)
+    os.umask(mask)
+    assert stat.S_IMODE(out.stat().st_mode) == 0o666 & ~mask
