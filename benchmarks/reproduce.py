@@ -67,26 +67,26 @@ def chain(names) -> str:
     return " > ".join(names)
 
 
-def comparison_table(table, paper: dict, metrics) -> str:
-    """Our means and the paper's, side by side."""
-    ours = [m for m in metrics]
-    head = (["test"] if any(table.groups) else []) + ["method", "setting"]
-    head += [f"ours {_col(table, m)}" for m in ours] + [f"paper {_col(table, m)}" for m in PAPER_METRICS] + ["n"]
+def comparison_table(table, paper: dict | None) -> str:
+    """Our means (the metrics computed) and, unless ``paper`` is None, the paper's numbers beside them."""
+    from mcdf.evaluation import column_name
+
+    grouped = any(table.groups)
+    head = (["test"] if grouped else []) + ["method", "setting"]
+    head += [f"ours {column_name(table, m)}" for m in table.metrics]
+    if paper is not None:
+        head += [f"paper {m.upper()} {'↑' if m in ('psnr', 'ssim') else '↓'}" for m in PAPER_METRICS]
+    head.append("n")
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for row in table.rows:
-        cells = ([row.group] if any(table.groups) else []) + [row.method, row.setting]
-        cells += [fmt(m, row.mean(m)) if m in table.metrics else f"skipped" for m in ours]
-        ref = paper.get(row.key, {})
-        cells += [fmt(m, ref[m]) if m in ref else "–" for m in PAPER_METRICS]
+        cells = ([row.group] if grouped else []) + [row.method, row.setting]
+        cells += [fmt(m, row.mean(m)) for m in table.metrics]
+        if paper is not None:
+            ref = paper.get(row.key, {})
+            cells += [f"{ref[m]:.3f}" if m in ref else "–" for m in PAPER_METRICS]
         cells.append(str(row.n()))
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
-
-
-def _col(table, metric):
-    from mcdf.evaluation import column_name
-
-    return column_name(table, metric) if metric in table.metrics else f"{metric.upper()}"
 
 
 def ordering_sentences(table, keys, paper, metrics) -> list[str]:
@@ -131,6 +131,8 @@ def main(argv=None) -> int:
         if not folder.is_dir():
             print(f"no folder {folder}", file=sys.stderr)
             return 2
+    lines_bench = load_lines_benchmark()
+    fingerprint = lines_bench.library_fingerprint()  # others may edit the library while this runs
     config = evaluation.EvalConfig()
     result = evaluation.run_evaluation(config, lines=lines_dir, colour=colour_dir, limit=args.limit, jobs=args.jobs,
                                        progress=progress("eval"))
@@ -138,27 +140,32 @@ def main(argv=None) -> int:
 
     thin = None
     if not args.no_thin:
-        lines_bench = load_lines_benchmark()
         with tempfile.TemporaryDirectory(prefix="mcdf-thin-") as tmp:
             for svg in evaluation.list_inputs(lines_dir, args.limit):
                 (Path(tmp) / svg.name).write_text(lines_bench.thin_svg(svg.read_text(encoding="utf-8")),
                                                   encoding="utf-8")
-            thin_config = evaluation.EvalConfig(report=False)
+            thin_config = evaluation.EvalConfig()
             thin = evaluation.run_evaluation(thin_config, lines=Path(tmp), tables=(1, 2), jobs=args.jobs,
                                              progress=progress("thin"))
         evaluation.write_outputs(thin, args.out / "thin")
 
+    after = lines_bench.library_fingerprint()
+    args.fingerprint = fingerprint + ("" if after == fingerprint else f", CHANGED during the run to {after}: the numbers "
+                                      "may mix library versions; run again")
     text = results_doc(result, thin, args, argv)
     atomic_write_bytes(args.doc, text.encode())
     print(text)
     return 1 if result.failed or (thin and thin.failed) else 0
 
 
-def rel(path: Path) -> str:
+def rel(path: Path, *, inside_only: bool = False) -> str:
+    """``path`` relative to the repository root (``inside_only``: absolute unless it lies inside)."""
+    path = Path(path).resolve()
     try:
-        return os.path.relpath(path, ROOT)
+        text = os.path.relpath(path, ROOT)
     except ValueError:
         return str(path)
+    return str(path) if inside_only and text.startswith("..") else text
 
 
 def results_doc(result, thin, args, argv) -> str:
@@ -166,7 +173,6 @@ def results_doc(result, thin, args, argv) -> str:
 
     t1, t2, t3 = (result.tables[k] for k in ("table1", "table2", "table3"))
     P = evaluation.PAPER
-    metrics = list(evaluation.DEFAULT_METRICS)
     cfg = result.config
     r = result.run
     skipped = result.skipped_metrics
@@ -182,17 +188,20 @@ def results_doc(result, thin, args, argv) -> str:
     add("## How these numbers were made\n")
     add("```sh\n/work/venv/bin/python " + " ".join(["benchmarks/reproduce.py"] + list(argv)) + "\n"
         f"# which runs the equivalent of\nmcdf eval --lines {rel(args.data / 'black')} --colour "
-        f"{rel(args.data / 'color')} -o {rel(args.out)}\n"
+        f"{rel(args.data / 'color')} -o {rel(args.out, inside_only=True)}\n"
         + ("# and, for the thin-line supplement, on the SVGs with every stroke width x 0.25 (thin_svg):\n"
-           f"mcdf eval --tables 1,2 --lines THIN_SVGS -o {rel(args.out / 'thin')} --no-report\n" if thin else "")
+           f"mcdf eval --tables 1,2 --lines THIN_SVGS -o {rel(args.out / 'thin', inside_only=True)}\n" if thin else "")
         + "```\n")
     add(f"- Run: {evaluation.run_summary(result)} Python {platform.python_version()}, "
         f"{platform.machine()}; the machine is shared, so the load average includes other people's work.")
     if thin:
         add(f"- Thin-line supplement: {evaluation.run_summary(thin)}")
+    add(f"- Library: mcdf sources fingerprint {getattr(args, 'fingerprint', 'not taken')}"
+        + (" (unchanged during the run)." if "CHANGED" not in getattr(args, "fingerprint", "CHANGED") else "."))
     add(f"- Outputs: every table as Markdown, CSV and JSON with per-image values, `report.html` (every image's "
-        f"renders, zoomed crops and FLIP error maps) and `contact-sheet.png`, in `{rel(args.out)}/` "
-        "(not committed).")
+        f"renders, zoomed crops and FLIP error maps) and `contact-sheet.png`, in `{rel(args.out, inside_only=True)}/` "
+        "(not committed; the thin-line supplement's in `thin/` there).")
+    add("- In the orderings below, `A > B` means A scored better: higher PSNR and SSIM, lower LPIPS and FLIP.")
     add("- Metrics: PSNR and SSIM from `skimage.metrics` (as the paper), FLIP (NVIDIA, LDR, mean; not in the "
         "paper) and LPIPS where its weights are present. "
         + (f"LPIPS was **not computed** here: {skipped['lpips']}." if "lpips" in skipped else "LPIPS (AlexNet) computed."))
@@ -205,12 +214,12 @@ def results_doc(result, thin, args, argv) -> str:
     # ---------------------------------------------------------------- Table 1
     add("## Table 1: DF, SDF and RelSDF, 256x256 fields, cutoff 0.5\n")
     add(t1.caption + "\n")
-    add(comparison_table(t1, P["table1"], metrics) + "\n")
+    add(comparison_table(t1, P["table1"]) + "\n")
     keys = ["df", "sdf", "relsdf"]
     add(" ".join(ordering_sentences(t1, keys, P["table1"], PAPER_METRICS)) + "\n")
-    sdf_best = order(t1, keys, "psnr")[0] == "SDF" and order(t1, keys, "ssim")[0] == "SDF"
-    add(("**Agreement:** as in the paper, SDF is best on every metric and RelSDF close behind it, with DF last. "
-         if sdf_best and order(t1, keys, "psnr")[-1] == "DF" else "**Ordering:** see above. ")
+    sdf_first = all(order(t1, keys, m) == ["SDF", "RelSDF", "DF"] for m in t1.metrics)
+    add(("**Agreement:** as in the paper, SDF is best on every metric we computed, RelSDF second and DF last. "
+         if sdf_first else "**Ordering:** see above. ")
         + f"**Differences:** our values are much higher (SDF {fmt('psnr', t1.row('sdf').mean('psnr'))} dB against "
         f"the paper's {P['table1']['sdf']['psnr']:.3f}). OpenMoji line art is clean vector art with one stroke "
         "width, rasterised with antialiasing, and mcdf places the 0.5 level on the antialiased edge with "
@@ -222,7 +231,7 @@ def results_doc(result, thin, args, argv) -> str:
     # ---------------------------------------------------------------- Table 2
     add("## Table 2: cutoffs above 0.5 at 256x256, and 128x128 fields at 0.5\n")
     add(t2.caption + "\n")
-    add(comparison_table(t2, P["table2"], metrics) + "\n")
+    add(comparison_table(t2, P["table2"]) + "\n")
     thin_keys, small_keys = ["thin-df", "thin-sdf", "thin-relsdf"], ["small-df", "small-sdf", "small-relsdf"]
     add("Cutoffs above 0.5: " + " ".join(ordering_sentences(t2, thin_keys, P["table2"], PAPER_METRICS)) + "\n")
     add("128x128: " + " ".join(ordering_sentences(t2, small_keys, P["table2"], PAPER_METRICS)) + "\n")
@@ -236,33 +245,44 @@ def results_doc(result, thin, args, argv) -> str:
         f"the 512 input; RelSDF at 0.65 draws every line at {relw:.0%} of its width (relative thickness kept, "
         f"eq. 1-2), and DF at 0.75 draws every line {2 * df_half:.0f} px wide whatever its width (OpenMoji's are "
         "13.8 px). So SDF wins here, where the paper found SDF losing its thin lines at 0.515 and RelSDF best on "
-        "LPIPS and SSIM: with the paper's SDF normalisation 0.515 evidently thinned much more, and its images "
-        "had lines thin enough to vanish. The renders in the report show the intended effect: RelSDF 0.65 keeps "
-        "every line, thinner in proportion.\n")
+        "LPIPS and SSIM. The paper does not give its SDF's normalisation; for 0.515 to lose lines there, it must "
+        "have thinned them much more than ours does, on images with lines thin enough to vanish. The renders in "
+        "the report show what the test is for: RelSDF at 0.65 keeps every line, thinner in proportion, and DF "
+        "at 0.75 makes thick and thin lines alike.\n")
     if thin:
         tt = thin.tables["table2"]
         t1t = thin.tables["table1"]
         add("**128x128, why ours differ, and the thin-line supplement:** OpenMoji strokes are 13.8 px at 512, "
             "3.4 texels at 128, well above the one-texel width at which an SDF loses a line (section 3.2), so at "
-            "128 SDF still draws every line and keeps its lead. The paper's images had lines of 1-2 px. "
+            "128 SDF still draws every line and keeps its lead. Some of the paper's images had lines only 1-2 px wide at 512 (its section 4). "
             "With every stroke width x 0.25 (3.5 px at 512, about one texel at 128) the same experiment gives:\n")
-        add(comparison_table(tt, {}, [m for m in metrics if m != "lpips"] if "lpips" in skipped else metrics) + "\n")
+        add(comparison_table(tt, None) + "\n")
         add("Thin lines, 128x128: " + " ".join(
             f"{m.upper()}: {chain(order(tt, small_keys, m))}." for m in tt.metrics) + " "
             "Thin lines, 256x256 (Table 1's setting): " + " ".join(
-            f"{m.upper()}: {chain(order(t1t, keys, m))}." for m in t1t.metrics) + "\n")
+            f"{m.upper()}: {chain(order(t1t, keys, m))}." for m in t1t.metrics) + " "
+            + "DF, held at the fixed cutoffs chosen for OpenMoji's 13.8 px strokes, draws the thin lines as thick as the thick ones (it stores no thickness), hence its low scores on the thin variant.\n")
         s, rl = tt.row("small-sdf"), tt.row("small-relsdf")
         n_ssim, n_all = wins(tt, "small-relsdf", "small-sdf", "ssim")
-        add(f"At 128 the thin lines separate SDF and RelSDF the way the paper describes: RelSDF's SSIM is "
-            f"{fmt('ssim', rl.mean('ssim'))} against SDF's {fmt('ssim', s.mean('ssim'))} (better on {n_ssim} of "
-            f"{n_all} images) and its PSNR {fmt('psnr', rl.mean('psnr'))} against {fmt('psnr', s.mean('psnr'))} dB, "
-            "because the SDF's values inside a one-texel line average down below 0.5 and whole lines disappear "
-            "(see `docs/img/lines/` for pictures), while RelSDF stores values near 1 at every line centre.\n")
+        n_psnr, _ = wins(tt, "small-relsdf", "small-sdf", "psnr")
+        numbers = (f"RelSDF's SSIM is {fmt('ssim', rl.mean('ssim'))} against SDF's {fmt('ssim', s.mean('ssim'))} "
+                   f"(better on {n_ssim} of {n_all} images) and its PSNR {fmt('psnr', rl.mean('psnr'))} against "
+                   f"{fmt('psnr', s.mean('psnr'))} dB (better on {n_psnr} of {n_all})")
+        if rl.mean("ssim") > s.mean("ssim"):
+            add(f"At 128 the thin lines separate SDF and RelSDF the way the paper describes: {numbers}. An SDF's "
+                "values inside a one-texel line average down below 0.5 when the field is downsampled, and pieces "
+                "of line disappear (the thin run's report, and `docs/img/lines/comparison.png` of "
+                "`benchmarks/lines.py`, show them), while RelSDF stores values near 1 at every line centre.")
+        else:
+            add(f"Even with thin lines SDF keeps its lead at 128: {numbers}.")
+        at256 = order(t1t, keys, "ssim")[0]
+        add(f"At 256 (two texels per thin line) the best on SSIM is {at256}"
+            + (", as in Table 1: an SDF keeps lines two texels wide.\n" if at256 == "SDF" else ".\n"))
 
     # ---------------------------------------------------------------- Table 3
     add("## Table 3: RelSDF + RegSDF at 256x256 against the 512 raster, magnified\n")
     add(t3.caption + "\n")
-    add(comparison_table(t3, P["table3"], metrics) + "\n")
+    add(comparison_table(t3, P["table3"]) + "\n")
     facts = []
     for z in cfg.zooms:
         m_, r_, b_ = f"{z}x-mcdf", f"{z}x-raster", f"{z}x-budget"
@@ -275,7 +295,10 @@ def results_doc(result, thin, args, argv) -> str:
             verdict = "beats" if better(metric, ours, raster, t3) else "does not beat"
             bits.append(f"{metric.upper()} {fmt(metric, ours)} against {fmt(metric, raster)}: it {verdict} the 512 "
                         f"raster ({n} of {total} images better)")
-        facts.append(f"At {z}x, RelSDF + RegSDF at 256: " + "; ".join(bits) + ".")
+        lost = sorted(img for img, v in t3.row(m_).values.items() if img in t3.row(r_).values
+                      and not better("psnr", v["psnr"], t3.row(r_).values[img]["psnr"], t3))
+        facts.append(f"At {z}x, RelSDF + RegSDF at 256: " + "; ".join(bits) + "."
+                     + (f" The raster's PSNR is higher on {', '.join(lost)}." if lost else ""))
     add("**Does RelSDF + RegSDF at 256 beat the 512 raster?** " + " ".join(facts) + "\n")
     all_ssim_flip = all(better(mm, t3.row(f"{z}x-mcdf").mean(mm), t3.row(f"{z}x-raster").mean(mm), t3)
                         for z in cfg.zooms for mm in ("ssim", "flip"))

@@ -201,7 +201,8 @@ def colour_rows(config: EvalConfig) -> list[RowSpec]:
     side = equal_bytes_side(fs, fs)
     rows = []
     for z in config.zooms:
-        where = (f"{config.windows} windows of {config.window} input px per image" if windowed(config, z)
+        where = (f"{config.windows} window{'s' if config.windows > 1 else ''} of {config.window} input px per image"
+                 if windowed(config, z)
                  else "whole image")
         group = f"{z}x ({z * n}x{z * n}), {where}"
         rows += [
@@ -1051,11 +1052,11 @@ figcaption{line-height:1.25;margin-top:1px;word-break:break-word}
 def _line_blocks(result: EvalResult) -> list[tuple[str, str, list[tuple[str, str]]]]:
     """(table key, heading, [(row key, label)]) of the line-art rows present."""
     blocks = []
-    for key, group_name in (("table1", None), ("table2", "cutoff above 0.5"), ("table2", "fields")):
+    for key, prefix in (("table1", ""), ("table2", "thin-"), ("table2", "small-")):
         table = result.tables.get(key)
         if table is None:
             continue
-        rows = [r for r in table.rows if group_name is None or group_name in r.group]
+        rows = [r for r in table.rows if r.key.startswith(prefix)]
         if rows:
             head = ("Table 1: " + rows[0].setting.split(",")[0] + ", cutoff 0.5") if key == "table1" else \
                 f"Table 2: {rows[0].group}"
