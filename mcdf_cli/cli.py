@@ -12,7 +12,7 @@ from pathlib import Path
 
 import click
 import numpy as np
-from PIL import Image, ImageColor
+from PIL import Image
 
 import mcdf
 from mcdf import api
@@ -20,6 +20,7 @@ from mcdf.atomic import atomic_output
 from mcdf.errors import McdfError
 from mcdf.inspect import contact_sheet, describe, format_description
 from mcdf.model import OUTLINE_METRICS
+from mcdf.pipeline import parse_colour
 from mcdf.plugins.sources import MAX_INPUT_PIXELS
 
 CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
@@ -32,23 +33,6 @@ class UserError(click.ClickException):
 
     def show(self, file=None):
         click.echo(f"mcdf: error: {self.format_message()}", err=True)
-
-
-def parse_colour(text: str) -> tuple[int, int, int, int] | None:
-    """'transparent', a CSS name, '#rgb[a]', '#rrggbb[aa]' or 'r,g,b[,a]' to RGBA (None for transparent)."""
-    text = text.strip()
-    if text.lower() in ("transparent", "none"):
-        return None
-    try:
-        if "," in text:
-            parts = [int(v) for v in text.split(",")]
-            if len(parts) not in (3, 4) or not all(0 <= v <= 255 for v in parts):
-                raise ValueError
-            return tuple(parts + [255] * (4 - len(parts)))
-        rgba = ImageColor.getcolor(text, "RGBA")
-        return tuple(int(v) for v in rgba)
-    except ValueError:
-        raise ValueError(f"{text!r} is not a colour (try white, #ff8800, 255,136,0 or transparent)") from None
 
 
 def parse_effects(outline_colour: str | None, shadow: str | None, recolour) -> dict:
