@@ -185,7 +185,9 @@ def _unmix(observed: np.ndarray, nearest: np.ndarray, palette: np.ndarray, *, to
         best = np.argmin(residual, axis=1)
         rows = np.arange(len(c))
         fits = residual[rows, best] <= tolerance
-        take = fits & (alpha[rows, best] > 0.5)
+        # Even a pixel no two-colour mix fits well (a stroke's edge over a fill's edge)
+        # goes to the side its best fit says it is more than half of.
+        take = alpha[rows, best] > 0.5
         out[start : start + chunk] = np.where(take, best, nearest[start : start + chunk])
         explained[start : start + chunk] = fits
     return out, explained
