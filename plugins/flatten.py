@@ -82,8 +82,6 @@ def flatten_colours(
     observed = premultiplied(rgba).reshape(-1, 4)
 
     labels, unexplained = _label_blends(seeds, observed, _palette_rgba(palette_keys))
-    unexplained = unexplained[~_three_colour_blend(observed[unexplained], labels.ravel()[unexplained],
-                                                   premultiplied(_palette_rgba(palette_keys)))]
     if unexplained.size and len(palette_keys) < max_colours:
         # Colours that only occur in non-flat pixels (strokes too thin to have a flat
         # pixel): the most frequent of the pixels that no blend of two or three
@@ -102,34 +100,45 @@ def flatten_colours(
     return FlatImage(labels=labels, palette=_palette_rgba(palette_keys), source=rgba, observed=observed)
 
 
-def _three_colour_blend(observed: np.ndarray, nearest: np.ndarray, palette: np.ndarray, *,
-                        tolerance: float = 0.06, max_colours: int = 24) -> np.ndarray:
-    """Whether each pixel is a mix of its nearest flat colour A and two palette colours B, C.
+def _three_colour_fit(observed: np.ndarray, nearest: np.ndarray, palette: np.ndarray, *,
+                      tolerance: float = 0.06, max_colours: int = 24, chunk: int = 2048):
+    """Fit each pixel as a mix of its nearest flat colour A and two palette colours B, C.
 
     Solves ``c - A = u (B - A) + v (C - A)`` with u, v >= 0, u + v <= 1, for every pair
-    (B, C) of the ``max_colours`` first palette entries (the most frequent).
+    (B, C) of the ``max_colours`` first palette entries (the most frequent), and keeps the
+    closest fit. Returns whether it fits within ``tolerance`` and the colour with the
+    largest share in it.
     """
     n = min(len(palette), max_colours)
     pairs = np.array([(b, c) for b in range(n) for c in range(b + 1, n)], np.int64).reshape(-1, 2)
-    found = np.zeros(len(observed), bool)
-    if not len(pairs) or not len(observed):
-        return found
-    a = palette[nearest]  # (N, 4)
-    d = observed - a
-    e1 = palette[pairs[:, 0]][None] - a[:, None]  # (N, Q, 4)
-    e2 = palette[pairs[:, 1]][None] - a[:, None]
-    g11 = np.einsum("nqk,nqk->nq", e1, e1)
-    g22 = np.einsum("nqk,nqk->nq", e2, e2)
-    g12 = np.einsum("nqk,nqk->nq", e1, e2)
-    r1 = np.einsum("nk,nqk->nq", d, e1)
-    r2 = np.einsum("nk,nqk->nq", d, e2)
-    det = g11 * g22 - g12 * g12
-    ok = np.abs(det) > 1e-9
-    u = np.where(ok, (r1 * g22 - r2 * g12) / np.where(ok, det, 1), 0.0)
-    v = np.where(ok, (r2 * g11 - r1 * g12) / np.where(ok, det, 1), 0.0)
-    inside = ok & (u >= -0.02) & (v >= -0.02) & (u + v <= 1.02)
-    residual = np.linalg.norm(d[:, None, :] - u[..., None] * e1 - v[..., None] * e2, axis=2)
-    return (inside & (residual <= tolerance)).any(axis=1)
+    fits = np.zeros(len(observed), bool)
+    dominant = nearest.copy()
+    if not len(pairs):
+        return fits, dominant
+    for start in range(0, len(observed), chunk):
+        a = palette[nearest[start : start + chunk]]  # (N, 4)
+        d = observed[start : start + chunk] - a
+        e1 = palette[pairs[:, 0]][None] - a[:, None]  # (N, Q, 4)
+        e2 = palette[pairs[:, 1]][None] - a[:, None]
+        g11 = np.einsum("nqk,nqk->nq", e1, e1)
+        g22 = np.einsum("nqk,nqk->nq", e2, e2)
+        g12 = np.einsum("nqk,nqk->nq", e1, e2)
+        r1 = np.einsum("nk,nqk->nq", d, e1)
+        r2 = np.einsum("nk,nqk->nq", d, e2)
+        det = g11 * g22 - g12 * g12
+        ok = np.abs(det) > 1e-9
+        u = np.where(ok, (r1 * g22 - r2 * g12) / np.where(ok, det, 1), 0.0)
+        v = np.where(ok, (r2 * g11 - r1 * g12) / np.where(ok, det, 1), 0.0)
+        inside = ok & (u >= -0.02) & (v >= -0.02) & (u + v <= 1.02)
+        residual = np.linalg.norm(d[:, None, :] - u[..., None] * e1 - v[..., None] * e2, axis=2)
+        residual = np.where(inside, residual, np.inf)
+        best = np.argmin(residual, axis=1)
+        rows = np.arange(len(d))
+        fits[start : start + chunk] = residual[rows, best] <= tolerance
+        shares = np.stack([1 - u[rows, best] - v[rows, best], u[rows, best], v[rows, best]], axis=1)
+        choices = np.stack([nearest[start : start + chunk], pairs[best, 0], pairs[best, 1]], axis=1)
+        dominant[start : start + chunk] = choices[rows, np.argmax(shares, axis=1)]
+    return fits, dominant
 
 
 def _by_frequency(keys: np.ndarray):
@@ -144,15 +153,23 @@ def _by_frequency(keys: np.ndarray):
 def _label_blends(seeds: np.ndarray, observed: np.ndarray, palette: np.ndarray):
     """Give every unlabelled pixel of ``seeds`` a label (see module notes).
 
-    Returns the labels and the flat indices of pixels no two-colour blend explains.
+    Returns the labels and the flat indices of pixels no blend of two or three palette
+    colours explains.
     """
     assigned = seeds >= 0
     if assigned.all():
         return seeds, np.zeros(0, np.int64)
     labels = seeds.ravel()[nearest_source(assigned)].reshape(seeds.shape)
     blends = np.flatnonzero(~assigned.ravel())
-    labels.ravel()[blends], explained = _unmix(observed[blends], labels.ravel()[blends], premultiplied(palette))
-    return labels, blends[~explained]
+    nearest = labels.ravel()[blends]
+    pm = premultiplied(palette)
+    labels.ravel()[blends], explained = _unmix(observed[blends], nearest, pm)
+    # Three colours meet where a stroke's edge crosses a fill's: such a pixel takes the
+    # colour with the largest share, and is no sign of a colour missing from the palette.
+    rest, rest_nearest = blends[~explained], nearest[~explained]
+    fits, dominant = _three_colour_fit(observed[rest], rest_nearest, pm)
+    labels.ravel()[rest[fits]] = dominant[fits]
+    return labels, rest[~fits]
 
 
 def _palette_rgba(keys: np.ndarray) -> np.ndarray:
