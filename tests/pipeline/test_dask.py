@@ -1,13 +1,18 @@
 """The Dask executor, for real, on a one-worker LocalCluster."""
 
 import json
+import os
 
 import pytest
 
 import mcdf
 from mcdf import pipeline
 
-distributed = pytest.importorskip("distributed")  # in the 'test' extra; 'dask' extra for users
+# In the 'test' extra (the 'dask' extra for users): CI must have it, so only skip elsewhere.
+if os.environ.get("CI"):
+    import distributed  # noqa: F401
+else:
+    distributed = pytest.importorskip("distributed")
 
 
 @pytest.mark.parametrize("processes", [False, True], ids=["threads", "processes"])
