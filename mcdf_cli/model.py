@@ -7,7 +7,7 @@ written and what a reader returns render identically.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -50,6 +50,10 @@ class RenderParameters:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
         if not 0.0 <= self.cutoff <= 1.0:
             raise ValueError(f"cutoff must lie in [0, 1], got {self.cutoff}")
+
+    def to_dict(self) -> dict:
+        """JSON-ready form (``mcdf inspect --json``, conformance vector facts)."""
+        return {**asdict(self), "outline_colour": list(self.outline_colour)}
 
 
 @dataclass

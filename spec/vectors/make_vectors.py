@@ -331,21 +331,12 @@ def facts(data: bytes) -> dict:
     image = decode_bytes(data)
     major, minor = data[9 + 8], data[9 + 9]
     types, channels = describe_chunks(data)
-    p = image.params
     return {
         "version": f"{major}.{minor}",
         "width": image.width,
         "height": image.height,
         "source_size": list(image.source_size),
-        "parameters": {
-            "outline_metric": p.outline_metric,
-            "relsdf_base": p.relsdf_base,
-            "relsdf_rate": p.relsdf_rate,
-            "outline_spread": p.outline_spread,
-            "region_spread": p.region_spread,
-            "cutoff": p.cutoff,
-            "outline_colour": list(p.outline_colour),
-        },
+        "parameters": image.params.to_dict(),
         "lut": lut_hex(image.lut),
         "chunks": types,
         "channels": channels,

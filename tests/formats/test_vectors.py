@@ -83,17 +83,7 @@ def test_vector_facts(path):
     assert image.width == expected["width"]
     assert image.height == expected["height"]
     assert list(image.source_size) == expected["source_size"]
-    p = image.params
-    got_params = {
-        "outline_metric": p.outline_metric,
-        "relsdf_base": p.relsdf_base,
-        "relsdf_rate": p.relsdf_rate,
-        "outline_spread": p.outline_spread,
-        "region_spread": p.region_spread,
-        "cutoff": p.cutoff,
-        "outline_colour": list(p.outline_colour),
-    }
-    assert got_params == expected["parameters"]
+    assert image.params.to_dict() == expected["parameters"]
     assert ["#" + bytes(entry).hex() for entry in image.lut.tolist()] == expected["lut"]
     assert image.info == expected["info"]
 
@@ -117,7 +107,7 @@ def test_vector_facts(path):
 
     # ... and consistent with what the reader returned.
     bits = {c["semantic"]: c["sample_type"] for c in channels}
-    assert (image.outline is not None) == ("outline" in bits) == (p.outline_metric != "none")
+    assert (image.outline is not None) == ("outline" in bits) == (image.params.outline_metric != "none")
     assert f"u{image.region_fields.dtype.itemsize * 8}" == bits["region-field"]
     if image.outline is not None:
         assert f"u{image.outline.dtype.itemsize * 8}" == bits["outline"]
