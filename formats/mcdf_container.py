@@ -27,7 +27,10 @@ from mcdf.model import N_REGION_IDS, OUTLINE_METRICS, McdfImage, RenderParameter
 # spec: #signature
 SIGNATURE = b"\x8dMCDF\r\n\x1a\n"
 VERSION_MAJOR = 1
+#: Minor version written when a file needs nothing newer than 1.0 (spec: #versioning-rules).
 VERSION_MINOR = 0
+#: Minor version that added the ancillary oIDX chunk (outline colours).
+VERSION_MINOR_OIDX = 1
 
 # spec: #limits
 MAX_DIMENSION = 16384
@@ -44,6 +47,7 @@ MAX_FILE_BYTES = 1 << 30
 SEMANTIC_OUTLINE = 1
 SEMANTIC_REGION_FIELD = 2
 SEMANTIC_REGION_INDEX = 3
+SEMANTIC_OUTLINE_INDEX = 4  # only in an oIDX chunk (spec: #chunk-oidx)
 SAMPLE_TYPES = {1: np.dtype("<u1"), 2: np.dtype("<u2")}
 ENCODING_RAW, ENCODING_ZLIB = 0, 1
 FILTER_NONE, FILTER_SUB = 0, 1
@@ -87,14 +91,15 @@ def _unfilter_sub(filtered: np.ndarray) -> np.ndarray:
 
 def _channel_chunk(semantic: int, slot: int, samples: np.ndarray, compress: bool) -> bytes:
     sample_type = 1 if samples.dtype == np.uint8 else 2
-    filt = FILTER_SUB if semantic != SEMANTIC_REGION_INDEX else FILTER_NONE
+    filt = FILTER_SUB if semantic in (SEMANTIC_OUTLINE, SEMANTIC_REGION_FIELD) else FILTER_NONE
     filtered = _filter_sub(samples) if filt == FILTER_SUB else samples
     payload = np.ascontiguousarray(filtered, dtype=SAMPLE_TYPES[sample_type]).tobytes()
     encoding = ENCODING_RAW
     if compress:
         payload = zlib.compress(payload, 6)  # level 9 is 3x slower for about 1 % smaller files
         encoding = ENCODING_ZLIB
-    return _chunk(b"CHAN", _CHAN_HEADER.pack(semantic, slot, sample_type, encoding, filt) + payload)
+    chunk_type = b"oIDX" if semantic == SEMANTIC_OUTLINE_INDEX else b"CHAN"
+    return _chunk(chunk_type, _CHAN_HEADER.pack(semantic, slot, sample_type, encoding, filt) + payload)
 
 
 def encode_bytes(image: McdfImage, *, compress: bool = True) -> bytes:
@@ -103,7 +108,8 @@ def encode_bytes(image: McdfImage, *, compress: bool = True) -> bytes:
     p = image.params
     parts = [SIGNATURE]
     sw, sh = image.source_size
-    parts.append(_chunk(b"HEAD", _HEAD.pack(VERSION_MAJOR, VERSION_MINOR, 0, image.width, image.height, sw, sh)))
+    minor = VERSION_MINOR if image.outline_indices is None else VERSION_MINOR_OIDX
+    parts.append(_chunk(b"HEAD", _HEAD.pack(VERSION_MAJOR, minor, 0, image.width, image.height, sw, sh)))
     parts.append(
         _chunk(
             b"PARM",
@@ -125,6 +131,8 @@ def encode_bytes(image: McdfImage, *, compress: bool = True) -> bytes:
         parts.append(_channel_chunk(SEMANTIC_REGION_FIELD, k + 1, image.region_fields[k], compress))
     for k in range(N_REGION_IDS):
         parts.append(_channel_chunk(SEMANTIC_REGION_INDEX, k + 1, image.region_indices[k], compress))
+    if image.outline_indices is not None:
+        parts.append(_channel_chunk(SEMANTIC_OUTLINE_INDEX, 0, image.outline_indices, compress))
     if image.info:
         # spec: #chunk-info. RFC 8259 JSON: NaN and Infinity are refused (ValueError).
         text = json.dumps(image.info, sort_keys=True, separators=(",", ":"), allow_nan=False).encode("utf-8")
@@ -222,13 +230,17 @@ def _parse_clut(r: _Reader, body: memoryview) -> np.ndarray:
     return np.frombuffer(body, np.uint8, offset=_CLUT_HEADER.size).reshape(n, 4).copy()
 
 
-def _parse_chan(r: _Reader, body: memoryview, w: int, h: int) -> tuple[int, int, np.ndarray]:
-    # spec: #chunk-chan
+def _parse_chan(r: _Reader, body: memoryview, w: int, h: int, chunk_type: bytes = b"CHAN") -> tuple[int, int, np.ndarray]:
+    # spec: #chunk-chan, #chunk-oidx (the same payload)
+    name = chunk_type.decode()
     if len(body) < _CHAN_HEADER.size:
-        raise r.fail("CHAN chunk too short")
+        raise r.fail(f"{name} chunk too short")
     semantic, slot, sample_type, encoding, filt = _CHAN_HEADER.unpack_from(body)
-    label = f"CHAN (semantic {semantic}, slot {slot})"
-    if semantic == SEMANTIC_OUTLINE:
+    label = f"{name} (semantic {semantic}, slot {slot})"
+    if chunk_type == b"oIDX":
+        if (semantic, slot, sample_type) != (SEMANTIC_OUTLINE_INDEX, 0, 1):
+            raise r.fail(f"{label}: oIDX must hold semantic 4, slot 0, sample type 1 (u8)")
+    elif semantic == SEMANTIC_OUTLINE:
         if slot != 0:
             raise r.fail(f"{label}: outline channel must use slot 0")
     elif semantic in (SEMANTIC_REGION_FIELD, SEMANTIC_REGION_INDEX):
@@ -305,6 +317,13 @@ def decode_bytes(data: bytes, *, name: str = "<bytes>", max_pixels: int = MAX_PI
             if (semantic, slot) in channels:
                 raise r.fail(f"duplicate CHAN (semantic {semantic}, slot {slot})")
             channels[(semantic, slot)] = samples
+        elif chunk_type == b"oIDX":
+            # spec: #chunk-oidx. Ancillary, but a reader that knows it must not return garbage from it.
+            if params is None or lut is None:
+                raise r.fail("oIDX chunk before PARM and CLUT")
+            if (SEMANTIC_OUTLINE_INDEX, 0) in channels:
+                raise r.fail("more than one oIDX chunk")
+            channels[(SEMANTIC_OUTLINE_INDEX, 0)] = _parse_chan(r, body, w, h, b"oIDX")[2]
         elif chunk_type == b"HEAD":
             raise r.fail("more than one HEAD chunk")
         elif chunk_type == b"iNFO":
@@ -365,12 +384,19 @@ def _assemble(r, params, lut, channels, source_size, info) -> McdfImage:
     indices = np.stack([channels[(SEMANTIC_REGION_INDEX, k)] for k in range(1, 5)])
     if int(indices.max()) >= len(lut):
         raise r.fail(f"index channel refers to colour {int(indices.max())}, CLUT holds {len(lut)}")
+    outline_indices = channels.get((SEMANTIC_OUTLINE_INDEX, 0))
+    if outline_indices is not None:
+        if params.outline_metric == "none":
+            raise r.fail("oIDX chunk present but PARM says outline metric 'none'")
+        if int(outline_indices.max()) >= len(lut):
+            raise r.fail(f"oIDX refers to colour {int(outline_indices.max())}, CLUT holds {len(lut)}")
     return McdfImage(
         region_fields=np.stack(fields),
         region_indices=indices,
         lut=lut,
         params=params,
         outline=channels.get((SEMANTIC_OUTLINE, 0)),
+        outline_indices=outline_indices,
         source_size=source_size,
         info=info,
     )

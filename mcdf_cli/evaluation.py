@@ -392,6 +392,8 @@ def render_region(image, width: int, height: int, box: tuple[int, int, int, int]
         region_indices=np.ascontiguousarray(image.region_indices[:, ty0:ty1, tx0:tx1]),
         lut=image.lut, params=image.params,
         outline=None if image.outline is None else np.ascontiguousarray(image.outline[ty0:ty1, tx0:tx1]),
+        outline_indices=(None if image.outline_indices is None
+                         else np.ascontiguousarray(image.outline_indices[ty0:ty1, tx0:tx1])),
         source_size=((tx1 - tx0) * k, (ty1 - ty0) * k), info={})
     pixels = mcdf.render(sub, width=(tx1 - tx0) * k, height=(ty1 - ty0) * k, **options)
     ox, oy = x - tx0 * k, y - ty0 * k

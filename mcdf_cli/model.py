@@ -72,6 +72,9 @@ class McdfImage:
     lut : (N, 4) ndarray of uint8
         Colour look-up table, sRGB with straight alpha; 1 <= N <= 256.
     params : RenderParameters
+    outline_indices : (H, W) ndarray of uint8, or None
+        Outline colours (spec ``#chunk-oidx``): at each texel, the LUT index of the colour of
+        the nearest outline stroke. None draws every outline in ``params.outline_colour``.
     source_size : (width, height) of the image the fields were computed from.
     info : dict
         Free metadata (JSON-serialisable), stored in the ancillary ``iNFO`` chunk.
@@ -82,6 +85,7 @@ class McdfImage:
     lut: np.ndarray
     params: RenderParameters = field(default_factory=RenderParameters)
     outline: np.ndarray | None = None
+    outline_indices: np.ndarray | None = None
     source_size: tuple[int, int] = (0, 0)
     info: dict = field(default_factory=dict)
 
@@ -113,10 +117,22 @@ class McdfImage:
         if self.outline is not None:
             if self.outline.shape != (h, w) or self.outline.dtype not in (np.uint8, np.uint16):
                 raise ValueError("outline must be a uint8 or uint16 array of shape (H, W)")
+        if self.outline_indices is not None:
+            if self.outline is None:
+                raise ValueError("outline_indices need an outline")
+            if self.outline_indices.shape != (h, w) or self.outline_indices.dtype != np.uint8:
+                raise ValueError("outline_indices must be a uint8 array of shape (H, W)")
+            if int(self.outline_indices.max(initial=0)) >= len(self.lut):
+                raise ValueError("outline_indices refer past the end of the LUT")
+
+    def outline_colours(self) -> np.ndarray:
+        """The LUT indices of the outline colours in use (empty without outline_indices)."""
+        if self.outline_indices is None:
+            return np.zeros(0, np.int64)
+        return np.flatnonzero(np.bincount(self.outline_indices.ravel(), minlength=len(self.lut)))
 
     def nbytes(self) -> int:
         """Bytes the channels and LUT occupy in memory, uncompressed."""
         arrays = [self.region_fields, self.region_indices, self.lut]
-        if self.outline is not None:
-            arrays.append(self.outline)
+        arrays += [a for a in (self.outline, self.outline_indices) if a is not None]
         return sum(a.nbytes for a in arrays)

@@ -23,6 +23,7 @@ STAGE_KINDS = (
     "regions",
     "renderer",
     "quality_metric",
+    "exporter",
 )
 
 
