@@ -15,7 +15,7 @@ import numpy as np
 from PIL import Image
 
 import mcdf
-from mcdf import api
+from mcdf import api, layouts
 from mcdf.atomic import atomic_output
 from mcdf.errors import McdfError
 from mcdf.inspect import contact_sheet, describe, format_description
@@ -187,7 +187,10 @@ def run_batch(inputs, output: Path, suffix: str, work) -> None:
               help="Drop shadow under the sprite: offset and softness in texels (0,0,S,C: a glow).")
 @click.option("--recolour", multiple=True, metavar="OLD=NEW",
               help="Swap a LUT colour (#rrggbb[aa] or a LUT index) for another; repeatable.")
-def render(sources, output, width, height, scale, cutoff, background, renderer, outline_colour, shadow, recolour):
+@click.option("--layout", type=click.Choice(layouts.LAYOUTS),
+              help="Draw from the textures of this layout (spec section 9.7); the image is the same.")
+def render(sources, output, width, height, scale, cutoff, background, renderer, outline_colour, shadow, recolour,
+           layout):
     """Render .mcdf files to PNG at any size.
 
     \b
@@ -209,7 +212,7 @@ def render(sources, output, width, height, scale, cutoff, background, renderer, 
     def work(path: Path, target: Path) -> str:
         image = mcdf.read_mcdf(path)
         pixels = api.render(image, width=width, height=height, scale=scale, cutoff=cutoff, background=bg,
-                            renderer=renderer, **effects)
+                            renderer=renderer, layout=layout, **effects)
         save_png(pixels, target)
         return f"({pixels.shape[1]}x{pixels.shape[0]})"
 

@@ -2,7 +2,8 @@
 // (spec/mcdf-v1.md section 9.4 and the effects of section 9.6); the block between the BEGIN and
 // END lines is the GLSL file's text, unchanged (tests/plugins/test_render_gl.py checks).
 //
-// Use: a Sprite2D or TextureRect with a ShaderMaterial of this shader; set the four textures
+// Use: a Sprite2D or TextureRect with a ShaderMaterial of this shader; set MCDF_LAYOUT to the
+// layout of your textures (a PNG set from `mcdf export` says which in mcdf.json), the textures
 // below (import them Lossless, without mipmaps, without "Fix Alpha Border" or premultiplied
 // alpha; they are data, not sRGB colour) and the uniforms from the file's PARM and CLUT.
 // The Sprite2D's own texture only gives the size: any texture of the sprite's aspect ratio.
@@ -10,12 +11,16 @@
 shader_type canvas_item;
 render_mode blend_mix;
 
+// The texture layout (spec/mcdf-v1.md section 9.7): 0 separate, 1 paper, 2 packed.
+#define MCDF_LAYOUT 0
+
 uniform sampler2D mcdf_fields : filter_linear, repeat_disable;    // RGBA = region fields F1..F4
-uniform sampler2D mcdf_outline : filter_linear, repeat_disable;   // R = outline field O
-uniform sampler2D mcdf_indices : filter_nearest, repeat_disable;  // RGBA = region indices / 255
-uniform sampler2D mcdf_lut : filter_nearest, repeat_disable;      // N x 1 CLUT, straight alpha
+uniform sampler2D mcdf_outline : filter_linear, repeat_disable;   // R = outline field O; G, B, A by layout
+uniform sampler2D mcdf_indices : filter_nearest, repeat_disable;  // RGBA = region indices / 255 (separate, paper)
+uniform sampler2D mcdf_lut : filter_nearest, repeat_disable;      // N x 1 CLUT, straight alpha (separate, packed)
 
 uniform bool mcdf_has_outline = true;
+uniform bool mcdf_outline_from_lut = false;                  // true: outline colours from the CLUT (oIDX)
 uniform float mcdf_cutoff : hint_range(0.0, 1.0) = 0.5;
 uniform vec4 mcdf_outline_colour = vec4(0.0, 0.0, 0.0, 1.0);  // straight alpha, sRGB as is
 uniform vec4 mcdf_background = vec4(0.0, 0.0, 0.0, 0.0);      // (0, 0, 0, 0) for none
@@ -48,16 +53,72 @@ int mcdf_pick_index(ivec4 v, int slot) {
     return slot == 0 ? v.x : (slot == 1 ? v.y : (slot == 2 ? v.z : v.w));
 }
 
-// The four CLUT indices of the texel under the texel-space point p (nearest, clamp to edge).
+// ---- texture access: the layouts of section 9.7, chosen by MCDF_LAYOUT (0 separate,
+// 1 paper, 2 packed). Index and CLUT data are read with texelFetch, so their filtering never
+// matters; data channels hold bytes v / 255 (or v * 257 / 65535 in 16-bit textures).
+
+// The texel under the texel-space point p (nearest, clamp to edge); all textures but the
+// CLUT have the fields' size.
+ivec2 mcdf_texel_at(vec2 p) {
+    ivec2 last = textureSize(mcdf_fields, 0) - ivec2(1);
+    return clamp(ivec2(floor(p)), ivec2(0), last);
+}
+
+ivec4 mcdf_bytes(vec4 v) {
+    return ivec4(floor(v * 255.0 + vec4(0.5)));
+}
+
+// The four CLUT indices of the texel under p.
 ivec4 mcdf_indices_at(vec2 p) {
-    ivec2 last = textureSize(mcdf_indices, 0) - ivec2(1);
-    ivec2 texel = clamp(ivec2(floor(p)), ivec2(0), last);
-    return ivec4(floor(texelFetch(mcdf_indices, texel, 0) * 255.0 + vec4(0.5)));
+#if MCDF_LAYOUT == 2
+    ivec4 v = mcdf_bytes(texelFetch(mcdf_outline, mcdf_texel_at(p), 0));
+    return ivec4(v.y & 15, v.y >> 4, v.z & 15, v.z >> 4);
+#else
+    return mcdf_bytes(texelFetch(mcdf_indices, mcdf_texel_at(p), 0));
+#endif
+}
+
+// The CLUT index of the outline colour of the texel under p (section 8.5).
+int mcdf_outline_index_at(vec2 p) {
+    ivec4 v = mcdf_bytes(texelFetch(mcdf_outline, mcdf_texel_at(p), 0));
+#if MCDF_LAYOUT == 2
+    return v.w;
+#elif MCDF_LAYOUT == 1
+    return v.z;
+#else
+    return v.y;
+#endif
+}
+
+#if MCDF_LAYOUT == 1
+// The paper layout keeps the CLUT in the outline texture's G channel: component k of entry i
+// at texel k q + i in row-major order, q = floor(width height / 4).
+float mcdf_lut_byte(int at, int width) {
+    return texelFetch(mcdf_outline, ivec2(at % width, at / width), 0).g;
+}
+#endif
+
+// CLUT entry i, straight alpha.
+vec4 mcdf_lut_entry(int i) {
+#if MCDF_LAYOUT == 1
+    ivec2 size = textureSize(mcdf_outline, 0);
+    int q = (size.x * size.y) / 4;
+    return vec4(mcdf_lut_byte(i, size.x), mcdf_lut_byte(q + i, size.x), mcdf_lut_byte(2 * q + i, size.x),
+                mcdf_lut_byte(3 * q + i, size.x));
+#else
+    return texelFetch(mcdf_lut, ivec2(i, 0), 0);
+#endif
 }
 
 // CLUT entry i, premultiplied.
 vec4 mcdf_lut_colour(int i) {
-    return mcdf_premultiply(texelFetch(mcdf_lut, ivec2(i, 0), 0));
+    return mcdf_premultiply(mcdf_lut_entry(i));
+}
+
+// The outline's colour at the texel-space point p, premultiplied: the CLUT colour its outline
+// colour index names, or mcdf_outline_colour (a file without oIDX, or an override).
+vec4 mcdf_ink_at(vec2 p) {
+    return mcdf_outline_from_lut ? mcdf_lut_colour(mcdf_outline_index_at(p)) : mcdf_premultiply(mcdf_outline_colour);
 }
 
 // Slots of the largest and the second largest field; ties go to the lower slot.
@@ -86,7 +147,7 @@ float mcdf_outline_distance(float o) {
 // Effect (section 9.6): the sprite's alpha at the texel-space point shifted back by the
 // offset, its edges ramped over the softness (texels, at least one pixel), in the shadow
 // colour. g * region_spread is the distance in texels from a region boundary.
-vec4 mcdf_shadow(vec2 uv, vec2 size, vec4 ink) {
+vec4 mcdf_shadow(vec2 uv, vec2 size) {
     vec2 p = uv * size - mcdf_shadow_offset;
     float texels_per_pixel = 0.5 * (mcdf_fwidth(p.x) + mcdf_fwidth(p.y));
     float k = max(max(mcdf_shadow_softness, texels_per_pixel), 0.000001);
@@ -95,13 +156,13 @@ vec4 mcdf_shadow(vec2 uv, vec2 size, vec4 ink) {
     ivec2 s = mcdf_top_two(f);
     float g = mcdf_pick(f, s.x) - mcdf_pick(f, s.y);
     float t = clamp(0.5 + g * mcdf_region_spread / k, 0.0, 1.0);
-    float a2 = texelFetch(mcdf_lut, ivec2(mcdf_pick_index(idx, s.y), 0), 0).a;
-    float a1 = texelFetch(mcdf_lut, ivec2(mcdf_pick_index(idx, s.x), 0), 0).a;
+    float a2 = mcdf_lut_entry(mcdf_pick_index(idx, s.y)).a;
+    float a1 = mcdf_lut_entry(mcdf_pick_index(idx, s.x)).a;
     float alpha = a2 + (a1 - a2) * t;
     if (mcdf_has_outline) {
         float o = texture(mcdf_outline, p / size).r;
         float coverage = clamp(0.5 + mcdf_outline_distance(o) / k, 0.0, 1.0);
-        alpha = max(alpha, coverage * ink.a);
+        alpha = max(alpha, coverage * mcdf_ink_at(p).a);
     }
     return mcdf_premultiply(mcdf_shadow_colour) * alpha;
 }
@@ -109,7 +170,6 @@ vec4 mcdf_shadow(vec2 uv, vec2 size, vec4 ink) {
 // The colour of the sprite at uv, straight alpha (section 9.4, then the effects).
 vec4 mcdf_shade(vec2 uv) {
     vec2 size = vec2(textureSize(mcdf_fields, 0));
-    vec4 ink = mcdf_premultiply(mcdf_outline_colour);
 
     // the two largest region fields blend their colours across a one-pixel ramp
     vec4 f = texture(mcdf_fields, uv);
@@ -124,12 +184,12 @@ vec4 mcdf_shade(vec2 uv) {
     if (mcdf_has_outline) {
         float o = texture(mcdf_outline, uv).r;
         float coverage = clamp(0.5 + (o - mcdf_cutoff) / max(mcdf_fwidth(o), 0.000001), 0.0, 1.0);
-        colour = colour + (ink - colour) * coverage;
+        colour = colour + (mcdf_ink_at(uv * size) - colour) * coverage;
     }
 
     // the shadow under the sprite
     if (mcdf_shadow_colour.a > 0.0) {
-        colour = colour + mcdf_shadow(uv, size, ink) * (1.0 - colour.a);
+        colour = colour + mcdf_shadow(uv, size) * (1.0 - colour.a);
     }
 
     // the image over the background

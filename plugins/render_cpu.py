@@ -9,7 +9,8 @@ at texel centres, index channels by nearest texel, then shades per pixel exactly
    centred on the region boundary, where ``s = f1 - f2`` signed by whether a < b
    (unsigned, f1 - f2 has a kink on the boundary and its derivative would be wrong);
 3. the outline covers them by ``clamp(0.5 + (o - cutoff) / fwidth(o))``, where fwidth is
-   the screen-space change of the outline field over one pixel;
+   the screen-space change of the outline field over one pixel, in the CLUT colour its
+   outline colour index names (nearest texel), or ``PARM.outline_colour`` without one;
 4. blending happens on premultiplied colours, so transparency stays transparent.
 
 It also draws the effects of ``spec/mcdf-v1.md#effects`` (outline colour, palette swaps
@@ -26,7 +27,7 @@ import re
 import cv2
 import numpy as np
 
-from mcdf import hookimpl
+from mcdf import hookimpl, layouts
 from mcdf.model import McdfImage
 
 
@@ -79,6 +80,7 @@ def render_cpu(
     outline_colour=None,
     shadow=None,
     palette=None,
+    layout: str | None = None,
 ) -> np.ndarray:
     """Render ``image`` at ``width`` x ``height``.
 
@@ -92,18 +94,24 @@ def render_cpu(
     background : (r, g, b, a) of int, optional
         Composite over this colour; None keeps transparency.
     outline_colour : (r, g, b[, a]) of int or '#rrggbb[aa]', optional
-        Draw the outline in this colour instead of the file's.
+        Draw the outline in this colour instead of the file's (its outline colour indices
+        or ``PARM.outline_colour``).
     shadow : (dx, dy, softness, colour), optional
         A drop shadow (or, at offset 0, a glow) under the sprite: offset and softness in
         texels of the fields, ``colour`` as ``outline_colour``. See :func:`resolve_effects`.
     palette : dict, optional
         Palette swaps through the LUT: ``{index or '#rrggbb[aa]': colour}``.
+    layout : {'separate', 'paper', 'packed'}, optional
+        Draw from the textures of this layout (spec ``#layouts``), decoded as a shader
+        reads them; ValueError when the image does not fit it.
 
     Returns
     -------
     (height, width, 4) ndarray of uint8
         sRGB with straight alpha.
     """
+    if layout is not None:
+        image = layouts.unpack(layouts.pack(image, layout), source_size=image.source_size)
     p = image.params
     cutoff = p.cutoff if cutoff is None else float(cutoff)
     effects = None
@@ -123,8 +131,12 @@ def render_cpu(
     c2 = lut[i2]
     colour = c2 + (lut[i1] - c2) * t
 
-    ink = np.array(p.outline_colour if effects is None else effects.outline_colour, np.float32) / 255.0
-    ink[:3] *= ink[3]
+    from_lut = image.outline_indices is not None and (effects is None or effects.outline_from_lut)
+    if from_lut:  # each texel's outline colour from the CLUT (spec #chunk-oidx), nearest texel
+        ink = lut[_sample_nearest(image.outline_indices, width, height)]
+    else:
+        ink = np.array(p.outline_colour if effects is None else effects.outline_colour, np.float32) / 255.0
+        ink[:3] *= ink[3]
     o = None
     if image.outline is not None:
         o = _sample_linear(image.outline, width, height, float(np.iinfo(image.outline.dtype).max))
@@ -133,11 +145,12 @@ def render_cpu(
 
     if effects is not None and effects.shadow is not None:
         dx, dy, softness, shadow_rgba = effects.shadow
+        ink_alpha = None if from_lut else ink[3]  # None: the CLUT alpha of each texel's outline colour
         if dx == 0 and dy == 0:  # a glow: the sprite's own samples
-            alpha = _sprite_alpha(image, lut[:, 3], ink[3], cutoff, width, height, 0.0, 0.0, softness,
+            alpha = _sprite_alpha(image, lut[:, 3], ink_alpha, cutoff, width, height, 0.0, 0.0, softness,
                                   (gap, i1, i2), o)
         else:
-            alpha = _sprite_alpha(image, lut[:, 3], ink[3], cutoff, width, height, dx, dy, softness)
+            alpha = _sprite_alpha(image, lut[:, 3], ink_alpha, cutoff, width, height, dx, dy, softness)
         sc = np.array(shadow_rgba, np.float32) / 255.0
         sc[:3] *= sc[3]
         colour += (sc * alpha[..., None]) * (1.0 - colour[..., 3:4])
@@ -208,12 +221,15 @@ class Effects:
     lut : (N, 4) ndarray of uint8
         The CLUT after palette swaps.
     outline_colour : (r, g, b, a) of int
+        The outline colour where the file has no outline colour indices (or overridden).
     shadow : (dx, dy, softness, (r, g, b, a)) or None
         Offset and softness in texels; None when there is no shadow (or it is transparent).
     """
 
-    def __init__(self, lut, outline_colour, shadow):
+    def __init__(self, lut, outline_colour, shadow, outline_from_lut=True):
         self.lut, self.outline_colour, self.shadow = lut, outline_colour, shadow
+        #: False when an outline colour override replaces the file's per-texel outline colours
+        self.outline_from_lut = outline_from_lut
 
 
 def resolve_effects(image: McdfImage, *, outline_colour=None, shadow=None, palette=None) -> Effects:
@@ -257,7 +273,7 @@ def resolve_effects(image: McdfImage, *, outline_colour=None, shadow=None, palet
         # the shader takes these as binary32 uniforms: so does the CPU
         dx, dy, softness = (float(np.float32(v)) for v in (dx, dy, softness))
         resolved = (dx, dy, softness, rgba) if rgba[3] > 0 else None
-    return Effects(lut, tuple(int(c) for c in ink), resolved)
+    return Effects(lut, tuple(int(c) for c in ink), resolved, outline_from_lut=outline_colour is None)
 
 
 _HEX = re.compile(r"#?([0-9a-fA-F]{6})([0-9a-fA-F]{2})?")
@@ -321,6 +337,8 @@ def _sprite_alpha(image, lut_alpha, ink_alpha, cutoff, width, height, dx, dy, so
         if o is None:
             o = _sample_linear_at(image.outline, cols, rows, float(np.iinfo(image.outline.dtype).max))
         coverage = np.clip(0.5 + outline_distance(o, image.params, cutoff) / k, 0.0, 1.0)
+        if ink_alpha is None:  # per-texel outline colours: the alpha of the one at the shifted point
+            ink_alpha = lut_alpha[image.outline_indices.take(rows[3], axis=0).take(cols[3], axis=1)]
         alpha = np.maximum(alpha, coverage * ink_alpha)
     return alpha
 

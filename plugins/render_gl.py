@@ -26,6 +26,7 @@ drawn in tiles whose corners lie on even pixels, so derivatives pair the same 2x
 from __future__ import annotations
 
 import ctypes
+import dataclasses
 import os
 import sys
 import threading
@@ -35,10 +36,10 @@ from importlib import resources
 
 import numpy as np
 
-from mcdf import hookimpl
+from mcdf import hookimpl, layouts
 from mcdf.errors import StageError
 from mcdf.model import McdfImage
-from mcdf.plugins.render_cpu import resolve_effects
+from mcdf.plugins.render_cpu import Effects, resolve_effects
 
 VERTEX_SHADER = "mcdf.vert.glsl"
 FRAGMENT_SHADER = "mcdf.frag.glsl"
@@ -60,6 +61,12 @@ def shader_source(name: str) -> str:
     return resources.files("mcdf.plugins").joinpath(name).read_text(encoding="utf-8")
 
 
+def layout_source(layout: str) -> str:
+    """The fragment shader for a texture layout: ``#define MCDF_LAYOUT <code>`` after ``#version``."""
+    version, rest = shader_source(FRAGMENT_SHADER).split("\n", 1)
+    return f"{version}\n#define MCDF_LAYOUT {layouts.LAYOUT_CODES[layout]}\n{rest}"
+
+
 def render_gl(
     image: McdfImage,
     *,
@@ -70,25 +77,57 @@ def render_gl(
     outline_colour=None,
     shadow=None,
     palette=None,
+    layout: str = "separate",
     texture_bits: int = 16,
 ) -> np.ndarray:
     """Render ``image`` at ``width`` x ``height`` with the reference GLSL shader.
 
     Parameters and result as :func:`mcdf.plugins.render_cpu.render_cpu`, plus
-    ``texture_bits`` {16, 8}: the precision the fields are uploaded at (16-bit files are
-    always uploaded at 16).
+    ``layout``, the texture layout drawn from (spec ``#layouts``: ``separate``, ``paper``
+    or ``packed``; the shader variant of that ``MCDF_LAYOUT``), and ``texture_bits``
+    {16, 8}: the precision textures are uploaded at. 16 stores every 8-bit value ``v``
+    as ``v * 257``, the same number ``v / 255`` at full filtering precision; 8 uploads
+    8-bit textures as they are, as an engine would.
 
     Raises
     ------
     StageError
         No OpenGL 3.3 context can be made (PyOpenGL or libOSMesa missing), or GL failed.
+    ValueError
+        The image does not fit the layout (:func:`mcdf.layouts.unsupported_reason`).
     """
+    effects = resolve_effects(image, outline_colour=outline_colour, shadow=shadow, palette=palette)
+    recoloured = image if effects.lut is image.lut else dataclasses.replace(image, lut=effects.lut)
+    return _draw(layouts.pack(recoloured, layout), width, height, cutoff, background, effects, texture_bits)
+
+
+def render_texture_set(
+    textures: layouts.TextureSet,
+    *,
+    width: int,
+    height: int,
+    cutoff: float | None = None,
+    background: tuple[int, int, int, int] | None = None,
+    texture_bits: int = 16,
+) -> np.ndarray:
+    """Render the textures of a layout as they are (for example a PNG set read from disk).
+
+    ``textures.textures`` are uploaded unchanged (apart from ``texture_bits``), with the
+    uniforms their parameters give; the result is what :func:`render_gl` draws from the
+    image they hold.
+    """
+    effects = Effects(None, textures.params.outline_colour, None, outline_from_lut=True)
+    return _draw(textures, width, height, cutoff, background, effects, texture_bits)
+
+
+def _draw(textures, width, height, cutoff, background, effects, texture_bits) -> np.ndarray:
     if texture_bits not in (8, 16):
         raise ValueError(f"texture_bits must be 8 or 16, got {texture_bits}")
-    effects = resolve_effects(image, outline_colour=outline_colour, shadow=shadow, palette=palette)
-    cutoff = image.params.cutoff if cutoff is None else float(cutoff)
+    if textures.layout not in layouts.LAYOUT_CODES:
+        raise ValueError(f"unknown texture layout {textures.layout!r}")
+    cutoff = textures.params.cutoff if cutoff is None else float(cutoff)
     with _lock:
-        return get_context().render(image, width, height, cutoff, background, effects, texture_bits)
+        return get_context().render(textures, width, height, cutoff, background, effects, texture_bits)
 
 
 def get_context() -> GLContext:
@@ -169,21 +208,13 @@ class GLContext:
             self.version = GL.glGetString(GL.GL_VERSION).decode()
             self.renderer = GL.glGetString(GL.GL_RENDERER).decode()
             self.glsl = GL.glGetString(GL.GL_SHADING_LANGUAGE_VERSION).decode()
-            self._program = self._link(shader_source(VERTEX_SHADER), shader_source(FRAGMENT_SHADER))
-            self._uniforms = {}
-            count = GL.glGetProgramiv(self._program, GL.GL_ACTIVE_UNIFORMS)
-            for i in range(count):
-                name = GL.glGetActiveUniform(self._program, i)[0].decode()
-                self._uniforms[name] = GL.glGetUniformLocation(self._program, name)
+            self._programs = {}  # layout -> (program, {uniform name: location})
+            self._program_for("separate")
             self._vao = GL.glGenVertexArrays(1)
             self._textures = dict(zip(TEXTURE_UNITS, GL.glGenTextures(len(TEXTURE_UNITS))))
             self._fbo = GL.glGenFramebuffers(1)
             self._colour = GL.glGenRenderbuffers(1)
             self._fbo_size = None
-            GL.glUseProgram(self._program)
-            for name, unit in TEXTURE_UNITS.items():
-                if name in self._uniforms:
-                    GL.glUniform1i(self._uniforms[name], unit)
         except StageError:
             raise
         except Exception as exc:  # noqa: BLE001 - GL errors become one-line stage errors
@@ -195,6 +226,22 @@ class GLContext:
                                             self.GL.GL_UNSIGNED_BYTE, 1, 1)
         if not ok:
             raise StageError("gl renderer: OSMesaMakeCurrent failed")
+
+    def _program_for(self, layout: str):
+        """The program of a layout's shader variant (compiled on first use) and its uniforms."""
+        if layout not in self._programs:
+            GL = self.GL
+            program = self._link(shader_source(VERTEX_SHADER), layout_source(layout))
+            uniforms = {}
+            for i in range(GL.glGetProgramiv(program, GL.GL_ACTIVE_UNIFORMS)):
+                name = GL.glGetActiveUniform(program, i)[0].decode()
+                uniforms[name] = GL.glGetUniformLocation(program, name)
+            GL.glUseProgram(program)
+            for name, unit in TEXTURE_UNITS.items():
+                if name in uniforms:
+                    GL.glUniform1i(uniforms[name], unit)
+            self._programs[layout] = program, uniforms
+        return self._programs[layout]
 
     def _link(self, vertex: str, fragment: str):
         GL = self.GL
@@ -216,26 +263,29 @@ class GLContext:
 
     # ----------------------------------------------------------------------- drawing
 
-    def render(self, image: McdfImage, width: int, height: int, cutoff: float, background, effects,
+    def render(self, textures: layouts.TextureSet, width: int, height: int, cutoff: float, background, effects,
                texture_bits: int) -> np.ndarray:
         try:
-            return self._render(image, width, height, cutoff, background, effects, texture_bits)
+            return self._render(textures, width, height, cutoff, background, effects, texture_bits)
         except StageError:
             raise
         except Exception as exc:  # noqa: BLE001
             raise StageError(f"gl renderer: drawing failed: {exc}".splitlines()[0]) from None
 
-    def _render(self, image, width, height, cutoff, background, effects, texture_bits) -> np.ndarray:
+    def _render(self, textures, width, height, cutoff, background, effects, texture_bits) -> np.ndarray:
         GL = self.GL
         self._make_current()
-        GL.glUseProgram(self._program)
-        self._upload(image, effects.lut, texture_bits)
-        u = defaultdict(lambda: -1, self._uniforms)  # -1: a uniform the compiler dropped; glUniform ignores it
+        program, uniforms = self._program_for(textures.layout)
+        GL.glUseProgram(program)
+        self._upload(textures, texture_bits)
+        u = defaultdict(lambda: -1, uniforms)  # -1: a uniform the compiler dropped; glUniform ignores it
+        params = textures.params
 
         def colour(rgba):
             return [c / 255.0 for c in rgba] if rgba is not None else [0.0, 0.0, 0.0, 0.0]
 
-        GL.glUniform1i(u["mcdf_has_outline"], int(image.outline is not None))
+        GL.glUniform1i(u["mcdf_has_outline"], int(textures.has_outline))
+        GL.glUniform1i(u["mcdf_outline_from_lut"], int(textures.outline_from_lut and effects.outline_from_lut))
         GL.glUniform1f(u["mcdf_cutoff"], cutoff)
         GL.glUniform4f(u["mcdf_outline_colour"], *colour(effects.outline_colour))
         GL.glUniform4f(u["mcdf_background"], *colour(background))
@@ -244,10 +294,10 @@ class GLContext:
             GL.glUniform4f(u["mcdf_shadow_colour"], *colour(rgba))
             GL.glUniform2f(u["mcdf_shadow_offset"], dx, dy)
             GL.glUniform1f(u["mcdf_shadow_softness"], softness)
-            GL.glUniform1f(u["mcdf_region_spread"], image.params.region_spread)
-            relsdf = image.params.outline_metric == "relsdf"
-            GL.glUniform1f(u["mcdf_outline_spread"], image.params.outline_spread)
-            GL.glUniform2f(u["mcdf_relsdf"], *((image.params.relsdf_base, image.params.relsdf_rate) if relsdf else (0, 0)))
+            GL.glUniform1f(u["mcdf_region_spread"], params.region_spread)
+            relsdf = params.outline_metric == "relsdf"
+            GL.glUniform1f(u["mcdf_outline_spread"], params.outline_spread)
+            GL.glUniform2f(u["mcdf_relsdf"], *((params.relsdf_base, params.relsdf_rate) if relsdf else (0, 0)))
         else:
             GL.glUniform4f(u["mcdf_shadow_colour"], 0.0, 0.0, 0.0, 0.0)
 
@@ -279,29 +329,30 @@ class GLContext:
                 raise StageError(f"gl renderer: a {width}x{height} RGBA8 framebuffer is incomplete")
             self._fbo_size = (width, height)
 
-    def _upload(self, image: McdfImage, lut: np.ndarray, texture_bits: int) -> None:
-        fields = np.ascontiguousarray(np.moveaxis(image.region_fields, 0, -1))
-        if fields.dtype == np.uint8 and texture_bits == 16:
-            fields = fields.astype(np.uint16) * np.uint16(257)  # exactly q / 255 as unorm16
-        self._texture("mcdf_fields", fields, linear=True)
-        outline = image.outline if image.outline is not None else np.zeros((1, 1), np.uint8)
-        if outline.dtype == np.uint8 and texture_bits == 16:
-            outline = outline.astype(np.uint16) * np.uint16(257)
-        self._texture("mcdf_outline", np.ascontiguousarray(outline), linear=True)
-        self._texture("mcdf_indices", np.ascontiguousarray(np.moveaxis(image.region_indices, 0, -1)), linear=False)
-        self._texture("mcdf_lut", np.ascontiguousarray(lut[None]), linear=False)
+    def _upload(self, textures: layouts.TextureSet, texture_bits: int) -> None:
+        for spec in textures.specs or layouts.texture_specs(textures.layout, has_outline=textures.has_outline):
+            array = textures.textures[spec.name]
+            if array.dtype == np.uint8 and texture_bits == 16:
+                # exactly v / 255 as unorm16; the CLUT too, so that its colours are the same
+                # floats as those of the paper layout's CLUT channel
+                array = array.astype(np.uint16) * np.uint16(257)
+            self._texture(spec.name, np.ascontiguousarray(array), linear=spec.filter == "linear")
+        if "mcdf_outline" not in textures.textures:  # separate layout without an outline: never read
+            self._texture("mcdf_outline", np.zeros((1, 1, 2), np.uint8), linear=True)
 
     def _texture(self, name: str, data: np.ndarray, *, linear: bool) -> None:
         GL = self.GL
         h, w = data.shape[:2]
         channels = 1 if data.ndim == 2 else data.shape[2]
         sixteen = data.dtype == np.uint16
-        internal = {(1, False): GL.GL_R8, (1, True): GL.GL_R16, (4, False): GL.GL_RGBA8, (4, True): GL.GL_RGBA16}
+        internal = {(1, False): GL.GL_R8, (1, True): GL.GL_R16, (2, False): GL.GL_RG8, (2, True): GL.GL_RG16,
+                    (4, False): GL.GL_RGBA8, (4, True): GL.GL_RGBA16}
+        pixel_format = {1: GL.GL_RED, 2: GL.GL_RG, 4: GL.GL_RGBA}
         GL.glActiveTexture(GL.GL_TEXTURE0 + TEXTURE_UNITS[name])
         GL.glBindTexture(GL.GL_TEXTURE_2D, self._textures[name])
         GL.glPixelStorei(GL.GL_UNPACK_ALIGNMENT, 1)
         GL.glTexImage2D(GL.GL_TEXTURE_2D, 0, internal[channels, sixteen], w, h, 0,
-                        GL.GL_RED if channels == 1 else GL.GL_RGBA,
+                        pixel_format[channels],
                         GL.GL_UNSIGNED_SHORT if sixteen else GL.GL_UNSIGNED_BYTE, data)
         mode = GL.GL_LINEAR if linear else GL.GL_NEAREST
         GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_MIN_FILTER, mode)

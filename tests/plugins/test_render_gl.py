@@ -304,10 +304,14 @@ def test_godot_shader_keeps_in_step_with_the_glsl():
     assert godot.startswith("// ") and "shader_type canvas_item;" in godot
     for name in render_gl.TEXTURE_UNITS:
         assert re.search(rf"uniform sampler2D {name}\s*:", godot), name
-    # the shared block avoids what Godot's language lacks
+    # the shared block avoids what Godot's language lacks; its preprocessor (Godot 4.0 on)
+    # has the conditionals that pick a texture layout
     shared = block(glsl)
-    for construct in ("#", "gl_", "uniform ", "varying", "texture2D", " in vec", " out vec"):
+    for construct in ("gl_", "uniform ", "varying", "texture2D", " in vec", " out vec", "#extension", "#version"):
         assert construct not in shared, construct
+    directives = set(re.findall(r"^\s*(#\w+)", shared, re.M))
+    assert directives <= {"#if", "#elif", "#else", "#endif"}, directives
+    assert re.search(r"^#define MCDF_LAYOUT 0$", godot, re.M)
 
 
 def test_spec_documents_every_uniform_and_texture_binding():
