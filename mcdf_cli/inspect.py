@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from PIL import Image, ImageDraw
 
+from mcdf import layouts
 from mcdf.model import McdfImage
 
 #: False colours of region IDs 1-4 in the ID map (paper, Fig. 5).
@@ -51,11 +52,18 @@ def describe(image: McdfImage, *, file_bytes: int | None = None, path: str | Non
     for k in range(4):
         used = np.unique(image.region_indices[k])
         channels.append({"name": f"region index {k + 1}", "sample_type": "u8", "lut_entries": used.tolist()})
+    if image.outline_indices is not None:
+        channels.append({"name": "outline index (oIDX)", "sample_type": "u8",
+                         "lut_entries": image.outline_colours().tolist()})
     ids = region_id_map(image)
+    sw, sh = image.source_size
     return {
         "file": path,
+        "version": "1.1" if image.outline_indices is not None else "1.0",
         "file_bytes": file_bytes,
         "memory_bytes": image.nbytes(),
+        "source_raster_bytes": 4 * sw * sh if sw and sh else None,
+        "layouts": describe_layouts(image),
         "width": image.width,
         "height": image.height,
         "source_size": list(image.source_size),
@@ -68,11 +76,32 @@ def describe(image: McdfImage, *, file_bytes: int | None = None, path: str | Non
     }
 
 
+def describe_layouts(image: McdfImage) -> list[dict]:
+    """Each texture layout (spec #layouts): its textures and GPU bytes, or why the file does not fit it."""
+    field_bits = 8 * image.region_fields.dtype.itemsize
+    described = []
+    for name in layouts.LAYOUTS:
+        reason = layouts.unsupported_reason(image, name)
+        specs = layouts.texture_specs(name, has_outline=image.outline is not None, field_bits=field_bits)
+        size = layouts.layout_bytes(name, image.width, image.height, len(image.lut),
+                                    has_outline=image.outline is not None, field_bits=field_bits)
+        described.append({
+            "name": name,
+            "code": layouts.LAYOUT_CODES[name],
+            "fits": reason is None,
+            "reason": reason,
+            "gpu_bytes": size if reason is None else None,
+            "textures": [{"sampler": s.name, "format": s.format, "filter": s.filter, "channels": list(s.channels)}
+                         for s in specs],
+        })
+    return described
+
+
 def format_description(d: dict) -> str:
     """Human-readable text of :func:`describe`'s result."""
     p = d["parameters"]
     lines = [
-        f"{d['file'] or '<image>'}: mcdf v1, {d['width']}x{d['height']} texels from a "
+        f"{d['file'] or '<image>'}: mcdf {d['version']}, {d['width']}x{d['height']} texels from a "
         f"{d['source_size'][0]}x{d['source_size'][1]} source",
         f"  size: {d['file_bytes']} bytes on disk, {d['memory_bytes']} bytes uncompressed in memory",
         f"  outline: {p['outline_metric']} (b={p['relsdf_base']:g}, r={p['relsdf_rate']:g}, "
@@ -89,6 +118,18 @@ def format_description(d: dict) -> str:
             lines.append(
                 f"    {c['name']:<22} {c['sample_type']:<4} min {c['min']:.3f}  max {c['max']:.3f}  mean {c['mean']:.3f}"
             )
+    raster = d["source_raster_bytes"]
+    texels = d["width"] * d["height"]
+    lines.append("  texture layouts (GPU memory, uncompressed, no mipmaps"
+                 + (f"; the source as an RGBA8 raster: {raster} bytes):" if raster else "):"))
+    for layout in d["layouts"]:
+        textures = ", ".join(f"{t['sampler']} {t['format']}" for t in layout["textures"])
+        if layout["fits"]:
+            ratio = f", {layout['gpu_bytes'] / raster:.0%} of the raster" if raster else ""
+            lines.append(f"    {layout['name']:<9} {layout['gpu_bytes']:>9} bytes "
+                         f"({layout['gpu_bytes'] / texels:.1f} per texel{ratio}): {textures}")
+        else:
+            lines.append(f"    {layout['name']:<9} does not fit: {layout['reason']}")
     if d["problems"]:
         lines.append("  problems:")
         lines.extend(f"    - {msg}" for msg in d["problems"])

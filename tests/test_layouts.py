@@ -143,3 +143,31 @@ def test_an_encoded_sprite_fits_every_layout():
         assert layouts.unsupported_reason(image, layout) is None
         back = layouts.unpack(layouts.pack(image, layout), source_size=image.source_size, info=image.info)
         assert encode_bytes(back) == encode_bytes(image)
+
+
+def test_inspect_shows_every_layout_with_its_memory(tmp_path):
+    from click.testing import CliRunner
+
+    from mcdf.cli import cli
+
+    image = mcdf.encode(testing.smiley(128), size=48)
+    many = random_image(lut_size=40, width=16, height=12)
+    many.region_indices[0, 0, 0] = 30
+    for img, name in ((image, "smiley"), (many, "many")):
+        mcdf.write_mcdf(img, tmp_path / f"{name}.mcdf")
+    result = CliRunner().invoke(cli, ["inspect", str(tmp_path / "smiley.mcdf"), "--json"])
+    assert result.exit_code == 0, result.output
+    import json
+
+    facts = json.loads(result.output)
+    by_name = {entry["name"]: entry for entry in facts["layouts"]}
+    assert set(by_name) == set(layouts.LAYOUTS)
+    for name, entry in by_name.items():
+        assert entry["fits"] and entry["gpu_bytes"] == layouts.pack(image, name).nbytes()
+    assert facts["source_raster_bytes"] == 4 * 128 * 128
+    assert [t["sampler"] for t in by_name["paper"]["textures"]] == ["mcdf_outline", "mcdf_fields", "mcdf_indices"]
+
+    text = CliRunner().invoke(cli, ["inspect", str(tmp_path / "many.mcdf")]).output
+    assert "mcdf 1.1" in text and "outline index (oIDX)" in text
+    assert f"packed    does not fit: the packed layout holds region indices 0-15" in text
+    assert f"paper     {layouts.layout_bytes('paper', 16, 12, 40):>9} bytes (12.0 per texel" in text
