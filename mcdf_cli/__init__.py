@@ -20,6 +20,7 @@ from mcdf.errors import InputImageError, McdfError, McdfFormatError, StageError 
 from mcdf.model import McdfImage, RenderParameters  # noqa: E402
 from mcdf.formats.mcdf_container import read_mcdf, write_mcdf  # noqa: E402
 from mcdf.api import encode, load_image, render  # noqa: E402
+from mcdf.export import export_image, import_image  # noqa: E402
 
 __all__ = [
     "__version__",
@@ -29,6 +30,8 @@ __all__ = [
     "render",
     "read_mcdf",
     "write_mcdf",
+    "export_image",
+    "import_image",
     "McdfImage",
     "RenderParameters",
     "McdfError",

@@ -250,6 +250,9 @@ cli.add_command(pipeline_cli.pipeline_group)
 cli.add_command(pipeline_cli.plugins_group)
 from mcdf.eval_cli import eval_command  # noqa: E402  (mcdf eval: the paper's Tables 1-3)
 cli.add_command(eval_command)
+from mcdf import export_cli  # noqa: E402  (mcdf export / mcdf import: textures for engines, spec/exports.md)
+cli.add_command(export_cli.export_command)
+cli.add_command(export_cli.import_command)
 
 
 def main(argv=None):

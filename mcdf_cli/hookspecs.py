@@ -43,6 +43,17 @@ its call signature; the built-in implementation of each kind is a worked example
 ``quality_metric``
     ``metric(reference, test) -> float`` on (H, W, 3) uint8 images; registered with
     ``higher_is_better=True|False``.
+``exporter``
+    ``export(image, path, *, layout=None) -> None``: writes an ``McdfImage`` to ``path`` (a
+    file or a folder) in a texture format, atomically, for ``mcdf export`` and
+    ``mcdf.export_image``; ``layout`` names a texture layout (``mcdf.layouts``), None for the
+    format's default. Registered with ``load=read_function`` (``read(path) -> McdfImage``, the
+    exact inverse, raising ``McdfFormatError`` naming the file), ``accept=sniff_function``
+    (``accept(path) -> bool``: cheap, never raises; ``mcdf import`` reads a path with the
+    first exporter that accepts it), ``layouts=(...)`` (the layouts it writes, ``()`` for
+    none), ``default_layout=...`` and ``suffix=".ext"`` (appended to each input's stem in a
+    batch; ``""`` for a folder). The built-ins (``mcdf.plugins.exporters``: ``png-set``,
+    ``exr``, ``ktx2``) are specified in ``spec/exports.md``.
 """
 
 from __future__ import annotations
@@ -64,7 +75,8 @@ def mcdf_register_stages(register):
         unique within its kind across all plugins (a clash raises an error naming both
         plugins); ``function`` follows the signature of its kind (see this module's
         docstring); ``attributes`` carry kind-specific facts (``suffixes`` for sources,
-        ``higher_is_better`` for quality metrics).
+        ``higher_is_better`` for quality metrics, ``load``, ``accept``, ``layouts``,
+        ``default_layout`` and ``suffix`` for exporters).
 
     Return value is ignored.
 

@@ -1,0 +1,127 @@
+"""``mcdf export`` and ``mcdf import``: ``.mcdf`` files to and from texture files (``spec/exports.md``).
+
+Both follow the command line's conventions (:mod:`mcdf.cli`): several inputs make a batch
+into a folder (:func:`mcdf.cli.run_batch`), a bad input is one line ``mcdf: error: PATH:
+PROBLEM`` and is skipped (exit status 1), a single bad input is exit status 2, and every
+output is written atomically. ``--format`` offers every registered ``exporter`` stage, so a
+plugin's format appears here by itself.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+import mcdf
+from mcdf.errors import McdfError
+from mcdf.export import check_layout_option, exporter, export_image, import_image
+from mcdf.formats.sidecar import SIDECAR_NAME
+from mcdf.pluginmanager import default_registry
+
+CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
+
+
+def _user_error(message: str) -> click.ClickException:
+    from mcdf.cli import UserError  # here, not at the top: mcdf.cli imports this module
+
+    return UserError(message)
+
+
+class ExporterChoice(click.Choice):
+    """The registered exporters' names, looked up when first needed (so plugins' formats appear)."""
+
+    def __init__(self):
+        super().__init__((), case_sensitive=True)
+
+    @property
+    def choices(self):
+        try:
+            return tuple(default_registry().names("exporter"))
+        except McdfError as exc:
+            raise _user_error(str(exc)) from None
+
+    @choices.setter
+    def choices(self, value):  # click.Choice.__init__ assigns; the registry is the source
+        pass
+
+
+def _run(inputs, output: Path, suffix: str, work) -> None:
+    """:func:`mcdf.cli.run_batch`, except that one input and an existing export folder is one target.
+
+    (``run_batch`` takes any existing folder for a batch folder; re-exporting over an export
+    folder, which holds an ``mcdf.json``, replaces it instead.)
+    """
+    from mcdf.cli import run_batch
+
+    if len(inputs) == 1 and not str(output).endswith(("/", "\\")) and (output / SIDECAR_NAME).is_file():
+        path = inputs[0]
+        try:
+            note = work(path, output)
+        except (McdfError, ValueError, OSError) as exc:
+            raise _user_error(str(exc) if str(path) in str(exc) else f"{path}: {exc}") from None
+        click.echo(f"{path} -> {output} {note}")
+        return
+    run_batch(inputs, output, suffix, work)
+
+
+@click.command(name="export", context_settings=CONTEXT)
+@click.argument("inputs", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("--format", "fmt", required=True, type=ExporterChoice(),
+              help="png-set: a folder of PNGs + mcdf.json; exr: one OpenEXR file; ktx2: a folder of "
+                   "KTX 2.0 textures + mcdf.json (and any format a plugin adds).")
+@click.option("--layout", metavar="LAYOUT",
+              help="Texture layout (spec/mcdf-v1.md#layouts): separate, paper or packed "
+                   "[default: paper for png-set, separate for ktx2; exr has none].")
+@click.option("-o", "--output", required=True, type=click.Path(path_type=Path),
+              help="Output folder (png-set, ktx2) or .exr file; with several inputs, a folder that gets "
+                   "one STEM folder or STEM.exr per input.")
+def export_command(inputs, fmt, layout, output):
+    """Export .mcdf files as textures for engines and DCC tools, exactly (mcdf import reads them back).
+
+    \b
+    Examples:
+      mcdf export cat.mcdf --format png-set -o cat-textures   # the paper's three RGBA8 PNGs
+      mcdf export cat.mcdf --format png-set --layout packed -o cat-packed
+      mcdf export cat.mcdf --format exr -o cat.exr             # FLOAT fields, UINT indices
+      mcdf export cat.mcdf --format ktx2 -o cat-ktx2           # KTX 2.0, layout separate
+      mcdf export fields/*.mcdf --format ktx2 -o textures/     # a batch: textures/STEM/ each
+    """
+    try:
+        stage = exporter(fmt)
+        check_layout_option(stage, layout)
+    except McdfError as exc:
+        raise _user_error(f"--layout: {exc}" if layout is not None else str(exc)) from None
+    shown = layout or stage.attributes.get("default_layout")
+
+    def work(path: Path, target: Path) -> str:
+        export_image(mcdf.read_mcdf(path), target, format=fmt, layout=layout)
+        return f"({fmt}{', layout ' + shown if shown else ''})"
+
+    _run(inputs, output, stage.attributes.get("suffix", ""), work)
+
+
+@click.command(name="import", context_settings=CONTEXT)
+@click.argument("inputs", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("-o", "--output", required=True, type=click.Path(path_type=Path),
+              help="Output .mcdf file; a folder when several inputs are given.")
+def import_command(inputs, output):
+    """Read exports (PNG set folders, .exr files, KTX2 folders) back into .mcdf files, exactly.
+
+    The format of each input is recognised by its contents.
+
+    \b
+    Examples:
+      mcdf import cat-textures -o cat.mcdf
+      mcdf import cat.exr -o cat.mcdf
+      mcdf import textures/* -o fields/      # a batch; a bad input does not stop it
+    """
+
+    def work(path: Path, target: Path) -> str:
+        image = import_image(path)
+        mcdf.write_mcdf(image, target)
+        return f"({image.width}x{image.height}, {len(image.lut)} colours)"
+
+    from mcdf.cli import run_batch
+
+    run_batch(inputs, output, ".mcdf", work)
