@@ -122,6 +122,7 @@ def encode(
     _check_flat(flat_stage, flat, (h, w))
 
     outline_samples = None
+    outline_colours = None
     layer = flat
     if outline_metric != "none":
         outline_stage = registry.get("outline", outline)
@@ -134,6 +135,9 @@ def encode(
         _check_field(metric, field, (h, w))
         outline_samples = _quantise(cv2.resize(field, (out_w, out_h), interpolation=cv2.INTER_AREA), sample_bits)
         changes = {"outline_colour": found.colour}
+        outline_colours = outline_colour_labels(outline_stage, found, (h, w))
+        if outline_colours is not None:
+            changes["outline_colour"] = tuple(int(c) for c in found.regions.palette[outline_colours[1][0]])
         if cutoff is None:
             changes["cutoff"] = calibrated_cutoff(outline_samples, found.mask)
         params = RenderParameters(**{**params.__dict__, **changes})
@@ -144,6 +148,16 @@ def encode(
     lut = layer.palette[used]
     if len(lut) > 256:
         raise StageError(f"{len(lut)} colours after flattening; the LUT holds at most 256")
+    outline_indices = None
+    if outline_colours is not None:
+        from mcdf.distance import nearest_source
+        from mcdf.plugins.regions import texel_centres
+
+        outline_labels, ordered = outline_colours
+        lut, lut_of_label = _lut_with_outline_colours(lut, layer.palette, ordered)
+        rows, cols = texel_centres(h, out_h), texel_centres(w, out_w)
+        nearest = nearest_source(found.mask)[np.ix_(rows, cols)]
+        outline_indices = lut_of_label[outline_labels.ravel()[nearest]].astype(np.uint8)
 
     colour_stage = registry.get("colouring", colouring)
     result = colour_stage(region_map, lut_index, reach=reach * px_per_texel)
@@ -174,6 +188,7 @@ def encode(
         lut=np.ascontiguousarray(lut, np.uint8),
         params=params,
         outline=outline_samples,
+        outline_indices=outline_indices,
         source_size=(w, h),
         info={
             "encoder": f"mcdf {__version__}",
@@ -184,8 +199,64 @@ def encode(
             "warnings": warnings,
         },
     )
+    if outline_indices is not None:  # only then: single-colour outlines encode exactly as before
+        image.info["outline_colours"] = len(outline_colours[1])
     image.validate()
     return image
+
+
+def outline_colour_labels(stage, found: Outline, shape) -> tuple[np.ndarray, np.ndarray] | None:
+    """The outline's colours when it has more than one, else None (one colour: ``found.colour``).
+
+    Returns the outline stage's ``colour_labels`` (indices into ``found.regions.palette``)
+    and the labels of the distinct outline colours (one label per colour value) by
+    decreasing pixel count, ties to the lower label: the first is the main outline colour,
+    the one a format 1.0 reader draws everywhere.
+    """
+    labels = found.colour_labels
+    if labels is None or not found.mask.any():
+        return None
+    palette = found.regions.palette
+    if not isinstance(labels, np.ndarray) or labels.shape != shape or labels.dtype.kind not in "iu":
+        raise StageError(f"outline stage {stage.name!r} (plugin {stage.plugin}) returned colour_labels that are not "
+                         f"an integer array of shape {shape}")
+    on = labels[found.mask]
+    if on.min() < 0 or on.max() >= len(palette):
+        raise StageError(f"outline stage {stage.name!r} (plugin {stage.plugin}) returned colour_labels outside "
+                         f"its regions' palette (0..{len(palette) - 1}) on outline pixels")
+    counts = np.bincount(on, minlength=len(palette))
+    present = np.flatnonzero(counts)
+    # one entry per colour value: a palette may hold a colour twice
+    key = palette[present].astype(np.int64) @ np.array([1 << 24, 1 << 16, 1 << 8, 1], np.int64)
+    _, first, group = np.unique(key, return_index=True, return_inverse=True)
+    if len(first) < 2:
+        return None
+    per_colour = np.bincount(group.ravel(), weights=counts[present]).astype(np.int64)
+    order = np.lexsort((present[first], -per_colour))
+    return labels, present[first][order]
+
+
+def _lut_with_outline_colours(lut: np.ndarray, palette: np.ndarray, ordered: np.ndarray):
+    """Append the outline colours ``palette[ordered]`` to the region LUT, reusing equal entries.
+
+    Region colours come first, so region indices stay small (the packed texture layout
+    holds them in 4 bits). Returns the LUT and, per palette label, the LUT index of its
+    colour (0 for colours in neither).
+    """
+    entries = [tuple(int(c) for c in row) for row in lut]
+    index: dict[tuple, int] = {}
+    for i, colour in enumerate(entries):
+        index.setdefault(colour, i)
+    for label in ordered:
+        colour = tuple(int(c) for c in palette[label])
+        if colour not in index:
+            index[colour] = len(entries)
+            entries.append(colour)
+    if len(entries) > 256:
+        raise StageError(f"{len(lut)} region colours and {len(entries) - len(lut)} more outline colours: the LUT "
+                         f"holds at most 256 (outline_options line_colours='dark' takes fewer outline colours)")
+    lut_of_label = np.array([index.get(tuple(int(c) for c in row), 0) for row in palette], np.int64)
+    return np.array(entries, np.uint8).reshape(-1, 4), lut_of_label
 
 
 def touching_conflicts(regions: np.ndarray, ids: np.ndarray, colours: np.ndarray) -> set[tuple[int, int]]:
@@ -263,6 +334,7 @@ def render(
     outline_colour=None,
     shadow=None,
     palette=None,
+    layout: str | None = None,
 ) -> np.ndarray:
     """Render ``image`` to (height, width, 4) uint8 RGBA with the named renderer stage.
 
@@ -273,13 +345,14 @@ def render(
     ``outline_colour`` (r, g, b[, a]) or '#rrggbb[aa]' replaces the file's outline colour;
     ``shadow`` (dx, dy, softness, colour) draws a drop shadow (a glow at offset 0) under the
     sprite, offset and softness in texels; ``palette`` {LUT index or '#rrggbb[aa]': colour}
-    swaps LUT colours without re-encoding.
+    swaps LUT colours without re-encoding. ``layout`` ('separate', 'paper', 'packed')
+    draws from the textures of that layout (spec ``#layouts``).
     """
     registry = registry or default_registry()
     width, height = output_size(image, width=width, height=height, scale=scale)
     stage = registry.get("renderer", renderer)
-    effects = {k: v for k, v in (("outline_colour", outline_colour), ("shadow", shadow), ("palette", palette))
-               if v is not None}
+    effects = {k: v for k, v in (("outline_colour", outline_colour), ("shadow", shadow), ("palette", palette),
+                                 ("layout", layout)) if v is not None}
     if effects:
         import inspect
 

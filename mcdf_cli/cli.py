@@ -112,11 +112,14 @@ def cli():
 @click.option("--bits", default="8", type=click.Choice(["8", "16"]), show_default=True, help="Field sample precision.")
 @click.option("--merge-threshold", default=8.0, show_default=True, type=click.FloatRange(0, 200),
               help="Colours closer than this (CIELAB delta E) merge when flattening.")
+@click.option("--line-colours", type=click.Choice(["dark", "thin"]), default="dark", show_default=True,
+              help="Outline strokes: dark ones, or also thin, long strokes of any colour (each line "
+                   "keeps its colour, from the LUT).")
 @click.option("--max-pixels", type=click.IntRange(1, None), metavar="N",
               help="Refuse inputs (and SVG renders) of more pixels than this, before decoding them "
                    f"[default: {MAX_INPUT_PIXELS}].")
 def encode(inputs, output, size, input_size, outline_metric, cutoff, spread, reach, relsdf_base, relsdf_rate,
-           bits, merge_threshold, max_pixels):
+           bits, merge_threshold, line_colours, max_pixels):
     """Encode images (PNG, JPEG, WebP, SVG, ...) into .mcdf files.
 
     \b
@@ -131,13 +134,15 @@ def encode(inputs, output, size, input_size, outline_metric, cutoff, spread, rea
             rgba, size=size, outline_metric=outline_metric, cutoff=cutoff, spread=spread, reach=reach,
             relsdf_base=relsdf_base, relsdf_rate=relsdf_rate, sample_bits=int(bits),
             flatten_options={"merge_threshold": merge_threshold},
+            outline_options={"line_colours": line_colours} if line_colours != "dark" else None,
         )
         # A name that is not UTF-8 gets U+FFFD, not lone surrogates, which iNFO cannot hold.
         image.info["source"] = path.name.encode("utf-8", "surrogateescape").decode("utf-8", "replace")
         mcdf.write_mcdf(image, target)
         for warning in image.info.get("warnings", []):
             click.echo(f"mcdf: warning: {path}: {warning}", err=True)
-        return f"({image.width}x{image.height}, {len(image.lut)} colours, {image.info['regions']} regions)"
+        inks = f", {image.info['outline_colours']} outline colours" if "outline_colours" in image.info else ""
+        return f"({image.width}x{image.height}, {len(image.lut)} colours{inks}, {image.info['regions']} regions)"
 
     run_batch(inputs, output, ".mcdf", work)
 

@@ -75,10 +75,18 @@ class Outline:
         Half thickness of the line at the skeleton pixel nearest to each pixel (w in
         eq. 1-2), at least half a pixel.
     colour : tuple of 4 ints
-        Outline colour, sRGB with straight alpha.
+        Outline colour, sRGB with straight alpha: the main one (the most common outline
+        colour) when the outline has several. Readers of format 1.0, which store a single
+        outline colour, draw every outline in it.
     regions : FlatImage
         The input with outline pixels given to the nearest non-outline colour, so that
         colour regions meet beneath the outline (paper, Fig. 4).
+    colour_labels : (H, W) ndarray of int, or None
+        The colour of each outline pixel, as an index into ``regions.palette`` (-1 off
+        the mask; only the values on ``mask`` are read). The encoder turns several
+        outline colours into LUT entries and the ``outline_indices`` channel. None (the
+        default, for outline stages written before outlines had several colours) means
+        every outline pixel is ``colour``.
     """
 
     mask: np.ndarray
@@ -87,6 +95,7 @@ class Outline:
     half_width: np.ndarray
     colour: tuple[int, int, int, int]
     regions: FlatImage
+    colour_labels: np.ndarray | None = None
 
 
 @dataclass

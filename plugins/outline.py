@@ -1,9 +1,13 @@
-"""Outline extraction: dark strokes, their Zhang-Suen skeleton and line thickness.
+"""Outline extraction: dark (optionally: thin) strokes, their Zhang-Suen skeleton and line thickness.
 
 The outline is taken out of the colour regions (each outline pixel is given to the
 nearest non-outline colour) so that regions meet beneath it (paper, Fig. 4): the outline
 channel then draws over a seamless colour layer, and thinning the outline at render time
 (a higher cutoff) reveals colour, never a gap.
+
+Every outline pixel keeps its own palette colour (``Outline.colour_labels``), so
+outlines may have several colours; the encoder stores them in the LUT and the
+``outline_indices`` channel.
 """
 
 from __future__ import annotations
@@ -64,7 +68,118 @@ def zhang_suen_skeleton(mask: np.ndarray) -> np.ndarray:
     return thin | missing
 
 
-def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02) -> Outline:
+#: What ``extract_outline(line_colours=...)`` takes as outline strokes.
+LINE_COLOURS = ("dark", "thin")
+
+
+def check_params(*, max_luminance: float = 0.02, line_colours: str = "dark", max_line_half_width: float | None = None,
+                 min_line_elongation: float = 4.0, max_line_contact: float = 0.25) -> None:
+    """Refuse bad :func:`extract_outline` parameters (ValueError), before any work."""
+    if line_colours not in LINE_COLOURS:
+        raise ValueError(f"line_colours must be one of {', '.join(LINE_COLOURS)}, got {line_colours!r}")
+    if not 0.0 <= max_luminance <= 1.0:
+        raise ValueError(f"max_luminance must lie in [0, 1], got {max_luminance}")
+    if max_line_half_width is not None and not max_line_half_width > 0:
+        raise ValueError(f"max_line_half_width must be > 0, got {max_line_half_width}")
+    if not min_line_elongation >= 0:
+        raise ValueError(f"min_line_elongation must be >= 0, got {min_line_elongation}")
+    if not 0.0 <= max_line_contact <= 1.0:
+        raise ValueError(f"max_line_contact must lie in [0, 1], got {max_line_contact}")
+
+
+def default_max_line_half_width(shape: tuple[int, int]) -> float:
+    """The default ``max_line_half_width``: 1/48 of the image's longest side (10.7 px at 512).
+
+    Icon strokes are drawn at a fixed fraction of the artwork (OpenMoji: width 2 in a
+    72-unit view box, a half width of 1/72 of the side); where strokes cross or branch the
+    largest inscribed disc is up to sqrt(2) times wider (a cross; 1.25 times for a T), and
+    1/48 leaves room for that.
+    """
+    return max(shape) / 48.0
+
+
+def thin_strokes(flat: FlatImage, colours: np.ndarray, *, max_half_width: float, min_elongation: float = 4.0,
+                 outline: np.ndarray | None = None, max_contact: float = 0.25) -> np.ndarray:
+    """Pixels of the thin, elongated, free-standing connected components of the palette colours ``colours``.
+
+    A component (8-connected pixels of one palette colour) is a stroke when
+
+    - its largest inscribed half width, the maximum of ``flat.signed_distance`` over the
+      component, is at most ``max_half_width`` pixels: all of it is thin, so a fill with a
+      thin tail is no stroke (the whole component would move to the outline);
+    - it is elongated: its area is at least ``min_elongation`` times the square of its
+      width (twice that half width, at least 2 px). A stroke of length L and width W has
+      area about L * W, so this asks for L >= ``min_elongation`` * W; a disc scores
+      pi / 4, a square 1, so dots and small fills are not taken, while a ring or a long
+      line scores far above any threshold. Crossings only widen the inscribed disc, so the
+      test errs towards keeping a component a region;
+    - it runs free of outline of other colours: at most ``max_contact`` of its edge
+      pixels lie within 2 px of ``outline`` pixels (or of strokes already taken) of
+      another colour. The outline is one distance field, so where two outline colours
+      meet their boundary is where ``outline_indices`` (sampled at the nearest texel)
+      switches colour: a staircase of texels, where a region boundary would have been a
+      smooth distance-field edge. A band of colour along a black outline (a stop sign's
+      red rim, shading inside an outline) therefore stays a region; a stroke that only
+      ends on or crosses another line is taken.
+
+    Colours are taken in the order given, components in raster order, each checked for
+    contact against the dark outline and the strokes taken before it. Each colour's
+    components are measured on one signed distance of all its pixels: the distance from
+    inside a component to its edge never reaches past the component.
+
+    Returns
+    -------
+    (H, W) ndarray of bool
+    """
+    from mcdf.distance import signed_distance
+
+    taken = np.zeros(flat.labels.shape, bool) if outline is None else outline.copy()
+    strokes = np.zeros(flat.labels.shape, bool)
+    near_kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))  # within 2 px
+    cross = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
+    for label in colours:
+        mask = flat.labels == label
+        if not mask.any():
+            continue
+        count, comp = cv2.connectedComponents(mask.view(np.uint8), connectivity=8, ltype=cv2.CV_32S)
+        inside = comp[mask]
+        area = np.bincount(inside, minlength=count)
+
+        def widths(sd):
+            top = np.full(count, -np.inf)
+            np.maximum.at(top, inside, sd[mask])
+            return top
+
+        def strokes_of(half):
+            width = 2.0 * np.maximum(half, 1.0)
+            ok = (half <= max_half_width) & (area >= min_elongation * width * width)
+            ok[0] = False  # not this colour
+            return ok
+
+        # The pixel-exact distance is cheap and within a pixel of the sub-pixel one: only
+        # colours with a component near the limits need the sub-pixel measurement.
+        rough = widths(signed_distance(mask))
+        if not strokes_of(rough - 1.0)[1:].any():
+            continue
+        ok = strokes_of(widths(flat.signed_distance(mask)))
+        if not ok.any():
+            continue
+        others = taken & ~mask
+        if others.any():
+            near = cv2.dilate(others.view(np.uint8), near_kernel).view(bool)
+            edge = mask & ~cv2.erode(mask.view(np.uint8), cross, borderValue=1).view(bool)
+            edges = np.bincount(comp[edge], minlength=count)
+            touching = np.bincount(comp[edge & near], minlength=count)
+            ok &= touching <= max_contact * np.maximum(edges, 1)
+        found = ok[comp]
+        strokes |= found
+        taken |= found
+    return strokes
+
+
+def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02, line_colours: str = "dark",
+                    max_line_half_width: float | None = None, min_line_elongation: float = 4.0,
+                    max_line_contact: float = 0.25) -> Outline:
     """Find the outline of a flattened image.
 
     Parameters
@@ -73,10 +188,30 @@ def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02) -> Outline:
     max_luminance : float, optional
         Opaque palette colours at most this bright (relative luminance) are outline
         colours. The default takes black and near-black strokes.
+    line_colours : {'dark', 'thin'}, optional
+        'dark' (the default): the outline is every pixel of a dark colour, as above.
+        'thin': also every thin, elongated stroke of any other opaque colour (a red line
+        around an orange region, a brown line; paper section 5), see :func:`thin_strokes`.
+        'dark' stays the default because 'thin' measured no better: on the 48 OpenMoji
+        images of ``benchmarks/quality.py`` it takes strokes in 3 (a red spiral, white
+        letters, a green sign) for 35.90 dB PSNR, SSIM 0.9953, FLIP 0.0077 against 35.92,
+        0.9952, 0.0077 (better on one image, worse on two: RegSDF draws those strokes'
+        corners and junctions as well as RelSDF does); without the contact test
+        (``max_line_contact=1``) it takes bands in 21 images and loses 1.5 dB.
+    max_line_half_width : float, optional
+        'thin': the largest inscribed half width, in pixels, of a stroke; None scales it
+        to the image (:func:`default_max_line_half_width`, 1/48 of the longest side).
+    min_line_elongation : float, optional
+        'thin': how many times its width a stroke must be long (area over width squared).
+    max_line_contact : float, optional
+        'thin': the largest fraction of a stroke's edge that may run along outline of
+        another colour (1 takes strokes wherever they lie).
 
     Returns
     -------
     Outline
+        With ``colour_labels``: each outline pixel keeps its own palette colour, so an
+        image with black and dark-brown strokes has two outline colours.
 
     Notes
     -----
@@ -85,9 +220,17 @@ def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02) -> Outline:
     pixel off its true centre, where the distance to the edge peaks. The outline colour
     is the palette colour covering most outline pixels.
     """
+    check_params(max_luminance=max_luminance, line_colours=line_colours, max_line_half_width=max_line_half_width,
+                 min_line_elongation=min_line_elongation, max_line_contact=max_line_contact)
     palette = flat.palette
-    is_outline_colour = (palette[:, 3] > 0) & (luminance(palette[:, :3]) <= max_luminance)
+    opaque = palette[:, 3] > 0
+    is_outline_colour = opaque & (luminance(palette[:, :3]) <= max_luminance)
     mask = is_outline_colour[flat.labels]
+    if line_colours == "thin":
+        limit = default_max_line_half_width(mask.shape) if max_line_half_width is None else max_line_half_width
+        others = np.flatnonzero(opaque & ~is_outline_colour)
+        mask |= thin_strokes(flat, others, max_half_width=limit, min_elongation=min_line_elongation, outline=mask,
+                             max_contact=max_line_contact)
     skeleton = zhang_suen_skeleton(mask)
     sd = flat.signed_distance(mask)
     half_width = np.full(mask.shape, 0.5, np.float32)
@@ -97,6 +240,7 @@ def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02) -> Outline:
 
     colour = (0, 0, 0, 255)
     regions = flat
+    colour_labels = np.where(mask, flat.labels, -1).astype(np.int32)
     if mask.any():
         counts = np.bincount(flat.labels[mask], minlength=len(palette))
         colour = tuple(int(c) for c in palette[int(np.argmax(counts))])
@@ -104,12 +248,15 @@ def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02) -> Outline:
         if rest.any():
             labels = flat.labels.ravel()[nearest_source(rest)].reshape(flat.labels.shape)
             regions = FlatImage(labels=labels, palette=palette, source=flat.source, observed=flat.observed)
-        else:  # outline only: the colour layer is transparent background
-            regions = FlatImage(labels=np.zeros_like(flat.labels), palette=np.zeros((1, 4), np.uint8))
+        else:  # outline only: the colour layer is transparent background (entry 0), then the outline colours
+            regions = FlatImage(labels=np.zeros_like(flat.labels),
+                                palette=np.concatenate([np.zeros((1, 4), np.uint8), palette]))
+            colour_labels = colour_labels + 1
     return Outline(mask=mask, skeleton=skeleton, signed_distance=sd, half_width=half_width, colour=colour,
-                   regions=regions)
+                   regions=regions, colour_labels=colour_labels)
 
 
 @hookimpl
 def mcdf_register_stages(register):
-    register("outline", "dark", extract_outline, description="Dark strokes, Zhang-Suen skeleton, half-widths")
+    register("outline", "dark", extract_outline, description="Dark strokes, Zhang-Suen skeleton, half-widths",
+             check_params=check_params)

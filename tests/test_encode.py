@@ -87,3 +87,60 @@ def test_odd_inputs_encode_and_render_correctly(name, rgba):
     centre = tuple(rgba[rgba.shape[0] // 2, rgba.shape[1] // 2])
     assert tuple(out[rgba.shape[0] // 2, rgba.shape[1] // 2]) == pytest.approx(centre, abs=2), name
     assert out[0, 0, 3] == rgba[0, 0, 3]
+
+
+# --------------------------------------------------------------------------- outline colours (format 1.1)
+
+def _format_version(data: bytes) -> tuple[int, int]:
+    head = data.index(b"HEAD") + 4  # the HEAD chunk's body: major, minor, ...
+    return data[head], data[head + 1]
+
+
+def _legacy_outline(flat):
+    """An outline stage written before outlines had several colours: no colour_labels."""
+    from mcdf.plugins.outline import extract_outline
+
+    found = extract_outline(flat)
+    found.colour_labels = None
+    return found
+
+
+@pytest.mark.parametrize("metric", ["relsdf", "sdf"])
+def test_one_outline_colour_encodes_format_1_0_exactly_as_an_outline_stage_without_colours(smiley, metric):
+    from mcdf.pluginmanager import build_registry, make_plugin_manager
+
+    registry = build_registry(make_plugin_manager())
+    registry.register_from("test-plugin")("outline", "legacy", _legacy_outline)
+    image = mcdf.encode(smiley, size=48, outline_metric=metric)
+    legacy = mcdf.encode(smiley, size=48, outline_metric=metric, outline="legacy", registry=registry)
+    assert image.outline_indices is None and "outline_colours" not in image.info
+    assert legacy.info["stages"]["outline"] == "legacy"
+    legacy.info["stages"]["outline"] = "dark"  # the iNFO chunk names the stage
+    data = encode_bytes(image)
+    assert data == encode_bytes(legacy)
+    assert _format_version(data) == (1, 0)
+
+
+def test_several_outline_colours_encode_format_1_1():
+    brown = (60, 35, 20, 255)  # dark enough to be an outline colour
+    rgba = testing.draw(96, [
+        testing.disc(48, 48, 36, testing.YELLOW), testing.disc(48, 48, 36, testing.BLACK, thickness=5),
+        testing.line((30, 60), (66, 60), 4, brown),
+    ])
+    image = mcdf.encode(rgba, size=48)
+    assert image.info["outline_colours"] == 2 and image.params.outline_colour == testing.BLACK
+    data = encode_bytes(image)
+    assert _format_version(data) == (1, 1)
+    again = decode_bytes(data)
+    assert np.array_equal(again.outline_indices, image.outline_indices) and np.array_equal(again.lut, image.lut)
+
+
+def test_an_image_that_is_all_outline_of_two_colours():
+    rgba = np.zeros((32, 32, 4), np.uint8)
+    rgba[..., 3] = 255
+    rgba[:, 16:, :3] = (60, 35, 20)  # black left half, dark brown right half
+    image = mcdf.encode(rgba, size=16)
+    assert image.info["outline_colours"] == 2
+    out = mcdf.render(image, width=32, background=testing.WHITE)
+    assert tuple(out[16, 4, :3]) == pytest.approx((0, 0, 0), abs=2)
+    assert tuple(out[16, 28, :3]) == pytest.approx((60, 35, 20), abs=2)
