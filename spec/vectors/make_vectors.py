@@ -150,6 +150,16 @@ def line_drawing() -> np.ndarray:
     return rgba
 
 
+def two_inks() -> np.ndarray:
+    """A yellow disc ringed in black on the left and in dark brown on the right, on white."""
+    rgba, x, y = canvas(192, WHITE)
+    r = np.hypot(x - 96, y - 96)
+    rgba[r < 70] = (250, 200, 30, 255)
+    rgba[(r >= 60) & (r < 70) & (x < 96)] = BLACK
+    rgba[(r >= 60) & (r < 70) & (x >= 96)] = (60, 25, 5, 255)
+    return rgba
+
+
 def tiny_sprite() -> np.ndarray:
     """A small red square with a black border on white: the base of the invalid files."""
     rgba, x, y = canvas(32, WHITE)
@@ -232,6 +242,13 @@ VALID = [
         "DF outline metric, uncompressed (raw) channels; composited over white at 2x, cutoff 0.75.",
         lambda: encoded("df-raw", line_drawing(), size=48, outline_metric="df", compress=False),
         {"width": 96, "height": 96, "cutoff": 0.75, "background": [255, 255, 255, 255]},
+    ),
+    (
+        "outline-colours",
+        "Outlines of two colours from the CLUT, black and dark brown (an oIDX chunk, version 1.1); "
+        "rendered at 2x over white.",
+        lambda: encoded("outline-colours", two_inks(), size=64),
+        {"width": 128, "height": 128, "cutoff": None, "background": [255, 255, 255, 255]},
     ),
     (
         "tolerant-reader",
@@ -319,6 +336,10 @@ def invalid_files(base: bytes) -> list[tuple[str, str, bytes]]:
     none_parm = [(t, bytes([0]) + d[1:] if t == b"PARM" else d) for t, d in chunks]
     out.append(("outline-with-none", "PARM says outline metric 'none' but an outline channel is present", join_chunks(none_parm)))
     out.append(("trailing-data", "16 bytes follow the DONE chunk", base + bytes(16)))
+    oidx = bytes([4, 0, 1, 0, 0, 0, 0, 0]) + np.full((h, w), 200, np.uint8).tobytes()
+    out.append(("oidx-past-lut", "the oIDX chunk holds outline colour index 200, past the end of the CLUT (a reader "
+                                 "that implements oIDX must reject it; a 1.0 reader skips the chunk)",
+                join_chunks(chunks[:-1] + [(b"oIDX", oidx)] + chunks[-1:])))
     return out
 
 
@@ -340,6 +361,7 @@ def facts(data: bytes) -> dict:
         "lut": lut_hex(image.lut),
         "chunks": types,
         "channels": channels,
+        "outline_colours": image.outline_colours().tolist(),
         "info": image.info,
     }
 

@@ -39,6 +39,7 @@ REJECTION = {
     "invalid-version-2.mcdf": "unsupported format version 2",
     "invalid-zero-size.mcdf": "impossible field size 0x",
     "invalid-zlib-bomb.mcdf": "does not inflate to exactly",
+    "invalid-oidx-past-lut.mcdf": "oIDX refers to colour 200",
 }
 
 SEMANTICS = {1: "outline", 2: "region-field", 3: "region-index"}
@@ -104,6 +105,8 @@ def test_vector_facts(path):
         if t == b"CHAN"
     ]
     assert channels == expected["channels"]
+    assert image.outline_colours().tolist() == expected["outline_colours"]
+    assert (b"oIDX" in [t for t, _ in chunks]) == (image.outline_indices is not None) == (expected["version"] == "1.1")
 
     # ... and consistent with what the reader returned.
     bits = {c["semantic"]: c["sample_type"] for c in channels}
