@@ -40,6 +40,7 @@ import json
 import math
 import os
 import re
+import shutil
 import time
 import tomllib
 import traceback
@@ -63,7 +64,7 @@ EXECUTORS = ("process", "inprocess", "dask")
 STAMP_DIR = ".mcdf-stamps"
 SUMMARY_NAME = "summary.json"
 #: The pipeline steps timed per item, in order.
-STEPS = ("load", "encode", "write", "render", "metrics")
+STEPS = ("load", "encode", "write", "render", "export", "metrics")
 MAX_FIELD_SIZE = 8192
 MAX_INPUT_PIXELS = 64 * 1024 * 1024
 
@@ -151,6 +152,30 @@ class RenderConfig:
 
 
 @dataclass(frozen=True)
+class ExportConfig:
+    """One ``[[output.export]]``: an item's textures in the format of a registered ``exporter`` stage.
+
+    ``layout`` is the one written: the config's, else the exporter's ``default_layout`` (None
+    for a format without layouts, such as ``exr``). ``extension`` is the exporter's own
+    ``suffix`` attribute: "" for a folder format (``png-set``, ``ktx2``), ``.exr`` for ``exr``.
+    """
+
+    format: str
+    layout: str | None = None
+    suffix: str = ""
+    dir: str = "."
+    extension: str = ""
+
+    def filename(self, name: str) -> str:
+        """Path of this export of item ``name`` (a folder or a file), relative to the output folder."""
+        return (Path(self.dir) / f"{name}{self.suffix}{self.extension}").as_posix()
+
+    @property
+    def is_folder(self) -> bool:
+        return not self.extension
+
+
+@dataclass(frozen=True)
 class OutputConfig:
     """``[output]``: where results go and which ones."""
 
@@ -158,6 +183,7 @@ class OutputConfig:
     mcdf: bool = True
     summary: bool = True
     renders: tuple[RenderConfig, ...] = ()
+    exports: tuple[ExportConfig, ...] = ()
     metrics: tuple[str, ...] = ()
     metrics_background: tuple[int, int, int, int] = (255, 255, 255, 255)
 
@@ -189,31 +215,46 @@ class PipelineConfig:
         return self.input.svg_size or 2 * self.encode.size
 
     def outputs(self, name: str) -> list[str]:
-        """Files one item writes, relative to the output folder (the stamp aside)."""
+        """Files (and export folders) one item writes, relative to the output folder (the stamp aside)."""
         files = [f"{name}.mcdf"] if self.output.mcdf else []
-        return files + [r.filename(name) for r in self.output.renders]
+        return (files + [r.filename(name) for r in self.output.renders]
+                + [e.filename(name) for e in self.output.exports])
+
+    def folder_outputs(self, name: str) -> set[str]:
+        """The entries of :meth:`outputs` that are folders (exports of folder formats)."""
+        return {e.filename(name) for e in self.output.exports if e.is_folder}
 
     def item_settings(self, registry: StageRegistry | None = None) -> dict:
         """Everything that shapes an item's outputs, as plain JSON data (hashed into each stamp)."""
         infos = _plugin_infos()
+
+        def provenance(kind: str, name: str) -> dict:
+            if registry is None:
+                return {}
+            plugin = registry.get(kind, name).plugin
+            info = infos.get(plugin)
+            return {"plugin": plugin, "distribution": info and info.distribution, "version": info and info.version}
+
         stages = {}
         for stage in self.stages.all():
             entry = {"name": stage.name, "params": stage.params}
-            if registry is not None and not (stage.kind == "field_metric" and stage.name == "none"):
-                plugin = registry.get(stage.kind, stage.name).plugin
-                info = infos.get(plugin)
-                entry.update(plugin=plugin, distribution=info and info.distribution, version=info and info.version)
+            if not (stage.kind == "field_metric" and stage.name == "none"):
+                entry.update(provenance(stage.kind, stage.name))
             stages[stage.kind] = entry
+        output = {
+            "mcdf": self.output.mcdf,
+            "renders": [dataclasses.asdict(r) for r in self.output.renders],
+            "metrics": list(self.output.metrics),
+            "metrics_background": list(self.output.metrics_background),
+        }
+        if self.output.exports:  # absent without exports: stamps written before exports existed stay valid
+            output["exports"] = [{**dataclasses.asdict(e), **provenance("exporter", e.format)}
+                                 for e in self.output.exports]
         return {
             "input": {"svg_size": self.svg_size, "max_pixels": self.input.max_pixels},
             "encode": dataclasses.asdict(self.encode),
             "stages": stages,
-            "output": {
-                "mcdf": self.output.mcdf,
-                "renders": [dataclasses.asdict(r) for r in self.output.renders],
-                "metrics": list(self.output.metrics),
-                "metrics_background": list(self.output.metrics_background),
-            },
+            "output": output,
         }
 
 
@@ -263,9 +304,11 @@ def parse_config(data: Mapping, *, base_dir: str | os.PathLike = ".", source: st
         [stages.regions]      name = "regsdf"
         [stages.renderer]     name = "cpu"
         [output]  dir, mcdf = true, summary = true, metrics = [], metrics_background = "white",
-                  allow_outside = false (let render dirs leave the output folder: ../, absolute)
+                  allow_outside = false (let render and export dirs leave the output folder: ../, absolute)
         [[output.render]]     scale | width | height, cutoff, background = "transparent",
                               suffix, dir = "."
+        [[output.export]]     format (an exporter stage: png-set, ktx2, exr, a plugin's),
+                              layout = the format's default, suffix = "", dir = "."
         [run]     executor = "process" | "inprocess" | "dask", workers = 0 (all cores),
                   address = "tcp://host:8786" (dask), progress = "auto" | true | false
     """
@@ -305,7 +348,7 @@ def parse_config(data: Mapping, *, base_dir: str | os.PathLike = ".", source: st
     stages = _parse_stages(ck, ck.table(data, ("stages",)), registry)
 
     table = ck.table(data, ("output",), required=True)
-    ck.keys(table, ("output",), ("dir", "mcdf", "summary", "render", "metrics", "metrics_background",
+    ck.keys(table, ("output",), ("dir", "mcdf", "summary", "render", "export", "metrics", "metrics_background",
                                  "allow_outside"))
     out_dir = ck.get(table, ("output", "dir"), required=True)
     if not isinstance(out_dir, str) or not out_dir:
@@ -318,7 +361,9 @@ def parse_config(data: Mapping, *, base_dir: str | os.PathLike = ".", source: st
     if not kept:
         raise ck.error(("input", "paths"), f"every input lies inside the output folder {out_dir}")
     inputs = InputConfig(tuple(paths), kept, recursive, svg_size, max_pixels)
-    renders = _parse_renders(ck, table, out_dir, ck.boolean(table, ("output", "allow_outside"), False))
+    allow_outside = ck.boolean(table, ("output", "allow_outside"), False)
+    renders = _parse_renders(ck, table, out_dir, allow_outside)
+    exports = _parse_exports(ck, table, out_dir, allow_outside, registry)
     metrics = ck.get(table, ("output", "metrics"), [])
     if isinstance(metrics, str):
         metrics = [metrics]
@@ -334,11 +379,12 @@ def parse_config(data: Mapping, *, base_dir: str | os.PathLike = ".", source: st
         mcdf=ck.boolean(table, ("output", "mcdf"), True),
         summary=ck.boolean(table, ("output", "summary"), True),
         renders=renders,
+        exports=exports,
         metrics=tuple(dict.fromkeys(metrics)),
         metrics_background=background,
     )
-    if not (output.mcdf or output.renders or output.metrics):
-        raise ck.error(("output", "mcdf"), "nothing to write: mcdf = false and no renders or metrics")
+    if not (output.mcdf or output.renders or output.exports or output.metrics):
+        raise ck.error(("output", "mcdf"), "nothing to write: mcdf = false and no renders, exports or metrics")
 
     table = ck.table(data, ("run",))
     ck.keys(table, ("run",), ("executor", "workers", "address", "progress"))
@@ -424,15 +470,60 @@ def _parse_renders(ck: _Checker, table: dict, out_dir: Path, allow_outside: bool
             suffix = _default_suffix(scale, width, height, cutoff)
         elif not isinstance(suffix, str) or not _SAFE_NAME.fullmatch(suffix or "x"):
             raise ck.error((*key, "suffix"), f"must be a string of letters, digits and ._@+-, got {suffix!r}")
-        folder = ck.get(entry, (*key, "dir"), ".")
-        if not isinstance(folder, str) or not folder:
-            raise ck.error((*key, "dir"), f"must be a folder path (a string), got {_toml_repr(folder)}")
-        if not allow_outside and (Path(folder).is_absolute() or ".." in Path(folder).parts
-                                  or not (out_dir / folder).resolve().is_relative_to(out_dir)):  # links too
-            raise ck.error((*key, "dir"), f"must be a folder inside the output folder, got {folder!r} "
-                                          "(output.allow_outside = true allows others)")
+        folder = _output_folder(ck, entry, key, out_dir, allow_outside)
         renders.append(RenderConfig(scale, width, height, cutoff, background, suffix, folder))
     return tuple(renders)
+
+
+def _parse_exports(ck: _Checker, table: dict, out_dir: Path, allow_outside: bool,
+                   registry: StageRegistry) -> tuple[ExportConfig, ...]:
+    from mcdf.export import KIND, check_layout_option
+
+    entries = ck.get(table, ("output", "export"), [])
+    if isinstance(entries, dict):
+        entries = [entries]
+    if not isinstance(entries, list):
+        raise ck.error(("output", "export"), "must be a table ([output.export]) or tables ([[output.export]])")
+    exports = []
+    for i, entry in enumerate(entries):
+        key = ("output", "export", i) if isinstance(table.get("export"), list) else ("output", "export")
+        if not isinstance(entry, dict):
+            raise ck.error(key, "each export must be a table")
+        ck.keys(entry, key, ("format", "layout", "dir", "suffix"))
+        fmt = ck.get(entry, (*key, "format"), required=True)
+        if not isinstance(fmt, str) or not fmt:
+            raise ck.error((*key, "format"),
+                           f"must be the name of an {KIND} stage (a string), got {_toml_repr(fmt)}")
+        stage = ck.stage_name(KIND, fmt, (*key, "format"), registry)
+        layout = ck.get(entry, (*key, "layout"), None)
+        if layout is not None and not isinstance(layout, str):
+            raise ck.error((*key, "layout"), f"must be a texture layout name (a string), got {_toml_repr(layout)}")
+        try:
+            check_layout_option(stage, layout)
+        except McdfError as exc:
+            raise ck.error((*key, "layout"), f"{exc} (plugin {stage.plugin})") from None
+        if layout is None:
+            layout = stage.attributes.get("default_layout")
+        suffix = ck.get(entry, (*key, "suffix"), "")
+        if not isinstance(suffix, str) or not _SAFE_NAME.fullmatch(suffix):
+            raise ck.error((*key, "suffix"),
+                           f"must be a string of letters, digits and ._@+-, got {_toml_repr(suffix)}")
+        folder = _output_folder(ck, entry, key, out_dir, allow_outside)
+        extension = stage.attributes.get("suffix") or ""
+        exports.append(ExportConfig(fmt, layout, suffix, folder, str(extension)))
+    return tuple(exports)
+
+
+def _output_folder(ck: _Checker, entry: dict, key: tuple, out_dir: Path, allow_outside: bool) -> str:
+    """The ``dir`` of a render or an export: inside the output folder unless ``output.allow_outside``."""
+    folder = ck.get(entry, (*key, "dir"), ".")
+    if not isinstance(folder, str) or not folder:
+        raise ck.error((*key, "dir"), f"must be a folder path (a string), got {_toml_repr(folder)}")
+    if not allow_outside and (Path(folder).is_absolute() or ".." in Path(folder).parts
+                              or not (out_dir / folder).resolve().is_relative_to(out_dir)):  # links too
+        raise ck.error((*key, "dir"), f"must be a folder inside the output folder, got {folder!r} "
+                                      "(output.allow_outside = true allows others)")
+    return folder
 
 
 _SAFE_NAME = re.compile(r"[A-Za-z0-9._@+\-]*")
@@ -492,19 +583,75 @@ def _folder_files(folder: Path, recursive: bool, suffixes: set[str]) -> list[Pat
 
 
 def _check_output_names(ck: _Checker, config: PipelineConfig) -> None:
+    """Refuse configs whose outputs would overwrite each other (or land inside an export folder)."""
     by_name: dict[str, Path] = {}
     for path in config.input.files:
         if path.stem in by_name:
             raise ck.error(("input", "paths"), f"two inputs would write the same outputs ({path.stem}.*): "
                                                f"{by_name[path.stem]} and {path}")
         by_name[path.stem] = path
-    seen: dict[str, int] = {}
-    for i, render in enumerate(config.output.renders):
-        name = render.filename("NAME")
-        if name in seen or (config.output.mcdf and name == "NAME.mcdf"):
-            raise ck.error(("output", "render", i, "suffix"), f"renders {seen.get(name, i) + 1} and {i + 1} would "
-                                                             f"both write {name}; give one a different suffix")
-        seen[name] = i
+    out = config.output
+    # (the table of the entry to blame, label, NAME -> path relative to the output folder, is a folder)
+    entries: list[tuple[tuple, str, Callable[[str], str], bool]] = []
+    if out.mcdf:
+        entries.append((("output",), "output.mcdf", lambda name: f"{name}.mcdf", False))
+    entries += [(("output", "render", i), f"render {i + 1}", r.filename, False) for i, r in enumerate(out.renders)]
+    entries += [(("output", "export", i), f"export {i + 1}", e.filename, e.is_folder)
+                for i, e in enumerate(out.exports)]
+
+    def blame(table: tuple, key: str) -> tuple:
+        return ("output", "mcdf") if table == ("output",) else (*table, key)
+
+    seen: dict[str, str] = {}
+    for table, label, filename, _ in entries:
+        key = blame(table, "suffix")
+        name = os.path.normpath(filename("NAME"))
+        if name in seen:
+            which = "one" if seen[name].split()[0] == label.split()[0] else label
+            raise ck.error(key, f"{_pair(seen[name], label)} would both write {Path(name).as_posix()}; "
+                                f"give {which} a different suffix")
+        seen[name] = label
+    # Per item: names are literal (a render dir "a" is inside item a's export folder "a").
+    reserved = {os.path.normpath(out.dir / SUMMARY_NAME): SUMMARY_NAME,
+                os.path.normpath(out.dir / STAMP_DIR): f"the stamps folder {STAMP_DIR}"}
+    written: dict[str, tuple[str, Path, tuple]] = {}
+    folders: set[str] = set()
+    for path in config.input.files:
+        for table, label, filename, folder in entries:
+            key = blame(table, "dir")
+            target = os.path.normpath(os.path.join(out.dir, filename(path.stem)))
+            mine = next((reserved[t] for t in (target, os.path.dirname(target)) if t in reserved), None)
+            if mine:
+                raise ck.error(key, f"{label} of {path.name} would write {_shown(target, out.dir)}, which is "
+                                    f"{mine}; give it a different dir or suffix")
+            if target in written:
+                other, source, _ = written[target]
+                raise ck.error(key, f"{other} of {source.name} and {label} of {path.name} would both write "
+                                    f"{_shown(target, out.dir)}")
+            written[target] = (label, path, key)
+            if folder:
+                folders.add(target)
+    for target, (label, path, key) in written.items() if folders else ():
+        parent = os.path.dirname(target)
+        while parent not in folders and os.path.dirname(parent) != parent:
+            parent = os.path.dirname(parent)
+        if parent in folders:
+            other, source, _ = written[parent]
+            raise ck.error(key, f"{label} of {path.name} would write {_shown(target, out.dir)} inside the export "
+                                f"folder of {other} of {source.name}; give one a different dir or suffix")
+
+
+def _pair(first: str, second: str) -> str:
+    """'renders 1 and 2', 'exports 1 and 3', 'render 1 and export 2'."""
+    a, b = first.rsplit(" ", 1), second.rsplit(" ", 1)
+    if len(a) == len(b) == 2 and a[0] == b[0]:
+        return f"{a[0]}s {a[1]} and {b[1]}"
+    return f"{first} and {second}"
+
+
+def _shown(target: str, out_dir: Path) -> str:
+    path = Path(target)
+    return path.relative_to(out_dir).as_posix() if path.is_relative_to(out_dir) else path.as_posix()
 
 
 class _Checker:
@@ -761,7 +908,8 @@ def plan(config: PipelineConfig, *, force: bool = False, registry: StageRegistry
     """Hash every input and compare with its stamp: which items need to run.
 
     An item is up to date when its stamp records the same input hash, settings and mcdf
-    version, and every output it lists exists. ``force`` runs everything.
+    version, and every output it lists exists (a file; an export folder for folder formats,
+    which appear only complete). ``force`` runs everything.
     """
     if registry is None:
         from mcdf.pluginmanager import default_registry
@@ -779,8 +927,7 @@ def plan(config: PipelineConfig, *, force: bool = False, registry: StageRegistry
         item = WorkItem(i, str(path), path.stem, input_hash, key)
         items.append(item)
         stamp = None if force else _read_stamp(config.output.dir, item.name)
-        if stamp is not None and stamp.get("key") == key and all(
-                (config.output.dir / rel).is_file() for rel in config.outputs(item.name)):
+        if stamp is not None and stamp.get("key") == key and _outputs_exist(config, item.name):
             skipped.append(item)
             stamps[item.name] = stamp
         else:
@@ -788,39 +935,71 @@ def plan(config: PipelineConfig, *, force: bool = False, registry: StageRegistry
     return Plan(config, items, todo, skipped, digest, stamps)
 
 
+def _outputs_exist(config: PipelineConfig, name: str) -> bool:
+    folders = config.folder_outputs(name)
+    return all((config.output.dir / rel).is_dir() if rel in folders else (config.output.dir / rel).is_file()
+               for rel in config.outputs(name))
+
+
 def stamp_path(out_dir: Path, name: str) -> Path:
     return Path(out_dir) / STAMP_DIR / f"{name}.json"
 
 
 def remove_stale_temporaries(paths) -> int:
-    """Delete the hidden temporary files a killed run left for the targets ``paths``; returns how many.
+    """Delete the hidden temporaries a killed run left for the targets ``paths``; returns how many.
 
     :func:`mcdf.atomic.atomic_output` writes ``.NAME.XXXXXXXX.tmp`` (``.NAME.XXXXXXXX.png.tmp``
-    for PNGs) beside each target, with 8 random characters from :func:`tempfile.mkstemp`;
-    only those of exactly these targets are removed, never another file. Each folder is
-    listed once.
+    for PNGs, ``.NAME.XXXXXXXX.exr.tmp`` for an OpenEXR target ``NAME`` ending ``.exr``: the
+    target's own suffix) beside each target, with 8 random characters from
+    :func:`tempfile.mkstemp`; a folder export (:func:`mcdf.formats.sidecar.write_folder`) writes
+    the folder ``.NAME.XXXXXXXX.tmp`` and, while replacing an export, moves the old one to
+    ``.NAME.XXXXXXXX.old``. Only those of exactly these targets are removed, never another
+    file; a folder only if it holds nothing but an export's files (``mcdf.json``, ``mcdf_*``),
+    and an ``.old`` folder only once its target exists (until then it is the previous export,
+    the only one). Each folder is listed once.
     """
     by_folder: dict[Path, set[str]] = {}
     for path in map(Path, paths):
         by_folder.setdefault(path.parent, set()).add(path.name)
     removed = 0
     for folder, names in by_folder.items():
+        suffixes = ("", ".png", *sorted({Path(n).suffix for n in names} - {"", ".png"}))
         try:
-            entries = [e.name for e in os.scandir(folder) if e.name.startswith(".") and e.name.endswith(".tmp")]
+            entries = [(e.name, e.is_dir(follow_symlinks=False)) for e in os.scandir(folder)
+                       if e.name.startswith(".") and e.name.endswith((".tmp", ".old"))]
         except OSError:  # no such folder (yet)
             continue
-        for entry in entries:
+        for entry, is_dir in entries:
+            if entry.endswith(".old") and not is_dir:
+                continue
             core = entry[1:-4]
-            for suffix in ("", ".png"):
+            for suffix in suffixes if not is_dir else ("",):
                 stem = core[: len(core) - len(suffix)] if core.endswith(suffix) else ""
                 if stem[-9:-8] == "." and _TEMP_RANDOM.fullmatch(stem[-8:]) and stem[:-9] in names:
                     try:
-                        (folder / entry).unlink()
+                        if not is_dir:
+                            (folder / entry).unlink()
+                        elif _export_leftover(folder / entry) and (
+                                entry.endswith(".tmp") or (folder / stem[:-9]).is_dir()):
+                            shutil.rmtree(folder / entry)
+                        else:
+                            break
                         removed += 1
                     except OSError:
                         pass
                     break
     return removed
+
+
+def _export_leftover(folder: Path) -> bool:
+    """Does ``folder`` hold only files an export folder holds (``mcdf.json``, ``mcdf_*``), or nothing?"""
+    from mcdf.formats.sidecar import SIDECAR_NAME
+
+    try:
+        return all(e.is_file(follow_symlinks=False) and (e.name == SIDECAR_NAME or e.name.startswith("mcdf_"))
+                   for e in os.scandir(folder))
+    except OSError:
+        return False
 
 
 _TEMP_RANDOM = re.compile(r"[a-z0-9_]{8}")
@@ -880,14 +1059,16 @@ class _NamingRegistry:
 
 
 def process_item(item: WorkItem, config: PipelineConfig, registry: StageRegistry | None = None) -> dict:
-    """Load, encode, write, render and measure one item; never raises for the item's own failures.
+    """Load, encode, write, render, export and measure one item; never raises for the item's own failures.
 
     Returns the item's entry of the summary: ``status`` ('done' or 'failed'), ``outputs``,
     ``timings_s`` per step, ``warnings``, ``metrics``, and for a failure the ``step`` and
     ``error``. The stamp is removed first and written last, so a crash in between leaves
-    the item to be redone.
+    the item to be redone. An image that a configured export's texture layout cannot hold
+    fails the item before any of its outputs is written.
     """
     import mcdf
+    from mcdf import layouts
     from mcdf.pluginmanager import default_registry
 
     registry = _NamingRegistry(registry or default_registry())
@@ -928,6 +1109,11 @@ def process_item(item: WorkItem, config: PipelineConfig, registry: StageRegistry
         result["image"] = {"size": [image.width, image.height], "colours": len(image.lut),
                            "regions": image.info.get("regions")}
         lap("encode")
+        for i, export in enumerate(config.output.exports):  # before writing anything: all the outputs or none
+            step = "export"
+            reason = layouts.unsupported_reason(image, export.layout) if export.layout in layouts.LAYOUTS else None
+            if reason:
+                raise McdfError(f"export {i + 1} ({export.format}, layout {export.layout}): {reason}")
         if config.output.mcdf:
             step = "write"
             mcdf.write_mcdf(image, out / f"{item.name}.mcdf")
@@ -943,6 +1129,13 @@ def process_item(item: WorkItem, config: PipelineConfig, registry: StageRegistry
             result["outputs"].append(rel)
         if config.output.renders:
             lap("render")
+        for export in config.output.exports:
+            step = "export"
+            rel = export.filename(item.name)
+            mcdf.export_image(image, out / rel, format=export.format, layout=export.layout, registry=registry)
+            result["outputs"].append(rel)
+        if config.output.exports:
+            lap("export")
         if config.output.metrics:
             step = "metrics"
             h, w = rgba.shape[:2]

@@ -58,7 +58,7 @@ def pipeline_group():
               help="Show a progress bar [default: [run] progress, else only on a terminal].")
 @click.option("-v", "--verbose", is_flag=True, help="Print a line per finished item.")
 def run_command(config, force, executor, workers, address, progress, verbose):
-    """Validate CONFIG, then encode, render and measure every input that is not up to date.
+    """Validate CONFIG, then encode, render, export and measure every input that is not up to date.
 
     \b
     Examples:
@@ -125,6 +125,9 @@ def describe_config(cfg: pl.PipelineConfig, the_plan: pl.Plan | None = None) -> 
     for r in cfg.output.renders:
         bg = "transparent" if r.background is None else "#" + "".join(f"{v:02x}" for v in r.background[: 3 + (r.background[3] < 255)])
         outs.append(f"{r.filename('NAME')} (over {bg})")
+    for e in cfg.output.exports:
+        outs.append(f"{e.filename('NAME')}{'/' if e.is_folder else ''} ({e.format}"
+                    + (f", layout {e.layout})" if e.layout else ")"))
     if cfg.output.metrics:
         outs.append(f"metrics {', '.join(cfg.output.metrics)}")
     if cfg.output.summary:
