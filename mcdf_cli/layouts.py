@@ -23,7 +23,7 @@ set, not in it).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -77,11 +77,16 @@ class TextureSet:
     params: RenderParameters
     lut_size: int
     outline_from_lut: bool = False
-    specs: tuple[TextureSpec, ...] = field(default=())
 
     @property
     def has_outline(self) -> bool:
         return self.params.outline_metric != "none"
+
+    @property
+    def specs(self) -> tuple[TextureSpec, ...]:
+        """The layout's textures, in order, at the precision of ``mcdf_fields``."""
+        field_bits = 8 * self.textures["mcdf_fields"].dtype.itemsize
+        return texture_specs(self.layout, has_outline=self.has_outline, field_bits=field_bits)
 
     def nbytes(self) -> int:
         """Bytes the textures take in GPU memory (uncompressed, no mipmaps)."""
@@ -182,8 +187,7 @@ def pack(image: McdfImage, layout: str = "separate") -> TextureSet:
         textures["mcdf_fields"] = fields
         textures["mcdf_outline"] = np.stack([outline, x[0] | (x[1] << 4), x[2] | (x[3] << 4), outline_index], -1)
         textures["mcdf_lut"] = np.ascontiguousarray(image.lut[None])
-    return TextureSet(layout, textures, image.params, len(image.lut), image.outline_indices is not None,
-                      texture_specs(layout, has_outline=has_outline, field_bits=8 * fields.itemsize))
+    return TextureSet(layout, textures, image.params, len(image.lut), image.outline_indices is not None)
 
 
 def unpack(textures: TextureSet, *, source_size: tuple[int, int] = (0, 0), info: dict | None = None) -> McdfImage:

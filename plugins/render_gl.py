@@ -330,7 +330,7 @@ class GLContext:
             self._fbo_size = (width, height)
 
     def _upload(self, textures: layouts.TextureSet, texture_bits: int) -> None:
-        for spec in textures.specs or layouts.texture_specs(textures.layout, has_outline=textures.has_outline):
+        for spec in textures.specs:
             array = textures.textures[spec.name]
             if array.dtype == np.uint8 and texture_bits == 16:
                 # exactly v / 255 as unorm16; the CLUT too, so that its colours are the same
