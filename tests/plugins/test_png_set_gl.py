@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 from pathlib import Path
 
 import cv2
@@ -25,16 +24,6 @@ from mcdf.plugins import render_gl
 from mcdf.plugins.render_cpu import render_cpu
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples" / "openmoji"
-
-
-@pytest.fixture(scope="module")
-def gl():
-    reason = render_gl.gl_unavailable_reason()
-    if reason is not None:
-        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
-            pytest.fail(f"CI must have a GL context for the gl renderer: {reason}")
-        pytest.skip(f"no GL context here: {reason}")
-    return render_gl.get_context()
 
 
 def with_two_outline_colours(image):

@@ -41,16 +41,6 @@ EDGE_MEAN = 0.25   # mean |CPU - GL| per channel at edges
 D_WITHIN_1 = 0.999  # share of all pixels with the spec's alpha-weighted difference D <= 1
 
 
-@pytest.fixture(scope="module")
-def gl():
-    reason = render_gl.gl_unavailable_reason()
-    if reason is not None:
-        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
-            pytest.fail(f"CI must have a GL context for the gl renderer: {reason}")
-        pytest.skip(f"no GL context here: {reason}")
-    return render_gl.get_context()
-
-
 def edges(reference: np.ndarray) -> np.ndarray:
     """Pixels whose 3x3 neighbourhood in ``reference`` varies in any channel."""
     kernel = np.ones((3, 3), np.uint8)

@@ -8,7 +8,6 @@ layout (its parity with the CPU reference is tests/plugins/test_render_gl.py's b
 from __future__ import annotations
 
 import dataclasses
-import os
 from pathlib import Path
 
 import numpy as np
@@ -22,16 +21,6 @@ from mcdf.plugins.render_cpu import render_cpu
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples" / "openmoji"
 RED, BLACK = (200, 0, 0, 255), (0, 0, 0, 255)
-
-
-@pytest.fixture(scope="module")
-def gl():
-    reason = render_gl.gl_unavailable_reason()
-    if reason is not None:
-        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
-            pytest.fail(f"CI must have a GL context for the gl renderer: {reason}")
-        pytest.skip(f"no GL context here: {reason}")
-    return render_gl.get_context()
 
 
 def two_outline_colours(image: mcdf.McdfImage, *, ink_alpha: int = 255) -> mcdf.McdfImage:
