@@ -147,14 +147,16 @@ def encode(inputs, output, size, input_size, outline_metric, cutoff, spread, rea
     run_batch(inputs, output, ".mcdf", work)
 
 
-def run_batch(inputs, output: Path, suffix: str, work) -> None:
+def run_batch(inputs, output: Path, suffix: str, work, *, is_target=None) -> None:
     """Run ``work(input, target)`` per input; one input's failure is reported and the rest go on.
 
     With several inputs (or an output ending in a slash, or an existing folder) ``output``
-    is a folder and each target is ``output/STEM{suffix}``. Exit status 2 when the only
-    input fails, 1 when some of several fail.
+    is a folder and each target is ``output/STEM{suffix}``. ``is_target(folder)`` says an
+    existing folder is itself an output to replace (an export folder), not a batch folder.
+    Exit status 2 when the only input fails, 1 when some of several fail.
     """
-    batch = len(inputs) > 1 or output.is_dir() or str(output).endswith(("/", "\\"))
+    existing_folder = output.is_dir() and not (is_target and is_target(output))
+    batch = len(inputs) > 1 or existing_folder or str(output).endswith(("/", "\\"))
     if batch and output.exists() and not output.is_dir():
         raise UserError(f"{output}: several inputs need an output folder")
     failed = 0

@@ -46,23 +46,9 @@ class ExporterChoice(click.Choice):
         pass
 
 
-def _run(inputs, output: Path, suffix: str, work) -> None:
-    """:func:`mcdf.cli.run_batch`, except that one input and an existing export folder is one target.
-
-    (``run_batch`` takes any existing folder for a batch folder; re-exporting over an export
-    folder, which holds an ``mcdf.json``, replaces it instead.)
-    """
-    from mcdf.cli import run_batch
-
-    if len(inputs) == 1 and not str(output).endswith(("/", "\\")) and (output / SIDECAR_NAME).is_file():
-        path = inputs[0]
-        try:
-            note = work(path, output)
-        except (McdfError, ValueError, OSError) as exc:
-            raise _user_error(str(exc) if str(path) in str(exc) else f"{path}: {exc}") from None
-        click.echo(f"{path} -> {output} {note}")
-        return
-    run_batch(inputs, output, suffix, work)
+def _is_export_folder(folder: Path) -> bool:
+    """An existing export (it holds an ``mcdf.json``): one target to replace, not a batch folder."""
+    return (folder / SIDECAR_NAME).is_file()
 
 
 @click.command(name="export", context_settings=CONTEXT)
@@ -98,7 +84,9 @@ def export_command(inputs, fmt, layout, output):
         export_image(mcdf.read_mcdf(path), target, format=fmt, layout=layout)
         return f"({fmt}{', layout ' + shown if shown else ''})"
 
-    _run(inputs, output, stage.attributes.get("suffix", ""), work)
+    from mcdf.cli import run_batch
+
+    run_batch(inputs, output, stage.attributes.get("suffix", ""), work, is_target=_is_export_folder)
 
 
 @click.command(name="import", context_settings=CONTEXT)
