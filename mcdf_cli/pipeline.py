@@ -446,17 +446,25 @@ def _parse_stages(ck: _Checker, table: dict, registry: StageRegistry) -> StagesC
     return StagesConfig(**chosen)
 
 
-def _parse_renders(ck: _Checker, table: dict, out_dir: Path, allow_outside: bool) -> tuple[RenderConfig, ...]:
-    entries = ck.get(table, ("output", "render"), [])
+def _output_tables(ck: _Checker, table: dict, name: str) -> list[tuple[tuple, dict]]:
+    """The ``[output.NAME]`` table or ``[[output.NAME]]`` tables, each with its config key."""
+    entries = ck.get(table, ("output", name), [])
     if isinstance(entries, dict):
         entries = [entries]
     if not isinstance(entries, list):
-        raise ck.error(("output", "render"), "must be a table ([output.render]) or tables ([[output.render]])")
-    renders = []
+        raise ck.error(("output", name), f"must be a table ([output.{name}]) or tables ([[output.{name}]])")
+    found = []
     for i, entry in enumerate(entries):
-        key = ("output", "render", i) if isinstance(table.get("render"), list) else ("output", "render")
+        key = ("output", name, i) if isinstance(table.get(name), list) else ("output", name)
         if not isinstance(entry, dict):
-            raise ck.error(key, "each render must be a table")
+            raise ck.error(key, f"each {name} must be a table")
+        found.append((key, entry))
+    return found
+
+
+def _parse_renders(ck: _Checker, table: dict, out_dir: Path, allow_outside: bool) -> tuple[RenderConfig, ...]:
+    renders = []
+    for key, entry in _output_tables(ck, table, "render"):
         ck.keys(entry, key, ("scale", "width", "height", "cutoff", "background", "suffix", "dir"))
         scale = ck.number(entry, (*key, "scale"), None, lo=0, lo_open=True, hi=64)
         width = ck.number(entry, (*key, "width"), None, integer=True, lo=1, hi=32768)
@@ -479,16 +487,8 @@ def _parse_exports(ck: _Checker, table: dict, out_dir: Path, allow_outside: bool
                    registry: StageRegistry) -> tuple[ExportConfig, ...]:
     from mcdf.export import KIND, check_layout_option
 
-    entries = ck.get(table, ("output", "export"), [])
-    if isinstance(entries, dict):
-        entries = [entries]
-    if not isinstance(entries, list):
-        raise ck.error(("output", "export"), "must be a table ([output.export]) or tables ([[output.export]])")
     exports = []
-    for i, entry in enumerate(entries):
-        key = ("output", "export", i) if isinstance(table.get("export"), list) else ("output", "export")
-        if not isinstance(entry, dict):
-            raise ck.error(key, "each export must be a table")
+    for key, entry in _output_tables(ck, table, "export"):
         ck.keys(entry, key, ("format", "layout", "dir", "suffix"))
         fmt = ck.get(entry, (*key, "format"), required=True)
         if not isinstance(fmt, str) or not fmt:
