@@ -41,7 +41,7 @@ def prepare(data: Path, folder: Path, count: int, input_size: int) -> list[Path]
     pngs = []
     for svg in svgs:
         png = originals / f"{svg.stem}.png"
-        Image.fromarray(mcdf.load_image(svg, target_size=input_size)).save(png)
+        Image.fromarray(mcdf.load_image(svg, input_size=input_size)).save(png)
         pngs.append(png)
     inputs = folder / "inputs"
     inputs.mkdir()

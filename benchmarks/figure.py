@@ -24,10 +24,10 @@ TILE = 320
 
 
 def row(svg: Path, crop_at: tuple[int, int]) -> list[np.ndarray]:
-    source = mcdf.load_image(svg, target_size=512)
+    source = mcdf.load_image(svg, input_size=512)
     image = mcdf.encode(source, size=256)
     view = 2048
-    truth = over_white(mcdf.load_image(svg, target_size=view))
+    truth = over_white(mcdf.load_image(svg, input_size=view))
     raster = cv2.resize(over_white(source).astype(np.float32), (view, view), interpolation=cv2.INTER_LINEAR)
     raster = raster.round().astype(np.uint8)
     ours = mcdf.render(image, width=view, background=(255, 255, 255, 255))[..., :3]

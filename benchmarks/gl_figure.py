@@ -46,7 +46,7 @@ def spec_d(r: np.ndarray, e: np.ndarray) -> np.ndarray:
 
 
 def encode_svg(name: str, size: int):
-    return mcdf.encode(mcdf.load_image(EXAMPLES / f"{name}.svg", target_size=2 * size), size=size)
+    return mcdf.encode(mcdf.load_image(EXAMPLES / f"{name}.svg", input_size=2 * size), size=size)
 
 
 def figure(out: Path, gain: float) -> None:
@@ -88,7 +88,7 @@ def parity_table() -> None:
     shapes = testing.draw(160, [testing.polygon([(10, 150), (80, 10), (150, 150)], testing.BLUE),
                                 testing.disc(80, 100, 30, testing.GREEN),
                                 testing.line((20, 20), (140, 60), 5, testing.BLACK)], background=WHITE)
-    images["shapes-sdf-u16@80"] = mcdf.encode(shapes, size=80, outline_metric="sdf", sample_bits=16)
+    images["shapes-sdf-u16@80"] = mcdf.encode(shapes, size=80, outline_metric="sdf", bits=16)
     images["shapes-df@80"] = mcdf.encode(shapes, size=80, outline_metric="df")
     images["shapes-none@80"] = mcdf.encode(shapes, size=80, outline_metric="none")
     views = [("x4", 4.0, None, None), ("x2.7 c0.4 white", 2.7, 0.4, WHITE), ("x0.5 c0.62", 0.5, 0.62, None),

@@ -50,7 +50,7 @@ def main(argv=None) -> None:
 
     n, rows = args.size, []
     for svg in sorted((ROOT / "examples" / "openmoji").glob("*.svg"))[: args.images]:
-        image = mcdf.encode(mcdf.load_image(svg, target_size=2 * args.fields), size=args.fields)
+        image = mcdf.encode(mcdf.load_image(svg, input_size=2 * args.fields), size=args.fields)
         gl_ms = median_ms(lambda: render_gl.render_gl(image, width=n, height=n), args.repeats)
         cpu_ms = median_ms(lambda: render_cpu(image, width=n, height=n), args.cpu_repeats)
         rows.append((svg.stem, gl_ms, cpu_ms))

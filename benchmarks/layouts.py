@@ -40,8 +40,8 @@ def evaluate(svg: Path, sizes: tuple[int, ...], use_gl: bool, input_size: int = 
     def scores(test):
         return {"psnr": psnr(truth, test), "ssim": ssim(truth, test), "flip": flip(truth, test)}
 
-    truth = over_white(mcdf.load_image(svg, target_size=view))
-    source = mcdf.load_image(svg, target_size=input_size)
+    truth = over_white(mcdf.load_image(svg, input_size=view))
+    source = mcdf.load_image(svg, input_size=input_size)
     row = {"image": svg.stem, "raster": scores(magnify(over_white(source), view)), "sizes": {}}
     for n in sizes:
         image = mcdf.encode(source, size=n)
@@ -63,7 +63,7 @@ def evaluate(svg: Path, sizes: tuple[int, ...], use_gl: bool, input_size: int = 
                     result["gl8_max_diff_vs_cpu"] = int(np.abs(gl.astype(int) - reference).max())
                     result["gl8"] = scores(gl[..., :3])
             entry["layouts"][name] = result
-        wide = mcdf.encode(source, size=n, sample_bits=16)
+        wide = mcdf.encode(source, size=n, bits=16)
         entry["separate u16"] = {"bytes": layouts.layout_bytes("separate", wide.width, wide.height, len(wide.lut),
                                                                has_outline=wide.outline is not None, field_bits=16),
                                  **scores(mcdf.render(wide, width=view, background=WHITE)[..., :3])}

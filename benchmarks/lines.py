@@ -290,7 +290,7 @@ def load_variant(svg_path: Path, variant: str, tmpdir: Path) -> tuple[np.ndarray
         path = Path(tmpdir) / svg_path.name
         if not path.exists():
             path.write_text(thin_svg(svg_path.read_text(encoding="utf-8")), encoding="utf-8")
-    rgb = over_white(mcdf.load_image(path, target_size=512))
+    rgb = over_white(mcdf.load_image(path, input_size=512))
     rgba = np.dstack([rgb, np.full(rgb.shape[:2], 255, np.uint8)])
     return rgba, rgb
 

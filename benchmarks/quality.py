@@ -38,8 +38,8 @@ def evaluate(svg: Path, field_size: int = 256, input_size: int = 512, view: int 
     import mcdf
     from mcdf.plugins.quality_metrics import flip, psnr, ssim
 
-    truth = over_white(mcdf.load_image(svg, target_size=view))
-    source = mcdf.load_image(svg, target_size=input_size)
+    truth = over_white(mcdf.load_image(svg, input_size=view))
+    source = mcdf.load_image(svg, input_size=input_size)
     budget = round((3 * 4 * field_size * field_size / 4) ** 0.5)  # paper layout: 3 RGBA8 textures
     small = cv2.resize(source, (budget, budget), interpolation=cv2.INTER_AREA)
     t0 = time.perf_counter()

@@ -54,7 +54,7 @@ def main(argv=None) -> None:
 
     rows = []
     for svg in svgs:
-        rgba = mcdf.load_image(svg, target_size=512)
+        rgba = mcdf.load_image(svg, input_size=512)
         mask = extract_outline(flatten_colours(rgba)).mask
         mask8 = mask.view(np.uint8) * 255
         image = mcdf.encode(rgba, size=256)

@@ -3,39 +3,51 @@
 Library API (the CLI is a thin layer over these)::
 
     import mcdf
-    rgba = mcdf.load_image("sprite.svg", target_size=512)
+    rgba = mcdf.load_image("sprite.svg", input_size=512)
     image = mcdf.encode(rgba, size=256)           # -> McdfImage
     mcdf.write_mcdf(image, "sprite.mcdf")
     pixels = mcdf.render(mcdf.read_mcdf("sprite.mcdf"), width=1024)
+
+The names are imported on first use, so that ``import mcdf`` (and ``mcdf --version``) does
+not load numpy, OpenCV or the plugins.
 """
 
-import pluggy
+from __future__ import annotations
+
+import importlib
 
 __version__ = "0.1.0"
 
-#: Marker for plugin hook implementations: ``@mcdf.hookimpl``.
-hookimpl = pluggy.HookimplMarker("mcdf")
+#: Where each public name lives.
+_EXPORTS = {
+    "hookimpl": "mcdf._markers",
+    "encode": "mcdf.api",
+    "encode_file": "mcdf.api",
+    "load_image": "mcdf.api",
+    "render": "mcdf.api",
+    "read_mcdf": "mcdf.formats.mcdf_container",
+    "write_mcdf": "mcdf.formats.mcdf_container",
+    "export_image": "mcdf.export",
+    "import_image": "mcdf.export",
+    "McdfImage": "mcdf.model",
+    "RenderParameters": "mcdf.model",
+    "McdfError": "mcdf.errors",
+    "McdfFormatError": "mcdf.errors",
+    "InputImageError": "mcdf.errors",
+    "StageError": "mcdf.errors",
+}
 
-from mcdf.errors import InputImageError, McdfError, McdfFormatError, StageError  # noqa: E402
-from mcdf.model import McdfImage, RenderParameters  # noqa: E402
-from mcdf.formats.mcdf_container import read_mcdf, write_mcdf  # noqa: E402
-from mcdf.api import encode, load_image, render  # noqa: E402
-from mcdf.export import export_image, import_image  # noqa: E402
+__all__ = ["__version__", *_EXPORTS]
 
-__all__ = [
-    "__version__",
-    "hookimpl",
-    "encode",
-    "load_image",
-    "render",
-    "read_mcdf",
-    "write_mcdf",
-    "export_image",
-    "import_image",
-    "McdfImage",
-    "RenderParameters",
-    "McdfError",
-    "McdfFormatError",
-    "InputImageError",
-    "StageError",
-]
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'mcdf' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # once: later lookups are plain attribute reads
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))

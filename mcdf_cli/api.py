@@ -14,44 +14,75 @@ import numpy as np
 
 from mcdf import __version__
 from mcdf.errors import InputImageError, StageError
+from mcdf.geometry import field_shape, texel_centres
+from mcdf.limits import MAX_FIELD_SIZE
+from mcdf.options import ENCODE, renamed
 from mcdf.model import N_REGION_IDS, OUTLINE_METRICS, McdfImage, RenderParameters
 from mcdf.pluginmanager import default_registry
 from mcdf.stages import Colouring, FlatImage, Outline, StageRegistry
 
-MAX_FIELD_SIZE = 8192
 
 
-def load_image(path: str | os.PathLike, *, target_size: int | None = 512, registry: StageRegistry | None = None,
-               max_pixels: int | None = None) -> np.ndarray:
+def load_image(path: str | os.PathLike, *, input_size: int | None = 512, registry: StageRegistry | None = None,
+               max_pixels: int | None = None, **deprecated) -> np.ndarray:
     """Read an input image as (H, W, 4) uint8 RGBA with the source stage for its suffix.
 
-    ``target_size`` is the longest side vector inputs are rasterised at.
+    ``input_size`` is the longest side vector inputs are rasterised at (``target_size``, its
+    old name, still works for one release; source stages take it as ``target_size``).
     """
+    if deprecated:
+        input_size = renamed(deprecated, ENCODE, "load_image", current=False).get("input_size", input_size)
     registry = registry or default_registry()
     path = Path(path)
     suffix = path.suffix.lower()
     for name in registry.names("source"):
         stage = registry.get("source", name)
         if suffix in stage.attributes.get("suffixes", ()):
-            kwargs = {"target_size": target_size}
+            kwargs = {"target_size": input_size}
             if max_pixels is not None:
                 kwargs["max_pixels"] = max_pixels
             return _checked_rgba(stage, stage(path, **kwargs))
     raise InputImageError(f"{path}: unsupported input type {suffix or '(no suffix)'!r}")
 
 
+def encode_file(path: str | os.PathLike, *, input_size: int | None = None,
+                max_pixels: int | None = None, merge_threshold: float | None = None,
+                line_colours: str | None = None, registry: StageRegistry | None = None, **settings) -> McdfImage:
+    """Load an input file and encode it, with the settings of :data:`mcdf.options.ENCODE` by name.
+
+    This is ``mcdf encode`` as a function: ``input_size`` (default twice ``size``) is the
+    longest side inputs are worked at, ``merge_threshold`` and ``line_colours`` go to the
+    default flatten and outline stages, the rest to :func:`encode`. The file's name is kept
+    in ``info["source"]``.
+    """
+    settings = renamed(settings, ENCODE, "encode_file")
+    size = settings.get("size", ENCODE.size.default)
+    rgba = load_image(path, input_size=input_size or 2 * size, max_pixels=max_pixels, registry=registry)
+    flatten_options = dict(settings.pop("flatten_options", None) or {})
+    outline_options = dict(settings.pop("outline_options", None) or {})
+    if merge_threshold is not None:
+        flatten_options["merge_threshold"] = merge_threshold
+    if line_colours is not None and line_colours != ENCODE.line_colours.default:
+        outline_options["line_colours"] = line_colours
+    image = encode(rgba, flatten_options=flatten_options or None, outline_options=outline_options or None,
+                   registry=registry, **settings)
+    # A name that is not UTF-8 gets U+FFFD, not lone surrogates, which iNFO cannot hold.
+    image.info["source"] = Path(path).name.encode("utf-8", "surrogateescape").decode("utf-8", "replace")
+    return image
+
+
 def encode(
     rgba: np.ndarray,
     *,
-    size: int = 256,
-    outline_metric: str = "relsdf",
-    relsdf_base: float = 2.0,
-    relsdf_rate: float = 10.0,
-    spread: float = 4.0,
-    reach: float = 2.0,
-    cutoff: float | None = None,
-    sample_bits: int = 8,
-    min_region_area: int = 4,
+    size: int = ENCODE.size.default,
+    outline_metric: str = ENCODE.outline_metric.default,
+    relsdf_base: float = ENCODE.relsdf_base.default,
+    relsdf_rate: float = ENCODE.relsdf_rate.default,
+    spread: float = ENCODE.spread.default,
+    reach: float = ENCODE.reach.default,
+    cutoff: float | None = ENCODE.cutoff.default,
+    bits: int = ENCODE.bits.default,
+    min_region_area: int = ENCODE.min_region_area.default,
     flatten: str = "default",
     flatten_options: dict | None = None,
     outline: str = "dark",
@@ -59,6 +90,7 @@ def encode(
     colouring: str = "graph",
     regions: str = "regsdf",
     registry: StageRegistry | None = None,
+    **deprecated,
 ) -> McdfImage:
     """Encode an RGBA image into multi-colour distance fields.
 
@@ -81,8 +113,8 @@ def encode(
         which the outline, rendered at input resolution, covers as many pixels as the
         input's outline (RelSDF thickens lines slightly when area-downsampled; the paper
         tuned this by hand between 0.45 and 0.55).
-    sample_bits : {8, 16}
-        Field sample precision.
+    bits : {8, 16}
+        Field sample precision (``sample_bits``, its old name, works for one release).
     min_region_area : int
         Connected regions smaller than this many input pixels join their neighbours.
     flatten, outline, colouring, regions : str
@@ -94,6 +126,8 @@ def encode(
         ``info["warnings"]`` lists anything the caller should tell the user (for example
         regions that four IDs could not separate).
     """
+    if deprecated:
+        bits = renamed(deprecated, ENCODE, "encode", current=False).get("bits", bits)
     registry = registry or default_registry()
     if rgba.ndim != 3 or rgba.shape[2] != 4 or rgba.dtype != np.uint8:
         raise InputImageError(f"encode needs an (H, W, 4) uint8 image, got {rgba.dtype} {rgba.shape}")
@@ -101,11 +135,10 @@ def encode(
         raise ValueError(f"outline_metric must be one of {', '.join(OUTLINE_METRICS)}, got {outline_metric!r}")
     if not 1 <= size <= MAX_FIELD_SIZE:
         raise ValueError(f"size must lie in 1..{MAX_FIELD_SIZE}, got {size}")
-    if sample_bits not in (8, 16):
-        raise ValueError(f"sample_bits must be 8 or 16, got {sample_bits}")
+    if bits not in (8, 16):
+        raise ValueError(f"bits must be 8 or 16, got {bits}")
     h, w = rgba.shape[:2]
-    out_w = max(1, round(w * size / max(w, h)))
-    out_h = max(1, round(h * size / max(w, h)))
+    out_w, out_h = field_shape(w, h, size)
     px_per_texel = 0.5 * (w / out_w + h / out_h)
     params = RenderParameters(
         outline_metric=outline_metric,
@@ -133,7 +166,7 @@ def encode(
         metric = registry.get("field_metric", outline_metric)
         field = metric(found, spread=spread * px_per_texel, base=relsdf_base, rate=relsdf_rate)
         _check_field(metric, field, (h, w))
-        outline_samples = _quantise(cv2.resize(field, (out_w, out_h), interpolation=cv2.INTER_AREA), sample_bits)
+        outline_samples = _quantise(cv2.resize(field, (out_w, out_h), interpolation=cv2.INTER_AREA), bits)
         changes = {"outline_colour": found.colour}
         outline_colours = outline_colour_labels(outline_stage, found, (h, w))
         if outline_colours is not None:
@@ -151,7 +184,6 @@ def encode(
     outline_indices = None
     if outline_colours is not None:
         from mcdf.distance import nearest_source
-        from mcdf.plugins.regions import texel_centres
 
         outline_labels, ordered = outline_colours
         lut, lut_of_label = _lut_with_outline_colours(lut, layer.palette, ordered)
@@ -183,7 +215,7 @@ def encode(
         raise StageError(f"regions stage {regions!r} returned channels of shape {fields.shape}, not {(4, out_h, out_w)}")
 
     image = McdfImage(
-        region_fields=_quantise(fields, sample_bits),
+        region_fields=_quantise(fields, bits),
         region_indices=indices.astype(np.uint8),
         lut=np.ascontiguousarray(lut, np.uint8),
         params=params,
@@ -335,6 +367,7 @@ def render(
     shadow=None,
     palette=None,
     layout: str | None = None,
+    max_memory: int | None = None,
 ) -> np.ndarray:
     """Render ``image`` to (height, width, 4) uint8 RGBA with the named renderer stage.
 
@@ -346,10 +379,17 @@ def render(
     ``shadow`` (dx, dy, softness, colour) draws a drop shadow (a glow at offset 0) under the
     sprite, offset and softness in texels; ``palette`` {LUT index or '#rrggbb[aa]': colour}
     swaps LUT colours without re-encoding. ``layout`` ('separate', 'paper', 'packed')
-    draws from the textures of that layout (spec ``#layouts``).
+    draws from the textures of that layout (spec ``#layouts``). ``max_memory`` (bytes; default
+    :func:`mcdf.budget.max_memory`, 1.5 GiB) refuses, before allocating, a render that would
+    need more (:class:`mcdf.budget.MemoryBudgetError`).
     """
     registry = registry or default_registry()
     width, height = output_size(image, width=width, height=height, scale=scale)
+    # Before any allocation: a 4 KB file declaring an 8192x8192 source would take 7.5 GB at
+    # that size. ``max_memory`` (default mcdf.budget.max_memory()) refuses it in one line.
+    from mcdf import budget
+
+    budget.check(None, budget.RENDER_BYTES_PER_PIXEL * width * height, f"rendering at {width}x{height}", max_memory)
     stage = registry.get("renderer", renderer)
     effects = {k: v for k, v in (("outline_colour", outline_colour), ("shadow", shadow), ("palette", palette),
                                  ("layout", layout)) if v is not None}

@@ -79,4 +79,40 @@ def import_image(path: str | os.PathLike, *, registry: StageRegistry | None = No
             accepted = False
         if accepted:
             return load(path)
-    raise McdfFormatError(f"{path}: not a file or folder any exporter reads (formats: {', '.join(names) or 'none'})")
+    raise McdfFormatError(_not_read_reason(path, names))
+
+
+def _not_read_reason(path: Path, names: list[str]) -> str:
+    """Why no exporter read ``path``: what is wrong with its ``mcdf.json``, or what it is."""
+    import stat
+
+    from mcdf.formats.sidecar import SIDECAR_NAME, read_sidecar_json
+
+    formats = ", ".join(names) or "none"
+    try:
+        mode = path.stat().st_mode
+    except OSError as exc:
+        return f"{path}: cannot read ({exc.strerror or exc})"
+    if stat.S_ISDIR(mode):
+        sidecar = path / SIDECAR_NAME
+        if not os.path.lexists(sidecar):
+            return f"{path}: a folder without {SIDECAR_NAME}, so not an export folder (formats: {formats})"
+        obj = read_sidecar_json(path)  # raises the one-line reason when it cannot be read or parsed
+        value = obj.get("format") if isinstance(obj, dict) else None
+        if not isinstance(obj, dict):
+            return f"{sidecar}: must be a JSON object, got {type(obj).__name__}"
+        if value is None:
+            return f"{sidecar}: has no \"format\" key naming the export's format (formats: {formats})"
+        shown = repr(value) if isinstance(value, str) else json_text(value)
+        return f"{sidecar}: format {shown} is not one any exporter reads (formats: {formats})"
+    if not stat.S_ISREG(mode):
+        return f"{path}: not a regular file or a folder"
+    return f"{path}: not a file any exporter reads (formats: {formats})"
+
+
+def json_text(value) -> str:
+    """``value`` as short JSON, for a message."""
+    import json
+
+    text = json.dumps(value, ensure_ascii=False)
+    return text if len(text) <= 40 else text[:37] + "..."

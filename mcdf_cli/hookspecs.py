@@ -38,7 +38,7 @@ its call signature; the built-in implementation of each kind is a worked example
     ``render(image, *, width, height, cutoff, background) -> (height, width, 4) uint8``.
     Renderers that draw the effects of ``spec/mcdf-v1.md#effects`` also take
     ``outline_colour``, ``shadow`` and ``palette`` (as ``mcdf.render`` documents them; see
-    ``mcdf.plugins.render_cpu.resolve_effects``); ``mcdf.render`` passes them only when given,
+    ``mcdf.effects.resolve_effects``); ``mcdf.render`` passes them only when given,
     and tells the user when the chosen renderer does not take one.
 ``quality_metric``
     ``metric(reference, test) -> float`` on (H, W, 3) uint8 images; registered with

@@ -28,10 +28,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from mcdf.model import McdfImage, RenderParameters
+from mcdf.options import LAYOUTS
 
 #: Layout name -> the code the shader's ``MCDF_LAYOUT`` takes.
-LAYOUT_CODES = {"separate": 0, "paper": 1, "packed": 2}
-LAYOUTS = tuple(LAYOUT_CODES)
+LAYOUT_CODES = {name: code for code, name in enumerate(LAYOUTS)}
 
 #: Largest region index the packed layout's 4-bit nibbles hold.
 PACKED_MAX_REGION_INDEX = 15

@@ -12,8 +12,10 @@ from typing import Literal
 
 import numpy as np
 
+from mcdf.options import OUTLINE_METRICS as _OUTLINE_METRICS
+
 OutlineMetric = Literal["none", "df", "sdf", "relsdf"]
-OUTLINE_METRICS: tuple[OutlineMetric, ...] = ("none", "df", "sdf", "relsdf")
+OUTLINE_METRICS: tuple[OutlineMetric, ...] = _OUTLINE_METRICS
 
 #: Number of region IDs (and so RegSDF field channels and index channels).
 N_REGION_IDS = 4
@@ -37,7 +39,13 @@ class RenderParameters:
     def __post_init__(self):
         # The file stores these as IEEE 754 binary32: keep exactly what a reader will get back.
         for name in ("relsdf_base", "relsdf_rate", "outline_spread", "region_spread", "cutoff"):
-            object.__setattr__(self, name, float(np.float32(getattr(self, name))))
+            value = getattr(self, name)
+            with np.errstate(over="ignore"):
+                stored = float(np.float32(value))
+            # 1e308 passes "> 0" but is inf in binary32: a file no reader accepts. Refuse it here.
+            if not np.isfinite(stored):
+                raise ValueError(f"{name} must be a finite number that binary32 holds (|x| < 3.4e38), got {value!r}")
+            object.__setattr__(self, name, stored)
         object.__setattr__(self, "outline_colour", tuple(int(c) for c in self.outline_colour))
         if self.outline_metric not in OUTLINE_METRICS:
             raise ValueError(f"outline_metric must be one of {OUTLINE_METRICS}, got {self.outline_metric!r}")

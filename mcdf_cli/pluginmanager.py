@@ -20,7 +20,7 @@ import pluggy
 
 from mcdf import hookspecs
 from mcdf.errors import StageError
-from mcdf.stages import StageRegistry
+from mcdf.stages import StageRegistry  # noqa: E402
 
 ENTRY_POINT_GROUP = "mcdf"
 DISTRIBUTION = "mcdf"
@@ -37,6 +37,9 @@ class PluginInfo:
 def make_plugin_manager(*, autoload: bool | None = None, blocked: tuple[str, ...] = ()) -> pluggy.PluginManager:
     """A fresh plugin manager with every ``mcdf`` entry point registered.
 
+    Most code wants the process's own, :func:`plugin_manager`; this one is for tests and
+    tools that need a manager of their own (other ``blocked`` names, say).
+
     Parameters
     ----------
     autoload : bool, optional
@@ -50,22 +53,42 @@ def make_plugin_manager(*, autoload: bool | None = None, blocked: tuple[str, ...
     StageError
         Two distributions ship an entry point of the same name, or one fails to import.
     """
-    if autoload is None:
-        autoload = not os.environ.get("MCDF_DISABLE_PLUGIN_AUTOLOAD")
+    pm = _new_manager(blocked)
+    _load_entry_points(pm, autoload=autoload, builtin=True, third_party=True)
+    return pm
+
+
+def _new_manager(blocked: tuple[str, ...] = ()) -> pluggy.PluginManager:
     pm = pluggy.PluginManager("mcdf")
     pm.add_hookspecs(hookspecs)
     pm.mcdf_plugin_info = {}
     for name in blocked:
         pm.set_blocked(name)
+    if os.environ.get("MCDF_TRACE_PLUGINS"):
+        pm.trace.root.setwriter(lambda message: sys.stderr.write(message))
+        pm.enable_tracing()
+    return pm
+
+
+def _load_entry_points(pm: pluggy.PluginManager, *, autoload: bool | None, builtin: bool, third_party: bool) -> None:
+    """Register the entry points of mcdf's own distribution (``builtin``) and of others (``third_party``).
+
+    Entry points already registered are left alone, so a manager can be filled in two steps.
+    Name clashes are checked over all of them every time (listing entry points is cheap;
+    importing them is not).
+    """
+    if autoload is None:
+        autoload = not os.environ.get("MCDF_DISABLE_PLUGIN_AUTOLOAD")
     seen: dict[str, str] = {}
     for ep in sorted(entry_points(group=ENTRY_POINT_GROUP), key=lambda e: (e.dist.name if e.dist else "", e.name)):
         dist = ep.dist.name if ep.dist else None
-        if not autoload and dist != DISTRIBUTION:
+        ours = dist == DISTRIBUTION
+        if not autoload and not ours:
             continue
         if ep.name in seen:
             raise StageError(f'mcdf plugin "{ep.name}" is shipped by both {seen[ep.name]} and {dist}')
         seen[ep.name] = dist
-        if pm.is_blocked(ep.name):
+        if pm.is_blocked(ep.name) or pm.has_plugin(ep.name) or not (builtin if ours else third_party):
             continue
         try:
             plugin = ep.load()
@@ -74,10 +97,6 @@ def make_plugin_manager(*, autoload: bool | None = None, blocked: tuple[str, ...
         pm.register(plugin, name=ep.name)
         pm.mcdf_plugin_info[ep.name] = PluginInfo(ep.name, dist, ep.dist.version if ep.dist else None, ep.value)
     pm.check_pending()
-    if os.environ.get("MCDF_TRACE_PLUGINS"):
-        pm.trace.root.setwriter(lambda message: sys.stderr.write(message))
-        pm.enable_tracing()
-    return pm
 
 
 def build_registry(pm: pluggy.PluginManager) -> StageRegistry:
@@ -95,6 +114,40 @@ def build_registry(pm: pluggy.PluginManager) -> StageRegistry:
 
 
 @lru_cache(maxsize=1)
+def _process_manager() -> pluggy.PluginManager:
+    return _new_manager()
+
+
+def plugin_manager() -> pluggy.PluginManager:
+    """The process's one plugin manager, every entry point loaded (once, on first use)."""
+    pm = _process_manager()
+    if not getattr(pm, "mcdf_complete", False):
+        _load_entry_points(pm, autoload=None, builtin=True, third_party=True)
+        pm.mcdf_complete = True
+    return pm
+
+
+def command_plugin_manager() -> pluggy.PluginManager:
+    """The process's plugin manager with at least the third-party plugins loaded.
+
+    mcdf's own plugins register stages, never commands, and importing them loads numpy and
+    OpenCV; ``mcdf --help`` needs only the plugins that may add commands.
+    """
+    pm = _process_manager()
+    if not getattr(pm, "mcdf_complete", False):
+        _load_entry_points(pm, autoload=None, builtin=False, third_party=True)
+    return pm
+
+
+@lru_cache(maxsize=1)
 def default_registry() -> StageRegistry:
     """The registry of the installed plugins, built once per process on first use."""
-    return build_registry(make_plugin_manager())
+    return build_registry(plugin_manager())
+
+
+def plugin_infos() -> dict[str, PluginInfo]:
+    """Entry-point name -> :class:`PluginInfo` (distribution, version) of the installed plugins."""
+    try:
+        return dict(plugin_manager().mcdf_plugin_info)
+    except StageError:
+        return {}

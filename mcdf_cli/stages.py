@@ -7,14 +7,18 @@ centres, in pixels of the array they are measured on; fields are linear data in 
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass, field
-from typing import Any, Callable
-
-import numpy as np
+from typing import TYPE_CHECKING, Any, Callable, Protocol
 
 from mcdf.errors import StageError
 
-STAGE_KINDS = (
+if TYPE_CHECKING:  # numpy only for annotations: importing the stage contract stays cheap
+    import numpy as np
+
+    from mcdf.model import McdfImage
+
+STAGE_KINDS = (  # the keys of PROTOCOLS, in pipeline order
     "source",
     "flatten",
     "outline",
@@ -119,6 +123,95 @@ class Colouring:
     method: str = ""
 
 
+# --------------------------------------------------------------------------- the contract of each kind
+#
+# One Protocol per stage kind: its ``__call__`` is the call mcdf makes. Parameters without a
+# default are always passed; those with one are passed when the user gives them (a stage may
+# leave those out, or take ``**kwargs``). Registration checks a function against its kind's
+# Protocol (:func:`check_signature`), so a stage that could never be called fails when its
+# plugin loads, naming the plugin, not halfway through a batch.
+
+
+class SourceStage(Protocol):
+    def __call__(self, path, *, target_size: int | None, max_pixels: int = ...) -> np.ndarray: ...
+
+
+class FlattenStage(Protocol):
+    def __call__(self, rgba: np.ndarray, **params) -> FlatImage: ...
+
+
+class OutlineStage(Protocol):
+    def __call__(self, flat: FlatImage, **params) -> Outline: ...
+
+
+class FieldMetricStage(Protocol):
+    def __call__(self, outline: Outline, *, spread: float, base: float, rate: float) -> np.ndarray: ...
+
+
+class ColouringStage(Protocol):
+    def __call__(self, regions: np.ndarray, region_colours: np.ndarray, *, reach: float) -> Colouring: ...
+
+
+class RegionsStage(Protocol):
+    def __call__(self, layer: FlatImage, regions: np.ndarray, region_ids: np.ndarray,
+                 region_lut_index: np.ndarray, *, spread: float, size: tuple[int, int]) -> tuple: ...
+
+
+class RendererStage(Protocol):
+    def __call__(self, image: McdfImage, *, width: int, height: int, cutoff: float | None,
+                 background: tuple | None, outline_colour=..., shadow=..., palette=..., layout=...) -> np.ndarray: ...
+
+
+class QualityMetricStage(Protocol):
+    def __call__(self, reference: np.ndarray, test: np.ndarray) -> float: ...
+
+
+class ExporterStage(Protocol):
+    def __call__(self, image: McdfImage, path, *, layout: str | None) -> None: ...
+
+
+#: Stage kind -> the Protocol its functions follow.
+PROTOCOLS: dict[str, type] = {
+    "source": SourceStage,
+    "flatten": FlattenStage,
+    "outline": OutlineStage,
+    "field_metric": FieldMetricStage,
+    "colouring": ColouringStage,
+    "regions": RegionsStage,
+    "renderer": RendererStage,
+    "quality_metric": QualityMetricStage,
+    "exporter": ExporterStage,
+}
+
+
+def check_signature(kind: str, function: Callable) -> str | None:
+    """Why ``function`` cannot be called as a ``kind`` stage, or None when it can.
+
+    The arguments mcdf always passes (the Protocol's parameters without a default) must
+    bind; the optional ones need not be accepted. A function whose signature cannot be read
+    (some builtins) is accepted.
+    """
+    try:
+        signature = inspect.signature(function)
+    except (TypeError, ValueError):
+        return None
+    wanted = list(inspect.signature(PROTOCOLS[kind].__call__).parameters.values())[1:]  # drop self
+    args, kwargs = [], {}
+    for p in wanted:
+        if p.kind is p.VAR_KEYWORD or p.default is not p.empty:
+            continue
+        if p.kind is p.KEYWORD_ONLY:
+            kwargs[p.name] = None
+        else:
+            args.append(None)
+    try:
+        signature.bind(*args, **kwargs)
+    except TypeError as exc:
+        call = ", ".join(["arg"] * len(args) + [f"{k}=" for k in kwargs])
+        return f"cannot be called as mcdf calls a {kind} stage, f({call}): {exc}"
+    return None
+
+
 @dataclass(frozen=True)
 class Stage:
     """A registered stage."""
@@ -148,6 +241,9 @@ class StageRegistry:
                 raise StageError(f"plugin {plugin!r} registers unknown stage kind {kind!r}; kinds: {', '.join(STAGE_KINDS)}")
             if not callable(function):
                 raise StageError(f"plugin {plugin!r} registers {kind} stage {name!r} with a non-callable")
+            problem = check_signature(kind, function)
+            if problem:
+                raise StageError(f"plugin {plugin!r} registers {kind} stage {name!r} that {problem}")
             if name in self._stages[kind]:
                 other = self._stages[kind][name].plugin
                 raise StageError(f"{kind} stage {name!r} registered twice: by plugin {other!r} and by {plugin!r}")

@@ -9,6 +9,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from mcdf.colours import over_white  # noqa: F401  (tests composite with it)
+
 SUPERSAMPLE = 4
 YELLOW = (252, 234, 43, 255)
 RED = (234, 90, 71, 255)
@@ -65,9 +67,3 @@ def smiley(size: int = 128) -> np.ndarray:
         disc(46 * k, 50 * k, 5 * k, BLACK),
         disc(82 * k, 50 * k, 5 * k, BLACK),
     ])
-
-
-def over_white(rgba: np.ndarray) -> np.ndarray:
-    """Composite straight-alpha RGBA over white: (H, W, 3) uint8."""
-    a = rgba[..., 3:4].astype(np.float32) / 255
-    return (rgba[..., :3] * a + 255 * (1 - a) + 0.5).astype(np.uint8)

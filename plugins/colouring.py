@@ -19,9 +19,9 @@ import networkx as nx
 import numpy as np
 
 from mcdf import hookimpl
+from mcdf.model import N_REGION_IDS
 from mcdf.stages import Colouring
 
-N_IDS = 4
 _STRATEGIES = ("DSATUR", "largest_first", "smallest_last", "connected_sequential_bfs")
 SEARCH_BUDGET = 200_000
 MAX_SEARCH_NODES = 600
@@ -51,20 +51,24 @@ def region_graph(regions: np.ndarray, region_colours: np.ndarray, *, reach: floa
     reach = max(float(reach), 1.5)
     r = int(np.floor(reach))
     h, w = regions.shape
-    padded = np.full((h + 2 * r, w + 2 * r), -1, np.int64)
-    padded[r : r + h, r : r + w] = regions
+    # Offsets past the image's own extent meet only padding: clip them per axis, so a strip
+    # (65535x1, whose reach in pixels is huge along it) pads and loops over its length alone,
+    # not over a (2r + 1)^2 square (before: 1.1 GB and 30 s for a 65535x1 PNG at --size 64).
+    ry, rx = min(r, max(h - 1, 0)), min(r, max(w - 1, 0))
+    padded = np.full((h + 2 * ry, w + 2 * rx), -1, np.int64)
+    padded[ry : ry + h, rx : rx + w] = regions
     # Only pixels with another region within reach can pair up: look at those alone.
-    kernel = np.ones((2 * r + 1, 2 * r + 1), np.uint8)
+    kernel = np.ones((2 * ry + 1, 2 * rx + 1), np.uint8)
     as_float = regions.astype(np.float32)  # exact for fewer than 2**24 regions
     near = np.flatnonzero((cv2.dilate(as_float, kernel) != cv2.erode(as_float, kernel)).ravel())
     y, x = np.divmod(near, w)
     a = regions.ravel()[near].astype(np.int64)
     keys = []
-    for dy in range(0, r + 1):
-        for dx in range(-r, r + 1):
+    for dy in range(0, ry + 1):
+        for dx in range(-rx, rx + 1):
             if (dy == 0 and dx <= 0) or dx * dx + dy * dy > reach * reach:
                 continue  # each unordered offset once
-            b = padded[y + r + dy, x + r + dx]
+            b = padded[y + ry + dy, x + rx + dx]
             differ = (a != b) & (b >= 0)
             if differ.any():
                 pa, pb = a[differ], b[differ]
@@ -86,7 +90,7 @@ def colour_graph(graph: nx.Graph) -> Colouring:
         return Colouring(ids=np.zeros(0, np.uint8), method="empty")
     for strategy in _STRATEGIES:
         colours = nx.greedy_color(graph, strategy=strategy)
-        if max(colours.values(), default=0) < N_IDS:
+        if max(colours.values(), default=0) < N_REGION_IDS:
             return Colouring(ids=_as_ids(colours, nodes), method=f"greedy {strategy}")
     # The search recurses once per node; very large graphs go straight to the fallback.
     colours = _backtrack(graph, SEARCH_BUDGET) if len(nodes) <= MAX_SEARCH_NODES else None
@@ -135,7 +139,7 @@ def _backtrack(graph: nx.Graph, budget: int) -> dict | None:
             return False
         node = pick()
         used = {colours[m] for m in neighbours[node] if m in colours}
-        for c in range(N_IDS):
+        for c in range(N_REGION_IDS):
             if c not in used:
                 colours[node] = c
                 if solve():
@@ -153,14 +157,14 @@ def _min_conflict(graph: nx.Graph) -> dict:
     order = list(nx.greedy_color(graph, strategy="DSATUR"))  # insertion order = visiting order
     colours: dict = {}
     for node in order:
-        cost = [0] * N_IDS
+        cost = [0] * N_REGION_IDS
         for m, d in graph[node].items():
             if m in colours:
                 cost[colours[m]] += d["weight"]
         colours[node] = int(np.argmin(cost))
     for _ in range(3):  # a few passes of local improvement
         for node in order:
-            cost = [0] * N_IDS
+            cost = [0] * N_REGION_IDS
             for m, d in graph[node].items():
                 cost[colours[m]] += d["weight"]
             colours[node] = int(np.argmin(cost))

@@ -14,14 +14,10 @@ import numpy as np
 
 from mcdf import hookimpl
 from mcdf.distance import nearest_source
+from mcdf.geometry import texel_centres
+from mcdf.model import N_REGION_IDS
 from mcdf.stages import FlatImage
 
-N_IDS = 4
-
-
-def texel_centres(source: int, target: int) -> np.ndarray:
-    """Source pixel under each target texel centre when ``source`` pixels map onto ``target`` texels."""
-    return np.minimum(((np.arange(target) + 0.5) * source / target).astype(np.int64), source - 1)
 
 
 def region_channels(
@@ -60,9 +56,9 @@ def region_channels(
     h, w = regions.shape
     id_map = region_ids[regions]
     rows, cols = texel_centres(h, height), texel_centres(w, width)
-    fields = np.zeros((N_IDS, height, width), np.float32)
-    indices = np.zeros((N_IDS, height, width), np.uint8)
-    for k in range(N_IDS):
+    fields = np.zeros((N_REGION_IDS, height, width), np.float32)
+    indices = np.zeros((N_REGION_IDS, height, width), np.uint8)
+    for k in range(N_REGION_IDS):
         mask = id_map == k + 1
         if not mask.any():
             continue  # unused ID: field 0 everywhere, index 0

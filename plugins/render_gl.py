@@ -39,7 +39,7 @@ import numpy as np
 from mcdf import hookimpl, layouts
 from mcdf.errors import StageError
 from mcdf.model import McdfImage
-from mcdf.plugins.render_cpu import Effects, resolve_effects
+from mcdf.effects import Effects, resolve_effects
 
 VERTEX_SHADER = "mcdf.vert.glsl"
 FRAGMENT_SHADER = "mcdf.frag.glsl"

@@ -9,6 +9,7 @@ from __future__ import annotations
 import io
 import math
 import re
+import struct
 import warnings
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
@@ -18,9 +19,10 @@ from PIL import Image, UnidentifiedImageError
 
 from mcdf import hookimpl
 from mcdf.errors import InputImageError
+from mcdf.fileio import FileTooLarge, NotRegularFile, open_regular, read_regular
+from mcdf.limits import MAX_INPUT_PIXELS
 
 #: Default limit on input pixels (width x height).
-MAX_INPUT_PIXELS = 64 * 1024 * 1024
 MAX_SVG_BYTES = 32 * 1024 * 1024
 #: Side of the box a first, small render fits an SVG in to learn its aspect ratio, when the
 #: full render's box alone could exceed ``max_pixels``.
@@ -34,28 +36,55 @@ def _check_size(path: Path, width: int, height: int, max_pixels: int) -> None:
         raise InputImageError(f"{path}: {width}x{height} image exceeds the limit of {max_pixels} pixels")
 
 
-def load_raster(path, *, target_size: int | None = None, max_pixels: int = MAX_INPUT_PIXELS) -> np.ndarray:
-    """Read a PNG, JPEG, WebP (any format Pillow reads) as RGBA uint8. ``target_size`` is ignored."""
+def load_raster(path, *, target_size: int | None = None, max_pixels: int = MAX_INPUT_PIXELS,
+                max_memory: int | None = None, data: bytes | None = None) -> np.ndarray:
+    """Read a PNG, JPEG, WebP (the formats of :data:`RASTER_FORMATS`) as RGBA uint8. ``target_size`` is ignored.
+
+    ``data``, when given, is the file's content, already read: it is decoded instead of the file.
+    """
     path = Path(path)
     try:
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), _raster_source(path, data) as source:
             # The limit is max_pixels, checked below from the header before decoding; Pillow's own
             # hard guard (DecompressionBombError above 2 x Image.MAX_IMAGE_PIXELS) stays as a backstop.
             warnings.simplefilter("ignore", Image.DecompressionBombWarning)
-            with Image.open(path) as img:
+            with Image.open(source, formats=RASTER_FORMATS) as img:
                 _check_size(path, img.width, img.height, max_pixels)
+                _check_memory(path, img.width, img.height, max_memory)
                 img.load()
                 return _to_rgba(img)
     except InputImageError:
         raise
-    except FileNotFoundError:
-        raise InputImageError(f"{path}: no such file") from None
+    except MemoryError:  # the budget is an estimate: an allocation may still fail
+        raise InputImageError(f"{path}: out of memory decoding the image") from None
+    except (FileNotFoundError, NotRegularFile) as exc:
+        raise InputImageError(f"{path}: {_io_reason(exc)}") from None
     except UnidentifiedImageError:
         raise InputImageError(f"{path}: not an image Pillow can read") from None
     except Image.DecompressionBombError as exc:
         raise InputImageError(f"{path}: image exceeds the limit of {max_pixels} pixels ({exc})") from None
     except (OSError, ValueError, SyntaxError, Image.DecompressionBombWarning, Image.DecompressionBombError) as exc:
         raise InputImageError(f"{path}: cannot decode image ({exc})") from None
+
+
+#: The raster formats decoded (Pillow's names), by the content, never by the suffix alone:
+#: an EPS or PostScript file named ``.png`` must not reach Ghostscript, nor any other of
+#: Pillow's plugins a sprite never needs.
+RASTER_FORMATS = ("PNG", "JPEG", "WEBP", "BMP", "GIF", "TIFF", "TGA")
+#: Largest raster input file read into memory at once (``data`` of a pipeline item).
+MAX_RASTER_BYTES = 256 << 20
+
+
+def _raster_source(path: Path, data: bytes | None):
+    """A binary file object of the input: ``data`` if given, else the regular file (FIFOs refused)."""
+    return io.BytesIO(data) if data is not None else open_regular(path)
+
+
+def _check_memory(path: Path, width: int, height: int, max_memory: int | None) -> None:
+    """Refuse, from the header, an input whose encoding would exceed the memory budget."""
+    from mcdf import budget
+
+    budget.check(path, budget.encode_bytes(width, height), f"a {width}x{height} input to encode", max_memory)
 
 
 def _to_rgba(img: Image.Image) -> np.ndarray:
@@ -69,42 +98,55 @@ def _to_rgba(img: Image.Image) -> np.ndarray:
     return np.array(img.convert("RGBA"), dtype=np.uint8)
 
 
-def load_svg(path, *, target_size: int | None = 512, max_pixels: int = MAX_INPUT_PIXELS) -> np.ndarray:
+def load_svg(path, *, target_size: int | None = 512, max_pixels: int = MAX_INPUT_PIXELS,
+             max_memory: int | None = None, data: bytes | None = None) -> np.ndarray:
     """Rasterise an SVG with resvg so that its longest side is ``target_size`` pixels.
 
     External resources resolve only inside the SVG's own folder: a reference to a file
     outside it (an absolute path, ``../``, a link out of the folder) or to a URL is refused
     before rendering (resvg itself would read any path). System fonts are not loaded
     (deterministic output whatever the machine has installed). Every render is fitted in a
-    box, so no SVG, whatever its declared size or aspect ratio, renders beyond ``max_pixels``.
+    box, so no SVG, whatever its declared size or aspect ratio, renders beyond ``max_pixels``;
+    images it embeds (``data:`` URIs) or references (files beside it) are held to
+    ``max_pixels`` too, from their headers, before rendering.
+
+    resvg runs in a child process (:mod:`mcdf.sandbox`) limited to the memory budget
+    (``max_memory``, default :func:`mcdf.budget.max_memory`) and
+    :data:`mcdf.budget.MAX_SVG_SECONDS`: an SVG that crashes it (deep nesting overflowing its
+    stack, an allocation it cannot make) is one :class:`InputImageError`, never the end of
+    the process. The text is decoded as its byte-order mark or XML declaration says (UTF-8,
+    UTF-16, UTF-32, ISO-8859-1, ...). ``data``, when given, is the file's content, already
+    read (so that what is hashed is what is decoded); the file is then not read again.
     """
-    import resvg_py
+    from mcdf import budget
 
     path = Path(path)
-    try:
-        if path.stat().st_size > MAX_SVG_BYTES:
-            raise InputImageError(f"{path}: SVG larger than {MAX_SVG_BYTES} bytes")
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputImageError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputImageError(f"{path}: cannot read SVG ({exc})") from None
+    limit = budget.max_memory(max_memory)
+    if data is None:
+        try:
+            data = read_regular(path, MAX_SVG_BYTES)
+        except FileTooLarge:
+            raise InputImageError(f"{path}: SVG larger than {MAX_SVG_BYTES} bytes") from None
+        except OSError as exc:
+            raise InputImageError(f"{path}: {_io_reason(exc)}") from None
+    elif len(data) > MAX_SVG_BYTES:
+        raise InputImageError(f"{path}: SVG larger than {MAX_SVG_BYTES} bytes")
+    text = _svg_text(path, data)
 
     folder = path.parent.resolve()
-    intrinsic = _check_svg(path, text, folder)
+    intrinsic = _check_svg(path, text, folder, max_pixels)
 
-    def rasterise(**size):
+    def rasterise(width: int, height: int, expected: tuple[int, int] | None = None) -> np.ndarray:
+        # the render's pixels, the PNG and its decoding: about 8 bytes a pixel of what it gives
+        w, h = expected or (width, height)
+        budget.check(path, 8 * w * h, f"rendering the SVG at {w}x{h}", limit)
+        png = _render_isolated(path, text, folder, width, height, limit)
         try:
-            png = resvg_py.svg_to_bytes(  # dpi 96, CSS's: resvg-py's default 0 fails on mm, in, pt
-                svg_string=text, resources_dir=str(folder), skip_system_fonts=True, dpi=96.0, **size
-            )
-        except BaseException as exc:  # resvg raises ValueError, or a Rust panic
-            if isinstance(exc, (KeyboardInterrupt, SystemExit)):
-                raise
-            raise InputImageError(f"{path}: invalid SVG ({exc})") from None
-        with Image.open(io.BytesIO(bytes(png))) as img:
-            _check_size(path, img.width, img.height, max_pixels)
-            return np.array(img.convert("RGBA"), dtype=np.uint8)
+            with Image.open(io.BytesIO(png), formats=["PNG"]) as img:
+                _check_size(path, img.width, img.height, max_pixels)
+                return np.array(img.convert("RGBA"), dtype=np.uint8)
+        except (OSError, ValueError, SyntaxError) as exc:
+            raise InputImageError(f"{path}: SVG renderer returned no image ({exc})") from None
 
     if target_size is not None:
         box = int(target_size)
@@ -115,10 +157,11 @@ def load_svg(path, *, target_size: int | None = 512, max_pixels: int = MAX_INPUT
         raise InputImageError(f"{path}: SVG gives no size (width and height, or a viewBox); give a target size")
     if box < 1:
         raise InputImageError(f"{path}: target size must be at least 1, got {target_size}")
-    if box * box > max_pixels:
+    expected = None
+    if box * box > max_pixels or budget.encode_bytes(box, box) > limit:
         # A 1 x N sliver fits, a square does not: learn the aspect ratio from a small render first.
         side = max(1, min(SVG_PROBE_SIZE, math.isqrt(max_pixels)))
-        probe = rasterise(width=side, height=side)
+        probe = rasterise(side, side)
         ph, pw = probe.shape[:2]
         long = max(pw, ph)
         w = math.ceil(box * (pw + 1) / long) if pw < long else box  # at most, from the probe's rounding
@@ -126,8 +169,111 @@ def load_svg(path, *, target_size: int | None = 512, max_pixels: int = MAX_INPUT
         if w * h > max_pixels:
             raise InputImageError(f"{path}: rendered at {box} pixels it would be up to {w}x{h}, over the limit "
                                   f"of {max_pixels} pixels")
+        budget.check(path, budget.encode_bytes(w, h), f"a {w}x{h} input (the SVG rendered at {box} pixels) "
+                                                      f"to encode", limit)
+        expected = (w, h)
     # width and height together: resvg fits the drawing in the box, keeping its aspect ratio.
-    return rasterise(width=box, height=box)
+    return rasterise(box, box, expected)
+
+
+#: The child program that renders an SVG (stdin: a JSON line of options, then the UTF-8 text).
+_RESVG_CHILD = r"""
+import json, threading
+_raw = sys.stdin.buffer.read()
+_head, _, _svg = _raw.partition(b"\n")
+_options = json.loads(_head)
+_stack = _options.pop("stack")
+import resvg_py
+# resvg recurses once per nesting level: 300 nested <g> overflow the main thread's 8 MiB stack
+# (SIGSEGV). A thread with a large stack renders every depth its parser accepts (1024 levels).
+threading.stack_size(_stack)
+_out = []
+def _work():
+    try:
+        _out.append(bytes(resvg_py.svg_to_bytes(svg_string=_svg.decode("utf-8"), **_options)))
+    except BaseException as exc:  # resvg raises ValueError, or a Rust panic
+        _out.append(exc)
+_thread = threading.Thread(target=_work)
+_thread.start()
+_thread.join()
+_result = _out[0] if _out else RuntimeError("no result")
+if isinstance(_result, BaseException):
+    _text = str(_result) if isinstance(_result, ValueError) else f"{type(_result).__name__}: {_result}"
+    sys.stderr.write(" ".join(_text.split()) + "\n")
+    sys.exit(3)
+sys.stdout.buffer.write(_result)
+"""
+#: Stack of the child's rendering thread (counted in its memory limit).
+SVG_STACK_BYTES = 256 << 20
+
+
+def _render_isolated(path: Path, text: str, folder: Path, width: int, height: int, limit: int) -> bytes:
+    """PNG bytes of ``text`` rendered by resvg in a limited child process; InputImageError on any failure."""
+    import json
+
+    from mcdf import budget
+    from mcdf.sandbox import ChildFailed, run_child
+
+    stack = min(SVG_STACK_BYTES, max(1 << 20, limit // 4))
+    options = {"resources_dir": str(folder), "skip_system_fonts": True, "dpi": 96.0,  # CSS's 96: resvg-py's
+               "width": int(width), "height": int(height), "stack": stack}           # default 0 fails on mm
+    payload = json.dumps(options).encode() + b"\n" + text.encode("utf-8")
+    try:
+        return run_child(_RESVG_CHILD, payload, max_memory=limit, max_seconds=budget.MAX_SVG_SECONDS)
+    except ChildFailed as exc:
+        if exc.kind == "error":
+            raise InputImageError(f"{path}: invalid SVG ({exc.detail})") from None
+        raise InputImageError(f"{path}: SVG renderer {exc.detail}; the SVG is too large, too deep or "
+                              f"malformed") from None
+
+
+#: Byte-order marks and the codecs they select (the longest first: UTF-32-LE's starts like UTF-16-LE's).
+_BOMS = ((b"\x00\x00\xfe\xff", "utf-32-be"), (b"\xff\xfe\x00\x00", "utf-32-le"), (b"\xef\xbb\xbf", "utf-8-sig"),
+         (b"\xfe\xff", "utf-16-be"), (b"\xff\xfe", "utf-16-le"))
+#: Without a BOM, the first characters ``<?`` in a 2- or 4-byte encoding (XML 1.0, appendix F).
+_SIGNATURES = ((b"\x00\x00\x00<", "utf-32-be"), (b"<\x00\x00\x00", "utf-32-le"), (b"\x00<\x00?", "utf-16-be"),
+               (b"<\x00?\x00", "utf-16-le"))
+_DECLARATION = re.compile(r"""\A\s*<\?xml[^>]*?\bencoding\s*=\s*["']([A-Za-z][A-Za-z0-9._\-]*)["']""")
+
+
+def _svg_text(path: Path, data: bytes) -> str:
+    """Decode an SVG as XML does: byte-order mark, else the declaration's encoding, else UTF-8.
+
+    The declaration is rewritten to say UTF-8 afterwards, since the text handed on (to expat
+    and resvg) is Unicode, no longer bytes in the declared encoding.
+    """
+    import codecs
+
+    encoding = next((name for bom, name in _BOMS if data.startswith(bom)), None)
+    encoding = encoding or next((name for sig, name in _SIGNATURES if data.startswith(sig)), None)
+    declared = None
+    if encoding is None:
+        found = _DECLARATION.match(data[:512].decode("latin-1"))
+        declared = found[1] if found else None
+        encoding = declared or "utf-8"
+    try:
+        codec = codecs.lookup(encoding)
+    except LookupError:
+        raise InputImageError(f"{path}: SVG declares an unknown encoding {encoding!r}") from None
+    if declared is not None and codec.name.startswith(("utf-16", "utf-32")):
+        # "UTF-16" declared in ASCII bytes: the bytes contradict the declaration.
+        raise InputImageError(f"{path}: SVG declares encoding {declared!r} but is written in a 1-byte encoding")
+    try:
+        text = data.decode(codec.name)
+    except UnicodeDecodeError as exc:
+        raise InputImageError(f"{path}: SVG is not valid {declared or codec.name} text (byte {exc.start})") from None
+    text = text.lstrip("\ufeff")
+    found = _DECLARATION.match(text)
+    return text[: found.start(1)] + "UTF-8" + text[found.end(1):] if found else text
+
+
+def _io_reason(exc: OSError) -> str:
+    """One line for an OSError reading an input: 'no such file', 'a FIFO (named pipe), not a regular file'."""
+    if isinstance(exc, FileNotFoundError):
+        return "no such file"
+    if isinstance(exc, NotRegularFile):
+        return exc.strerror
+    return f"cannot read ({exc.strerror or exc})"
 
 
 _URL = re.compile(r"[A-Za-z][A-Za-z0-9+.\-]*:")
@@ -136,13 +282,15 @@ _UNITS = {None: 1.0, "px": 1.0, "in": 96.0, "cm": 96 / 2.54, "mm": 96 / 25.4, "p
           "ex": 8.0}
 
 
-def _check_svg(path: Path, text: str, folder: Path) -> tuple[float, float] | None:
+def _check_svg(path: Path, text: str, folder: Path, max_pixels: int = MAX_INPUT_PIXELS) -> tuple[float, float] | None:
     """Refuse references outside ``folder``; return the SVG's declared size (None if it gives none).
 
     Every ``href`` counts (``xlink:href`` or SVG 2's plain one, on any element but ``<a>``,
     entities expanded): a fragment (``#id``) or a ``data:`` URI is fine, a relative path must
     stay inside ``folder`` once links are resolved, and anything else is refused. (SVGs that
-    an ``<image>`` embeds load no images of their own in resvg, so they need no check.)
+    an ``<image>`` embeds load no images of their own in resvg, so they need no check.) A
+    raster image that a ``data:`` URI holds or a file reference names is refused when its
+    header declares more than ``max_pixels`` pixels: resvg would decode it whole.
     """
     parser = ElementTree.XMLPullParser(events=("start", "end"))
     size = None
@@ -159,7 +307,7 @@ def _check_svg(path: Path, text: str, folder: Path) -> tuple[float, float] | Non
                     continue
                 for name, value in element.attrib.items():
                     if name.rpartition("}")[2] == "href":
-                        problem = _reference_problem(value, folder)
+                        problem = _reference_problem(value, folder) or _image_problem(value, folder, max_pixels)
                         if problem:
                             shown = value if len(value) <= 80 else value[:77] + "..."
                             raise InputImageError(f"{path}: refers to {shown!r}, {problem}")
@@ -183,6 +331,56 @@ def _reference_problem(href: str, folder: Path) -> str | None:
             return "not a regular file"
     except (OSError, RuntimeError, ValueError):  # too long, a loop of links, no permission
         return "a path that cannot be resolved"
+    return None
+
+
+#: Raster formats resvg decodes in an ``<image>`` (an SVG it renders itself, at the element's size).
+_SVG_IMAGE_FORMATS = ["PNG", "JPEG", "GIF", "WEBP"]
+
+
+def _image_problem(href: str, folder: Path, max_pixels: int) -> str | None:
+    """Why the raster image ``href`` names may not be drawn (over ``max_pixels``), or None.
+
+    Only its header is read (Pillow's lazy open): a ``data:`` URI's payload is decoded (at
+    most :data:`MAX_SVG_BYTES`, the SVG's own limit), a file beside the SVG is opened as a
+    regular file. Anything that is not a raster image Pillow recognises is left to resvg.
+    """
+    import base64
+    import binascii
+    from urllib.parse import unquote_to_bytes
+
+    ref = href.strip()
+    try:
+        if ref[:5].lower() == "data:":
+            meta, comma, payload = ref[5:].partition(",")
+            if not comma:
+                return None
+            if meta.lower().rstrip().endswith(";base64"):
+                raw = base64.b64decode("".join(payload.split()) + "==", validate=False)
+            else:
+                raw = unquote_to_bytes(payload)
+            source = io.BytesIO(raw)
+        elif not ref or ref.startswith("#") or _URL.match(ref):
+            return None
+        else:
+            target = (folder / ref).resolve()
+            if not target.is_file():
+                return None
+            source = open_regular(target)
+    except (binascii.Error, ValueError, OSError, RuntimeError):
+        return None
+    try:
+        with source, warnings.catch_warnings():
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            with Image.open(source, formats=_SVG_IMAGE_FORMATS) as img:
+                width, height = img.size
+    except Image.DecompressionBombError as exc:  # over Pillow's own guard, which says only how many pixels
+        found = re.search(r"\((\d+) pixels\)", str(exc))
+        return f"an image of {found[1] if found else 'too many'} pixels, over the limit of {max_pixels} pixels"
+    except (UnidentifiedImageError, OSError, ValueError, SyntaxError, struct.error):
+        return None
+    if width * height > max_pixels:
+        return f"a {width}x{height} image, over the limit of {max_pixels} pixels"
     return None
 
 

@@ -43,7 +43,7 @@ def test_field_sizes_follow_the_aspect_ratio():
 
 
 def test_sixteen_bit_samples(smiley):
-    image = mcdf.encode(smiley, size=32, sample_bits=16)
+    image = mcdf.encode(smiley, size=32, bits=16)
     assert image.region_fields.dtype == np.uint16 and image.outline.dtype == np.uint16
     assert decode_bytes(encode_bytes(image)).region_fields.dtype == np.uint16
 
@@ -52,7 +52,7 @@ def test_fields_are_linear_distances_not_srgb():
     # a 32 px black bar on white, SDF at full resolution: values step by 1 / (2 * spread) per pixel
     rgba = np.full((64, 64, 4), 255, np.uint8)
     rgba[:, 16:48, :3] = 0
-    image = mcdf.encode(rgba, size=64, outline_metric="sdf", spread=8.0, sample_bits=16)
+    image = mcdf.encode(rgba, size=64, outline_metric="sdf", spread=8.0, bits=16)
     row = image.outline[32].astype(np.float64) / 65535
     assert np.diff(row[10:22]) == pytest.approx(np.full(11, 1 / 16), abs=1e-4)
     assert row[15] == pytest.approx(0.5 - 0.5 / 16, abs=1e-4)  # the pixel just outside the edge
@@ -61,7 +61,7 @@ def test_fields_are_linear_distances_not_srgb():
 @pytest.mark.parametrize("kwargs,message", [
     ({"size": 0}, "size"),
     ({"outline_metric": "msdf"}, "outline_metric"),
-    ({"sample_bits": 12}, "sample_bits"),
+    ({"bits": 12}, "bits"),
     ({"relsdf_base": 1.0}, "relsdf_base"),
     ({"cutoff": 1.5}, "cutoff"),
 ])

@@ -13,7 +13,7 @@ from mcdf.errors import StageError
 from mcdf.pluginmanager import build_registry, make_plugin_manager
 from mcdf.plugins.flatten import flatten_colours
 from mcdf.plugins.outline import extract_outline, luminance
-from mcdf.plugins.regions import texel_centres
+from mcdf.geometry import texel_centres
 from mcdf.stages import FlatImage, Outline
 
 ORANGE = (242, 143, 59, 255)

@@ -60,7 +60,7 @@ def test_thin_svg_output_renders(lines, tmp_path):
     thick_path, thin_path = tmp_path / "thick.svg", tmp_path / "thin.svg"
     thick_path.write_text(SVG)
     thin_path.write_text(lines.thin_svg(SVG))
-    ink = [(255 - lines.over_white(mcdf.load_image(p, target_size=144)).mean(axis=2)).sum()
+    ink = [(255 - lines.over_white(mcdf.load_image(p, input_size=144)).mean(axis=2)).sum()
            for p in (thick_path, thin_path)]
     assert 0 < ink[1] < 0.6 * ink[0]
 

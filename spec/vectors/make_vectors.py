@@ -234,7 +234,7 @@ VALID = [
     (
         "sdf-u16",
         "SDF outline metric and 16-bit samples; rendered at 2x with a thinner cutoff.",
-        lambda: encoded("sdf-u16", rounded_square(), size=64, outline_metric="sdf", sample_bits=16),
+        lambda: encoded("sdf-u16", rounded_square(), size=64, outline_metric="sdf", bits=16),
         {"width": 128, "height": 128, "cutoff": 0.55, "background": None},
     ),
     (

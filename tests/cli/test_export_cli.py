@@ -10,8 +10,10 @@ import pytest
 from click.testing import CliRunner
 
 import mcdf
+import mcdf.pluginmanager
 import mcdf.atomic
-from mcdf import export_cli, hookimpl, testing
+from mcdf import hookimpl, testing
+from mcdf.cli import export as export_cli
 from mcdf import export as export_module
 from mcdf.cli import cli
 from mcdf.formats import png_set
@@ -31,7 +33,7 @@ def sprites(tmp_path_factory) -> dict[str, Path]:
     rgba = testing.smiley(96)
     files = {
         "smiley": mcdf.encode(rgba, size=48),
-        "deep": mcdf.encode(rgba, size=40, sample_bits=16),
+        "deep": mcdf.encode(rgba, size=40, bits=16),
         "flat": mcdf.encode(rgba, size=32, outline_metric="none"),
     }
     paths = {}
@@ -194,7 +196,7 @@ def test_third_party_exporters_appear_in_format_and_import(runner, sprites, tmp_
     pm = make_plugin_manager(autoload=False)
     pm.register(RawPlugin(), name="raw-plugin")
     registry = build_registry(pm)
-    monkeypatch.setattr(export_cli, "default_registry", lambda: registry)
+    monkeypatch.setattr(mcdf.pluginmanager, "default_registry", lambda: registry)
     monkeypatch.setattr(export_module, "default_registry", lambda: registry)
     assert "[exr|ktx2|png-set|raw]" in run(runner, "export", "--help").output
     out = tmp_path / "out"

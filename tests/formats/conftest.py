@@ -27,12 +27,12 @@ def _with_outline_indices(image: mcdf.McdfImage) -> mcdf.McdfImage:
 def export_images() -> dict[str, mcdf.McdfImage]:
     rgba = testing.smiley(128)
     u8 = mcdf.encode(rgba, size=64)
-    u16 = mcdf.encode(rgba, size=48, sample_bits=16)
+    u16 = mcdf.encode(rgba, size=48, bits=16)
     images = {
         "relsdf-u8": u8,
         "no-outline-u8": mcdf.encode(rgba, size=40, outline_metric="none"),
         "outline-indices-u8": _with_outline_indices(u8),
-        "sdf-u16": mcdf.encode(rgba, size=40, sample_bits=16, outline_metric="sdf"),
+        "sdf-u16": mcdf.encode(rgba, size=40, bits=16, outline_metric="sdf"),
         "outline-indices-u16": _with_outline_indices(u16),
         "u16-fields-u8-outline": dataclasses.replace(u16, outline=(u16.outline >> 8).astype(np.uint8)),
     }

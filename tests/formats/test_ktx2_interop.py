@@ -51,7 +51,7 @@ def ktx_parse():
 
 @pytest.mark.parametrize("layout, bits", [(layout, 8) for layout in layouts.LAYOUTS] + [("separate", 16)])
 def test_ktx_parse_reads_every_texture_as_written(ktx_parse, tmp_path, layout, bits):
-    image = mcdf.encode(testing.smiley(96), size=40, sample_bits=bits)
+    image = mcdf.encode(testing.smiley(96), size=40, bits=bits)
     folder = tmp_path / "k"
     mcdf.export_image(image, folder, format="ktx2", layout=layout)
     sidecar = json.loads((folder / "mcdf.json").read_text())

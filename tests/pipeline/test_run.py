@@ -38,7 +38,7 @@ def test_minimal_config_encodes_every_input_on_the_process_pool(sprites, write_c
         image = mcdf.read_mcdf(tmp_path / "out" / f"{name}.mcdf")
         assert image.source_size == (size, size) and image.info["source"] == f"{name}.png"
     summary = summary_of(tmp_path)
-    assert summary["executor"] == {"kind": "process", "workers": min(3, pipeline._cpu_count())}
+    assert summary["executor"] == {"kind": "process", "workers": min(3, pipeline.cpu_count())}
     assert summary["counts"] == {"inputs": 3, "done": 3, "skipped": 0, "failed": 0, "not_run": 0}
     assert [item["status"] for item in summary["items"]] == ["done"] * 3
     for item in summary["items"]:

@@ -37,10 +37,10 @@ def with_two_outline_colours(image):
 def files():
     smiley = mcdf.encode(testing.smiley(128), size=64)
     return {
-        "1F604": mcdf.encode(mcdf.load_image(EXAMPLES / "1F604.svg", target_size=256), size=128),
+        "1F604": mcdf.encode(mcdf.load_image(EXAMPLES / "1F604.svg", input_size=256), size=128),
         "smiley-brown-and-black": with_two_outline_colours(smiley),
         "no-outline": mcdf.encode(testing.smiley(128), size=64, outline_metric="none"),
-        "u16": mcdf.encode(testing.smiley(128), size=64, sample_bits=16),
+        "u16": mcdf.encode(testing.smiley(128), size=64, bits=16),
     }
 
 

@@ -90,9 +90,9 @@ def _shapes():
 def images():
     made = {}
     for name, size in (("1F409", 256), ("1F335", 192), ("1F604", 128)):
-        made[f"{name}@{size}"] = mcdf.encode(mcdf.load_image(EXAMPLES / f"{name}.svg", target_size=2 * size), size=size)
+        made[f"{name}@{size}"] = mcdf.encode(mcdf.load_image(EXAMPLES / f"{name}.svg", input_size=2 * size), size=size)
     made["smiley@64"] = mcdf.encode(testing.smiley(128), size=64)
-    made["shapes-sdf-u16@80"] = mcdf.encode(_shapes(), size=80, outline_metric="sdf", sample_bits=16)
+    made["shapes-sdf-u16@80"] = mcdf.encode(_shapes(), size=80, outline_metric="sdf", bits=16)
     made["shapes-df@80"] = mcdf.encode(_shapes(), size=80, outline_metric="df")
     made["shapes-none@80"] = mcdf.encode(_shapes(), size=80, outline_metric="none")
     return made

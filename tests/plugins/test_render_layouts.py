@@ -35,7 +35,7 @@ def two_outline_colours(image: mcdf.McdfImage, *, ink_alpha: int = 255) -> mcdf.
 def images():
     smiley = mcdf.encode(testing.smiley(128), size=64)
     return {
-        "dragon": mcdf.encode(mcdf.load_image(EXAMPLES / "1F409.svg", target_size=256), size=128),
+        "dragon": mcdf.encode(mcdf.load_image(EXAMPLES / "1F409.svg", input_size=256), size=128),
         "smiley": smiley,
         "smiley-two-inks": two_outline_colours(smiley),
         "smiley-translucent-inks": two_outline_colours(smiley, ink_alpha=140),
@@ -67,7 +67,7 @@ def test_gl_renders_every_layout_identically(gl, images, name, layout, texture_b
 
 
 def test_a_layout_that_cannot_hold_the_file_is_a_clear_error(images):
-    sixteen = mcdf.encode(testing.smiley(128), size=32, sample_bits=16)
+    sixteen = mcdf.encode(testing.smiley(128), size=32, bits=16)
     with pytest.raises(ValueError, match="16-bit"):
         mcdf.render(sixteen, width=64, layout="packed")
 

@@ -35,7 +35,7 @@ from hypothesis import strategies as st
 
 import mcdf
 from mcdf.formats import mcdf_container as mc
-from mcdf.inspect import describe, format_description
+from mcdf.describe import describe, format_description
 from mcdf.model import McdfImage, RenderParameters
 
 CI_CASES = 4000

@@ -149,7 +149,7 @@ def test_an_svg_claiming_a_million_pixels_a_side_renders_at_the_target_size(tmp_
     path = tmp_path / "huge.svg"
     svg(path, 'width="1000000" height="1000000"', '<rect width="1000000" height="500000" fill="red"/>')
     with Bounded(2.0, 16):
-        rgba = mcdf.load_image(path, target_size=64)
+        rgba = mcdf.load_image(path, input_size=64)
     assert rgba.shape == (64, 64, 4) and tuple(rgba[10, 10]) == (255, 0, 0, 255) and rgba[50, 10, 3] == 0
     result = encode_cli(path, "-o", tmp_path / "huge.mcdf", "--size", 32)
     assert result.exit_code == 0, result.output
@@ -160,7 +160,7 @@ def test_an_svg_at_its_own_huge_size_is_refused_before_rendering(tmp_path):
     path = tmp_path / "huge.svg"
     svg(path, 'width="1000000" height="1000000"')
     with Bounded(1.0, 4), pytest.raises(mcdf.InputImageError, match="1000000x1000000 image exceeds the limit"):
-        mcdf.load_image(path, target_size=None)
+        mcdf.load_image(path, input_size=None)
 
 
 @pytest.mark.parametrize("input_size", [16384, 10_000])
@@ -168,7 +168,7 @@ def test_a_huge_input_size_is_refused_before_rendering(tmp_path, input_size):
     path = tmp_path / "square.svg"
     svg(path, 'viewBox="0 0 10 10"')
     with Bounded(2.0, 16), pytest.raises(mcdf.InputImageError, match="over the limit of"):
-        mcdf.load_image(path, target_size=input_size)
+        mcdf.load_image(path, input_size=input_size)
     result = encode_cli(path, "-o", tmp_path / "square.mcdf", "--input-size", input_size)
     assert result.exit_code == 2
     assert result.stderr == (f"mcdf: error: {path}: rendered at {input_size} pixels it would be up to "
@@ -179,7 +179,7 @@ def test_a_sliver_fits_where_a_square_would_not(tmp_path):
     path = tmp_path / "sliver.svg"
     svg(path, 'viewBox="0 0 1000 1"', '<rect width="1000" height="1" fill="red"/>')
     with Bounded(3.0, 48):
-        rgba = mcdf.load_image(path, target_size=16384)  # 16384^2 is over the limit, 16384 x 16 is not
+        rgba = mcdf.load_image(path, input_size=16384)  # 16384^2 is over the limit, 16384 x 16 is not
     assert rgba.shape[1] == 16384 and rgba.shape[0] <= 17
 
 
@@ -199,16 +199,16 @@ def test_svgs_that_give_no_size_need_a_target_size(tmp_path):
     path = tmp_path / "bbox.svg"
     svg(path, "", '<rect width="1000000" height="1000000"/>')
     with pytest.raises(mcdf.InputImageError, match="SVG gives no size"):
-        mcdf.load_image(path, target_size=None)
-    assert mcdf.load_image(path, target_size=32).shape == (32, 32, 4)
+        mcdf.load_image(path, input_size=None)
+    assert mcdf.load_image(path, input_size=32).shape == (32, 32, 4)
 
 
 def test_max_pixels_covers_svg_renders(tmp_path):
     path = tmp_path / "icon.svg"
     svg(path, 'viewBox="0 0 10 10"')
     with pytest.raises(mcdf.InputImageError, match="over the limit of 1000 pixels"):
-        mcdf.load_image(path, target_size=64, max_pixels=1000)
-    assert mcdf.load_image(path, target_size=64, max_pixels=64 * 64).shape == (64, 64, 4)
+        mcdf.load_image(path, input_size=64, max_pixels=1000)
+    assert mcdf.load_image(path, input_size=64, max_pixels=64 * 64).shape == (64, 64, 4)
 
 
 @pytest.mark.parametrize("attributes, size", [('width="30mm" height="20mm"', (113, 76)),
@@ -219,7 +219,7 @@ def test_svg_units(tmp_path, attributes, size):
     """Physical units are 96 dpi (CSS); resvg-py's own default of 0 dpi refused them."""
     path = tmp_path / "units.svg"
     svg(path, attributes)
-    rgba = mcdf.load_image(path, target_size=None)
+    rgba = mcdf.load_image(path, input_size=None)
     assert rgba.shape[1::-1][0] == size[0] and abs(rgba.shape[0] - size[1]) <= 1
 
 

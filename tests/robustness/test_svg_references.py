@@ -95,7 +95,7 @@ def test_references_outside_the_folder_are_refused(folder, case, attribute):
     href = href.format(tmp=folder.parent)
     path = write_svg(folder, image(href, attribute))
     with pytest.raises(mcdf.InputImageError) as info:
-        mcdf.load_image(path, target_size=16)
+        mcdf.load_image(path, input_size=16)
     message = str(info.value)
     assert message.startswith(f"{path}: refers to {href!r}, ") and fragment in message and "\n" not in message
 
@@ -113,7 +113,7 @@ def test_a_link_out_of_the_folder_is_refused(folder):
     os.symlink(folder.parent / "secret.png", folder / "link.png")
     path = write_svg(folder, image("link.png"))
     with pytest.raises(mcdf.InputImageError, match="refers to 'link.png', outside the SVG's folder"):
-        mcdf.load_image(path, target_size=16)
+        mcdf.load_image(path, input_size=16)
 
 
 def test_fe_image_and_entity_tricks_are_seen(folder):
@@ -123,7 +123,7 @@ def test_fe_image_and_entity_tricks_are_seen(folder):
                        doctype="<!DOCTYPE svg [<!ENTITY img '<image href=\"../secret.png\" width=\"16\" height=\"16\"/>'>]>")
     for path in (fe, entity):
         with pytest.raises(mcdf.InputImageError, match="outside the SVG's folder"):
-            mcdf.load_image(path, target_size=16)
+            mcdf.load_image(path, input_size=16)
 
 
 def test_resvg_itself_would_read_outside_its_resources_dir(folder):
@@ -139,7 +139,7 @@ def test_resvg_itself_would_read_outside_its_resources_dir(folder):
 
 @pytest.mark.parametrize("href", ["inside.png", "./inside.png", "sub/inner.png", "sub/../inside.png"])
 def test_files_beside_the_svg_are_used(folder, href):
-    rgba = mcdf.load_image(write_svg(folder, image(href)), target_size=16)
+    rgba = mcdf.load_image(write_svg(folder, image(href)), input_size=16)
     assert tuple(rgba[8, 8]) == GREEN
 
 
@@ -149,7 +149,7 @@ def test_data_uris_fragments_and_hyperlinks_are_fine(folder, http_server):
     body = (f'<defs><rect id="r" width="4" height="4" fill="blue"/></defs>{image("data:image/png;base64," + data)}'
             f'<use href="#r"/><a href="{url}/page.html"><rect x="12" y="12" width="4" height="4"/></a>'
             f'{image("missing.png")}')
-    rgba = mcdf.load_image(write_svg(folder, body), target_size=16)
+    rgba = mcdf.load_image(write_svg(folder, body), input_size=16)
     assert tuple(rgba[8, 8]) == GREEN and tuple(rgba[1, 1]) == (0, 0, 255, 255) and rgba[14, 14, 3] == 255
     assert requests == []
 
@@ -163,7 +163,7 @@ def test_embedded_svgs_load_no_images_at_all(folder, http_server):
     (folder / "inner.svg").write_text(inner)
     data = "data:image/svg+xml;base64," + base64.b64encode(inner.encode()).decode()
     for href in ("inner.svg", data):
-        rgba = mcdf.load_image(write_svg(folder, image(href)), target_size=16)
+        rgba = mcdf.load_image(write_svg(folder, image(href)), input_size=16)
         assert tuple(rgba[1, 1]) == (0, 0, 255, 255)  # the embedded SVG is drawn
         assert not has_colour(rgba, RED)  # but not the secret
     assert requests == []
@@ -172,15 +172,15 @@ def test_embedded_svgs_load_no_images_at_all(folder, http_server):
 def test_not_a_regular_file_is_refused(folder):
     (folder / "dir.png").mkdir()
     with pytest.raises(mcdf.InputImageError, match="not a regular file"):
-        mcdf.load_image(write_svg(folder, image("dir.png")), target_size=16)
+        mcdf.load_image(write_svg(folder, image("dir.png")), input_size=16)
 
 
 def test_malformed_xml_is_a_one_line_error(folder):
     path = folder / "broken.svg"
     path.write_text('<svg xmlns="http://www.w3.org/2000/svg"><rect></svg>')
     with pytest.raises(mcdf.InputImageError, match=r"broken.svg: invalid SVG \(mismatched tag"):
-        mcdf.load_image(path, target_size=16)
+        mcdf.load_image(path, input_size=16)
     lol = "".join(f'<!ENTITY l{i + 1} "' + f"&l{i};" * 10 + '">' for i in range(9))
     bomb = write_svg(folder, "<text>&l9;</text>", name="lol.svg", doctype=f'<!DOCTYPE svg [<!ENTITY l0 "lol">{lol}]>')
     with pytest.raises(mcdf.InputImageError, match="invalid SVG"):
-        mcdf.load_image(bomb, target_size=16)
+        mcdf.load_image(bomb, input_size=16)

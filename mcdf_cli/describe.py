@@ -34,11 +34,30 @@ def problems(image: McdfImage) -> list[str]:
         image.validate()
     except ValueError as exc:
         return [str(exc)]
-    found.extend(image.info.get("warnings", []))
+    found.extend(info_warnings(image.info))
     for k in range(4):
         if image.region_fields[k].max() == 0 and np.any(image.region_indices[k]):
             found.append(f"region ID {k + 1} has no field but non-zero indices")
     return found
+
+
+def info_warnings(info: dict) -> list[str]:
+    """The encoder's warnings in ``info["warnings"]`` as lines of text.
+
+    ``iNFO`` is free JSON that any writer fills: a ``"warnings"`` that is not a list of
+    strings (``1``, ``null``, an object) is reported as one problem line instead of breaking
+    ``inspect``; entries that are not strings are shown as JSON.
+    """
+    import json
+
+    value = info.get("warnings", []) if isinstance(info, dict) else []
+    if isinstance(value, str):
+        return [value]
+    if not isinstance(value, list):
+        shown = json.dumps(value, ensure_ascii=False)
+        shown = shown if len(shown) <= 60 else shown[:57] + "..."
+        return [f'iNFO "warnings" is not a list of messages (it is {shown})']
+    return [w if isinstance(w, str) else json.dumps(w, ensure_ascii=False) for w in value]
 
 
 def describe(image: McdfImage, *, file_bytes: int | None = None, path: str | None = None) -> dict:

@@ -9,23 +9,25 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import os
+
 import click
 
-from mcdf import evaluation
+from mcdf.cli.common import CONTEXT, UserError as UsageError
 from mcdf.errors import McdfError
 
-CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
-#: The development data set, next to the repository (``../shared/data`` from its root).
-SHARED_DATA = Path(__file__).resolve().parent.parent.parent / "shared" / "data" / "openmoji"
+#: Names of the tables, metrics and outline methods, as :mod:`mcdf.evaluation` has them (a test keeps them
+#: equal): here so that ``mcdf eval --help`` needs no numpy.
+TABLES = (1, 2, 3)
+OUTLINE_METHODS = ("df", "sdf", "relsdf")
+DEFAULT_METRICS = ("lpips", "psnr", "ssim", "flip")
+DEFAULT_THIN_CUTOFFS = (("df", 0.75), ("sdf", 0.515), ("relsdf", 0.65))
 
 
-class UsageError(click.ClickException):
-    """A one-line error with exit status 2 (as the other commands)."""
-
-    exit_code = 2
-
-    def show(self, file=None):
-        click.echo(f"mcdf: error: {self.format_message()}", err=True)
+def default_data() -> Path:
+    """Where ``mcdf eval`` looks for data when no folder is given: ``$MCDF_DATA``, else
+    ``../shared/data/openmoji`` from the current folder (the repository root of a checkout)."""
+    return Path(os.environ.get("MCDF_DATA") or Path("..") / "shared" / "data" / "openmoji")
 
 
 def _int_list(text: str, what: str, allowed=None) -> tuple[int, ...]:
@@ -51,7 +53,7 @@ def _cutoffs(text: str, what: str, keys_are_sizes: bool) -> tuple:
                 raise ValueError
             if keys_are_sizes:
                 key = int(key)
-            elif key not in evaluation.OUTLINE_METHODS:
+            elif key not in OUTLINE_METHODS:
                 raise ValueError
         except ValueError:
             example = "256=0.57,128=0.785" if keys_are_sizes else "df=0.75,sdf=0.515,relsdf=0.65"
@@ -63,14 +65,16 @@ def _cutoffs(text: str, what: str, keys_are_sizes: bool) -> tuple:
 @click.command(name="eval", context_settings=CONTEXT)
 @click.option("--tables", default="1,2,3", show_default=True, help="Which of the paper's tables to reproduce.")
 @click.option("--lines", "lines_dir", type=click.Path(path_type=Path, file_okay=False),
-              help="Folder of line-art SVGs or rasters for Tables 1-2 [default: ../shared/data/openmoji/black "
-                   "from the repository root, when present].")
+              help="Folder of line-art SVGs or rasters for Tables 1-2 [default: $MCDF_DATA/black, else "
+                   "../shared/data/openmoji/black from the current folder].")
 @click.option("--colour", "colour_dir", type=click.Path(path_type=Path, file_okay=False),
-              help="Folder of colour SVGs for Table 3 [default: ../shared/data/openmoji/color, when present].")
-@click.option("-o", "--out", type=click.Path(path_type=Path, file_okay=False), default=Path("out/eval"),
-              show_default=True, help="Folder for the tables (Markdown, CSV, JSON), report.html and contact-sheet.png.")
+              help="Folder of colour SVGs for Table 3 [default: $MCDF_DATA/color, else ../shared/data/openmoji/color].")
+@click.option("-o", "--output", "--out", "out", type=click.Path(path_type=Path, file_okay=False),
+              default=Path("out/eval"), show_default=True,
+              help="Folder for the tables (Markdown, CSV, JSON), report.html and contact-sheet.png (--out: old name).")
 @click.option("--limit", type=click.IntRange(1, None), help="Only the first N images of each folder.")
-@click.option("-j", "--jobs", type=click.IntRange(1, 256), help="Worker processes [default: one per core].")
+@click.option("--workers", "-j", "--jobs", "jobs", type=click.IntRange(1, 256),
+              help="Worker processes [default: one per core] (-j/--jobs: old names).")
 @click.option("--input-size", default=512, show_default=True, type=click.IntRange(8, 8192),
               help="Longest side SVGs are rasterised at (the input raster).")
 @click.option("--field-size", default=256, show_default=True, type=click.IntRange(4, 8192),
@@ -87,7 +91,7 @@ def _cutoffs(text: str, what: str, keys_are_sizes: bool) -> tuple:
               help="Zooms above 2x are measured on this many most-detailed windows per image (0: whole image).")
 @click.option("--window", default=128, show_default=True, type=click.IntRange(8, 8192),
               help="Side of those windows, in input pixels.")
-@click.option("--metrics", default=",".join(evaluation.DEFAULT_METRICS), show_default=True,
+@click.option("--metrics", default=",".join(DEFAULT_METRICS), show_default=True,
               help="Quality-metric stages; unavailable ones (LPIPS without its weights) are listed as skipped.")
 @click.option("--no-report", is_flag=True, help="Write only the tables (no report.html, no contact sheet).")
 @click.option("-q", "--quiet", is_flag=True, help="No progress lines.")
@@ -106,10 +110,12 @@ def eval_command(tables, lines_dir, colour_dir, out, limit, jobs, input_size, fi
     \b
     Examples:
       mcdf eval                                   # the shared OpenMoji set, all tables
-      mcdf eval --tables 1 --limit 4 -o out/quick
+      mcdf eval --tables 1 --limit 4 --output out/quick
       mcdf eval --lines sprites/ --tables 1,2 --df-cutoff 256=0.6,128=0.8
     """
-    wanted = _int_list(tables, "--tables", evaluation.TABLES)
+    from mcdf import evaluation
+
+    wanted = _int_list(tables, "--tables", TABLES)
     zoom_list = _int_list(zooms, "--zooms")
     if any(z < 1 or z > 16 for z in zoom_list):
         raise UsageError(f"--zooms: {zooms!r}: magnifications must lie in 1..16")
@@ -125,7 +131,7 @@ def eval_command(tables, lines_dir, colour_dir, out, limit, jobs, input_size, fi
             except ValueError:
                 raise UsageError(f"--df-cutoff: {df_cutoff!r} is not a cutoff in 0..1 or SIZE=C,...") from None
     thin = dict(_cutoffs(thin_cutoffs, "--thin-cutoffs", False))
-    thin = tuple((m, thin.get(m, dict(evaluation.EvalConfig.thin_cutoffs)[m])) for m in evaluation.OUTLINE_METHODS)
+    thin = tuple((m, thin.get(m, dict(DEFAULT_THIN_CUTOFFS)[m])) for m in OUTLINE_METHODS)
     metric_list = tuple(m.strip() for m in metrics.split(",") if m.strip())
     if not metric_list:
         raise UsageError("--metrics: give at least one metric")
@@ -139,10 +145,10 @@ def eval_command(tables, lines_dir, colour_dir, out, limit, jobs, input_size, fi
             return given
         if default.is_dir():
             return default
-        raise UsageError(f"no {what} folder given and the default {default} is not there")
+        raise UsageError(f"no {what} folder given and the default {default} is not there (give {what} or set MCDF_DATA)")
 
-    lines = folder(lines_dir, SHARED_DATA / "black", "--lines", bool({1, 2} & set(wanted)))
-    colour = folder(colour_dir, SHARED_DATA / "color", "--colour", 3 in wanted)
+    lines = folder(lines_dir, default_data() / "black", "--lines", bool({1, 2} & set(wanted)))
+    colour = folder(colour_dir, default_data() / "color", "--colour", 3 in wanted)
     for path in filter(None, (lines, colour)):
         if not evaluation.list_inputs(path, 1):
             raise UsageError(f"{path}: no SVG or raster images in this folder")

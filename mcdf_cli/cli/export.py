@@ -1,7 +1,7 @@
 """``mcdf export`` and ``mcdf import``: ``.mcdf`` files to and from texture files (``spec/exports.md``).
 
-Both follow the command line's conventions (:mod:`mcdf.cli`): several inputs make a batch
-into a folder (:func:`mcdf.cli.run_batch`), a bad input is one line ``mcdf: error: PATH:
+Both follow the command line's conventions (:mod:`mcdf.cli.common`): several inputs make a batch
+into a folder (:func:`mcdf.cli.common.run_batch`), a bad input is one line ``mcdf: error: PATH:
 PROBLEM`` and is skipped (exit status 1), a single bad input is exit status 2, and every
 output is written atomically. ``--format`` offers every registered ``exporter`` stage, so a
 plugin's format appears here by itself.
@@ -13,19 +13,11 @@ from pathlib import Path
 
 import click
 
-import mcdf
+from mcdf.cli.common import CONTEXT, UserError, run_batch
 from mcdf.errors import McdfError
-from mcdf.export import check_layout_option, exporter, export_image, import_image
-from mcdf.formats.sidecar import SIDECAR_NAME
-from mcdf.pluginmanager import default_registry
 
-CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
-
-
-def _user_error(message: str) -> click.ClickException:
-    from mcdf.cli import UserError  # here, not at the top: mcdf.cli imports this module
-
-    return UserError(message)
+#: The sidecar file that marks a folder as an export (``mcdf.formats.sidecar.SIDECAR_NAME``; a test keeps them equal).
+SIDECAR_NAME = "mcdf.json"
 
 
 class ExporterChoice(click.Choice):
@@ -36,10 +28,12 @@ class ExporterChoice(click.Choice):
 
     @property
     def choices(self):
+        from mcdf.pluginmanager import default_registry
+
         try:
             return tuple(default_registry().names("exporter"))
         except McdfError as exc:
-            raise _user_error(str(exc)) from None
+            raise UserError(str(exc)) from None
 
     @choices.setter
     def choices(self, value):  # click.Choice.__init__ assigns; the registry is the source
@@ -73,18 +67,19 @@ def export_command(inputs, fmt, layout, output):
       mcdf export cat.mcdf --format ktx2 -o cat-ktx2           # KTX 2.0, layout separate
       mcdf export fields/*.mcdf --format ktx2 -o textures/     # a batch: textures/STEM/ each
     """
+    import mcdf
+    from mcdf.export import check_layout_option, export_image, exporter
+
     try:
         stage = exporter(fmt)
         check_layout_option(stage, layout)
     except McdfError as exc:
-        raise _user_error(f"--layout: {exc}" if layout is not None else str(exc)) from None
+        raise UserError(f"--layout: {exc}" if layout is not None else str(exc)) from None
     shown = layout or stage.attributes.get("default_layout")
 
     def work(path: Path, target: Path) -> str:
         export_image(mcdf.read_mcdf(path), target, format=fmt, layout=layout)
         return f"({fmt}{', layout ' + shown if shown else ''})"
-
-    from mcdf.cli import run_batch
 
     run_batch(inputs, output, stage.attributes.get("suffix", ""), work, is_target=_is_export_folder)
 
@@ -104,12 +99,12 @@ def import_command(inputs, output):
       mcdf import cat.exr -o cat.mcdf
       mcdf import textures/* -o fields/      # a batch; a bad input does not stop it
     """
+    import mcdf
+    from mcdf.export import import_image
 
     def work(path: Path, target: Path) -> str:
         image = import_image(path)
         mcdf.write_mcdf(image, target)
         return f"({image.width}x{image.height}, {len(image.lut)} colours)"
-
-    from mcdf.cli import run_batch
 
     run_batch(inputs, output, ".mcdf", work)

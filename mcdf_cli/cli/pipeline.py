@@ -1,4 +1,4 @@
-"""``mcdf pipeline run|check CONFIG.toml`` and ``mcdf plugins list``: click commands over :mod:`mcdf.pipeline`.
+"""``mcdf pipeline run|check CONFIG.toml``: click commands over :mod:`mcdf.pipeline`.
 
 Exit status: 0 on success, 1 when some items failed, 2 for an invalid config or usage,
 130 when interrupted (re-run to resume).
@@ -6,32 +6,23 @@ Exit status: 0 on success, 1 when some items failed, 2 for an invalid config or 
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
 import click
 
-from mcdf import pipeline as pl
+from mcdf.cli.common import CONTEXT, UserError
 from mcdf.errors import McdfError
-
-CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
-
-
-class ConfigUsageError(click.ClickException):
-    """A one-line error with exit status 2 (as ``mcdf.cli.UserError``)."""
-
-    exit_code = 2
-
-    def show(self, file=None):
-        click.echo(f"mcdf: error: {self.format_message()}", err=True)
+from mcdf.pipeline.schema import EXECUTORS, SUMMARY_NAME
 
 
-def _load(path: Path) -> pl.PipelineConfig:
+def _load(path: Path):
+    from mcdf import pipeline as pl
+
     try:
         return pl.load_config(path)
     except McdfError as exc:
-        raise ConfigUsageError(str(exc)) from None
+        raise UserError(str(exc)) from None
 
 
 @click.group(name="pipeline", context_settings=CONTEXT)
@@ -51,7 +42,7 @@ def pipeline_group():
 @pipeline_group.command(name="run", context_settings=CONTEXT)
 @click.argument("config", type=click.Path(path_type=Path, dir_okay=False))
 @click.option("--force", is_flag=True, help="Redo every item, even those whose outputs are up to date.")
-@click.option("--executor", type=click.Choice(pl.EXECUTORS), help="Override [run] executor.")
+@click.option("--executor", type=click.Choice(EXECUTORS), help="Override [run] executor.")
 @click.option("--workers", type=click.IntRange(0, 4096), help="Override [run] workers (0: one per core).")
 @click.option("--address", help="Dask scheduler address (with --executor dask).")
 @click.option("--progress/--no-progress", default=None,
@@ -66,6 +57,8 @@ def run_command(config, force, executor, workers, address, progress, verbose):
       mcdf pipeline run batch.toml --executor inprocess --force
       mcdf pipeline run batch.toml --executor dask --address tcp://scheduler:8786
     """
+    from mcdf import pipeline as pl
+
     cfg = _load(config)
     if progress is None:
         progress = cfg.run.progress if cfg.run.progress is not None else sys.stderr.isatty()
@@ -76,14 +69,14 @@ def run_command(config, force, executor, workers, address, progress, verbose):
         click.echo("mcdf: interrupted; run the same command again to resume", err=True)
         sys.exit(130)
     except McdfError as exc:
-        raise ConfigUsageError(str(exc)) from None
+        raise UserError(str(exc)) from None
     if verbose:
         for item in summary["items"]:
             if item["status"] == "done":
                 click.echo(f"{item['input']} -> {', '.join(item['outputs'])}")
     counts = summary["counts"]
     rate = f" ({summary['items_per_s']:.1f} items/s)" if summary.get("items_per_s") else ""
-    where = f"; summary -> {cfg.output.dir / pl.SUMMARY_NAME}" if cfg.output.summary else ""
+    where = f"; summary -> {cfg.output.dir / SUMMARY_NAME}" if cfg.output.summary else ""
     click.echo(f"{counts['done']} done, {counts['skipped']} up to date, {counts['failed']} failed "
                f"in {summary['wall_s']:.1f} s{rate} -> {cfg.output.dir}{where}")
     if counts["failed"]:
@@ -100,15 +93,17 @@ def check_command(config):
     Examples:
       mcdf pipeline check examples/pipeline.toml
     """
+    from mcdf import pipeline as pl
+
     cfg = _load(config)
     try:
         the_plan = pl.plan(cfg)
     except McdfError as exc:
-        raise ConfigUsageError(str(exc)) from None
+        raise UserError(str(exc)) from None
     click.echo(describe_config(cfg, the_plan))
 
 
-def describe_config(cfg: pl.PipelineConfig, the_plan: pl.Plan | None = None) -> str:
+def describe_config(cfg, the_plan=None) -> str:
     """A few lines saying what a config does."""
     st, enc = cfg.stages, cfg.encode
     lines = [f"{cfg.source or 'config'}: OK"]
@@ -131,50 +126,13 @@ def describe_config(cfg: pl.PipelineConfig, the_plan: pl.Plan | None = None) -> 
     if cfg.output.metrics:
         outs.append(f"metrics {', '.join(cfg.output.metrics)}")
     if cfg.output.summary:
-        outs.append(pl.SUMMARY_NAME)
+        outs.append(SUMMARY_NAME)
     lines.append(f"  outputs: {cfg.output.dir}: {', '.join(outs)}")
     run = cfg.run
-    workers = run.workers or pl._cpu_count()
+    from mcdf.pipeline.executors import cpu_count
+
+    workers = run.workers or cpu_count()
     how = {"process": f"process pool, {workers} workers", "inprocess": "in-process",
            "dask": f"dask at {run.address or 'a local cluster'}"}[run.executor]
     lines.append(f"  run:     {how}")
     return "\n".join(lines)
-
-
-@click.group(name="plugins", context_settings=CONTEXT)
-def plugins_group():
-    """The installed plugins and the stages they register."""
-
-
-@plugins_group.command(name="list", context_settings=CONTEXT)
-@click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table.")
-def list_command(as_json):
-    """List every registered stage: kind, name, plugin, distribution, version, description.
-
-    \b
-    Examples:
-      mcdf plugins list
-      mcdf plugins list --json | jq '.[] | select(.kind == "flatten")'
-    """
-    from mcdf.pluginmanager import build_registry, make_plugin_manager
-
-    try:
-        pm = make_plugin_manager()
-        registry = build_registry(pm)
-    except McdfError as exc:
-        raise ConfigUsageError(str(exc)) from None
-    rows = []
-    for stage in registry.all():
-        info = pm.mcdf_plugin_info.get(stage.plugin)
-        rows.append({"kind": stage.kind, "name": stage.name, "plugin": stage.plugin,
-                     "distribution": info.distribution if info else None,
-                     "version": info.version if info else None, "description": stage.description})
-    if as_json:
-        click.echo(json.dumps(rows, indent=2))
-        return
-    header = ("KIND", "NAME", "PLUGIN", "DISTRIBUTION", "VERSION", "DESCRIPTION")
-    table = [header] + [(r["kind"], r["name"], r["plugin"], r["distribution"] or "-", r["version"] or "-",
-                         r["description"]) for r in rows]
-    widths = [max(len(row[i]) for row in table) for i in range(len(header) - 1)]
-    for row in table:
-        click.echo("  ".join(cell.ljust(w) for cell, w in zip(row, widths)) + "  " + row[-1])

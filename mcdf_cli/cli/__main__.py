@@ -1,0 +1,5 @@
+"""``python -m mcdf.cli``: the same as the ``mcdf`` command."""
+
+from mcdf.cli import main
+
+main()

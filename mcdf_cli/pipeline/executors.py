@@ -1,0 +1,135 @@
+"""Where items run: in this process, on a local process pool, or on a Dask cluster."""
+
+from __future__ import annotations
+
+import os
+from contextlib import contextmanager
+
+from mcdf.pipeline.item import process_item
+from mcdf.pipeline.plan import WorkItem
+from mcdf.pipeline.schema import ConfigError, PipelineConfig
+
+
+def _worker_init(parent_pid: int | None = None) -> None:
+    """Pool and cluster workers: one OpenCV thread each, so N workers use N cores, not N squared.
+
+    Not in the parent process itself (a Dask cluster of threads runs there). Pool workers
+    (``parent_pid`` None) also exit when the process that started them dies, killed say,
+    instead of waiting for work as orphans for ever.
+    """
+    import cv2
+
+    if os.getpid() != parent_pid:
+        cv2.setNumThreads(1)
+    if parent_pid is None:
+        _exit_with_parent()
+
+
+def _exit_with_parent() -> None:
+    import multiprocessing
+    import multiprocessing.connection
+    import threading
+
+    parent = multiprocessing.parent_process()
+    if parent is None:  # not a multiprocessing child
+        return
+
+    def watch():
+        multiprocessing.connection.wait([parent.sentinel])
+        os._exit(1)  # nobody is left to take this worker's results; a re-run redoes its item
+
+    threading.Thread(target=watch, name="mcdf-exit-with-parent", daemon=True).start()
+
+
+def cpu_count() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+#: One thread per worker for the numeric libraries too (OpenBLAS threads spin while idle), unless set.
+_WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+@contextmanager
+def _worker_environment():
+    """Set :data:`_WORKER_ENV` (where unset) while worker processes are spawned; they inherit it."""
+    added = {k: v for k, v in _WORKER_ENV.items() if k not in os.environ}
+    os.environ.update(added)
+    try:
+        yield
+    finally:
+        for key in added:
+            os.environ.pop(key, None)
+
+
+def run_pool(todo: list[WorkItem], config: PipelineConfig, workers: int, finished) -> int:
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures.process import BrokenProcessPool
+
+    n = min(workers or cpu_count(), len(todo))
+    # spawn: workers start clean (no inherited threads or locks) and behave the same on every OS.
+    pool = ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_worker_init)
+    try:
+        with _worker_environment():  # workers are spawned as the first items are submitted
+            futures = {pool.submit(process_item, item, config): item for item in todo}
+        for future in as_completed(futures):
+            item = futures[future]
+            try:
+                result = future.result()
+            except BrokenProcessPool as exc:
+                result = lost_item(item, f"worker process died ({exc or 'BrokenProcessPool'})")
+            except Exception as exc:  # e.g. the result could not be pickled
+                result = lost_item(item, f"{type(exc).__name__}: {exc}")
+            finished(item, result)
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
+    return n
+
+
+def run_dask(todo: list[WorkItem], config: PipelineConfig, address: str | None, workers: int, finished) -> dict:
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise ConfigError("the dask executor needs the 'distributed' package (pip install 'mcdf[dask]')",
+                          key="run.executor", source=config.source) from None
+    cluster = None
+    if address:
+        client = Client(address, set_as_default=False)
+    else:
+        cluster = LocalCluster(n_workers=workers or cpu_count(), threads_per_worker=1, processes=True,
+                               dashboard_address=None, env={**_WORKER_ENV, **{k: os.environ[k] for k in
+                                                                             _WORKER_ENV if k in os.environ}})
+        client = Client(cluster, set_as_default=False)
+    futures = {}
+    try:
+        client.run(_worker_init, os.getpid())
+        for item in todo:
+            future = client.submit(process_item, item, config, key=f"mcdf-{item.name}-{item.stamp_key[:16]}",
+                                   pure=False)
+            futures[future] = item
+        for future in as_completed(list(futures), loop=client.loop):
+            item = futures[future]
+            try:
+                result = future.result()
+            except Exception as exc:  # e.g. KilledWorker
+                result = lost_item(item, f"{type(exc).__name__}: {exc}")
+            finished(item, result)
+        return {"address": client.scheduler.address, "workers": len(client.nthreads())}
+    except BaseException:
+        client.cancel(list(futures))
+        raise
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def lost_item(item: WorkItem, message: str) -> dict:
+    return {"input": item.source, "name": item.name, "status": "failed", "outputs": [], "timings_s": {},
+            "warnings": [], "metrics": {}, "step": "executor", "error": f"{item.source}: {message}"}

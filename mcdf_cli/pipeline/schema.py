@@ -1,0 +1,210 @@
+"""The validated form of a pipeline config: one frozen dataclass per TOML table."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from mcdf.errors import McdfError
+from mcdf.limits import MAX_INPUT_PIXELS
+from mcdf.stages import StageRegistry
+
+#: Executors ``[run] executor`` may name.
+EXECUTORS = ("process", "inprocess", "dask")
+#: Folder (inside the output folder) holding one stamp per item.
+STAMP_DIR = ".mcdf-stamps"
+SUMMARY_NAME = "summary.json"
+#: The pipeline steps timed per item, in order.
+STEPS = ("load", "encode", "write", "render", "export", "metrics")
+
+
+class ConfigError(McdfError, ValueError):
+    """A pipeline config is invalid. ``str()`` is one line: ``FILE:LINE: KEY: problem``."""
+
+    def __init__(self, message: str, *, source: Path | str | None = None, key: str | None = None,
+                 line: int | None = None):
+        self.message, self.source, self.key, self.line = message, source, key, line
+        where = str(source) if source is not None else "config"
+        if line is not None:
+            where += f":{line}"
+        super().__init__(f"{where}: {key}: {message}" if key else f"{where}: {message}")
+
+
+# --------------------------------------------------------------------------- config dataclasses
+
+
+@dataclass(frozen=True)
+class StageConfig:
+    """One stage choice: the registered ``name`` of a ``kind`` and the parameters passed to it."""
+
+    kind: str
+    name: str
+    params: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class InputConfig:
+    """``[input]``: what to encode.
+
+    ``paths`` as written (files, globs, folders); ``files`` the resolved, absolute input files.
+    """
+
+    paths: tuple[str, ...]
+    files: tuple[Path, ...] = ()
+    recursive: bool = False
+    svg_size: int | None = None  # None: twice encode.size
+    max_pixels: int = MAX_INPUT_PIXELS
+
+
+@dataclass(frozen=True)
+class EncodeConfig:
+    """``[encode]``: the parameters of :func:`mcdf.encode` that belong to no single stage."""
+
+    size: int = 256
+    spread: float = 4.0
+    reach: float = 2.0
+    cutoff: float | None = None  # None: calibrated per image
+    bits: int = 8
+    min_region_area: int = 4
+
+
+@dataclass(frozen=True)
+class StagesConfig:
+    """``[stages.KIND]``: which stage of each kind runs, and its parameters."""
+
+    flatten: StageConfig = StageConfig("flatten", "default")
+    outline: StageConfig = StageConfig("outline", "dark")
+    field_metric: StageConfig = StageConfig("field_metric", "relsdf", {"base": 2.0, "rate": 10.0})
+    colouring: StageConfig = StageConfig("colouring", "graph")
+    regions: StageConfig = StageConfig("regions", "regsdf")
+    renderer: StageConfig = StageConfig("renderer", "cpu")
+
+    def all(self) -> list[StageConfig]:
+        return [getattr(self, f.name) for f in dataclasses.fields(self)]
+
+
+@dataclass(frozen=True)
+class RenderConfig:
+    """One ``[[output.render]]``: a PNG per item, at ``scale`` or ``width``/``height``."""
+
+    scale: float | None = None
+    width: int | None = None
+    height: int | None = None
+    cutoff: float | None = None
+    background: tuple[int, int, int, int] | None = None  # None: transparent
+    suffix: str = ""
+    dir: str = "."
+
+    def filename(self, name: str) -> str:
+        """Path of this render of item ``name``, relative to the output folder."""
+        return (Path(self.dir) / f"{name}{self.suffix}.png").as_posix()
+
+
+@dataclass(frozen=True)
+class ExportConfig:
+    """One ``[[output.export]]``: an item's textures in the format of a registered ``exporter`` stage.
+
+    ``layout`` is the one written: the config's, else the exporter's ``default_layout`` (None
+    for a format without layouts, such as ``exr``). ``extension`` is the exporter's own
+    ``suffix`` attribute: "" for a folder format (``png-set``, ``ktx2``), ``.exr`` for ``exr``.
+    """
+
+    format: str
+    layout: str | None = None
+    suffix: str = ""
+    dir: str = "."
+    extension: str = ""
+
+    def filename(self, name: str) -> str:
+        """Path of this export of item ``name`` (a folder or a file), relative to the output folder."""
+        return (Path(self.dir) / f"{name}{self.suffix}{self.extension}").as_posix()
+
+    @property
+    def is_folder(self) -> bool:
+        return not self.extension
+
+
+@dataclass(frozen=True)
+class OutputConfig:
+    """``[output]``: where results go and which ones."""
+
+    dir: Path
+    mcdf: bool = True
+    summary: bool = True
+    renders: tuple[RenderConfig, ...] = ()
+    exports: tuple[ExportConfig, ...] = ()
+    metrics: tuple[str, ...] = ()
+    metrics_background: tuple[int, int, int, int] = (255, 255, 255, 255)
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """``[run]``: how to run. ``workers`` 0 means one per core; ``progress`` None means 'on a TTY'."""
+
+    executor: str = "process"
+    workers: int = 0
+    address: str | None = None
+    progress: bool | None = None
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    """A validated pipeline config (from :func:`load_config` or :func:`parse_config`)."""
+
+    input: InputConfig
+    output: OutputConfig
+    encode: EncodeConfig = EncodeConfig()
+    stages: StagesConfig = StagesConfig()
+    run: RunConfig = RunConfig()
+    source: Path | None = None
+    base_dir: Path = Path(".")
+
+    @property
+    def svg_size(self) -> int:
+        return self.input.svg_size or 2 * self.encode.size
+
+    def outputs(self, name: str) -> list[str]:
+        """Files (and export folders) one item writes, relative to the output folder (the stamp aside)."""
+        files = [f"{name}.mcdf"] if self.output.mcdf else []
+        return (files + [r.filename(name) for r in self.output.renders]
+                + [e.filename(name) for e in self.output.exports])
+
+    def folder_outputs(self, name: str) -> set[str]:
+        """The entries of :meth:`outputs` that are folders (exports of folder formats)."""
+        return {e.filename(name) for e in self.output.exports if e.is_folder}
+
+    def item_settings(self, registry: StageRegistry | None = None) -> dict:
+        """Everything that shapes an item's outputs, as plain JSON data (hashed into each stamp)."""
+        from mcdf.pluginmanager import plugin_infos
+
+        infos = plugin_infos()
+
+        def provenance(kind: str, name: str) -> dict:
+            if registry is None:
+                return {}
+            plugin = registry.get(kind, name).plugin
+            info = infos.get(plugin)
+            return {"plugin": plugin, "distribution": info and info.distribution, "version": info and info.version}
+
+        stages = {}
+        for stage in self.stages.all():
+            entry = {"name": stage.name, "params": stage.params}
+            if not (stage.kind == "field_metric" and stage.name == "none"):
+                entry.update(provenance(stage.kind, stage.name))
+            stages[stage.kind] = entry
+        output = {
+            "mcdf": self.output.mcdf,
+            "renders": [dataclasses.asdict(r) for r in self.output.renders],
+            "metrics": list(self.output.metrics),
+            "metrics_background": list(self.output.metrics_background),
+        }
+        if self.output.exports:  # absent without exports: stamps written before exports existed stay valid
+            output["exports"] = [{**dataclasses.asdict(e), **provenance("exporter", e.format)}
+                                 for e in self.output.exports]
+        return {
+            "input": {"svg_size": self.svg_size, "max_pixels": self.input.max_pixels},
+            "encode": dataclasses.asdict(self.encode),
+            "stages": stages,
+            "output": output,
+        }
