@@ -25,6 +25,7 @@ _EXPORTS = {
     "encode_file": "mcdf.api",
     "load_image": "mcdf.api",
     "render": "mcdf.api",
+    "stage": "mcdf.api",
     "read_mcdf": "mcdf.formats.mcdf_container",
     "write_mcdf": "mcdf.formats.mcdf_container",
     "export_image": "mcdf.export",

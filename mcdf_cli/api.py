@@ -23,6 +23,20 @@ from mcdf.stages import Colouring, FlatImage, Outline, StageRegistry
 
 
 
+def stage(kind: str, name: str, *, registry: StageRegistry | None = None):
+    """The registered stage ``name`` of ``kind`` (a callable :class:`mcdf.stages.Stage`).
+
+    The way for a plugin to build on another stage, a built-in one included, without
+    importing its module: ``mcdf.stage("flatten", "default")(rgba, merge_threshold=8.0)``.
+
+    Raises
+    ------
+    StageError
+        No such stage; the message lists the names of that kind.
+    """
+    return (registry or default_registry()).get(kind, name)
+
+
 def load_image(path: str | os.PathLike, *, input_size: int | None = 512, registry: StageRegistry | None = None,
                max_pixels: int | None = None, **deprecated) -> np.ndarray:
     """Read an input image as (H, W, 4) uint8 RGBA with the source stage for its suffix.

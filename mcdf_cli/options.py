@@ -112,10 +112,13 @@ class Setting:
         return str
 
     def click_option(self, **overrides):
-        """A ``click.option`` decorator for this setting (its aliases as hidden extra flags)."""
+        """A ``click.option`` decorator for this setting.
+
+        The deprecated ``aliases`` are API and TOML names only: none of them was ever a flag.
+        """
         import click
 
-        flags = [*self.flags, self.flag, *("--" + a.replace("_", "-") for a in self.aliases)]
+        flags = [*self.flags, self.flag]
         show = self.default_help is None and self.default is not None
         text = self.help + (f" [default: {self.default_help}]" if self.default_help else "")
         kwargs = dict(type=self.click_type(), default=self.default, show_default=show, help=text)

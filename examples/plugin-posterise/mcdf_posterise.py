@@ -1,7 +1,7 @@
 """An example third-party mcdf plugin: posterise, then flatten.
 
 Quantises each colour channel to ``levels`` evenly spaced values (0 and 255 included),
-then hands the image to mcdf's own flattening (:func:`mcdf.plugins.flatten.flatten_colours`),
+then hands the image to mcdf's own flattening (the registered ``flatten`` stage ``default``, looked up with :func:`mcdf.stage`),
 so the palette holds only posterised colours.
 """
 
@@ -10,7 +10,6 @@ from __future__ import annotations
 import numpy as np
 
 import mcdf
-from mcdf.plugins.flatten import flatten_colours
 from mcdf.stages import FlatImage
 
 
@@ -24,13 +23,13 @@ def posterise(rgba: np.ndarray, *, levels: int = 4, merge_threshold: float = 8.0
     levels : int
         Values per channel, 2..256.
     merge_threshold : float
-        Passed to ``flatten_colours``; as in mcdf's own flatten stage.
+        Passed to mcdf's own flatten stage.
     """
     check_params(levels=levels, merge_threshold=merge_threshold)
     step = 255.0 / (levels - 1)
     out = rgba.copy()
     out[..., :3] = np.clip(np.rint(np.rint(rgba[..., :3] / step) * step), 0, 255).astype(np.uint8)
-    return flatten_colours(out, merge_threshold=merge_threshold)
+    return mcdf.stage("flatten", "default")(out, merge_threshold=merge_threshold)
 
 
 def check_params(*, levels: int = 4, merge_threshold: float = 8.0) -> None:
