@@ -26,8 +26,8 @@ def luminance(rgb: np.ndarray) -> np.ndarray:
     return linear @ np.array([0.2126, 0.7152, 0.0722])
 
 
-def zhang_suen_skeleton(mask: np.ndarray) -> np.ndarray:
-    """Zhang-Suen skeleton (OpenCV contrib), completed with the medial axis where thinning loses lines.
+def zhang_suen_skeleton(mask: np.ndarray, *, nearest_outside: np.ndarray | None = None) -> np.ndarray:
+    """Zhang-Suen skeleton (:func:`zhang_suen_thinning`), completed with the medial axis where thinning loses lines.
 
     Zhang-Suen thinning erases some shapes entirely (short or two-pixel-thick diagonal
     strokes) and prunes short branches (a stroke end poking out past another line), so
@@ -40,6 +40,8 @@ def zhang_suen_skeleton(mask: np.ndarray) -> np.ndarray:
     Parameters
     ----------
     mask : (H, W) ndarray of bool
+    nearest_outside : (H, W) ndarray of int, optional
+        ``nearest_source(~mask)`` when the caller has it already (it is computed otherwise).
 
     Returns
     -------
@@ -47,11 +49,13 @@ def zhang_suen_skeleton(mask: np.ndarray) -> np.ndarray:
     """
     if not mask.any():
         return np.zeros_like(mask)
-    thin = cv2.ximgproc.thinning(mask.view(np.uint8) * 255, thinningType=cv2.ximgproc.THINNING_ZHANGSUEN) > 0
+    thin = zhang_suen_thinning(mask)
     if mask.all():
         return thin
     h, w = mask.shape
-    fy, fx = np.divmod(nearest_source(~mask), w)  # nearest non-outline pixel
+    if nearest_outside is None:
+        nearest_outside = nearest_source(~mask)
+    fy, fx = np.divmod(nearest_outside, w)  # nearest non-outline pixel
     yy, xx = np.mgrid[0:h, 0:w]
     vy, vx = (fy - yy).astype(np.float32), (fx - xx).astype(np.float32)
     medial = np.zeros_like(mask)
@@ -66,6 +70,100 @@ def zhang_suen_skeleton(mask: np.ndarray) -> np.ndarray:
     # Only where thinning left no skeleton nearby: elsewhere its one-pixel line is kept as is.
     missing = medial & ~cv2.dilate(thin.view(np.uint8), np.ones((3, 3), np.uint8)).view(bool)
     return thin | missing
+
+
+# Zhang-Suen neighbours p2..p9 (clockwise from north) as (dy, dx); bit k of a pixel's
+# neighbourhood code is p(k + 2).
+_ZS_NEIGHBOURS = ((-1, 0), (-1, 1), (0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1))
+
+
+def _zhang_suen_tables() -> tuple[np.ndarray, np.ndarray]:
+    """Per 8-neighbourhood code, whether the first and the second sub-iteration delete the pixel."""
+    p = (np.arange(256)[:, None] >> np.arange(8)) & 1
+    count = p.sum(axis=1)  # B(p1): foreground neighbours
+    transitions = ((p == 0) & (np.roll(p, -1, axis=1) == 1)).sum(axis=1)  # A(p1): 0-1 patterns p2..p9, p2
+    p2, _, p4, _, p6, _, p8, _ = p.T
+    base = (transitions == 1) & (count >= 2) & (count <= 6)
+    first = base & (p2 * p4 * p6 == 0) & (p4 * p6 * p8 == 0)
+    second = base & (p2 * p4 * p8 == 0) & (p2 * p6 * p8 == 0)
+    return first.astype(np.uint8), second.astype(np.uint8)
+
+
+_ZS_TABLES = _zhang_suen_tables()
+_ZS_KERNEL = np.zeros((3, 3), np.float32)
+for _k, (_dy, _dx) in enumerate(_ZS_NEIGHBOURS):
+    _ZS_KERNEL[_dy + 1, _dx + 1] = 1 << _k
+
+
+def zhang_suen_thinning(mask: np.ndarray) -> np.ndarray:
+    """Zhang-Suen thinning, the same pixels as OpenCV's ``cv2.ximgproc.thinning`` (THINNING_ZHANGSUEN).
+
+    Each sub-iteration deletes, all at once, the pixels its table says are deletable
+    (Zhang and Suen 1984); pixels on the image border are never deleted, and thinning
+    stops when two sub-iterations in a row delete nothing, as OpenCV's does. Why not
+    OpenCV's: it tests every pixel of the image in every sub-iteration, a per-pixel loop
+    taking up to ten exact EDTs of time on a 512x512 outline. Here a sub-iteration is
+    three whole-array operations (a 3x3 filter that packs the 8 neighbours into a code,
+    a table lookup, a mask), run only on the bounding box of the pixels deleted in the
+    last two sub-iterations: a pixel whose neighbourhood did not change since the last
+    sub-iteration of the same kind gets the same answer, so the long tails of thinning
+    (a few pixels left to peel off a thick blob) cost almost nothing.
+
+    Parameters
+    ----------
+    mask : (H, W) ndarray of bool
+
+    Returns
+    -------
+    (H, W) ndarray of bool
+
+    Examples
+    --------
+    A bar three pixels thick thins to a line along its middle row:
+
+    >>> m = np.zeros((7, 9), bool); m[2:5, 1:8] = True
+    >>> zhang_suen_thinning(m).astype(int)[2:5].tolist()
+    [[0, 0, 0, 0, 0, 0, 0, 0, 0], [0, 0, 1, 1, 1, 1, 0, 0, 0], [0, 0, 0, 0, 0, 0, 0, 0, 0]]
+    """
+    h, w = mask.shape
+    out = mask.copy()
+    if h < 3 or w < 3 or not mask.any():
+        return out
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    # Work on the mask's bounding box plus one background pixel (or the image border) around it.
+    y0, y1 = max(rows[0] - 1, 0), min(rows[-1] + 2, h)
+    x0, x1 = max(cols[0] - 1, 0), min(cols[-1] + 2, w)
+    img = mask[y0:y1, x0:x1].astype(np.uint8)
+    hc, wc = img.shape
+    deletable = np.zeros_like(img)  # 0 on the image border
+    deletable[int(y0 == 0) : hc - int(y1 == h), int(x0 == 0) : wc - int(x1 == w)] = 1
+    everywhere = (0, hc, 0, wc)
+    boxes = [everywhere, everywhere]  # bounding boxes (y0, y1, x0, x1) of the last two sub-iterations' deletions
+    step = 0
+    while True:
+        by0, by1 = min(boxes[0][0], boxes[1][0]), max(boxes[0][1], boxes[1][1])
+        bx0, bx1 = min(boxes[0][2], boxes[1][2]), max(boxes[0][3], boxes[1][3])
+        if by0 >= by1:
+            break  # nothing deleted in two sub-iterations: done
+        # Candidates lie within one pixel of a recent deletion, and their codes read one more ring.
+        a0, a1, b0, b1 = max(by0 - 2, 0), min(by1 + 2, hc), max(bx0 - 2, 0), min(bx1 + 2, wc)
+        window = img[a0:a1, b0:b1]
+        code = cv2.filter2D(window, cv2.CV_8U, _ZS_KERNEL, borderType=cv2.BORDER_CONSTANT)
+        delete = cv2.LUT(code, _ZS_TABLES[step % 2])
+        delete &= window
+        delete &= deletable[a0:a1, b0:b1]
+        delete[0] = delete[-1] = 0  # the outer ring's codes saw the window's border, not the image
+        delete[:, 0] = delete[:, -1] = 0
+        hit_rows = np.flatnonzero(delete.any(axis=1))
+        if len(hit_rows):
+            hit_cols = np.flatnonzero(delete.any(axis=0))
+            window ^= delete
+            boxes = [boxes[1], (a0 + hit_rows[0], a0 + hit_rows[-1] + 1, b0 + hit_cols[0], b0 + hit_cols[-1] + 1)]
+        else:
+            boxes = [boxes[1], (hc, 0, wc, 0)]
+        step += 1
+    out[y0:y1, x0:x1] = img.view(bool)
+    return out
 
 
 #: What ``extract_outline(line_colours=...)`` takes as outline strokes.
@@ -231,7 +329,9 @@ def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02, line_colour
         others = np.flatnonzero(opaque & ~is_outline_colour)
         mask |= thin_strokes(flat, others, max_half_width=limit, min_elongation=min_line_elongation, outline=mask,
                              max_contact=max_line_contact)
-    skeleton = zhang_suen_skeleton(mask)
+    # The nearest non-outline pixel serves the skeleton's medial-axis test and the colour layer.
+    nearest_outside = nearest_source(~mask) if mask.any() and not mask.all() else None
+    skeleton = zhang_suen_skeleton(mask, nearest_outside=nearest_outside)
     sd = flat.signed_distance(mask)
     half_width = np.full(mask.shape, 0.5, np.float32)
     if skeleton.any():
@@ -246,7 +346,7 @@ def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02, line_colour
         colour = tuple(int(c) for c in palette[int(np.argmax(counts))])
         rest = ~mask
         if rest.any():
-            labels = flat.labels.ravel()[nearest_source(rest)].reshape(flat.labels.shape)
+            labels = flat.labels.ravel()[nearest_outside].reshape(flat.labels.shape)
             regions = FlatImage(labels=labels, palette=palette, source=flat.source, observed=flat.observed)
         else:  # outline only: the colour layer is transparent background (entry 0), then the outline colours
             regions = FlatImage(labels=np.zeros_like(flat.labels),
