@@ -59,8 +59,8 @@ def prepare(data: Path, folder: Path, count: int, input_size: int) -> list[Path]
 
 def batch(paths: list[Path], out: Path, executor: str, workers: int, size: int, input_size: int) -> dict:
     config = pipeline.parse_config({
-        "input": {"paths": [str(p) for p in paths], "svg_size": input_size},
-        "encode": {"size": size},
+        "input": {"paths": [str(p) for p in paths]},
+        "encode": {"size": size, "input_size": input_size},
         "output": {"dir": str(out)},
         "run": {"executor": executor, "workers": workers},
     })

@@ -20,9 +20,12 @@ def _load(path: Path):
     from mcdf import pipeline as pl
 
     try:
-        return pl.load_config(path)
+        config = pl.load_config(path)
     except McdfError as exc:
         raise UserError(str(exc)) from None
+    for line in config.warnings:  # deprecated keys: one line each, the run goes on
+        click.echo(f"mcdf: warning: {line}", err=True)
+    return config
 
 
 @click.group(name="pipeline", context_settings=CONTEXT)
@@ -110,12 +113,13 @@ def describe_config(cfg, the_plan=None) -> str:
     n = len(cfg.input.files)
     todo = f" ({len(the_plan.todo)} to run, {len(the_plan.skipped)} up to date)" if the_plan else ""
     lines.append(f"  inputs:  {n} file{'s' * (n != 1)}{todo}")
-    stages = [f"{s.kind}={s.name}" + (f"{s.params}" if s.params and s.kind != "field_metric" else "")
-              for s in st.all()]
+    stages = [f"{s.kind}={s.name}" + (f"{s.params}" if s.params else "") for s in st.all()]
     lines.append(f"  stages:  {' '.join(stages)}")
     cutoff = "calibrated" if enc.cutoff is None else f"{enc.cutoff:g}"
-    lines.append(f"  encode:  size {enc.size}, spread {enc.spread:g}, reach {enc.reach:g}, cutoff {cutoff}, "
-                 f"{enc.bits}-bit, SVG at {cfg.svg_size}")
+    metric = enc.outline_metric + (f" (b {enc.relsdf_base:g}, r {enc.relsdf_rate:g})"
+                                   if enc.outline_metric == "relsdf" else "")
+    lines.append(f"  encode:  size {enc.size}, outline {metric}, spread {enc.spread:g}, reach {enc.reach:g}, "
+                 f"cutoff {cutoff}, {enc.bits}-bit, inputs at {cfg.input_size}")
     outs = ["NAME.mcdf"] if cfg.output.mcdf else []
     for r in cfg.output.renders:
         bg = "transparent" if r.background is None else "#" + "".join(f"{v:02x}" for v in r.background[: 3 + (r.background[3] < 255)])

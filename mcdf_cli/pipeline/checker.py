@@ -21,6 +21,16 @@ class Checker:
 
     def __init__(self, source: Path | None, text: str | None):
         self.source, self.text = source, text
+        self._warnings: list[ConfigError] = []
+
+    def warn(self, key: tuple, message: str) -> None:
+        """Record a one-line warning ``FILE:LINE: KEY: message`` (a deprecated key, say)."""
+        self._warnings.append(self.error(key, message))
+
+    @property
+    def warnings(self) -> list[str]:
+        """The warnings recorded, in the order of their lines."""
+        return [str(w) for w in sorted(self._warnings, key=lambda w: w.line or 0)]
 
     def error(self, key: tuple, message: str, *, needle: str | None = None) -> ConfigError:
         name = dotted(key)
@@ -41,9 +51,10 @@ class Checker:
             raise self.error(key, f"must be a table ([{dotted(key)}]), got {type(value).__name__}")
         return value
 
-    def keys(self, table: Mapping, key: tuple, allowed, *, hint: str = "") -> None:
+    def keys(self, table: Mapping, key: tuple, allowed, *, hint: str = "", hidden=()) -> None:
+        """Every key of ``table`` is in ``allowed`` or ``hidden`` (accepted, not listed: deprecated names)."""
         for name in table:
-            if name not in allowed:
+            if name not in allowed and name not in hidden:
                 import difflib
 
                 close = difflib.get_close_matches(name, list(allowed), n=1)
@@ -75,6 +86,32 @@ class Checker:
             high = "" if hi is None else f"<= {hi:g}"
             raise self.error(key, f"must be {' and '.join(p for p in (low, high) if p)}, got {value:g}")
         return value
+
+    def setting(self, table, key, setting, default=None):
+        """The value at ``key`` checked with :meth:`mcdf.options.Setting.check`; ``default`` if absent."""
+        if key[-1] not in table:
+            return default
+        value = table[key[-1]]
+        try:
+            return setting.check(value)
+        except ValueError as exc:
+            if setting.type is float:
+                ok_type = isinstance(value, (int, float)) and not isinstance(value, bool)
+            else:
+                ok_type = isinstance(value, setting.type) and not isinstance(value, bool)
+            if not ok_type:
+                kind = {int: "an integer", float: "a number", str: "a string"}[setting.type]
+                message = f"must be {kind}, got {toml_repr(value)}"
+                if setting.choices:
+                    message = f"must be {setting.describe_range()}, got {toml_repr(value)}"
+            elif setting.choices:
+                message = f"must be {setting.describe_range()}, got {toml_repr(value)}"
+            elif setting.type is float and not math.isfinite(value):
+                message = str(exc)
+            else:
+                kind_less = setting.describe_range().split(" ", 2)[2:]  # "an integer >= 1 ..." -> ">= 1 ..."
+                message = f"must be {kind_less[0] if kind_less else setting.describe_range()}, got {value:g}"
+            raise self.error(key, message) from None
 
     def boolean(self, table, key, default: bool) -> bool:
         value = self.get(table, key, default)

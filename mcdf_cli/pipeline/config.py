@@ -11,11 +11,11 @@ from pathlib import Path
 from typing import Callable, Mapping
 
 from mcdf.errors import McdfError
-from mcdf.limits import MAX_FIELD_SIZE, MAX_INPUT_PIXELS
-from mcdf.model import OUTLINE_METRICS
+from mcdf.options import ENCODE
 from mcdf.fileio import NotRegularFile, read_regular
-from mcdf.pipeline.checker import Checker, toml_repr
-from mcdf.pipeline.schema import (EXECUTORS, STAMP_DIR, SUMMARY_NAME, ConfigError, EncodeConfig, ExportConfig,
+from mcdf.pipeline.checker import Checker, dotted, toml_repr
+from mcdf.pipeline.schema import (ENCODE_KEYS, EXECUTORS, STAMP_DIR, SUMMARY_NAME, ConfigError, EncodeConfig,
+                                  ExportConfig,
                                   InputConfig, OutputConfig, PipelineConfig, RenderConfig, RunConfig, StageConfig,
                                   StagesConfig)
 from mcdf.stages import StageRegistry
@@ -75,12 +75,13 @@ def parse_config(data: Mapping, *, base_dir: str | os.PathLike = ".", source: st
 
     Tables and keys (all optional but ``input.paths`` and ``output.dir``)::
 
-        [input]   paths, recursive = false, svg_size = 2 * encode.size, max_pixels
-        [encode]  size = 256, spread = 4.0, reach = 2.0, cutoff = calibrated, bits = 8,
-                  min_region_area = 4
-        [stages.flatten]      name = "default", and the stage's own parameters
-        [stages.outline]      name = "dark", and the stage's own parameters
-        [stages.field_metric] name = "relsdf" (or sdf, df, none), base = 2.0, rate = 10.0
+        [input]   paths, recursive = false
+        [encode]  size = 256, input_size = 2 * size, outline_metric = "relsdf" (or sdf, df, none),
+                  cutoff = calibrated, spread = 4.0, reach = 2.0, relsdf_base = 2.0,
+                  relsdf_rate = 10.0, bits = 8, min_region_area = 4, max_pixels = 64 Mi
+                  (the settings of mcdf.options.ENCODE, by the names the API and the CLI use)
+        [stages.flatten]      name = "default", and the stage's own parameters (merge_threshold)
+        [stages.outline]      name = "dark", and the stage's own parameters (line_colours)
         [stages.colouring]    name = "graph"
         [stages.regions]      name = "regsdf"
         [stages.renderer]     name = "cpu"
@@ -92,6 +93,11 @@ def parse_config(data: Mapping, *, base_dir: str | os.PathLike = ".", source: st
                               layout = the format's default, suffix = "", dir = "."
         [run]     executor = "process" | "inprocess" | "dask", workers = 0 (all cores),
                   address = "tcp://host:8786" (dask), progress = "auto" | true | false
+
+    Deprecated for one release, each with a warning in :attr:`PipelineConfig.warnings`:
+    ``[input] svg_size`` and ``max_pixels`` (now ``encode.input_size``, ``encode.max_pixels``),
+    ``[stages.field_metric] name``, ``base``, ``rate`` (now ``encode.outline_metric``,
+    ``relsdf_base``, ``relsdf_rate``).
     """
     if registry is None:
         from mcdf.pluginmanager import default_registry
@@ -103,27 +109,16 @@ def parse_config(data: Mapping, *, base_dir: str | os.PathLike = ".", source: st
         raise ck.error((), "the config must be a table")
     ck.keys(data, (), ("input", "encode", "stages", "output", "run"))
 
-    table = ck.table(data, ("encode",))
-    ck.keys(table, ("encode",), [f.name for f in dataclasses.fields(EncodeConfig)])
-    encode = EncodeConfig(
-        size=ck.number(table, ("encode", "size"), 256, integer=True, lo=1, hi=MAX_FIELD_SIZE),
-        spread=ck.number(table, ("encode", "spread"), 4.0, lo=0.5, hi=64),
-        reach=ck.number(table, ("encode", "reach"), 2.0, lo=0.5, hi=64),
-        cutoff=ck.number(table, ("encode", "cutoff"), None, lo=0, hi=1),
-        bits=ck.choice(table, ("encode", "bits"), 8, (8, 16)),
-        min_region_area=ck.number(table, ("encode", "min_region_area"), 4, integer=True, lo=1, hi=1 << 24),
-    )
+    encode = _parse_encode(ck, data, registry)
 
     table = ck.table(data, ("input",), required=True)
-    ck.keys(table, ("input",), ("paths", "recursive", "svg_size", "max_pixels"))
+    ck.keys(table, ("input",), ("paths", "recursive"), hidden=[old[1] for old in DEPRECATED if old[0] == "input"])
     paths = ck.get(table, ("input", "paths"), required=True)
     if isinstance(paths, str):
         paths = [paths]
     if not isinstance(paths, list) or not paths or not all(isinstance(p, str) and p for p in paths):
         raise ck.error(("input", "paths"), "must be a non-empty list of paths, globs or folders (strings)")
     recursive = ck.boolean(table, ("input", "recursive"), False)
-    svg_size = ck.number(table, ("input", "svg_size"), None, integer=True, lo=1, hi=16384)
-    max_pixels = ck.number(table, ("input", "max_pixels"), MAX_INPUT_PIXELS, integer=True, lo=1)
     files = _resolve_inputs(ck, paths, base, recursive, registry)
 
     stages = _parse_stages(ck, ck.table(data, ("stages",)), registry)
@@ -141,7 +136,7 @@ def parse_config(data: Mapping, *, base_dir: str | os.PathLike = ".", source: st
     kept = tuple(f for f in files if not f.is_relative_to(out_dir))
     if not kept:
         raise ck.error(("input", "paths"), f"every input lies inside the output folder {out_dir}")
-    inputs = InputConfig(tuple(paths), kept, recursive, svg_size, max_pixels)
+    inputs = InputConfig(tuple(paths), kept, recursive)
     allow_outside = ck.boolean(table, ("output", "allow_outside"), False)
     renders = _parse_renders(ck, table, out_dir, allow_outside)
     exports = _parse_exports(ck, table, out_dir, allow_outside, registry)
@@ -185,14 +180,71 @@ def parse_config(data: Mapping, *, base_dir: str | os.PathLike = ".", source: st
         progress=None if progress == "auto" else progress,
     )
 
-    config = PipelineConfig(inputs, output, encode, stages, run_config, Path(source) if source else None, base)
+    config = PipelineConfig(inputs, output, encode, stages, run_config, Path(source) if source else None, base,
+                            tuple(ck.warnings))
     _check_output_names(ck, config)
     return config
 
 
+#: Deprecated keys (for one release) and the ``[encode]`` setting each is the old name of.
+DEPRECATED = {
+    ("input", "svg_size"): "input_size",
+    ("input", "max_pixels"): "max_pixels",
+    ("stages", "field_metric", "name"): "outline_metric",
+    ("stages", "field_metric", "base"): "relsdf_base",
+    ("stages", "field_metric", "rate"): "relsdf_rate",
+}
+
+
+def _parse_encode(ck: Checker, data: Mapping, registry: StageRegistry) -> EncodeConfig:
+    """``[encode]``: every :data:`~mcdf.options.ENCODE` setting that is no stage's parameter, by its name.
+
+    The deprecated spellings (:data:`DEPRECATED`, and a setting's own ``aliases`` in
+    ``[encode]``) still work, each with a warning; giving one and the current name is an error.
+    """
+    table = ck.table(data, ("encode",))
+    aliases = {alias: name for name in ENCODE_KEYS for alias in ENCODE[name].aliases}
+    staged = [s for s in ENCODE if s.stage]
+    ck.keys(table, ("encode",), ENCODE_KEYS, hidden=tuple(aliases),
+            hint="".join(f"; {s.name} is a parameter of [stages.{s.stage}]" for s in staged if s.name in table))
+    old_tables = {("input",): data.get("input"), ("stages", "field_metric"): None}
+    stages = data.get("stages")
+    if isinstance(stages, Mapping):
+        section = ck.table(stages, ("stages", "field_metric"), parent=("stages",))
+        ck.keys(section, ("stages", "field_metric"), ("name", "base", "rate"))
+        old_tables[("stages", "field_metric")] = section
+    old_keys = {name: [] for name in ENCODE_KEYS}
+    for alias, name in aliases.items():
+        if alias in table:
+            old_keys[name].append((("encode", alias), table))
+    for key, name in DEPRECATED.items():
+        where = old_tables.get(key[:-1])
+        if isinstance(where, Mapping) and key[-1] in where:
+            old_keys[name].append((key, where))
+    values = {}
+    for name in ENCODE_KEYS:
+        setting, key = ENCODE[name], ("encode", name)
+        found = [(key, table)] if name in table else []
+        found += old_keys[name]
+        if len(found) > 1:
+            given = " and ".join(dotted(k) for k, _ in found)
+            raise ck.error(found[-1][0], f"{given} are the same setting; give only encode.{name} "
+                                         f"({dotted(found[-1][0])} is its deprecated name)")
+        if found and found[0][0] != key:
+            key, where = found[0]
+            ck.warn(key, f"deprecated; use encode.{name}")
+        else:
+            where = table
+        value = ck.setting(where, key, setting, EncodeConfig.__dataclass_fields__[name].default)
+        if name == "outline_metric" and value != "none":
+            ck.stage_name("field_metric", value, key, registry)
+        values[name] = value
+    return EncodeConfig(**values)
+
+
 def _parse_stages(ck: Checker, table: dict, registry: StageRegistry) -> StagesConfig:
     defaults = StagesConfig()
-    ck.keys(table, ("stages",), [f.name for f in dataclasses.fields(StagesConfig)],
+    ck.keys(table, ("stages",), [f.name for f in dataclasses.fields(StagesConfig)], hidden=("field_metric",),
             hint=" (quality metrics are output.metrics)")
     chosen = {}
     for default in defaults.all():
@@ -203,26 +255,14 @@ def _parse_stages(ck: Checker, table: dict, registry: StageRegistry) -> StagesCo
         if not isinstance(name, str) or not name:
             raise ck.error((*key, "name"), f"must be the name of a {kind} stage (a string)")
         params = {k: v for k, v in section.items() if k != "name"}
-        if kind == "field_metric":
-            ck.keys(section, key, ("name", "base", "rate"))
-            if name not in OUTLINE_METRICS:
-                raise ck.error((*key, "name"), f"must be one of {', '.join(OUTLINE_METRICS)} (the metrics .mcdf "
-                                               f"files can store), got {name!r}")
-            if name != "none":
-                ck.stage_name(kind, name, (*key, "name"), registry)
-            params = {
-                "base": ck.number(section, (*key, "base"), 2.0, lo=1, lo_open=True, hi=1e6),
-                "rate": ck.number(section, (*key, "rate"), 10.0, lo=0, lo_open=True, hi=1e6),
-            }
-        else:
-            stage = ck.stage_name(kind, name, (*key, "name"), registry)
-            if kind in ("flatten", "outline"):
-                params = ck.stage_params(stage, params, key)
-            elif params:
-                extra = next(iter(params))
-                hint = f"; did you mean encode.{extra}?" if extra in {f.name for f in dataclasses.fields(EncodeConfig)} else ""
-                raise ck.error((*key, extra), f"unknown key: {kind} stages take no parameters from the config "
-                                              f"(only name){hint}")
+        stage = ck.stage_name(kind, name, (*key, "name"), registry)
+        if kind in ("flatten", "outline"):
+            params = ck.stage_params(stage, params, key)
+        elif params:
+            extra = next(iter(params))
+            hint = f"; did you mean encode.{extra}?" if extra in ENCODE_KEYS else ""
+            raise ck.error((*key, extra), f"unknown key: {kind} stages take no parameters from the config "
+                                          f"(only name){hint}")
         chosen[kind] = StageConfig(kind, name, params)
     return StagesConfig(**chosen)
 

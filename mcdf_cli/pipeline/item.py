@@ -95,12 +95,12 @@ def load_input(item: WorkItem, config: PipelineConfig, registry) -> tuple:
         except (TypeError, ValueError):
             takes_data = False
     if takes_data:
-        rgba = stage(path, target_size=config.svg_size, max_pixels=config.input.max_pixels, data=data)
+        rgba = stage(path, target_size=config.input_size, max_pixels=config.encode.max_pixels, data=data)
         if not (isinstance(rgba, np.ndarray) and rgba.ndim == 3 and rgba.shape[2] == 4 and rgba.dtype == np.uint8):
             raise StageError(f"source stage {stage.name!r} (plugin {stage.plugin}) did not return an (H, W, 4) "
                              f"uint8 image")
         return rgba, digest
-    rgba = mcdf.load_image(path, input_size=config.svg_size, registry=registry, max_pixels=config.input.max_pixels)
+    rgba = mcdf.load_image(path, input_size=config.input_size, registry=registry, max_pixels=config.encode.max_pixels)
     try:
         after = hashlib.sha256(read_regular(path, MAX_INPUT_BYTES)).hexdigest()
     except OSError:
@@ -149,9 +149,7 @@ def process_item(item: WorkItem, config: PipelineConfig, registry: StageRegistry
         image = mcdf.encode(
             rgba, size=enc.size, spread=enc.spread, reach=enc.reach, cutoff=enc.cutoff, bits=enc.bits,
             min_region_area=enc.min_region_area,
-            outline_metric=stages.field_metric.name,
-            relsdf_base=stages.field_metric.params.get("base", 2.0),
-            relsdf_rate=stages.field_metric.params.get("rate", 10.0),
+            outline_metric=enc.outline_metric, relsdf_base=enc.relsdf_base, relsdf_rate=enc.relsdf_rate,
             flatten=stages.flatten.name, flatten_options=stages.flatten.params,
             outline=stages.outline.name, outline_options=stages.outline.params,
             colouring=stages.colouring.name, regions=stages.regions.name, registry=registry,

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from mcdf.errors import McdfError
-from mcdf.limits import MAX_INPUT_PIXELS
+from mcdf.options import ENCODE
 from mcdf.stages import StageRegistry
 
 #: Executors ``[run] executor`` may name.
@@ -53,29 +53,43 @@ class InputConfig:
     paths: tuple[str, ...]
     files: tuple[Path, ...] = ()
     recursive: bool = False
-    svg_size: int | None = None  # None: twice encode.size
-    max_pixels: int = MAX_INPUT_PIXELS
 
 
 @dataclass(frozen=True)
 class EncodeConfig:
-    """``[encode]``: the parameters of :func:`mcdf.encode` that belong to no single stage."""
+    """``[encode]``: the settings of :data:`mcdf.options.ENCODE` that belong to no single stage.
 
-    size: int = 256
-    spread: float = 4.0
-    reach: float = 2.0
+    Each field has the setting's name, default and range (``merge_threshold`` and
+    ``line_colours`` are parameters of ``[stages.flatten]`` and ``[stages.outline]``).
+    """
+
+    size: int = ENCODE.size.default
+    input_size: int | None = None  # None: twice size
+    outline_metric: str = ENCODE.outline_metric.default
     cutoff: float | None = None  # None: calibrated per image
-    bits: int = 8
-    min_region_area: int = 4
+    spread: float = ENCODE.spread.default
+    reach: float = ENCODE.reach.default
+    relsdf_base: float = ENCODE.relsdf_base.default
+    relsdf_rate: float = ENCODE.relsdf_rate.default
+    bits: int = ENCODE.bits.default
+    min_region_area: int = ENCODE.min_region_area.default
+    max_pixels: int = ENCODE.max_pixels.default
+
+
+#: The ``[encode]`` keys: every encode setting that is not a stage's parameter.
+ENCODE_KEYS = tuple(f.name for f in dataclasses.fields(EncodeConfig))
 
 
 @dataclass(frozen=True)
 class StagesConfig:
-    """``[stages.KIND]``: which stage of each kind runs, and its parameters."""
+    """``[stages.KIND]``: which stage of each kind runs, and its parameters.
+
+    The outline channel's metric is ``encode.outline_metric`` (with ``relsdf_base`` and
+    ``relsdf_rate``); ``[stages.field_metric]`` is its deprecated spelling.
+    """
 
     flatten: StageConfig = StageConfig("flatten", "default")
     outline: StageConfig = StageConfig("outline", "dark")
-    field_metric: StageConfig = StageConfig("field_metric", "relsdf", {"base": 2.0, "rate": 10.0})
     colouring: StageConfig = StageConfig("colouring", "graph")
     regions: StageConfig = StageConfig("regions", "regsdf")
     renderer: StageConfig = StageConfig("renderer", "cpu")
@@ -159,10 +173,15 @@ class PipelineConfig:
     run: RunConfig = RunConfig()
     source: Path | None = None
     base_dir: Path = Path(".")
+    #: One line per deprecated key the config used (``FILE:LINE: KEY: deprecated; ...``).
+    warnings: tuple[str, ...] = ()
 
     @property
-    def svg_size(self) -> int:
-        return self.input.svg_size or 2 * self.encode.size
+    def input_size(self) -> int:
+        """The longest side inputs are worked at: ``encode.input_size``, else twice ``encode.size``."""
+        return self.encode.input_size or 2 * self.encode.size
+
+    svg_size = input_size  # deprecated name (input.svg_size), for callers of the Python API
 
     def outputs(self, name: str) -> list[str]:
         """Files (and export folders) one item writes, relative to the output folder (the stamp aside)."""
@@ -189,10 +208,10 @@ class PipelineConfig:
 
         stages = {}
         for stage in self.stages.all():
-            entry = {"name": stage.name, "params": stage.params}
-            if not (stage.kind == "field_metric" and stage.name == "none"):
-                entry.update(provenance(stage.kind, stage.name))
-            stages[stage.kind] = entry
+            stages[stage.kind] = {"name": stage.name, "params": stage.params, **provenance(stage.kind, stage.name)}
+        if self.encode.outline_metric != "none":
+            stages["field_metric"] = {"name": self.encode.outline_metric,
+                                      **provenance("field_metric", self.encode.outline_metric)}
         output = {
             "mcdf": self.output.mcdf,
             "renders": [dataclasses.asdict(r) for r in self.output.renders],
@@ -203,8 +222,7 @@ class PipelineConfig:
             output["exports"] = [{**dataclasses.asdict(e), **provenance("exporter", e.format)}
                                  for e in self.output.exports]
         return {
-            "input": {"svg_size": self.svg_size, "max_pixels": self.input.max_pixels},
-            "encode": dataclasses.asdict(self.encode),
+            "encode": {**dataclasses.asdict(self.encode), "input_size": self.input_size},
             "stages": stages,
             "output": output,
         }

@@ -23,11 +23,12 @@ def test_minimal_config_has_sensible_defaults(sprites, write_config, tmp_path):
     assert config.output.dir == tmp_path / "out"
     assert config.output.mcdf and config.output.summary and not config.output.renders
     assert config.encode == pipeline.EncodeConfig()
-    assert (config.stages.flatten.name, config.stages.outline.name, config.stages.field_metric.name,
+    assert (config.stages.flatten.name, config.stages.outline.name, config.encode.outline_metric,
             config.stages.colouring.name, config.stages.regions.name, config.stages.renderer.name) == (
         "default", "dark", "relsdf", "graph", "regsdf", "cpu")
+    assert config.warnings == ()
     assert config.run.executor == "process" and config.run.workers == 0 and config.run.progress is None
-    assert config.svg_size == 512
+    assert config.input_size == 512
     assert config.outputs("a") == ["a.mcdf"]
 
 
@@ -61,9 +62,10 @@ def test_full_config_maps_onto_encode_and_render(sprites, write_config):
     config = pipeline.load_config(write_config("""
         [input]
         paths = ["sprites/a.png"]
-        svg_size = 300
         [encode]
         size = 64
+        input_size = 300
+        outline_metric = "sdf"
         spread = 3
         reach = 1.5
         cutoff = 0.5
@@ -71,8 +73,6 @@ def test_full_config_maps_onto_encode_and_render(sprites, write_config):
         [stages.flatten]
         name = "default"
         merge_threshold = 12
-        [stages.field_metric]
-        name = "sdf"
         [output]
         dir = "out"
         metrics = ["psnr"]
@@ -87,10 +87,10 @@ def test_full_config_maps_onto_encode_and_render(sprites, write_config):
         executor = "inprocess"
         progress = false
     """))
-    assert config.encode == pipeline.EncodeConfig(size=64, spread=3.0, reach=1.5, cutoff=0.5, bits=16)
+    assert config.encode == pipeline.EncodeConfig(size=64, input_size=300, outline_metric="sdf", spread=3.0,
+                                                  reach=1.5, cutoff=0.5, bits=16)
     assert config.stages.flatten.params == {"merge_threshold": 12.0}
-    assert config.stages.field_metric.name == "sdf"
-    assert config.svg_size == 300
+    assert config.input_size == 300 and config.warnings == ()
     assert config.outputs("a") == ["a.mcdf", "a@2x.png", "thin/a@w100-c0.6.png"]
     assert config.output.renders[0].background == (255, 255, 255, 255)
     assert config.output.renders[1].background is None
@@ -140,8 +140,19 @@ BAD = {
                      r'config.toml:6: run.executor: must be one of process, inprocess, dask, got "threads"'),
     "address without dask": ('[run]\naddress = "tcp://localhost:8786"\n',
                              r"config.toml:6: run.address: only the dask executor takes an address"),
-    "field metric not storable": ('[stages.field_metric]\nname = "log"\n',
-                                  r"config.toml:6: stages.field_metric.name: must be one of none, df, sdf, relsdf"),
+    "field metric not storable": ('[encode]\noutline_metric = "log"\n',
+                                  r'config.toml:6: encode.outline_metric: must be one of none, df, sdf, relsdf, '
+                                  r'got "log"'),
+    "old field metric not storable": ('[stages.field_metric]\nname = "log"\n',
+                                      r"config.toml:6: stages.field_metric.name: must be one of none, df, sdf, relsdf"),
+    "relsdf base range": ("[encode]\nrelsdf_base = 1\n", r"config.toml:6: encode.relsdf_base: must be > 1 and <= 1e\+06"),
+    "max_pixels range": ("[encode]\nmax_pixels = 0\n", r"config.toml:6: encode.max_pixels: must be >= 1, got 0"),
+    "stage parameter in encode": ("[encode]\nmerge_threshold = 3\n",
+                                  r"config.toml:6: encode.merge_threshold: unknown key .*merge_threshold is a "
+                                  r"parameter of \[stages.flatten\]"),
+    "alias and new name": ('[encode]\noutline_metric = "df"\n[stages.field_metric]\nname = "sdf"\n',
+                           r"config.toml:8: stages.field_metric.name: encode.outline_metric and "
+                           r"stages.field_metric.name are the same setting; give only encode.outline_metric"),
     "params on a fixed stage": ("[stages.colouring]\nreach = 3\n",
                                 r"config.toml:6: stages.colouring.reach: unknown key.*did you mean encode.reach"),
 }
@@ -237,3 +248,66 @@ def test_the_output_folder_is_never_read_as_input(sprites, write_config):
         dir = "sprites/out"
     """))
     assert [p.name for p in config.input.files] == ["a.png", "b.png", "c.png"]
+
+
+def test_encode_takes_every_encode_setting_by_its_one_name(sprites, write_config):
+    """[encode] keys are the names of mcdf.options.ENCODE (those no stage takes), checked by the Setting."""
+    from mcdf.options import ENCODE
+
+    assert pipeline.schema.ENCODE_KEYS == tuple(s.name for s in ENCODE if s.stage is None)
+    assert pipeline.EncodeConfig() == pipeline.EncodeConfig(**{s.name: s.default for s in ENCODE if s.stage is None})
+    config = pipeline.load_config(write_config(MINIMAL + """
+        [encode]
+        size = 32
+        input_size = 100
+        outline_metric = "df"
+        relsdf_base = 3
+        relsdf_rate = 5
+        min_region_area = 2
+        max_pixels = 5000
+    """.replace("\n        ", "\n")))
+    assert config.encode == pipeline.EncodeConfig(size=32, input_size=100, outline_metric="df", relsdf_base=3.0,
+                                                  relsdf_rate=5.0, min_region_area=2, max_pixels=5000)
+    assert config.warnings == ()
+
+
+def test_old_key_names_still_work_with_one_warning_each(sprites, write_config, mcdf_cli):
+    path = write_config("""
+        [input]
+        paths = ["sprites/*.png"]
+        svg_size = 300
+        max_pixels = 5000
+        [encode]
+        size = 32
+        [stages.field_metric]
+        name = "sdf"
+        base = 3.0
+        rate = 5.0
+        [output]
+        dir = "out"
+    """)
+    config = pipeline.load_config(path)
+    assert config.encode == pipeline.EncodeConfig(size=32, input_size=300, max_pixels=5000, outline_metric="sdf",
+                                                  relsdf_base=3.0, relsdf_rate=5.0)
+    assert config.warnings == (
+        f"{path}:3: input.svg_size: deprecated; use encode.input_size",
+        f"{path}:4: input.max_pixels: deprecated; use encode.max_pixels",
+        f"{path}:8: stages.field_metric.name: deprecated; use encode.outline_metric",
+        f"{path}:9: stages.field_metric.base: deprecated; use encode.relsdf_base",
+        f"{path}:10: stages.field_metric.rate: deprecated; use encode.relsdf_rate",
+    )
+    result = mcdf_cli("pipeline", "check", path)
+    assert result.exit_code == 0, result.output
+    warnings = [line for line in result.output.splitlines() if line.startswith("mcdf: warning: ")]
+    assert len(warnings) == 5 and "input.svg_size: deprecated; use encode.input_size" in warnings[0]
+    # the same keys with their current names give the same stamps
+    same = pipeline.load_config(write_config(MINIMAL + """
+        [encode]
+        size = 32
+        input_size = 300
+        max_pixels = 5000
+        outline_metric = "sdf"
+        relsdf_base = 3.0
+        relsdf_rate = 5.0
+    """.replace("\n        ", "\n"), name="new.toml"))
+    assert same.item_settings() == config.item_settings()

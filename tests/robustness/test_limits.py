@@ -123,9 +123,9 @@ def test_pipeline_max_pixels_key(tmp_path):
     config.write_text(textwrap.dedent("""
         [input]
         paths = ["in"]
-        max_pixels = 1200
         [encode]
         size = 16
+        max_pixels = 1200
         [output]
         dir = "out"
         [run]
@@ -138,7 +138,7 @@ def test_pipeline_max_pixels_key(tmp_path):
     assert summary["failed"][0]["step"] == "load"
     assert "bomb.png: image exceeds the limit of 1200 pixels" in summary["failed"][0]["error"]
     config.write_text(config.read_text().replace("max_pixels = 1200", "max_pixels = 0"))
-    with pytest.raises(pipeline.ConfigError, match=r"input\.max_pixels: must be >= 1"):
+    with pytest.raises(pipeline.ConfigError, match=r"encode\.max_pixels: must be >= 1"):
         pipeline.load_config(config)
 
 
