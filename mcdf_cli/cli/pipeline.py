@@ -1,7 +1,7 @@
 """``mcdf pipeline run|check CONFIG.toml``: click commands over :mod:`mcdf.pipeline`.
 
-Exit status: 0 on success, 1 when some items failed, 2 for an invalid config or usage,
-130 when interrupted (re-run to resume).
+Exit status: 0 on success, 1 when some items failed, 2 for an invalid config (every error
+found, one a line) or usage, 130 when interrupted (re-run to resume).
 """
 
 from __future__ import annotations
@@ -16,13 +16,21 @@ from mcdf.errors import McdfError
 from mcdf.pipeline.schema import EXECUTORS, SUMMARY_NAME
 
 
+def _fail(exc: McdfError) -> UserError:
+    """The error to raise for ``exc``: a config's several errors are printed one a line, the last raised."""
+    lines = getattr(exc, "lines", None) or [str(exc)]
+    for line in lines[:-1]:
+        click.echo(f"mcdf: error: {line}", err=True)
+    return UserError(lines[-1])
+
+
 def _load(path: Path):
     from mcdf import pipeline as pl
 
     try:
         config = pl.load_config(path)
     except McdfError as exc:
-        raise UserError(str(exc)) from None
+        raise _fail(exc) from None
     for line in config.warnings:  # deprecated keys: one line each, the run goes on
         click.echo(f"mcdf: warning: {line}", err=True)
     return config
@@ -72,7 +80,7 @@ def run_command(config, force, executor, workers, address, progress, verbose):
         click.echo("mcdf: interrupted; run the same command again to resume", err=True)
         sys.exit(130)
     except McdfError as exc:
-        raise UserError(str(exc)) from None
+        raise _fail(exc) from None
     if verbose:
         for item in summary["items"]:
             if item["status"] == "done":
@@ -102,7 +110,7 @@ def check_command(config):
     try:
         the_plan = pl.plan(cfg)
     except McdfError as exc:
-        raise UserError(str(exc)) from None
+        raise _fail(exc) from None
     click.echo(describe_config(cfg, the_plan))
 
 

@@ -6,6 +6,7 @@ import inspect
 import json
 import math
 import re
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -17,11 +18,36 @@ from mcdf.stages import StageRegistry
 
 
 class Checker:
-    """Type and range checks that raise :class:`ConfigError` naming the key and its line."""
+    """Type and range checks naming the key and its line, collecting every error.
+
+    A bad value (:meth:`number`, :meth:`setting`, :meth:`boolean`, :meth:`choice`,
+    :meth:`colour`) or unknown key (:meth:`keys`) is recorded and the check goes on with the
+    default; what later checks cannot do without (a missing table, an unknown stage) raises
+    :class:`ConfigError`, which :meth:`collect` records around each independent part.
+    :meth:`raise_errors` raises them all at once.
+    """
 
     def __init__(self, source: Path | None, text: str | None):
         self.source, self.text = source, text
         self._warnings: list[ConfigError] = []
+        self.errors: list[ConfigError] = []
+
+    def record(self, error: ConfigError) -> None:
+        self.errors.extend(error.errors)
+
+    @contextmanager
+    def collect(self):
+        """Record a ConfigError raised in the block (which stops there) and go on after it."""
+        try:
+            yield
+        except ConfigError as exc:
+            self.record(exc)
+
+    def raise_errors(self) -> None:
+        """Raise every error recorded, in the order of their lines, as one :class:`ConfigError`."""
+        if self.errors:
+            ordered = sorted({str(e): e for e in self.errors}.values(), key=lambda e: e.line or 0)
+            raise ConfigError.of(ordered)
 
     def warn(self, key: tuple, message: str) -> None:
         """Record a one-line warning ``FILE:LINE: KEY: message`` (a deprecated key, say)."""
@@ -59,7 +85,7 @@ class Checker:
 
                 close = difflib.get_close_matches(name, list(allowed), n=1)
                 maybe = f"; did you mean {close[0]!r}?" if close else ""
-                raise self.error((*key, name), f"unknown key (allowed: {', '.join(allowed)}){maybe}{hint}")
+                self.record(self.error((*key, name), f"unknown key (allowed: {', '.join(allowed)}){maybe}{hint}"))
 
     def get(self, table: Mapping, key: tuple, default: Any = None, *, required: bool = False) -> Any:
         if key[-1] in table:
@@ -74,18 +100,23 @@ class Checker:
         value = table[key[-1]]
         kind = "an integer" if integer else "a number"
         if isinstance(value, bool) or not isinstance(value, (int, float)) or (integer and not isinstance(value, int)):
-            raise self.error(key, f"must be {kind}, got {toml_repr(value)}")
+            return self._bad(key, f"must be {kind}, got {toml_repr(value)}", default)
         if not integer:
             value = float(value)
             if not math.isfinite(value):
-                raise self.error(key, f"must be a finite number, got {value}")
+                return self._bad(key, f"must be a finite number, got {value}", default)
         low_bad = lo is not None and (value <= lo if lo_open else value < lo)
         high_bad = hi is not None and value > hi
         if low_bad or high_bad:
             low = "" if lo is None else (f"> {lo:g}" if lo_open else f">= {lo:g}")
             high = "" if hi is None else f"<= {hi:g}"
-            raise self.error(key, f"must be {' and '.join(p for p in (low, high) if p)}, got {value:g}")
+            return self._bad(key, f"must be {' and '.join(p for p in (low, high) if p)}, got {value:g}", default)
         return value
+
+    def _bad(self, key: tuple, message: str, default):
+        """Record that the value at ``key`` is bad; go on with ``default``."""
+        self.record(self.error(key, message))
+        return default
 
     def setting(self, table, key, setting, default=None):
         """The value at ``key`` checked with :meth:`mcdf.options.Setting.check`; ``default`` if absent."""
@@ -111,28 +142,28 @@ class Checker:
             else:
                 kind_less = setting.describe_range().split(" ", 2)[2:]  # "an integer >= 1 ..." -> ">= 1 ..."
                 message = f"must be {kind_less[0] if kind_less else setting.describe_range()}, got {value:g}"
-            raise self.error(key, message) from None
+            return self._bad(key, message, default)
 
     def boolean(self, table, key, default: bool) -> bool:
         value = self.get(table, key, default)
         if not isinstance(value, bool):
-            raise self.error(key, f"must be true or false, got {toml_repr(value)}")
+            return self._bad(key, f"must be true or false, got {toml_repr(value)}", default)
         return value
 
     def choice(self, table, key, default, choices):
         value = self.get(table, key, default)
         if value not in choices or isinstance(value, bool):
-            raise self.error(key, f"must be one of {', '.join(map(str, choices))}, got {toml_repr(value)}")
+            return self._bad(key, f"must be one of {', '.join(map(str, choices))}, got {toml_repr(value)}", default)
         return value
 
     def colour(self, table, key, default: str):
         value = self.get(table, key, default)
         if not isinstance(value, str):
-            raise self.error(key, f"must be a colour string, got {toml_repr(value)}")
+            return self._bad(key, f"must be a colour string, got {toml_repr(value)}", parse_colour(default))
         try:
             return parse_colour(value)
         except ValueError as exc:
-            raise self.error(key, str(exc)) from None
+            return self._bad(key, str(exc), parse_colour(default))
 
     def stage_name(self, kind: str, name: str, key: tuple, registry: StageRegistry):
         known = registry.names(kind)
@@ -148,6 +179,7 @@ class Checker:
         except (TypeError, ValueError):
             signature = None
         checked = dict(params)
+        before = len(self.errors)
         if signature is not None:
             accepted = list(signature.parameters.values())[1:]  # the first is the image
             named = {p.name: p for p in accepted if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
@@ -157,12 +189,17 @@ class Checker:
                     if takes_any:
                         continue
                     listed = ", ".join(named) or "none"
-                    raise self.error((*key, name), f"unknown parameter of {stage.kind} stage {stage.name!r} "
-                                                   f"(plugin {stage.plugin}; parameters: {listed})")
-                checked[name] = self.param_value(stage, named[name], value, (*key, name))
+                    self.record(self.error((*key, name), f"unknown parameter of {stage.kind} stage {stage.name!r} "
+                                                         f"(plugin {stage.plugin}; parameters: {listed})"))
+                    continue
+                with self.collect():
+                    checked[name] = self.param_value(stage, named[name], value, (*key, name))
             for name, p in named.items():
                 if p.default is p.empty and name not in params:
-                    raise self.error((*key, "name"), f"{stage.kind} stage {stage.name!r} needs parameter {name!r}")
+                    self.record(self.error((*key, "name"), f"{stage.kind} stage {stage.name!r} needs parameter "
+                                                           f"{name!r}"))
+        if len(self.errors) > before:  # check_params gets only parameters that passed
+            return checked
         check = stage.attributes.get("check_params")
         if check is not None:
             try:

@@ -107,10 +107,43 @@ def parse_config(data: Mapping, *, base_dir: str | os.PathLike = ".", source: st
     base = Path(base_dir).resolve()
     if not isinstance(data, Mapping):
         raise ck.error((), "the config must be a table")
+    # Every independent part is checked and every error collected: all are reported at once.
     ck.keys(data, (), ("input", "encode", "stages", "output", "run"))
+    encode, stages, run_config = EncodeConfig(), StagesConfig(), RunConfig()
+    with ck.collect():
+        encode = _parse_encode(ck, data, registry)
+    paths = files = out_dir = None
+    recursive = False
+    with ck.collect():
+        paths, recursive, files = _parse_input(ck, data, base, registry)
+    with ck.collect():
+        stages = _parse_stages(ck, ck.table(data, ("stages",)), registry)
+    with ck.collect():
+        out_dir = _parse_output_dir(ck, data, base)
+    output = None
+    with ck.collect():
+        output = _parse_output(ck, ck.table(data, ("output",)), out_dir or base, registry)
+    with ck.collect():
+        run_config = _parse_run(ck, ck.table(data, ("run",)))
+    inputs = None
+    if files is not None and out_dir is not None:
+        # Outputs are never inputs (a folder or glob that holds the output folder would take in its renders).
+        kept = tuple(f for f in files if not f.is_relative_to(out_dir))
+        if kept:
+            inputs = InputConfig(tuple(paths), kept, recursive)
+        elif files:  # (none at all: each entry's error is recorded)
+            ck.record(ck.error(("input", "paths"), f"every input lies inside the output folder {out_dir}"))
+    if inputs is not None and output is not None and out_dir is not None:
+        config = PipelineConfig(inputs, dataclasses.replace(output, dir=out_dir), encode, stages, run_config,
+                                Path(source) if source else None, base, tuple(ck.warnings))
+        if not ck.errors:  # a cross-check: on values replaced by defaults it would find clashes of its own
+            with ck.collect():
+                _check_output_names(ck, config)
+    ck.raise_errors()
+    return config
 
-    encode = _parse_encode(ck, data, registry)
 
+def _parse_input(ck: Checker, data: Mapping, base: Path, registry: StageRegistry):
     table = ck.table(data, ("input",), required=True)
     ck.keys(table, ("input",), ("paths", "recursive"), hidden=[old[1] for old in DEPRECATED if old[0] == "input"])
     paths = ck.get(table, ("input", "paths"), required=True)
@@ -119,37 +152,45 @@ def parse_config(data: Mapping, *, base_dir: str | os.PathLike = ".", source: st
     if not isinstance(paths, list) or not paths or not all(isinstance(p, str) and p for p in paths):
         raise ck.error(("input", "paths"), "must be a non-empty list of paths, globs or folders (strings)")
     recursive = ck.boolean(table, ("input", "recursive"), False)
-    files = _resolve_inputs(ck, paths, base, recursive, registry)
+    return paths, recursive, _resolve_inputs(ck, paths, base, recursive, registry)
 
-    stages = _parse_stages(ck, ck.table(data, ("stages",)), registry)
 
+def _parse_output_dir(ck: Checker, data: Mapping, base: Path) -> Path:
     table = ck.table(data, ("output",), required=True)
-    ck.keys(table, ("output",), ("dir", "mcdf", "summary", "render", "export", "metrics", "metrics_background",
-                                 "allow_outside"))
     out_dir = ck.get(table, ("output", "dir"), required=True)
     if not isinstance(out_dir, str) or not out_dir:
         raise ck.error(("output", "dir"), "must be a folder path (a string)")
     out_dir = (base / Path(out_dir).expanduser()).resolve()
     if out_dir.exists() and not out_dir.is_dir():
         raise ck.error(("output", "dir"), f"{out_dir} exists and is not a folder")
-    # Outputs are never inputs (a folder or glob that holds the output folder would take in its renders).
-    kept = tuple(f for f in files if not f.is_relative_to(out_dir))
-    if not kept:
-        raise ck.error(("input", "paths"), f"every input lies inside the output folder {out_dir}")
-    inputs = InputConfig(tuple(paths), kept, recursive)
+    return out_dir
+
+
+def _parse_output(ck: Checker, table: dict, out_dir: Path, registry: StageRegistry) -> OutputConfig:
+    """``[output]`` but its ``dir`` (``out_dir``, which the render and export dirs are checked against)."""
+    ck.keys(table, ("output",), ("dir", "mcdf", "summary", "render", "export", "metrics", "metrics_background",
+                                 "allow_outside"))
     allow_outside = ck.boolean(table, ("output", "allow_outside"), False)
-    renders = _parse_renders(ck, table, out_dir, allow_outside)
-    exports = _parse_exports(ck, table, out_dir, allow_outside, registry)
+    renders = exports = ()
+    before = len(ck.errors)
+    with ck.collect():
+        renders = _parse_renders(ck, table, out_dir, allow_outside)
+    with ck.collect():
+        exports = _parse_exports(ck, table, out_dir, allow_outside, registry)
+    outputs_ok = len(ck.errors) == before
     metrics = ck.get(table, ("output", "metrics"), [])
     if isinstance(metrics, str):
         metrics = [metrics]
     if not isinstance(metrics, list) or not all(isinstance(m, str) for m in metrics):
-        raise ck.error(("output", "metrics"), "must be a list of quality metric names")
+        ck.record(ck.error(("output", "metrics"), "must be a list of quality metric names"))
+        metrics = []
     for name in metrics:
-        ck.stage_name("quality_metric", name, ("output", "metrics"), registry)
+        with ck.collect():
+            ck.stage_name("quality_metric", name, ("output", "metrics"), registry)
     background = ck.colour(table, ("output", "metrics_background"), "white")
     if background is None:
-        raise ck.error(("output", "metrics_background"), "metrics need an opaque background, not transparent")
+        ck.record(ck.error(("output", "metrics_background"), "metrics need an opaque background, not transparent"))
+        background = (255, 255, 255, 255)
     output = OutputConfig(
         dir=out_dir,
         mcdf=ck.boolean(table, ("output", "mcdf"), True),
@@ -159,31 +200,30 @@ def parse_config(data: Mapping, *, base_dir: str | os.PathLike = ".", source: st
         metrics=tuple(dict.fromkeys(metrics)),
         metrics_background=background,
     )
-    if not (output.mcdf or output.renders or output.exports or output.metrics):
+    if outputs_ok and not (output.mcdf or output.renders or output.exports or output.metrics):
         raise ck.error(("output", "mcdf"), "nothing to write: mcdf = false and no renders, exports or metrics")
+    return output
 
-    table = ck.table(data, ("run",))
+
+def _parse_run(ck: Checker, table: dict) -> RunConfig:
     ck.keys(table, ("run",), ("executor", "workers", "address", "progress"))
     executor = ck.choice(table, ("run", "executor"), "process", EXECUTORS)
     address = ck.get(table, ("run", "address"), None)
     if address is not None and (not isinstance(address, str) or not address):
-        raise ck.error(("run", "address"), "must be a scheduler address such as 'tcp://host:8786'")
+        ck.record(ck.error(("run", "address"), "must be a scheduler address such as 'tcp://host:8786'"))
+        address = None
     if address is not None and executor != "dask":
-        raise ck.error(("run", "address"), 'only the dask executor takes an address (executor = "dask")')
+        ck.record(ck.error(("run", "address"), 'only the dask executor takes an address (executor = "dask")'))
     progress = ck.get(table, ("run", "progress"), "auto")
     if progress not in ("auto", True, False):
-        raise ck.error(("run", "progress"), f'must be "auto", true or false, got {progress!r}')
-    run_config = RunConfig(
+        ck.record(ck.error(("run", "progress"), f'must be "auto", true or false, got {progress!r}'))
+        progress = "auto"
+    return RunConfig(
         executor=executor,
         workers=ck.number(table, ("run", "workers"), 0, integer=True, lo=0, hi=4096),
         address=address,
         progress=None if progress == "auto" else progress,
     )
-
-    config = PipelineConfig(inputs, output, encode, stages, run_config, Path(source) if source else None, base,
-                            tuple(ck.warnings))
-    _check_output_names(ck, config)
-    return config
 
 
 #: Deprecated keys (for one release) and the ``[encode]`` setting each is the old name of.
@@ -223,23 +263,28 @@ def _parse_encode(ck: Checker, data: Mapping, registry: StageRegistry) -> Encode
             old_keys[name].append((key, where))
     values = {}
     for name in ENCODE_KEYS:
-        setting, key = ENCODE[name], ("encode", name)
-        found = [(key, table)] if name in table else []
-        found += old_keys[name]
-        if len(found) > 1:
-            given = " and ".join(dotted(k) for k, _ in found)
-            raise ck.error(found[-1][0], f"{given} are the same setting; give only encode.{name} "
-                                         f"({dotted(found[-1][0])} is its deprecated name)")
-        if found and found[0][0] != key:
-            key, where = found[0]
-            ck.warn(key, f"deprecated; use encode.{name}")
-        else:
-            where = table
-        value = ck.setting(where, key, setting, EncodeConfig.__dataclass_fields__[name].default)
-        if name == "outline_metric" and value != "none":
-            ck.stage_name("field_metric", value, key, registry)
-        values[name] = value
+        with ck.collect():
+            values[name] = _encode_value(ck, name, table, old_keys[name], registry)
     return EncodeConfig(**values)
+
+
+def _encode_value(ck: Checker, name: str, table: dict, old_keys: list, registry: StageRegistry):
+    setting, key = ENCODE[name], ("encode", name)
+    found = [(key, table)] if name in table else []
+    found += old_keys
+    if len(found) > 1:
+        given = " and ".join(dotted(k) for k, _ in found)
+        raise ck.error(found[-1][0], f"{given} are the same setting; give only encode.{name} "
+                                     f"({dotted(found[-1][0])} is its deprecated name)")
+    if found and found[0][0] != key:
+        key, where = found[0]
+        ck.warn(key, f"deprecated; use encode.{name}")
+    else:
+        where = table
+    value = ck.setting(where, key, setting, EncodeConfig.__dataclass_fields__[name].default)
+    if name == "outline_metric" and value != "none":
+        ck.stage_name("field_metric", value, key, registry)
+    return value
 
 
 def _parse_stages(ck: Checker, table: dict, registry: StageRegistry) -> StagesConfig:
@@ -248,23 +293,28 @@ def _parse_stages(ck: Checker, table: dict, registry: StageRegistry) -> StagesCo
             hint=" (quality metrics are output.metrics)")
     chosen = {}
     for default in defaults.all():
-        kind = default.kind
-        key = ("stages", kind)
-        section = ck.table(table, key, parent=("stages",))
-        name = ck.get(section, (*key, "name"), default.name)
-        if not isinstance(name, str) or not name:
-            raise ck.error((*key, "name"), f"must be the name of a {kind} stage (a string)")
-        params = {k: v for k, v in section.items() if k != "name"}
-        stage = ck.stage_name(kind, name, (*key, "name"), registry)
-        if kind in ("flatten", "outline"):
-            params = ck.stage_params(stage, params, key)
-        elif params:
-            extra = next(iter(params))
-            hint = f"; did you mean encode.{extra}?" if extra in ENCODE_KEYS else ""
-            raise ck.error((*key, extra), f"unknown key: {kind} stages take no parameters from the config "
-                                          f"(only name){hint}")
-        chosen[kind] = StageConfig(kind, name, params)
+        with ck.collect():
+            chosen[default.kind] = _parse_stage(ck, table, default, registry)
     return StagesConfig(**chosen)
+
+
+def _parse_stage(ck: Checker, table: dict, default: StageConfig, registry: StageRegistry) -> StageConfig:
+    kind = default.kind
+    key = ("stages", kind)
+    section = ck.table(table, key, parent=("stages",))
+    name = ck.get(section, (*key, "name"), default.name)
+    if not isinstance(name, str) or not name:
+        raise ck.error((*key, "name"), f"must be the name of a {kind} stage (a string)")
+    params = {k: v for k, v in section.items() if k != "name"}
+    stage = ck.stage_name(kind, name, (*key, "name"), registry)
+    if kind in ("flatten", "outline"):
+        params = ck.stage_params(stage, params, key)
+    elif params:
+        extra = next(iter(params))
+        hint = f"; did you mean encode.{extra}?" if extra in ENCODE_KEYS else ""
+        raise ck.error((*key, extra), f"unknown key: {kind} stages take no parameters from the config "
+                                      f"(only name){hint}")
+    return StageConfig(kind, name, params)
 
 
 def _output_tables(ck: Checker, table: dict, name: str) -> list[tuple[tuple, dict]]:
@@ -286,21 +336,22 @@ def _output_tables(ck: Checker, table: dict, name: str) -> list[tuple[tuple, dic
 def _parse_renders(ck: Checker, table: dict, out_dir: Path, allow_outside: bool) -> tuple[RenderConfig, ...]:
     renders = []
     for key, entry in _output_tables(ck, table, "render"):
-        ck.keys(entry, key, ("scale", "width", "height", "cutoff", "background", "suffix", "dir"))
-        scale = ck.number(entry, (*key, "scale"), None, lo=0, lo_open=True, hi=64)
-        width = ck.number(entry, (*key, "width"), None, integer=True, lo=1, hi=32768)
-        height = ck.number(entry, (*key, "height"), None, integer=True, lo=1, hi=32768)
-        if scale is not None and (width or height):
-            raise ck.error((*key, "scale"), "give scale or width/height, not both")
-        cutoff = ck.number(entry, (*key, "cutoff"), None, lo=0, hi=1)
-        background = ck.colour(entry, (*key, "background"), "transparent")
-        suffix = ck.get(entry, (*key, "suffix"), None)
-        if suffix is None:
-            suffix = _default_suffix(scale, width, height, cutoff)
-        elif not isinstance(suffix, str) or not _SAFE_NAME.fullmatch(suffix or "x"):
-            raise ck.error((*key, "suffix"), f"must be a string of letters, digits and ._@+-, got {suffix!r}")
-        folder = _output_folder(ck, entry, key, out_dir, allow_outside)
-        renders.append(RenderConfig(scale, width, height, cutoff, background, suffix, folder))
+        with ck.collect():  # each one on its own: its errors do not hide the others'
+            ck.keys(entry, key, ("scale", "width", "height", "cutoff", "background", "suffix", "dir"))
+            scale = ck.number(entry, (*key, "scale"), None, lo=0, lo_open=True, hi=64)
+            width = ck.number(entry, (*key, "width"), None, integer=True, lo=1, hi=32768)
+            height = ck.number(entry, (*key, "height"), None, integer=True, lo=1, hi=32768)
+            if scale is not None and (width or height):
+                ck.record(ck.error((*key, "scale"), "give scale or width/height, not both"))
+            cutoff = ck.number(entry, (*key, "cutoff"), None, lo=0, hi=1)
+            background = ck.colour(entry, (*key, "background"), "transparent")
+            suffix = ck.get(entry, (*key, "suffix"), None)
+            if suffix is None:
+                suffix = _default_suffix(scale, width, height, cutoff)
+            elif not isinstance(suffix, str) or not _SAFE_NAME.fullmatch(suffix or "x"):
+                raise ck.error((*key, "suffix"), f"must be a string of letters, digits and ._@+-, got {suffix!r}")
+            folder = _output_folder(ck, entry, key, out_dir, allow_outside)
+            renders.append(RenderConfig(scale, width, height, cutoff, background, suffix, folder))
     return tuple(renders)
 
 
@@ -310,28 +361,30 @@ def _parse_exports(ck: Checker, table: dict, out_dir: Path, allow_outside: bool,
 
     exports = []
     for key, entry in _output_tables(ck, table, "export"):
-        ck.keys(entry, key, ("format", "layout", "dir", "suffix"))
-        fmt = ck.get(entry, (*key, "format"), required=True)
-        if not isinstance(fmt, str) or not fmt:
-            raise ck.error((*key, "format"),
-                           f"must be the name of an {KIND} stage (a string), got {toml_repr(fmt)}")
-        stage = ck.stage_name(KIND, fmt, (*key, "format"), registry)
-        layout = ck.get(entry, (*key, "layout"), None)
-        if layout is not None and not isinstance(layout, str):
-            raise ck.error((*key, "layout"), f"must be a texture layout name (a string), got {toml_repr(layout)}")
-        try:
-            check_layout_option(stage, layout)
-        except McdfError as exc:
-            raise ck.error((*key, "layout"), f"{exc} (plugin {stage.plugin})") from None
-        if layout is None:
-            layout = stage.attributes.get("default_layout")
-        suffix = ck.get(entry, (*key, "suffix"), "")
-        if not isinstance(suffix, str) or not _SAFE_NAME.fullmatch(suffix):
-            raise ck.error((*key, "suffix"),
-                           f"must be a string of letters, digits and ._@+-, got {toml_repr(suffix)}")
-        folder = _output_folder(ck, entry, key, out_dir, allow_outside)
-        extension = stage.attributes.get("suffix") or ""
-        exports.append(ExportConfig(fmt, layout, suffix, folder, str(extension)))
+        with ck.collect():  # each one on its own: its errors do not hide the others'
+            ck.keys(entry, key, ("format", "layout", "dir", "suffix"))
+            fmt = ck.get(entry, (*key, "format"), required=True)
+            if not isinstance(fmt, str) or not fmt:
+                raise ck.error((*key, "format"),
+                               f"must be the name of an {KIND} stage (a string), got {toml_repr(fmt)}")
+            stage = ck.stage_name(KIND, fmt, (*key, "format"), registry)
+            layout = ck.get(entry, (*key, "layout"), None)
+            if layout is not None and not isinstance(layout, str):
+                raise ck.error((*key, "layout"),
+                               f"must be a texture layout name (a string), got {toml_repr(layout)}")
+            try:
+                check_layout_option(stage, layout)
+            except McdfError as exc:
+                raise ck.error((*key, "layout"), f"{exc} (plugin {stage.plugin})") from None
+            if layout is None:
+                layout = stage.attributes.get("default_layout")
+            suffix = ck.get(entry, (*key, "suffix"), "")
+            if not isinstance(suffix, str) or not _SAFE_NAME.fullmatch(suffix):
+                raise ck.error((*key, "suffix"),
+                               f"must be a string of letters, digits and ._@+-, got {toml_repr(suffix)}")
+            folder = _output_folder(ck, entry, key, out_dir, allow_outside)
+            extension = stage.attributes.get("suffix") or ""
+            exports.append(ExportConfig(fmt, layout, suffix, folder, str(extension)))
     return tuple(exports)
 
 
@@ -370,30 +423,31 @@ def _resolve_inputs(ck: Checker, paths: list[str], base: Path, recursive: bool,
     key = ("input", "paths")
     found: dict[Path, None] = {}
     for entry in paths:
-        pattern = str(Path(entry).expanduser())
-        full = pattern if Path(pattern).is_absolute() else str(base / pattern)
-        if glob.has_magic(pattern):
-            matches = sorted(_glob(full))
-            files = [m for m in matches if m.is_file() and m.suffix.lower() in suffixes]
-            for folder in (m for m in matches if m.is_dir()):
-                files += _folder_files(folder, recursive, suffixes)
-            if not files:
-                raise ck.error(key, f"{entry!r} matches no input files ({full})", needle=entry)
-        else:
-            path = Path(full)
-            if path.is_dir():
-                files = _folder_files(path, recursive, suffixes)
+        with ck.collect():  # each one on its own: its errors do not hide the others'
+            pattern = str(Path(entry).expanduser())
+            full = pattern if Path(pattern).is_absolute() else str(base / pattern)
+            if glob.has_magic(pattern):
+                matches = sorted(_glob(full))
+                files = [m for m in matches if m.is_file() and m.suffix.lower() in suffixes]
+                for folder in (m for m in matches if m.is_dir()):
+                    files += _folder_files(folder, recursive, suffixes)
                 if not files:
-                    raise ck.error(key, f"folder {entry!r} holds no input files ({path})", needle=entry)
-            elif path.is_file():
-                if path.suffix.lower() not in suffixes:
-                    raise ck.error(key, f"{entry!r}: unsupported input type {path.suffix or '(no suffix)'!r} "
-                                        f"(inputs: {', '.join(sorted(suffixes))})", needle=entry)
-                files = [path]
+                    raise ck.error(key, f"{entry!r} matches no input files ({full})", needle=entry)
             else:
-                raise ck.error(key, f"input {entry!r} does not exist ({path})", needle=entry)
-        for f in files:
-            found.setdefault(f.resolve(), None)
+                path = Path(full)
+                if path.is_dir():
+                    files = _folder_files(path, recursive, suffixes)
+                    if not files:
+                        raise ck.error(key, f"folder {entry!r} holds no input files ({path})", needle=entry)
+                elif path.is_file():
+                    if path.suffix.lower() not in suffixes:
+                        raise ck.error(key, f"{entry!r}: unsupported input type {path.suffix or '(no suffix)'!r} "
+                                            f"(inputs: {', '.join(sorted(suffixes))})", needle=entry)
+                    files = [path]
+                else:
+                    raise ck.error(key, f"input {entry!r} does not exist ({path})", needle=entry)
+            for f in files:
+                found.setdefault(f.resolve(), None)
     return tuple(found)
 
 

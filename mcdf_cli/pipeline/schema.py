@@ -20,7 +20,12 @@ STEPS = ("load", "encode", "write", "render", "export", "metrics")
 
 
 class ConfigError(McdfError, ValueError):
-    """A pipeline config is invalid. ``str()`` is one line: ``FILE:LINE: KEY: problem``."""
+    """A pipeline config is invalid: one or more errors, each one line ``FILE:LINE: KEY: problem``.
+
+    ``errors`` lists them all (``[self]`` for a single one); ``message``, ``source``, ``key``
+    and ``line`` are the first's. ``str()`` is the errors' lines, one per line: a single
+    error is one line.
+    """
 
     def __init__(self, message: str, *, source: Path | str | None = None, key: str | None = None,
                  line: int | None = None):
@@ -28,7 +33,25 @@ class ConfigError(McdfError, ValueError):
         where = str(source) if source is not None else "config"
         if line is not None:
             where += f":{line}"
+        self.errors: list[ConfigError] = [self]
         super().__init__(f"{where}: {key}: {message}" if key else f"{where}: {message}")
+
+    @classmethod
+    def of(cls, errors: list[ConfigError]) -> ConfigError:
+        """One error holding ``errors`` (each may hold several itself), in that order."""
+        flat = [e for error in errors for e in error.errors]
+        if len(flat) == 1:
+            return flat[0]
+        first = flat[0]
+        combined = cls(first.message, source=first.source, key=first.key, line=first.line)
+        combined.errors = flat
+        combined.args = ("\n".join(e.args[0] for e in flat),)
+        return combined
+
+    @property
+    def lines(self) -> list[str]:
+        """One line per error."""
+        return [e.args[0] for e in self.errors]
 
 
 # --------------------------------------------------------------------------- config dataclasses

@@ -311,3 +311,62 @@ def test_old_key_names_still_work_with_one_warning_each(sprites, write_config, m
         relsdf_rate = 5.0
     """.replace("\n        ", "\n"), name="new.toml"))
     assert same.item_settings() == config.item_settings()
+
+
+def test_every_independent_error_is_reported_at_once(sprites, write_config, mcdf_cli):
+    path = write_config("""
+        [input]
+        paths = ["sprites/*.png", "sprites/missing.png"]
+        recursive = "yes"
+        [encode]
+        size = 0
+        bits = 12
+        colours = 3
+        [stages.flatten]
+        name = "nope"
+        [stages.outline]
+        max_luminance = "dim"
+        [output]
+        dir = "out"
+        metrics = ["mse", "psnr", "nope"]
+        [[output.render]]
+        scale = -1
+        [[output.render]]
+        background = "blurple"
+        [[output.export]]
+        format = "npz"
+        [run]
+        executor = "threads"
+        progress = "sometimes"
+    """)
+    with pytest.raises(ConfigError) as info:
+        pipeline.load_config(path)
+    expected = [
+        "config.toml:2: input.paths: input 'sprites/missing.png' does not exist",
+        'config.toml:3: input.recursive: must be true or false, got "yes"',
+        "config.toml:5: encode.size: must be >= 1 and <= 8192, got 0",
+        "config.toml:6: encode.bits: must be one of 8, 16, got 12",
+        "config.toml:7: encode.colours: unknown key",
+        "config.toml:9: stages.flatten.name: no flatten stage named 'nope'",
+        'config.toml:11: stages.outline.max_luminance: must be a number, got "dim"',
+        "config.toml:14: output.metrics: no quality_metric stage named 'mse'",
+        "config.toml:14: output.metrics: no quality_metric stage named 'nope'",
+        "config.toml:16: output.render[0].scale: must be > 0",
+        "config.toml:18: output.render[1].background: 'blurple' is not a colour",
+        "config.toml:20: output.export[0].format: no exporter stage named 'npz'",
+        'config.toml:22: run.executor: must be one of process, inprocess, dask, got "threads"',
+        "config.toml:23: run.progress: must be \"auto\", true or false, got 'sometimes'",
+    ]
+    error = info.value
+    assert len(error.errors) == len(expected), error.lines
+    for line, want in zip(error.lines, expected):
+        assert line.startswith(str(path.parent)) and want in line, (line, want)
+    assert str(error) == "\n".join(error.lines)  # one line each
+    assert (error.key, error.line) == ("input.paths", 2)  # the first error's
+    result = mcdf_cli("pipeline", "check", path)
+    assert result.exit_code == 2
+    lines = result.output.strip().splitlines()
+    assert lines == [f"mcdf: error: {line}" for line in error.lines]
+    result = mcdf_cli("pipeline", "run", path)
+    assert result.exit_code == 2 and len(result.output.strip().splitlines()) == len(expected)
+    assert not (sprites.parent / "out").exists()
