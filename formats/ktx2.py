@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from mcdf import layouts
+from mcdf.fileio import NotRegularFile, open_regular
 from mcdf.formats.sidecar import (
     WRITER,
     build_sidecar,
@@ -38,6 +39,7 @@ from mcdf.formats.sidecar import (
     image_from_textures,
     parse_sidecar,
     sniff_format,
+    stat_mode_is_dir,
     write_folder,
 )
 from mcdf.model import McdfImage
@@ -236,7 +238,8 @@ def read_ktx2_texture(path) -> Ktx2Texture:
     """
     path = Path(path)
     try:
-        with open(path, "rb") as f:
+        # A regular file only, never through a link (see mcdf.formats.sidecar.read_limited).
+        with open_regular(path, follow_links=False) as f:
             size = f.seek(0, 2)
             f.seek(0)
             head = f.read(DFD_OFFSET)
@@ -285,6 +288,8 @@ def read_ktx2_texture(path) -> Ktx2Texture:
         raise fail(path, "no such file") from None
     except IsADirectoryError:
         raise fail(path, "is a folder, not a file") from None
+    except NotRegularFile as exc:
+        raise fail(path, "is a folder, not a file" if stat_mode_is_dir(path) else f"is {exc.strerror}") from None
     except OSError as exc:
         raise fail(path, f"cannot read ({exc.strerror or exc})") from None
     if len(rest) != level_start + data_length - DFD_OFFSET:

@@ -404,12 +404,15 @@ def _assemble(r, params, lut, channels, source_size, info) -> McdfImage:
 
 def read_mcdf(path: str | os.PathLike, *, max_pixels: int = MAX_PIXELS) -> McdfImage:
     """Read a ``.mcdf`` file; raise :class:`McdfFormatError` naming the file on any problem."""
+    from mcdf.fileio import FileTooLarge, NotRegularFile, read_regular
+
     path = Path(path)
-    try:
-        size = path.stat().st_size
-        if size > MAX_FILE_BYTES:
-            raise McdfFormatError(f"{path}: file of {size} bytes exceeds the limit of {MAX_FILE_BYTES}")
-        data = path.read_bytes()
+    try:  # a regular file only, opened without blocking: a FIFO named x.mcdf would block for ever
+        data = read_regular(path, MAX_FILE_BYTES)
+    except FileTooLarge as exc:
+        raise McdfFormatError(f"{path}: {exc.strerror}") from None
+    except NotRegularFile as exc:
+        raise McdfFormatError(f"{path}: cannot read ({exc.strerror})") from None
     except OSError as exc:
         raise McdfFormatError(f"{path}: cannot read ({exc.strerror or exc})") from None
     return decode_bytes(data, name=str(path), max_pixels=max_pixels)

@@ -30,7 +30,9 @@ from pathlib import Path
 
 import numpy as np
 
+from mcdf import budget
 from mcdf.atomic import atomic_output
+from mcdf.fileio import NotRegularFile, open_regular
 from mcdf.errors import McdfError
 from mcdf.formats.mcdf_container import MAX_FILE_BYTES
 from mcdf.formats.sidecar import (
@@ -80,7 +82,7 @@ def _lossless(OpenEXR) -> set:
 def accept(path) -> bool:
     """Is ``path`` an OpenEXR file (by its first four bytes)?"""
     try:
-        with open(path, "rb") as f:
+        with open_regular(path) as f:  # a FIFO named x.exr must not block the sniffing
             return f.read(4) == MAGIC
     except OSError:
         return False
@@ -208,7 +210,12 @@ def _open(where: Path, OpenEXR, **options):
             error = exc
     noise = _first_line(out.text)
     if error is not None or noise:
-        detail = noise or f"{error}".strip() or type(error).__name__
+        if isinstance(error, UnicodeDecodeError):  # the binding decodes names and string attributes as UTF-8
+            detail = f"a channel name or string attribute is not UTF-8 text (byte {error.start})"
+        elif isinstance(error, MemoryError):
+            detail = "the header declares more than can be allocated"
+        else:
+            detail = noise or " ".join(f"{error}".split()) or type(error).__name__
         raise fail(where, f"corrupt or unreadable OpenEXR file ({detail})")
     return parts, header, channels
 
@@ -218,17 +225,32 @@ def read_exr(path) -> McdfImage:
 
     The header is read and checked first (one single-part scanline or tiled image at the
     origin, within the texel limits, lossless compression, the ``mcdf`` attribute, exactly the
-    expected channels with the expected types) before any pixel is decoded.
+    expected channels with the expected types) before any pixel is decoded, and the samples'
+    memory is checked against the budget (:mod:`mcdf.budget`) before they are.
     """
     path = Path(path)
     try:
-        size = path.stat().st_size
-        with open(path, "rb") as f:
+        return _read_exr(path)
+    except UnicodeDecodeError as exc:  # the binding decodes channel names lazily, as UTF-8
+        raise fail(path, f"corrupt OpenEXR header: a channel name or string attribute is not UTF-8 text "
+                         f"(byte {exc.start})") from None
+    except MemoryError:
+        raise fail(path, "corrupt OpenEXR file: it declares more than can be allocated") from None
+
+
+def _read_exr(path: Path) -> McdfImage:
+    try:
+        with open_regular(path) as f:  # regular files only: a FIFO would block the library's open
+            size = os.fstat(f.fileno()).st_size
             magic = f.read(4)
     except FileNotFoundError:
         raise fail(path, "no such file") from None
     except IsADirectoryError:
         raise fail(path, "is a folder, not an OpenEXR file") from None
+    except NotRegularFile as exc:
+        if os.path.isdir(path):
+            raise fail(path, "is a folder, not an OpenEXR file") from None
+        raise fail(path, f"is {exc.strerror}") from None
     except OSError as exc:
         raise fail(path, f"cannot read ({exc.strerror or exc})") from None
     if magic != MAGIC:
@@ -263,6 +285,9 @@ def read_exr(path) -> McdfImage:
     if ("outline" in bits) != (params.outline_metric != "none"):
         raise fail(path, "sample_bits.outline must be present exactly when the file has an outline")
 
+    # The samples are decoded whole (9 channels of 4 bytes a texel, then converted): a 1.2 MB
+    # ZIP-compressed file of constant channels can declare 2 GB of them.
+    budget.check(path, budget.EXR_BYTES_PER_TEXEL * width * height, f"importing {width}x{height} texels")
     _, _, channels = _open(path, OpenEXR, separate_channels=True)
     expected.update({n: t for n, t in optional.items() if n in names})
     pixels = {}

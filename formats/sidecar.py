@@ -27,6 +27,7 @@ import numpy as np
 import mcdf
 from mcdf import layouts
 from mcdf.errors import McdfError, McdfFormatError
+from mcdf.fileio import FileTooLarge, NotRegularFile, read_regular
 from mcdf.formats.mcdf_container import (
     MAX_DIMENSION,
     MAX_FILE_BYTES,
@@ -84,25 +85,34 @@ def check_dimensions(where, width: int, height: int) -> None:
 
 
 def read_limited(path: Path, limit: int = MAX_FILE_BYTES) -> bytes:
-    """The bytes of ``path``; McdfFormatError if it cannot be read or is larger than ``limit``."""
+    """The bytes of the file ``path`` inside an export; McdfFormatError if it cannot be read or exceeds ``limit``.
+
+    Only a regular file is read, opened without blocking (a FIFO named ``mcdf.json`` would
+    block for ever) and not through a symbolic link: an export folder's files are its own,
+    and a link in it must not make ``mcdf import`` read a file elsewhere.
+    """
     try:
-        info = path.stat()
-        if not stat.S_ISREG(info.st_mode):
-            raise fail(path, "is a folder, not a file" if stat.S_ISDIR(info.st_mode) else "not a regular file")
-        size = info.st_size
-        if size > limit:
-            raise fail(path, f"file of {size} bytes exceeds the limit of {limit}")
-        with open(path, "rb") as f:
-            data = f.read(limit + 1)
+        return read_regular(path, limit, follow_links=False)
+    except FileTooLarge as exc:
+        raise fail(path, exc.strerror) from None
+    except NotRegularFile as exc:
+        if stat_mode_is_dir(path):
+            raise fail(path, "is a folder, not a file") from None
+        raise fail(path, f"is {exc.strerror}" if exc.strerror.startswith("a ") else exc.strerror) from None
     except FileNotFoundError:
         raise fail(path, "no such file") from None
     except IsADirectoryError:
         raise fail(path, "is a folder, not a file") from None
     except OSError as exc:
         raise fail(path, f"cannot read ({exc.strerror or exc})") from None
-    if len(data) > limit:
-        raise fail(path, f"file exceeds the limit of {limit} bytes")
-    return data
+
+
+def stat_mode_is_dir(path) -> bool:
+    """Is ``path`` itself (not a link's target) a folder? Never raises."""
+    try:
+        return stat.S_ISDIR(os.lstat(path).st_mode)
+    except OSError:
+        return False
 
 
 # --------------------------------------------------------------------------- metadata checks
@@ -324,7 +334,7 @@ def read_sidecar_json(folder: Path):
     path = folder / SIDECAR_NAME
     if not folder.is_dir():
         raise fail(folder, "no such folder" if not folder.exists() else "not a folder")
-    if not path.is_file():
+    if not os.path.lexists(path):
         raise fail(path, "missing (every export folder has an mcdf.json sidecar)")
     return loads_json(path, read_limited(path, MAX_SIDECAR_BYTES))
 
@@ -336,10 +346,7 @@ def sniff_format(folder) -> str | None:
     reading it reports what is wrong instead of "not a known format".
     """
     try:
-        path = Path(folder) / SIDECAR_NAME
-        if not path.is_file() or path.stat().st_size > MAX_SIDECAR_BYTES:
-            return None
-        raw = path.read_bytes()
+        raw = read_regular(Path(folder) / SIDECAR_NAME, MAX_SIDECAR_BYTES, follow_links=False)
     except (OSError, ValueError):
         return None
     try:
@@ -396,7 +403,7 @@ def _parse_textures(where, value, layout, params, width, height, lut_size, suffi
         check_keys(where, t, _TEXTURE_KEYS, what=label)
         if t["file"] != spec.name + suffix:
             raise fail(where, f"{label}: file must be {spec.name + suffix!r}, got {t['file']!r}")
-        if t["format"] not in formats:
+        if not isinstance(t["format"], str) or t["format"] not in formats:  # [] is unhashable
             raise fail(where, f"{label}: format must be {' or '.join(sorted(formats))}, got {t['format']!r}")
         if t["filter"] != spec.filter:
             raise fail(where, f"{label}: filter must be {spec.filter!r}, got {t['filter']!r}")

@@ -32,8 +32,9 @@ ENCODE_BYTES_PER_PIXEL = 128
 #: Peak bytes the encoder needs per texel of the fields it writes (channels in float64 while
 #: they are resampled and quantised).
 ENCODE_BYTES_PER_TEXEL = 160
-#: Peak bytes the CPU renderer needs per output pixel (measured: about 110 for 4096x4096).
-RENDER_BYTES_PER_PIXEL = 128
+#: Peak bytes the CPU renderer needs per output pixel (measured: 143 at 2048x2048, 125 at
+#: 3000x3000 over the process's baseline; the GL renderer needs less, the same check holds).
+RENDER_BYTES_PER_PIXEL = 144
 #: Peak bytes of an OpenEXR import per texel: 9 channels of 4 bytes as the library decodes
 #: them, the float64 conversion of one channel at a time, and the image's own samples.
 EXR_BYTES_PER_TEXEL = 72
@@ -99,9 +100,9 @@ def check(where, needed: float, what: str, budget: int | None = None) -> None:
 def encode_bytes(width: int, height: int, size: int | None = None) -> int:
     """Estimated peak bytes of encoding a ``width`` x ``height`` input (fields of longest side ``size``).
 
-    Strip-shaped inputs are costed by their pixels *and* by a square of their longest side
-    over 64: the fields of a 65535x1 input are at least one texel tall, and some stages work on
-    the padded bounding square of what they resample.
+    Linear in the pixels (and texels): no stage works on more than the image's own extent
+    (the colouring's neighbourhood search, once a (2 reach + 1)^2 square whatever the image's
+    shape, is clipped to it, so a 65535x1 strip costs what its pixels cost).
     """
     texels = 0
     if size:
