@@ -98,7 +98,11 @@ def run_command(config, force, executor, workers, address, progress, verbose):
 @pipeline_group.command(name="check", context_settings=CONTEXT)
 @click.argument("config", type=click.Path(path_type=Path, dir_okay=False))
 def check_command(config):
-    """Validate CONFIG and show what a run would do, without running anything.
+    """Validate CONFIG, try its stages, and show what a run would do.
+
+    Beyond the names and values, every configured stage, the renderer, each quality metric
+    and each exporter runs once on a tiny synthetic sprite (in a temporary folder): one that
+    cannot run (a missing package, a broken plugin) is an error naming it. Nothing is written.
 
     \b
     Examples:
@@ -108,6 +112,7 @@ def check_command(config):
 
     cfg = _load(config)
     try:
+        pl.check_stages(cfg)  # every stage, renderer, metric and exporter runs on a tiny sprite
         the_plan = pl.plan(cfg)
     except McdfError as exc:
         raise _fail(exc) from None

@@ -38,6 +38,7 @@ _EXPORTS = {
     "process_item": "mcdf.pipeline.item",
     **dict.fromkeys(("Plan", "WorkItem", "plan", "remove_stale_temporaries", "stamp_path"), "mcdf.pipeline.plan"),
     "run": "mcdf.pipeline.runner",
+    **dict.fromkeys(("check_stages", "trial_run"), "mcdf.pipeline.trial"),
     **dict.fromkeys(("EXECUTORS", "STAMP_DIR", "STEPS", "SUMMARY_NAME", "ConfigError", "EncodeConfig", "ExportConfig",
                      "InputConfig", "OutputConfig", "PipelineConfig", "RenderConfig", "RunConfig", "StageConfig",
                      "StagesConfig"), "mcdf.pipeline.schema"),
