@@ -107,7 +107,7 @@ def _not_read_reason(path: Path, names: list[str]) -> str:
         return f"{sidecar}: format {shown} is not one any exporter reads (formats: {formats})"
     if not stat.S_ISREG(mode):
         return f"{path}: not a regular file or a folder"
-    return f"{path}: not a file any exporter reads (formats: {formats})"
+    return f"{path}: not a file or folder any exporter reads (formats: {formats})"
 
 
 def json_text(value) -> str:
