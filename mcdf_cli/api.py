@@ -41,8 +41,11 @@ def load_image(path: str | os.PathLike, *, input_size: int | None = 512, registr
                max_pixels: int | None = None, **deprecated) -> np.ndarray:
     """Read an input image as (H, W, 4) uint8 RGBA with the source stage for its suffix.
 
-    ``input_size`` is the longest side vector inputs are rasterised at (``target_size``, its
-    old name, still works for one release; source stages take it as ``target_size``).
+    ``input_size`` is the longest side inputs are worked at: vector inputs are rasterised at
+    it, rasters larger than it are reduced to it with an area filter on premultiplied colour
+    (the antialiasing stays), smaller rasters are kept as they are; None: every input at its
+    own size. Source stages take it as ``target_size`` (its old name here, which still works
+    for one release).
     """
     if deprecated:
         input_size = renamed(deprecated, ENCODE, "load_image", current=False).get("input_size", input_size)
@@ -65,13 +68,19 @@ def encode_file(path: str | os.PathLike, *, input_size: int | None = None,
     """Load an input file and encode it, with the settings of :data:`mcdf.options.ENCODE` by name.
 
     This is ``mcdf encode`` as a function: ``input_size`` (default twice ``size``) is the
-    longest side inputs are worked at, ``merge_threshold`` and ``line_colours`` go to the
+    longest side inputs are worked at (SVGs rasterised at it, larger rasters reduced to it;
+    a raster smaller than an explicit ``input_size`` is kept and a warning says so),
+    ``merge_threshold`` and ``line_colours`` go to the
     default flatten and outline stages, the rest to :func:`encode`. The file's name is kept
     in ``info["source"]``.
     """
     settings = renamed(settings, ENCODE, "encode_file")
     size = settings.get("size", ENCODE.size.default)
     rgba = load_image(path, input_size=input_size or 2 * size, max_pixels=max_pixels, registry=registry)
+    notes = []
+    if input_size is not None and max(rgba.shape[:2]) < input_size:
+        notes.append(f"{Path(path).name}: input_size {input_size} is larger than the {rgba.shape[1]}x"
+                     f"{rgba.shape[0]} input; worked at its own size (magnifying a raster adds no detail)")
     flatten_options = dict(settings.pop("flatten_options", None) or {})
     outline_options = dict(settings.pop("outline_options", None) or {})
     if merge_threshold is not None:
@@ -82,6 +91,7 @@ def encode_file(path: str | os.PathLike, *, input_size: int | None = None,
                    registry=registry, **settings)
     # A name that is not UTF-8 gets U+FFFD, not lone surrogates, which iNFO cannot hold.
     image.info["source"] = Path(path).name.encode("utf-8", "surrogateescape").decode("utf-8", "replace")
+    image.info["warnings"] = notes + list(image.info.get("warnings", []))
     return image
 
 

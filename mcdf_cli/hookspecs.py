@@ -16,7 +16,9 @@ its call signature; the built-in implementation of each kind is a worked example
 
 ``source``
     ``load(path, *, target_size, max_pixels) -> (H, W, 4) uint8 RGBA``. Reads an input
-    file. ``target_size`` is the longest side wanted for vector inputs (rasters ignore it).
+    file. ``target_size`` is the working resolution's longest side: vector inputs are
+    rasterised at it, larger rasters reduced to it (area filter, premultiplied), smaller
+    ones kept.
     Registered with ``suffixes=(".png", ...)``.
 ``flatten``
     ``flatten(rgba, **params) -> FlatImage``: an antialiased RGBA raster to a label map of

@@ -38,7 +38,11 @@ def region_graph(regions: np.ndarray, region_colours: np.ndarray, *, reach: floa
         Colour (LUT index) of each region.
     reach : float
         Pixel centres at most this far apart count as near (at least 1.5, so that
-        8-neighbours always count).
+        8-neighbours always count). Past 12 pixels (inputs over 6 times the field size at the
+        default reach of 2 texels), offsets beyond the 8-neighbours are sampled every
+        ``reach // 6`` pixels, so the cost follows the field size, not the input's: a pair
+        further apart than ``reach - reach // 6``, or a region thinner than ``reach // 6``
+        (a third of a texel), may then be missed beyond its touching neighbours.
 
     Returns
     -------
@@ -64,10 +68,13 @@ def region_graph(regions: np.ndarray, region_colours: np.ndarray, *, reach: floa
     y, x = np.divmod(near, w)
     a = regions.ravel()[near].astype(np.int64)
     keys = []
+    step = max(1, int(reach // 6)) if reach > 12 else 1
     for dy in range(0, ry + 1):
         for dx in range(-rx, rx + 1):
             if (dy == 0 and dx <= 0) or dx * dx + dy * dy > reach * reach:
                 continue  # each unordered offset once
+            if step > 1 and dx * dx + dy * dy > 2 and (dy % step or dx % step):
+                continue
             b = padded[y + ry + dy, x + rx + dx]
             differ = (a != b) & (b >= 0)
             if differ.any():

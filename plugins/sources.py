@@ -14,6 +14,7 @@ import warnings
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
+import cv2
 import numpy as np
 from PIL import Image, UnidentifiedImageError
 
@@ -38,11 +39,33 @@ def _check_size(path: Path, width: int, height: int, max_pixels: int) -> None:
 
 def load_raster(path, *, target_size: int | None = None, max_pixels: int = MAX_INPUT_PIXELS,
                 max_memory: int | None = None, data: bytes | None = None) -> np.ndarray:
-    """Read a PNG, JPEG, WebP (the formats of :data:`RASTER_FORMATS`) as RGBA uint8. ``target_size`` is ignored.
+    """Read a PNG, JPEG, WebP (the formats of :data:`RASTER_FORMATS`) as RGBA uint8.
 
-    ``data``, when given, is the file's content, already read: it is decoded instead of the file.
+    Parameters
+    ----------
+    path : path-like
+        The file (named in every error).
+    target_size : int, optional
+        The working resolution: a raster whose longest side is larger is reduced so that it
+        is this many pixels (:func:`reduce_rgba`, an area filter on premultiplied colour, so
+        the antialiasing the sub-pixel edges rely on stays). A smaller raster is kept as it
+        is (magnifying adds no detail). None: every raster at its own size.
+    max_pixels : int, optional
+        Refuse, from the header, rasters of more pixels than this.
+    max_memory : int, optional
+        Memory budget in bytes (default :func:`mcdf.budget.max_memory`): decoding at full size
+        plus encoding at the working size must fit.
+    data : bytes, optional
+        The file's content, already read: it is decoded instead of the file.
+
+    Returns
+    -------
+    (H, W, 4) ndarray of uint8
+        sRGB with straight alpha.
     """
     path = Path(path)
+    if target_size is not None and int(target_size) < 1:
+        raise InputImageError(f"{path}: target size must be at least 1, got {target_size}")
     try:
         with warnings.catch_warnings(), _raster_source(path, data) as source:
             # The limit is max_pixels, checked below from the header before decoding; Pillow's own
@@ -50,9 +73,11 @@ def load_raster(path, *, target_size: int | None = None, max_pixels: int = MAX_I
             warnings.simplefilter("ignore", Image.DecompressionBombWarning)
             with Image.open(source, formats=RASTER_FORMATS) as img:
                 _check_size(path, img.width, img.height, max_pixels)
-                _check_memory(path, img.width, img.height, max_memory)
+                _check_memory(path, img.width, img.height, max_memory, target_size)
+                reduce = target_size is not None and max(img.width, img.height) > target_size
                 img.load()
-                return _to_rgba(img)
+                rgba = _to_rgba(img, writable=not reduce)  # the reduction reads it only
+        return reduce_rgba(rgba, int(target_size)) if reduce else rgba
     except InputImageError:
         raise
     except MemoryError:  # the budget is an estimate: an allocation may still fail
@@ -65,6 +90,45 @@ def load_raster(path, *, target_size: int | None = None, max_pixels: int = MAX_I
         raise InputImageError(f"{path}: image exceeds the limit of {max_pixels} pixels ({exc})") from None
     except (OSError, ValueError, SyntaxError, Image.DecompressionBombWarning, Image.DecompressionBombError) as exc:
         raise InputImageError(f"{path}: cannot decode image ({exc})") from None
+
+
+def reduced_shape(width: int, height: int, longest: int) -> tuple[int, int]:
+    """``(width, height)`` scaled so that the longer side is ``longest`` (each side at least 1)."""
+    scale = longest / max(width, height, 1)
+    return max(1, round(width * scale)), max(1, round(height * scale))
+
+
+def reduce_rgba(rgba: np.ndarray, longest: int) -> np.ndarray:
+    """Reduce straight-alpha RGBA so that its longest side is ``longest``, with an area filter.
+
+    Colour is averaged premultiplied (``cv2.INTER_AREA`` on ``rgb * alpha / 255``), so
+    transparent pixels lend no colour to edges and the antialiasing of the full-size raster
+    becomes the coverage of the reduced one. (8-bit premultiplied colour: a 4096x4096 input
+    is reduced in about 0.4 s; the straight colour of a pixel of alpha ``a`` is then within
+    ``128 / a`` levels, exact for opaque ones.)
+
+    Parameters
+    ----------
+    rgba : (H, W, 4) ndarray of uint8
+    longest : int
+        The longer side of the result, at most the input's.
+
+    Returns
+    -------
+    (h, w, 4) ndarray of uint8
+    """
+    h, w = rgba.shape[:2]
+    size = reduced_shape(w, h, longest)
+    alpha = np.ascontiguousarray(rgba[..., 3])
+    weights = cv2.merge([alpha, alpha, alpha, np.full_like(alpha, 255)])
+    premultiplied = cv2.multiply(np.ascontiguousarray(rgba), weights, scale=1 / 255)
+    del weights
+    small = cv2.resize(premultiplied, size, interpolation=cv2.INTER_AREA).astype(np.float32)
+    del premultiplied
+    cover = small[..., 3:4]
+    rgb = np.where(cover > 0, small[..., :3] * 255 / np.maximum(cover, 1), 0)
+    out = np.concatenate([rgb, cover], axis=2)
+    return np.clip(out + 0.5, 0, 255).astype(np.uint8)
 
 
 #: The raster formats decoded (Pillow's names), by the content, never by the suffix alone:
@@ -80,14 +144,25 @@ def _raster_source(path: Path, data: bytes | None):
     return io.BytesIO(data) if data is not None else open_regular(path)
 
 
-def _check_memory(path: Path, width: int, height: int, max_memory: int | None) -> None:
-    """Refuse, from the header, an input whose encoding would exceed the memory budget."""
+#: Peak bytes per pixel of decoding a raster at full size and reducing it (Pillow's image, its
+#: RGBA copy, and the weights and premultiplied copy the area filter reads).
+DECODE_BYTES_PER_PIXEL = 16
+
+
+def _check_memory(path: Path, width: int, height: int, max_memory: int | None,
+                  target_size: int | None = None) -> None:
+    """Refuse, from the header, an input whose decoding and encoding would exceed the memory budget."""
     from mcdf import budget
 
-    budget.check(path, budget.encode_bytes(width, height), f"a {width}x{height} input to encode", max_memory)
+    if target_size is None or max(width, height) <= target_size:
+        budget.check(path, budget.encode_bytes(width, height), f"a {width}x{height} input to encode", max_memory)
+        return
+    w, h = reduced_shape(width, height, int(target_size))
+    budget.check(path, max(DECODE_BYTES_PER_PIXEL * width * height, budget.encode_bytes(w, h)),
+                 f"a {width}x{height} input to decode and encode at {w}x{h}", max_memory)
 
 
-def _to_rgba(img: Image.Image) -> np.ndarray:
+def _to_rgba(img: Image.Image, *, writable: bool = True) -> np.ndarray:
     if img.mode in ("I;16", "I;16B", "I;16L", "I"):  # 16-bit greyscale: keep the top 8 bits
         grey = np.asarray(img, dtype=np.int64)
         grey = grey >> 8 if grey.max(initial=0) > 255 else grey
@@ -95,7 +170,9 @@ def _to_rgba(img: Image.Image) -> np.ndarray:
         return np.dstack([grey, grey, grey, np.full_like(grey, 255)])
     if img.mode == "CMYK":
         img = img.convert("RGB")
-    return np.array(img.convert("RGBA"), dtype=np.uint8)
+    if img.mode != "RGBA":  # convert() would copy an RGBA image too
+        img = img.convert("RGBA")
+    return np.array(img, dtype=np.uint8) if writable else np.asarray(img, dtype=np.uint8)
 
 
 def load_svg(path, *, target_size: int | None = 512, max_pixels: int = MAX_INPUT_PIXELS,

@@ -168,7 +168,7 @@ def test_odd_inputs_give_a_correct_result(name, tmp_path):
     else:
         assert warnings == []
     image = mcdf.read_mcdf(out)
-    rgba = mcdf.load_image(path)
+    rgba = mcdf.load_image(path, input_size=128)  # the CLI's working size: 2 x --size
     check_result(name, rgba, image, mcdf.render(image))
 
     # The library gives the same image.
