@@ -21,7 +21,11 @@ Each item is independent: one that fails is reported (with the stage and plugin 
 fault) and the others go on. Every output is written atomically, and a stamp per item
 (``OUT/.mcdf-stamps/NAME.json``: a hash of the input's bytes, of the settings that shape
 its outputs and of the mcdf version) lets a re-run skip what is up to date, so an
-interrupted batch resumes where it stopped.
+interrupted batch resumes where it stopped. The stamp also keys each output on its own
+(:mod:`mcdf.pipeline.parts`): the encode settings, plus that output's (a render's size,
+cutoff and background and the renderer; an export's format and layout). It keeps the
+encoded image (``NAME.mcdf``, or with ``output.mcdf = false`` a copy in the stamps folder),
+so changing only a render's width, or adding an export, re-renders or re-exports only.
 
 Executors: ``inprocess``; ``process`` (the default), a local pool of spawned processes, one
 per core; ``dask``, a Dask distributed cluster (``pip install 'mcdf[dask]'``). Work items

@@ -19,6 +19,7 @@ from mcdf.atomic import atomic_write_bytes
 from mcdf.colours import composite_over
 from mcdf.errors import McdfError, StageError
 from mcdf.images import save_image
+from mcdf.pipeline import parts
 from mcdf.pipeline.plan import WorkItem, check_stamp_folder, stamp_key, stamp_path
 from mcdf.pipeline.schema import STEPS, PipelineConfig
 from mcdf.stages import StageRegistry
@@ -143,10 +144,14 @@ def process_item(item: WorkItem, config: PipelineConfig, registry: StageRegistry
         stamp.unlink(missing_ok=True)
         rgba, input_sha256 = load_input(item, config, registry)
         key = stamp_key(input_sha256, item.settings_sha256) if item.settings_sha256 else item.stamp_key
+        part_keys = parts.part_keys(input_sha256, item.part_digests)
         lap("load")
         step = "encode"
         enc, stages = config.encode, config.stages
-        image = mcdf.encode(
+        reused = parts.reuse_encoded(item, out, input_sha256)  # stamps per output: see mcdf.pipeline.parts
+        fresh = set(item.fresh) if reused else set()  # outputs up to date, kept as they are
+        encoded = (item.encoded, reused[1]) if reused else None  # (path, sha256) of the kept .mcdf
+        image = reused[0] if reused else mcdf.encode(
             rgba, size=enc.size, spread=enc.spread, reach=enc.reach, cutoff=enc.cutoff, bits=enc.bits,
             min_region_area=enc.min_region_area,
             outline_metric=enc.outline_metric, relsdf_base=enc.relsdf_base, relsdf_rate=enc.relsdf_rate,
@@ -167,11 +172,20 @@ def process_item(item: WorkItem, config: PipelineConfig, registry: StageRegistry
                 raise McdfError(f"export {i + 1} ({export.format}, layout {export.layout}): {reason}")
         if config.output.mcdf:
             step = "write"
-            mcdf.write_mcdf(image, out / f"{item.name}.mcdf")
+            if "mcdf" not in fresh:
+                encoded = (f"{item.name}.mcdf", parts.write_encoded(image, out / f"{item.name}.mcdf"))
+                (out / parts.cache_path(item.name)).unlink(missing_ok=True)
             result["outputs"].append(f"{item.name}.mcdf")
             lap("write")
+        elif encoded is None or encoded[0] != parts.cache_path(item.name):  # kept for a later run's renders
+            step = "write"
+            encoded = (parts.cache_path(item.name), parts.write_encoded(image, out / parts.cache_path(item.name)))
+            lap("write")
         step = "render"
-        for render in config.output.renders:
+        for i, render in enumerate(config.output.renders):
+            if f"render {i + 1}" in fresh:
+                result["outputs"].append(render.filename(item.name))
+                continue
             pixels = mcdf.render(image, width=render.width, height=render.height, scale=render.scale,
                                  cutoff=render.cutoff, background=render.background,
                                  renderer=stages.renderer.name, registry=registry)
@@ -180,14 +194,19 @@ def process_item(item: WorkItem, config: PipelineConfig, registry: StageRegistry
             result["outputs"].append(rel)
         if config.output.renders:
             lap("render")
-        for export in config.output.exports:
+        for i, export in enumerate(config.output.exports):
             step = "export"
             rel = export.filename(item.name)
+            if f"export {i + 1}" in fresh:
+                result["outputs"].append(rel)
+                continue
             mcdf.export_image(image, out / rel, format=export.format, layout=export.layout, registry=registry)
             result["outputs"].append(rel)
         if config.output.exports:
             lap("export")
-        if config.output.metrics:
+        if config.output.metrics and "metrics" in fresh:
+            result["metrics"] = dict(parts.previous_stamp(item).get("metrics", {}))
+        elif config.output.metrics:
             step = "metrics"
             h, w = rgba.shape[:2]
             background = config.output.metrics_background
@@ -201,7 +220,8 @@ def process_item(item: WorkItem, config: PipelineConfig, registry: StageRegistry
         step = "stamp"
         record = {"mcdf": __version__, "key": key, "input": item.source, "input_sha256": input_sha256,
                   "outputs": result["outputs"], "metrics": result["metrics"], "warnings": result["warnings"],
-                  "image": result["image"], "timings_s": timings,
+                  "image": result["image"], "timings_s": timings, "encoded": encoded[0],
+                  "encoded_sha256": encoded[1], "parts": part_keys,
                   "written": datetime.now(timezone.utc).isoformat(timespec="seconds")}
         atomic_write_bytes(stamp, json.dumps(record, indent=1).encode())
         result["status"] = "done"

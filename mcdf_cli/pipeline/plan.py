@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -13,6 +14,7 @@ from pathlib import Path
 
 from mcdf import __version__
 from mcdf.fileio import open_regular, read_regular
+from mcdf.pipeline import parts
 from mcdf.pipeline.config import item_name
 from mcdf.pipeline.schema import STAMP_DIR, PipelineConfig
 from mcdf.stages import StageRegistry
@@ -28,6 +30,13 @@ class WorkItem:
     input_sha256: str  # at plan time; the item hashes the bytes it decodes again (see item.py)
     stamp_key: str
     settings_sha256: str = ""  # what the stamp key is made of besides the input's hash
+    # Stamps per output (mcdf.pipeline.parts): each part's settings digest, and from the previous
+    # stamp the encoded .mcdf to reuse (relative to the output folder), the parts up to date and
+    # that stamp (JSON) for what they recorded.
+    part_digests: tuple[tuple[str, str], ...] = ()
+    encoded: str = ""
+    fresh: tuple[str, ...] = ()
+    previous: str = ""
 
 
 def stamp_key(input_sha256: str, settings_sha256: str) -> str:
@@ -75,7 +84,8 @@ def plan(config: PipelineConfig, *, force: bool = False, registry: StageRegistry
 
     An item is up to date when its stamp records the same input hash, settings and mcdf
     version, and every output it lists exists (a file; an export folder for folder formats,
-    which appear only complete). ``force`` runs everything.
+    which appear only complete). ``force`` runs everything. An item that is not may still
+    have parts that are (:mod:`mcdf.pipeline.parts`): its work item says which.
     """
     if registry is None:
         from mcdf.pluginmanager import default_registry
@@ -83,6 +93,7 @@ def plan(config: PipelineConfig, *, force: bool = False, registry: StageRegistry
         registry = default_registry()
     settings = config.item_settings(registry)
     digest = _sha256(json.dumps(settings, sort_keys=True).encode())
+    digests = parts.part_digests(config, registry)
     check_stamp_folder(config.output.dir, config.source)
     items, todo, skipped, stamps = [], [], [], {}
     for i, path in enumerate(config.input.files):
@@ -91,14 +102,18 @@ def plan(config: PipelineConfig, *, force: bool = False, registry: StageRegistry
         except OSError as exc:
             input_hash = f"unreadable: {exc}"
         key = stamp_key(input_hash, digest)
-        item = WorkItem(i, str(path), item_name(path), input_hash, key, digest)
-        items.append(item)
+        item = WorkItem(i, str(path), item_name(path), input_hash, key, digest, digests)
         stamp = None if force else _read_stamp(config.output.dir, item.name)
         if stamp is not None and stamp.get("key") == key and _outputs_exist(config, item.name):
             skipped.append(item)
             stamps[item.name] = stamp
         else:
+            if stamp is not None:  # some parts may be up to date: reuse the encoded image, keep those outputs
+                encoded, fresh = parts.reusable(config, item.name, stamp, parts.part_keys(input_hash, digests))
+                if encoded:
+                    item = dataclasses.replace(item, encoded=encoded, fresh=fresh, previous=json.dumps(stamp))
             todo.append(item)
+        items.append(item)
     return Plan(config, items, todo, skipped, digest, stamps)
 
 

@@ -14,6 +14,7 @@ from mcdf.errors import McdfError
 from mcdf.pipeline.config import load_config, parse_config
 from mcdf.pipeline.executors import run_dask, run_pool
 from mcdf.pipeline.item import process_item
+from mcdf.pipeline.parts import cache_path
 from mcdf.pipeline.plan import Plan, WorkItem, plan, remove_stale_temporaries, stamp_path
 from mcdf.pipeline.progress import Progress
 from mcdf.pipeline.schema import EXECUTORS, STEPS, SUMMARY_NAME, ConfigError, PipelineConfig
@@ -63,7 +64,7 @@ def run(config: PipelineConfig | Mapping | str | os.PathLike, *, executor: str |
     # A killed run leaves hidden temporaries (never partial outputs): remove those of this batch's targets.
     remove_stale_temporaries([config.output.dir / SUMMARY_NAME] + [
         path for item in the_plan.items
-        for path in (stamp_path(config.output.dir, item.name),
+        for path in (stamp_path(config.output.dir, item.name), config.output.dir / cache_path(item.name),
                      *(config.output.dir / rel for rel in config.outputs(item.name)))])
     planned_s = time.perf_counter() - t0
     results: dict[int, dict] = {}

@@ -216,6 +216,36 @@ class PipelineConfig:
         """The entries of :meth:`outputs` that are folders (exports of folder formats)."""
         return {e.filename(name) for e in self.output.exports if e.is_folder}
 
+    def output_parts(self, name: str) -> list[tuple[str, str]]:
+        """``(label, path)`` of each output of :meth:`outputs`: ``mcdf``, ``render 1``, ``export 1`` ..."""
+        parts = [("mcdf", f"{name}.mcdf")] if self.output.mcdf else []
+        parts += [(f"render {i + 1}", r.filename(name)) for i, r in enumerate(self.output.renders)]
+        return parts + [(f"export {i + 1}", e.filename(name)) for i, e in enumerate(self.output.exports)]
+
+    def part_settings(self, registry: StageRegistry | None = None) -> dict[str, dict]:
+        """What shapes each part of an item's outputs, as plain JSON data (stamped per output).
+
+        ``encode``: the encoded image (the encode settings and stages); then one entry per
+        label of :meth:`output_parts` (a render: its table and the renderer; an export: its
+        table and the exporter), and ``metrics`` when there are metrics. An output's stamp
+        hashes its own entry with ``encode``'s: changing a render's width re-renders only.
+        """
+        settings = self.item_settings(registry)
+        stages = dict(settings["stages"])
+        renderer = stages.pop("renderer")
+        output = settings["output"]
+        parts: dict[str, dict] = {"encode": {"encode": settings["encode"], "stages": stages}}
+        if self.output.mcdf:
+            parts["mcdf"] = {}
+        for i, render in enumerate(output["renders"]):
+            parts[f"render {i + 1}"] = {"render": render, "renderer": renderer}
+        for i, export in enumerate(output.get("exports", [])):
+            parts[f"export {i + 1}"] = {"export": export}
+        if self.output.metrics:
+            parts["metrics"] = {"metrics": output["metrics"], "background": output["metrics_background"],
+                                "renderer": renderer}
+        return parts
+
     def item_settings(self, registry: StageRegistry | None = None) -> dict:
         """Everything that shapes an item's outputs, as plain JSON data (hashed into each stamp)."""
         from mcdf.pluginmanager import plugin_infos

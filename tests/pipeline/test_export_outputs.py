@@ -169,7 +169,9 @@ def test_mcdf_false_with_only_exports_is_valid(sprites, write_config, tmp_path):
     assert not list(out.glob("*.mcdf"))
     for item in summary["items"]:
         assert item["outputs"] == [f"exr/{item['name']}.exr"]
-        assert set(item["timings_s"]) == {"load", "encode", "export"}
+        # "write": the encoded image kept in the stamps folder, so a later export change exports only
+        assert set(item["timings_s"]) == {"load", "encode", "write", "export"}
+        assert (out / pipeline.STAMP_DIR / f"{item['name']}.mcdf").is_file()
         assert mcdf.import_image(out / "exr" / f"{item['name']}.exr").width == 32
     assert pipeline.run(path)["counts"]["skipped"] == 3
 
