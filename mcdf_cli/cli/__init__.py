@@ -17,7 +17,7 @@ import sys
 import click
 
 from mcdf import __version__
-from mcdf.cli.common import CONTEXT, UserError
+from mcdf.cli.common import CONTEXT, UserError, echo
 
 #: Built-in commands: name -> (module, attribute). Their order is the order of ``--help``.
 COMMANDS = {
@@ -73,11 +73,11 @@ class McdfGroup(click.Group):
         except click.exceptions.Exit as exc:
             sys.exit(exc.exit_code)
         except click.Abort:
-            click.echo("mcdf: interrupted", err=True)
+            echo("mcdf: interrupted", err=True)
             sys.exit(130)
         except click.UsageError as exc:
             path = exc.ctx.command_path if exc.ctx else "mcdf"
-            click.echo(f"mcdf: error: {exc.format_message()} (see '{path} --help')", err=True)
+            echo(f"mcdf: error: {exc.format_message()} (see '{path} --help')", err=True)
             sys.exit(2)
         except click.ClickException as exc:
             exc.show()

@@ -12,8 +12,14 @@ from pathlib import Path
 import click
 
 from mcdf.errors import McdfError
+from mcdf.text import display_text
 
 CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
+
+
+def echo(message: str = "", *, err: bool = False) -> None:
+    """Print one line that holds file names, under any locale (names that are not text print as ``\\xNN``)."""
+    echo(display_text(str(message)), err=err)
 
 
 class UserError(click.ClickException):
@@ -22,7 +28,7 @@ class UserError(click.ClickException):
     exit_code = 2
 
     def show(self, file=None):
-        click.echo(f"mcdf: error: {self.format_message()}", err=True)
+        echo(f"mcdf: error: {self.format_message()}", err=True)
 
 
 def batch_targets(inputs, output: Path, suffix: str, *, is_target=None) -> tuple[bool, list[Path]]:
@@ -85,12 +91,12 @@ def run_batch(inputs, output: Path, suffix: str, work, *, is_target=None) -> Non
             message = text if str(path) in text else f"{path}: {text}"
             if not batch:
                 raise UserError(message) from None
-            click.echo(f"mcdf: error: {message}", err=True)
+            echo(f"mcdf: error: {message}", err=True)
             failed += 1
             continue
-        click.echo(f"{path} -> {target} {note}")
+        echo(f"{path} -> {target} {note}")
     if failed:
-        click.echo(f"mcdf: {failed} of {len(inputs)} inputs failed", err=True)
+        echo(f"mcdf: {failed} of {len(inputs)} inputs failed", err=True)
         sys.exit(1)
 
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from mcdf.cli.common import CONTEXT, run_batch
+from mcdf.cli.common import CONTEXT, echo, run_batch
 from mcdf.options import ENCODE
 
 
@@ -30,7 +30,7 @@ def encode_command(inputs, output, **settings):
         image = mcdf.encode_file(path, **settings)
         mcdf.write_mcdf(image, target)
         for warning in image.info.get("warnings", []):
-            click.echo(f"mcdf: warning: {path}: {warning}", err=True)
+            echo(f"mcdf: warning: {path}: {warning}", err=True)
         inks = f", {image.info['outline_colours']} outline colours" if "outline_colours" in image.info else ""
         return f"({image.width}x{image.height}, {len(image.lut)} colours{inks}, {image.info['regions']} regions)"
 

@@ -13,7 +13,7 @@ import os
 
 import click
 
-from mcdf.cli.common import CONTEXT, UserError as UsageError
+from mcdf.cli.common import CONTEXT, UserError as UsageError, echo
 from mcdf.errors import McdfError
 
 #: Names of the tables, metrics and outline methods, as :mod:`mcdf.evaluation` has them (a test keeps them
@@ -161,7 +161,7 @@ def eval_command(tables, lines_dir, colour_dir, out, limit, jobs, input_size, fi
         if quiet:
             return
         state = f"FAILED: {item['error']}" if item["error"] else f"{item['wall_s']:.1f} s"
-        click.echo(f"[{done}/{total}] {item['kind']} {item['image']} {state}", err=True)
+        echo(f"[{done}/{total}] {item['kind']} {item['image']} {state}", err=True)
 
     try:
         result = evaluation.run_evaluation(config, lines=lines, colour=colour, tables=wanted, limit=limit, jobs=jobs,
@@ -170,16 +170,16 @@ def eval_command(tables, lines_dir, colour_dir, out, limit, jobs, input_size, fi
     except (McdfError, OSError) as exc:
         raise UsageError(str(exc)) from None
     for table in result.tables.values():
-        click.echo("")
-        click.echo(evaluation.table_text(table))
-    click.echo("")
-    click.echo(evaluation.run_summary(result))
+        echo("")
+        echo(evaluation.table_text(table))
+    echo("")
+    echo(evaluation.run_summary(result))
     for name, reason in result.skipped_metrics.items():
-        click.echo(f"skipped metric {name}: {reason}")
+        echo(f"skipped metric {name}: {reason}")
     for item in result.failed:
-        click.echo(f"mcdf: error: {item['path']}: {item['error']}", err=True)
-    click.echo(f"wrote {len(written)} files to {out}/ (report: {out / 'report.html'})" if not no_report
+        echo(f"mcdf: error: {item['path']}: {item['error']}", err=True)
+    echo(f"wrote {len(written)} files to {out}/ (report: {out / 'report.html'})" if not no_report
                else f"wrote {len(written)} files to {out}/")
     if result.failed:
-        click.echo(f"mcdf: {len(result.failed)} of {result.run['images']} images failed", err=True)
+        echo(f"mcdf: {len(result.failed)} of {result.run['images']} images failed", err=True)
         sys.exit(1)

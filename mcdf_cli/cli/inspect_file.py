@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from mcdf.cli.common import CONTEXT, UserError
+from mcdf.cli.common import CONTEXT, UserError, echo
 
 
 @click.command(name="inspect", context_settings=CONTEXT)
@@ -39,6 +39,6 @@ def inspect_command(source, as_json, channels):
             save_image(contact_sheet(image, render=preview), channels)
     except (McdfError, ValueError, OSError, MemoryError) as exc:
         raise UserError(str(exc) or type(exc).__name__) from None
-    click.echo(json.dumps(facts, indent=2) if as_json else format_description(facts))
+    echo(json.dumps(facts, indent=2) if as_json else format_description(facts))
     if channels is not None and not as_json:
-        click.echo(f"channels -> {channels}")
+        echo(f"channels -> {channels}")

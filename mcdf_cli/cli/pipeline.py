@@ -11,7 +11,7 @@ from pathlib import Path
 
 import click
 
-from mcdf.cli.common import CONTEXT, UserError
+from mcdf.cli.common import CONTEXT, UserError, echo
 from mcdf.errors import McdfError
 from mcdf.pipeline.schema import EXECUTORS, SUMMARY_NAME
 
@@ -20,7 +20,7 @@ def _fail(exc: McdfError) -> UserError:
     """The error to raise for ``exc``: a config's several errors are printed one a line, the last raised."""
     lines = getattr(exc, "lines", None) or [str(exc)]
     for line in lines[:-1]:
-        click.echo(f"mcdf: error: {line}", err=True)
+        echo(f"mcdf: error: {line}", err=True)
     return UserError(lines[-1])
 
 
@@ -32,7 +32,7 @@ def _load(path: Path):
     except McdfError as exc:
         raise _fail(exc) from None
     for line in config.warnings:  # deprecated keys: one line each, the run goes on
-        click.echo(f"mcdf: warning: {line}", err=True)
+        echo(f"mcdf: warning: {line}", err=True)
     return config
 
 
@@ -75,23 +75,23 @@ def run_command(config, force, executor, workers, address, progress, verbose):
         progress = cfg.run.progress if cfg.run.progress is not None else sys.stderr.isatty()
     try:
         summary = pl.run(cfg, executor=executor, workers=workers, address=address, progress=progress,
-                         force=force, report=lambda line: click.echo(line, err=True))
+                         force=force, report=lambda line: echo(line, err=True))
     except KeyboardInterrupt:
-        click.echo("mcdf: interrupted; run the same command again to resume", err=True)
+        echo("mcdf: interrupted; run the same command again to resume", err=True)
         sys.exit(130)
     except McdfError as exc:
         raise _fail(exc) from None
     if verbose:
         for item in summary["items"]:
             if item["status"] == "done":
-                click.echo(f"{item['input']} -> {', '.join(item['outputs'])}")
+                echo(f"{item['input']} -> {', '.join(item['outputs'])}")
     counts = summary["counts"]
     rate = f" ({summary['items_per_s']:.1f} items/s)" if summary.get("items_per_s") else ""
     where = f"; summary -> {cfg.output.dir / SUMMARY_NAME}" if cfg.output.summary else ""
-    click.echo(f"{counts['done']} done, {counts['skipped']} up to date, {counts['failed']} failed "
+    echo(f"{counts['done']} done, {counts['skipped']} up to date, {counts['failed']} failed "
                f"in {summary['wall_s']:.1f} s{rate} -> {cfg.output.dir}{where}")
     if counts["failed"]:
-        click.echo(f"mcdf: {counts['failed']} of {counts['inputs']} inputs failed", err=True)
+        echo(f"mcdf: {counts['failed']} of {counts['inputs']} inputs failed", err=True)
         sys.exit(1)
 
 
@@ -116,7 +116,7 @@ def check_command(config):
         the_plan = pl.plan(cfg)
     except McdfError as exc:
         raise _fail(exc) from None
-    click.echo(describe_config(cfg, the_plan))
+    echo(describe_config(cfg, the_plan))
 
 
 def describe_config(cfg, the_plan=None) -> str:
