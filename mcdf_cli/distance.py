@@ -59,11 +59,22 @@ def signed_distance(mask: np.ndarray) -> np.ndarray:
     return np.where(mask, inside - 0.5, 0.5 - outside).astype(np.float32)
 
 
-def nearest_source(mask: np.ndarray) -> np.ndarray:
+def nearest_source(mask: np.ndarray, *, at: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """Flat index (into ``mask.ravel()``) of the nearest True pixel of ``mask``, per pixel.
 
     Uses OpenCV's 5x5 chamfer approximation of the Euclidean metric, which can pick a
     neighbour of the exact nearest pixel in near-ties. ``mask`` must not be empty.
+
+    Parameters
+    ----------
+    mask : (H, W) ndarray of bool
+    at : (rows, cols) of int arrays, optional
+        Only the pixels ``np.ix_(rows, cols)`` (texel centres, say): the answer for them,
+        without the full-size lookup.
+
+    Returns
+    -------
+    (H, W) ndarray of int64, or (len(rows), len(cols)) with ``at``.
 
     Examples
     --------
@@ -77,14 +88,21 @@ def nearest_source(mask: np.ndarray) -> np.ndarray:
     _, labels = cv2.distanceTransformWithLabels(
         (~mask).view(np.uint8), cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL
     )
-    # OpenCV numbers the source pixels 1..N in raster order.
-    return sources[labels - 1]
+    if at is not None:
+        labels = labels[np.ix_(*at)]
+    # OpenCV numbers the source pixels 1..N in raster order. (Gathers run fastest with
+    # intp indices; np.take with int32 ones takes a slow path, several times slower.)
+    return np.concatenate(([0], sources))[labels.astype(np.intp)]
 
 
 def premultiplied(rgba: np.ndarray) -> np.ndarray:
     """uint8 straight-alpha RGBA (..., 4) to premultiplied float32 in [0, 1]."""
-    c = rgba.astype(np.float32) * np.float32(1 / 255)
-    c[..., :3] *= c[..., 3:4]
+    c = rgba.astype(np.float32)
+    c *= np.float32(1 / 255)
+    # One channel at a time: a (..., 3) by (..., 1) broadcast runs a 3-long inner loop per pixel.
+    pixels = c.reshape(-1, 4)
+    for channel in range(3):
+        pixels[:, channel] *= pixels[:, 3]
     return c
 
 
@@ -95,6 +113,7 @@ def subpixel_signed_distance(
     palette: np.ndarray,
     *,
     tolerance: float = 0.1,
+    limit: float | None = None,
 ) -> np.ndarray:
     """Signed distance to the edge of ``mask``, placed with sub-pixel accuracy from antialiasing.
 
@@ -121,6 +140,10 @@ def subpixel_signed_distance(
     tolerance : float
         Largest distance (premultiplied RGBA, 0-1 units) of a pixel's colour from the
         two-colour mix for its coverage to be trusted.
+    limit : float, optional
+        Only distances up to ``limit`` pixels are wanted (a field that saturates there):
+        pixels farther from the edge get some distance past ``limit`` (:data:`FAR` off the
+        bounding box of the edge plus that margin, where no work is done), with their sign.
 
     Returns
     -------
@@ -164,26 +187,55 @@ def subpixel_signed_distance(
     coverage = coverage.reshape(h, w)
     e = np.flatnonzero(edge)
     ey, ex = np.divmod(e, w)
-    # Coverage gradient (3x3 Sobel) at the edge pixels only.
-    padded = np.pad(coverage, 1, mode="edge")
-    window = lambda dy, dx: padded[ey + 1 + dy, ex + 1 + dx]  # noqa: E731
+    # Coverage gradient (3x3 Sobel) at the edge pixels only, clamped to the image as np.pad(mode="edge").
+    ys = (np.maximum(ey - 1, 0), ey, np.minimum(ey + 1, h - 1))
+    xs = (np.maximum(ex - 1, 0), ex, np.minimum(ex + 1, w - 1))
+    window = lambda dy, dx: coverage[ys[dy + 1], xs[dx + 1]]  # noqa: E731
     gx = (window(-1, 1) + 2 * window(0, 1) + window(1, 1)) - (window(-1, -1) + 2 * window(0, -1) + window(1, -1))
     gy = (window(1, -1) + 2 * window(1, 0) + window(1, 1)) - (window(-1, -1) + 2 * window(-1, 0) + window(-1, 1))
     length = np.hypot(gx, gy)
     ux = np.divide(gx, length, out=np.zeros_like(length), where=length > 1e-6)
     uy = np.divide(gy, length, out=np.zeros_like(length), where=length > 1e-6)
     offset = _edge_offset(ux, uy, coverage.ravel()[e])  # > 0: the centre lies outside
-    qx = np.zeros(h * w, np.float32)
-    qy = np.zeros(h * w, np.float32)
-    qx[e] = ex + offset * ux  # the point on the true edge nearest this pixel's centre
-    qy[e] = ey + offset * uy
+    # The point on the true edge nearest each edge pixel's centre (image coordinates, so
+    # that a crop below rounds exactly as the whole image does).
+    qx = (ex + offset * ux).astype(np.float32)
+    qy = (ey + offset * uy).astype(np.float32)
 
-    nearest_edge = nearest_source(edge.reshape(h, w)).ravel()
-    yy, xx = _grid(h, w)
-    dist = np.hypot(xx - qx[nearest_edge], yy - qy[nearest_edge])
-    sd = np.where(flat_mask, dist, -dist)
-    sd[e] = -offset  # edge pixels know their side from their coverage
-    return sd.reshape(h, w).astype(np.float32)
+    # Every pixel measures its distance to the edge point of its nearest edge pixel; with
+    # a limit, only within the edge's bounding box grown by it (beyond, |sd| > limit).
+    y0, y1, x0, x1 = 0, h, 0, w
+    if limit is not None:
+        margin = int(np.ceil(limit)) + 2
+        y0, y1 = max(int(ey[0]) - margin, 0), min(int(ey[-1]) + margin + 1, h)
+        x0, x1 = max(int(ex.min()) - margin, 0), min(int(ex.max()) + margin + 1, w)
+    box = (slice(y0, y1), slice(x0, x1))
+    crop = edge.reshape(h, w)[box]
+    # nearest_source numbers crop pixels; the edge pixels in raster order are the same
+    # ones as e's, so OpenCV's label - 1 indexes qx, qy directly.
+    _, labels = cv2.distanceTransformWithLabels((~crop).view(np.uint8), cv2.DIST_L2, 5,
+                                                labelType=cv2.DIST_LABEL_PIXEL)
+    labels = labels.astype(np.intp)
+    labels -= 1
+    near_x, near_y = qx[labels], qy[labels]
+    dx = np.arange(x0, x1, dtype=np.float32) - near_x
+    dy = np.arange(y0, y1, dtype=np.float32)[:, None] - near_y
+    if limit is None:
+        dist = np.hypot(dx, dy)
+    else:
+        # Beyond the limit any distance past it will do: a cheap one (within 1e-6 of the
+        # true one) everywhere, then libm's exact hypot (4x slower) where it may count.
+        dist = np.sqrt(dx * dx + dy * dy)
+        np.hypot(dx, dy, out=dist, where=dist < limit * 1.001 + 0.01)
+    inside = mask[box]
+    sd_box = np.where(inside, dist, -dist)
+    if y0 == 0 and x0 == 0 and y1 == h and x1 == w:
+        sd = sd_box
+    else:
+        sd = np.where(mask, FAR, -FAR)  # float32: FAR is
+        sd[box] = sd_box
+    sd.ravel()[e] = -offset  # edge pixels know their side from their coverage
+    return sd.astype(np.float32, copy=False)
 
 
 _NEIGHBOURS = ((0, 1), (0, -1), (1, 0), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1))
@@ -191,15 +243,18 @@ _NEIGHBOURS = ((0, 1), (0, -1), (1, 0), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, 
 
 def _neighbour_across(flat_mask: np.ndarray, pixels: np.ndarray, h: int, w: int) -> np.ndarray:
     """For each pixel, an 8-neighbour on the other side of the mask (4-neighbours first)."""
+    # The mask framed by 2s (off the image: on neither side), so that one gather per
+    # direction replaces bounds checks and index arithmetic on both axes.
+    framed = np.full((h + 2, w + 2), 2, np.uint8)
+    framed[1:-1, 1:-1] = flat_mask.reshape(h, w)
+    framed = framed.ravel()
     y, x = np.divmod(pixels, w)
-    side = flat_mask[pixels]
+    at = (y + 1) * (w + 2) + (x + 1)
+    other_side = (~flat_mask[pixels]).view(np.uint8)
     partner = np.full(len(pixels), -1, np.int64)
     for dy, dx in _NEIGHBOURS:
-        ny, nx = y + dy, x + dx
-        valid = (ny >= 0) & (ny < h) & (nx >= 0) & (nx < w)
-        candidate = np.where(valid, ny * w + nx, pixels)
-        take = (partner < 0) & valid & (flat_mask[candidate] != side)
-        partner[take] = candidate[take]
+        take = (partner < 0) & (framed[at + (dy * (w + 2) + dx)] == other_side)
+        partner[take] = pixels[take] + (dy * w + dx)
     return np.where(partner < 0, pixels, partner)
 
 

@@ -52,15 +52,19 @@ class FlatImage:
     #: ``source`` premultiplied, float32, one row per pixel; computed on first use if None.
     observed: np.ndarray | None = field(default=None, repr=False)
 
-    def signed_distance(self, mask: np.ndarray) -> np.ndarray:
-        """Signed distance to the edge of ``mask`` (a union of labels), sub-pixel where possible."""
+    def signed_distance(self, mask: np.ndarray, *, limit: float | None = None) -> np.ndarray:
+        """Signed distance to the edge of ``mask`` (a union of labels), sub-pixel where possible.
+
+        With ``limit``, distances beyond ``limit`` pixels may come back as ``FAR`` (see
+        :func:`mcdf.distance.subpixel_signed_distance`), for fields that saturate there.
+        """
         from mcdf.distance import premultiplied, signed_distance, subpixel_signed_distance
 
         if self.source is None:
             return signed_distance(mask)
         if self.observed is None:
             self.observed = premultiplied(self.source).reshape(-1, 4)
-        return subpixel_signed_distance(mask, self.observed, self.labels, premultiplied(self.palette))
+        return subpixel_signed_distance(mask, self.observed, self.labels, premultiplied(self.palette), limit=limit)
 
 
 @dataclass

@@ -58,14 +58,20 @@ def region_channels(
     rows, cols = texel_centres(h, height), texel_centres(w, width)
     fields = np.zeros((N_REGION_IDS, height, width), np.float32)
     indices = np.zeros((N_REGION_IDS, height, width), np.uint8)
+    present = np.bincount(regions.ravel(), minlength=len(region_ids)) > 0
     for k in range(N_REGION_IDS):
         mask = id_map == k + 1
         if not mask.any():
             continue  # unused ID: field 0 everywhere, index 0
-        sd = layer.signed_distance(mask)
+        # The field saturates `spread` pixels from the edge: only distances up to there count.
+        sd = layer.signed_distance(mask, limit=spread)
         n = np.clip(0.5 + sd / (2.0 * spread), 0.0, 1.0)
         fields[k] = cv2.resize(n, (width, height), interpolation=cv2.INTER_AREA)
-        nearest = nearest_source(mask)[np.ix_(rows, cols)]
+        colours = np.unique(np.asarray(region_lut_index)[(region_ids == k + 1) & present])
+        if len(colours) == 1:  # every region of this ID has one colour: nearest is that colour (most IDs)
+            indices[k] = colours[0]
+            continue
+        nearest = nearest_source(mask, at=(rows, cols))
         indices[k] = region_lut_index[regions.ravel()[nearest]]
     return fields, indices
 

@@ -37,3 +37,102 @@ def test_zhang_suen_thinning_of_drawn_lines_and_blobs_is_opencvs():
     mask[100:160, 0:60] = True  # a blob touching the image border
     for m in (mask, ~mask, np.ones((40, 50), bool), np.zeros((40, 50), bool)):
         assert np.array_equal(zhang_suen_thinning(m), opencv_thinning(m))
+
+
+def reference_skeleton(mask: np.ndarray) -> np.ndarray:
+    """The skeleton as first written: OpenCV's thinning, the medial-axis test on whole arrays."""
+    from mcdf.distance import nearest_source
+
+    if not mask.any():
+        return np.zeros_like(mask)
+    thin = opencv_thinning(mask)
+    if mask.all():
+        return thin
+    h, w = mask.shape
+    fy, fx = np.divmod(nearest_source(~mask), w)
+    yy, xx = np.mgrid[0:h, 0:w]
+    vy, vx = (fy - yy).astype(np.float32), (fx - xx).astype(np.float32)
+    medial = np.zeros_like(mask)
+    for dy, dx in ((0, 1), (1, 0)):
+        a = (slice(0, h - dy), slice(0, w - dx))
+        b = (slice(dy, h), slice(dx, w))
+        far = mask[a] & mask[b] & (vy[a] * vy[b] + vx[a] * vx[b] < 0)
+        medial[a] |= far
+        medial[b] |= far
+    return thin | (medial & ~cv2.dilate(thin.view(np.uint8), np.ones((3, 3), np.uint8)).view(bool))
+
+
+def test_skeleton_is_the_whole_array_one():
+    from mcdf.plugins.outline import zhang_suen_skeleton
+
+    for mask in random_masks(4, 80):
+        assert np.array_equal(zhang_suen_skeleton(mask), reference_skeleton(mask))
+
+
+def reference_connected_regions(labels: np.ndarray, min_area: int = 4):
+    """connected_regions as first written (np.unique, a scatter for the region colours)."""
+    from mcdf.distance import nearest_source
+
+    regions = np.zeros(labels.shape, np.int32)
+    next_label = 0
+    for colour in np.unique(labels):
+        count, comp = cv2.connectedComponents((labels == colour).view(np.uint8), connectivity=8, ltype=cv2.CV_32S)
+        inside = comp > 0
+        regions[inside] = comp[inside] + (next_label - 1)
+        next_label += count - 1
+    areas = np.bincount(regions.ravel(), minlength=next_label)
+    small = areas[regions] < min_area
+    if small.any() and not small.all():
+        regions = regions.ravel()[nearest_source(~small)].reshape(regions.shape)
+        labels = np.where(small, labels.ravel()[nearest_source(~small)].reshape(labels.shape), labels)
+    present = np.bincount(regions.ravel(), minlength=next_label) > 0
+    renumber = (np.cumsum(present) - 1).astype(np.int32)
+    regions = renumber[regions]
+    region_colour = np.empty(int(present.sum()), labels.dtype)
+    region_colour[regions.ravel()] = labels.ravel()
+    return regions, region_colour
+
+
+@pytest.mark.parametrize("min_area", [1, 4, 30])
+def test_connected_regions_are_the_first_ones(min_area):
+    from mcdf.api import connected_regions
+
+    rng = np.random.default_rng(min_area)
+    for _ in range(30):
+        h, w = (int(v) for v in rng.integers(1, 60, 2))
+        labels = rng.integers(0, int(rng.integers(1, 6)), (h, w)).astype(np.int32)
+        if rng.random() < 0.5:  # blocky maps: large regions with small ones between
+            labels = cv2.resize(labels.astype(np.uint8), (w * 3, h * 3), interpolation=cv2.INTER_NEAREST).astype(np.int32)
+        ours, reference = connected_regions(labels, min_area=min_area), reference_connected_regions(labels, min_area)
+        for a, b in zip(ours, reference):
+            assert a.dtype == b.dtype and np.array_equal(a, b)
+
+
+def test_colour_frequencies_are_np_uniques():
+    from mcdf.plugins.flatten import _by_frequency
+
+    rng = np.random.default_rng(5)
+    for keys in (rng.integers(-1, 6, 5000) * 7919, rng.integers(-1, 1 << 24, 5000), rng.choice(rng.integers(-1, 1 << 24, 300), 9000),
+                 np.array([3]), np.array([-1, -1, 65521 * 3 - 1, 5])):
+        keys = keys.astype(np.int32)
+        unique, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
+        order = np.lexsort((unique, -counts))
+        rank = np.empty_like(order)
+        rank[order] = np.arange(len(order))
+        for a, b in zip(_by_frequency(keys), (unique[order], counts[order], rank[inverse.ravel()])):
+            assert a.dtype == b.dtype and np.array_equal(a, b)
+
+
+def test_limited_signed_distance_gives_the_same_saturated_field():
+    from mcdf.plugins.flatten import flatten_colours
+
+    shapes = [testing.disc(60, 60, 30, (200, 40, 40, 255)), testing.disc(150, 90, 45, (40, 160, 40, 255)),
+              testing.line((10, 180), (230, 200), 7, testing.BLACK)]
+    flat = flatten_colours(testing.draw((240, 240), shapes, background=testing.WHITE))
+    for label in range(len(flat.palette)):
+        mask = flat.labels == label
+        if mask.any() and not mask.all():
+            for spread in (2.0, 8.0):
+                full = np.clip(0.5 + flat.signed_distance(mask) / (2 * spread), 0, 1)
+                limited = np.clip(0.5 + flat.signed_distance(mask, limit=spread) / (2 * spread), 0, 1)
+                assert np.array_equal(full, limited)
