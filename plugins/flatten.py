@@ -63,17 +63,23 @@ def flatten_colours(
     """
     if rgba.ndim != 3 or rgba.shape[2] != 4 or rgba.dtype != np.uint8:
         raise InputImageError(f"flatten needs an (H, W, 4) uint8 image, got {rgba.dtype} {rgba.shape}")
+    rgba = np.ascontiguousarray(rgba)
     opaque = rgba[..., 3] >= alpha_threshold
-    rgb = np.where(opaque[..., None], rgba[..., :3], 0).astype(np.uint8)
-    keyed = np.dstack([rgb, opaque.astype(np.uint8) * 255])
-    spread = cv2.morphologyEx(keyed, cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8)).max(axis=2)
-    flat = spread <= flat_tolerance
+    # RGB zeroed where transparent, alpha 0 or 255 (OpenCV on all four channels at once:
+    # numpy's per-pixel broadcasts over 4 channels cost several times as much).
+    o8 = opaque.view(np.uint8) * np.uint8(255)
+    keyed = cv2.bitwise_and(rgba, cv2.merge((o8, o8, o8, o8)))
+    keyed[..., 3] = o8
+    # Flat: no channel of the 3x3 neighbourhood spreads over more than flat_tolerance.
+    spread = cv2.morphologyEx(keyed, cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8))
+    flat = cv2.threshold(spread, flat_tolerance, 255, cv2.THRESH_BINARY)[1].view(np.uint32)[..., 0] == 0
     if not flat.any():  # e.g. noise or a 1x1 image: fall back to every pixel
         flat = np.ones_like(flat)
 
-    # Colour keys: 24-bit RGB for opaque pixels, -1 for transparent.
-    key = (rgb[..., 0].astype(np.int32) << 16) | (rgb[..., 1].astype(np.int32) << 8) | rgb[..., 2]
-    key = np.where(opaque, key, -1)
+    # Colour keys: 24-bit RGB (r << 16 | g << 8 | b) for opaque pixels, -1 for transparent;
+    # BGRA bytes read as a little-endian int32 are that key in the low 24 bits.
+    key = cv2.cvtColor(keyed, cv2.COLOR_RGBA2BGRA).view("<i4")[..., 0].astype(np.int32, copy=False) & 0xFFFFFF
+    key[~opaque] = -1
     colours, counts, colour_of_pixel = _by_frequency(key[flat])
     representatives, palette_id = _merge_colours(colours, counts, merge_threshold, min_area, max_colours)
     seeds = np.full(key.shape, -1, np.int32)
@@ -143,11 +149,49 @@ def _three_colour_fit(observed: np.ndarray, nearest: np.ndarray, palette: np.nda
 
 def _by_frequency(keys: np.ndarray):
     """Distinct colour keys by decreasing count (ties by value), their counts, and each key's rank."""
-    unique, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
+    # np.unique(return_inverse=True) argsorts every pixel. One plain sort finds the few
+    # distinct keys, and each pixel's is looked up through a collision-free hash.
+    ordered = np.sort(keys)
+    unique = ordered[np.concatenate(([True], ordered[1:] != ordered[:-1]))]
+    lookup = _perfect_hash(unique)
+    if lookup is None:
+        inverse = np.searchsorted(unique, keys)
+    else:
+        multiplier, table = lookup
+        slot = _hash(keys, multiplier).astype(np.intp)  # (np.take and uint32 indices: a slow path)
+        inverse = table[slot]
+    counts = np.bincount(inverse, minlength=len(unique))
     order = np.lexsort((unique, -counts))
     rank = np.empty_like(order)
     rank[order] = np.arange(len(order))
-    return unique[order], counts[order], rank[inverse.ravel()]
+    ranks = rank[inverse] if lookup is None else rank[table][slot]
+    return unique[order], counts[order], ranks
+
+
+# Odd 32-bit multipliers (Knuth's golden ratio one first) for multiplicative hashing.
+_HASH_MULTIPLIERS = (2654435769, 2246822519, 3266489917, 668265263, 374761393, 2870177450 | 1, 1640531527, 4021214137)
+
+
+def _hash(keys: np.ndarray, multiplier: int) -> np.ndarray:
+    """16-bit multiplicative hash of int32 keys (the top half of ``keys * multiplier`` mod 2**32)."""
+    return (np.ascontiguousarray(keys, np.int32).view(np.uint32) * np.uint32(multiplier)) >> np.uint32(16)
+
+
+def _perfect_hash(unique: np.ndarray):
+    """``(multiplier, table)`` with ``table[_hash(k, multiplier)]`` the index of each key of ``unique``.
+
+    ``unique`` must be distinct int32 keys; None when none of the multipliers tried keeps
+    them apart (or there are too many keys for that to be likely).
+    """
+    if len(unique) > 4096:
+        return None
+    for multiplier in _HASH_MULTIPLIERS:
+        slot = _hash(unique, multiplier)
+        if len(np.unique(slot)) == len(unique):
+            table = np.zeros(1 << 16, np.int64)
+            table[slot] = np.arange(len(unique))
+            return multiplier, table
+    return None
 
 
 def _label_blends(seeds: np.ndarray, observed: np.ndarray, palette: np.ndarray):
