@@ -357,24 +357,31 @@ def connected_regions(labels: np.ndarray, *, min_area: int = 4) -> tuple[np.ndar
 
     regions = np.zeros(labels.shape, np.int32)
     next_label = 0
-    for colour in np.unique(labels):
+    # Palette labels are small non-negative ints: counting them beats np.unique's sort.
+    colours = np.flatnonzero(np.bincount(labels.ravel())) if labels.size and labels.min() >= 0 else np.unique(labels)
+    colour_of_region = []
+    for colour in colours:
         count, comp = cv2.connectedComponents((labels == colour).view(np.uint8), connectivity=8, ltype=cv2.CV_32S)
-        inside = comp > 0
-        regions[inside] = comp[inside] + (next_label - 1)
+        np.copyto(regions, comp + (next_label - 1), where=comp > 0)
         next_label += count - 1
+        colour_of_region += [colour] * (count - 1)
+    colour_of_region = np.array(colour_of_region, labels.dtype)
     areas = np.bincount(regions.ravel(), minlength=next_label)
-    small = areas[regions] < min_area
-    if small.any() and not small.all():
-        regions = regions.ravel()[nearest_source(~small)].reshape(regions.shape)
-        labels = np.where(small, labels.ravel()[nearest_source(~small)].reshape(labels.shape), labels)
+    present = np.ones(next_label, bool)
+    if (areas < min_area).any():
+        small = (areas < min_area)[regions]
+        if not small.all():
+            nearest = nearest_source(~small)
+            regions = regions.ravel()[nearest].reshape(regions.shape)
+            labels = np.where(small, labels.ravel()[nearest].reshape(labels.shape), labels)
+            present = np.bincount(regions.ravel(), minlength=next_label) > 0
     # Close the gaps left by absorbed regions; the order (by colour, then raster order
-    # within a colour, as connectedComponents numbers them) is deterministic.
-    present = np.bincount(regions.ravel(), minlength=next_label) > 0
-    renumber = (np.cumsum(present) - 1).astype(np.int32)
-    regions = renumber[regions]
-    region_colour = np.empty(int(present.sum()), labels.dtype)
-    region_colour[regions.ravel()] = labels.ravel()
-    return regions, region_colour
+    # within a colour, as connectedComponents numbers them) is deterministic. An absorbed
+    # pixel takes its region and colour from the same pixel, so each region keeps its colour.
+    if not present.all():
+        renumber = (np.cumsum(present) - 1).astype(np.int32)
+        regions = renumber[regions]
+    return regions, colour_of_region[present]
 
 
 def render(

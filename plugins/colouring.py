@@ -66,6 +66,10 @@ def region_graph(regions: np.ndarray, region_colours: np.ndarray, *, reach: floa
     as_float = regions.astype(np.float32)  # exact for fewer than 2**24 regions
     near = np.flatnonzero((cv2.dilate(as_float, kernel) != cv2.erode(as_float, kernel)).ravel())
     y, x = np.divmod(near, w)
+    # Flat indices into the padded map: one 1-D gather per offset (2-D fancy indexing costs several times that).
+    padded_width = w + 2 * rx
+    base = (y + ry) * padded_width + (x + rx)
+    flat_padded = padded.ravel()
     a = regions.ravel()[near].astype(np.int64)
     keys = []
     step = max(1, int(reach // 6)) if reach > 12 else 1
@@ -75,7 +79,7 @@ def region_graph(regions: np.ndarray, region_colours: np.ndarray, *, reach: floa
                 continue  # each unordered offset once
             if step > 1 and dx * dx + dy * dy > 2 and (dy % step or dx % step):
                 continue
-            b = padded[y + ry + dy, x + rx + dx]
+            b = flat_padded[base + (dy * padded_width + dx)]
             differ = (a != b) & (b >= 0)
             if differ.any():
                 pa, pb = a[differ], b[differ]

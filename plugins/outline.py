@@ -55,18 +55,24 @@ def zhang_suen_skeleton(mask: np.ndarray, *, nearest_outside: np.ndarray | None 
     h, w = mask.shape
     if nearest_outside is None:
         nearest_outside = nearest_source(~mask)
-    fy, fx = np.divmod(nearest_outside, w)  # nearest non-outline pixel
-    yy, xx = np.mgrid[0:h, 0:w]
-    vy, vx = (fy - yy).astype(np.float32), (fx - xx).astype(np.float32)
-    medial = np.zeros_like(mask)
-    for dy, dx in ((0, 1), (1, 0)):
-        a = (slice(0, h - dy), slice(0, w - dx))
-        b = (slice(dy, h), slice(dx, w))
+    # Only pairs of outline pixels can straddle the axis: work on those, not the image.
+    flat = mask.ravel()
+    pixels = np.flatnonzero(flat)
+    py, px = np.divmod(pixels, w)
+    fy, fx = np.divmod(nearest_outside.ravel()[pixels], w)  # nearest non-outline pixel
+    vy, vx = fy - py, fx - px  # integers: the dot products below are exact
+    position = np.empty(h * w, np.int64)
+    position[pixels] = np.arange(len(pixels))
+    medial = np.zeros(h * w, bool)
+    for step, has_neighbour in ((1, px < w - 1), (w, py < h - 1)):  # right and lower neighbours
+        a = np.flatnonzero(has_neighbour)
+        a = a[flat[pixels[a] + step]]
+        b = position[pixels[a] + step]
         # Neighbours whose nearest edge points lie in opposite directions straddle the axis.
-        opposite = vy[a] * vy[b] + vx[a] * vx[b] < 0
-        far = mask[a] & mask[b] & opposite
-        medial[a] |= far
-        medial[b] |= far
+        far = vy[a] * vy[b] + vx[a] * vx[b] < 0
+        medial[pixels[a[far]]] = True
+        medial[pixels[b[far]]] = True
+    medial = medial.reshape(h, w)
     # Only where thinning left no skeleton nearby: elsewhere its one-pixel line is kept as is.
     missing = medial & ~cv2.dilate(thin.view(np.uint8), np.ones((3, 3), np.uint8)).view(bool)
     return thin | missing
