@@ -405,21 +405,27 @@ def test_a_1000_deep_toml_array_is_a_config_error(tmp_path):
 
 
 def test_a_read_only_output_folder_does_not_break_the_summary(tmp_path):
-    """Before: the summary.json write raised PermissionError with a traceback."""
-    if os.geteuid() == 0:
-        pytest.skip("root writes into read-only folders")
+    """Before: the summary.json write raised PermissionError with a traceback.
+
+    Root writes into read-only folders, so as root (CI) the run goes without the
+    capabilities that let it (util-linux ``setpriv`` drops them from the bounding set).
+    """
     (tmp_path / "in").mkdir()
     Image.fromarray(testing.smiley(32)).save(tmp_path / "in" / "a.png")
     (tmp_path / "out").mkdir()
     config = tmp_path / "batch.toml"
     config.write_text('[input]\npaths = ["in"]\n[encode]\nsize = 16\n[output]\ndir = "out"\n'
                       '[run]\nexecutor = "inprocess"\nprogress = false\n')
+    prefix = ["setpriv", "--bounding-set=-dac_override,-dac_read_search", "--"] if os.geteuid() == 0 else []
     (tmp_path / "out").chmod(0o555)
     try:
-        result = run_cli("pipeline", "run", config, memory=None)
+        result = subprocess.run([*prefix, sys.executable, "-m", "mcdf.cli", "pipeline", "run", str(config)],
+                                capture_output=True, text=True, timeout=60)
     finally:
         (tmp_path / "out").chmod(0o755)
     assert result.returncode in (1, 2) and "Traceback" not in result.stderr, result.stderr
+    assert "Permission denied" in result.stderr, result.stderr
+    assert not (tmp_path / "out" / "a.mcdf").exists()
 
 
 def test_a_summary_that_cannot_be_written_is_one_line_after_the_items(tmp_path):
