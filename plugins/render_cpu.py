@@ -50,7 +50,28 @@ def fwidth(v: np.ndarray) -> np.ndarray:
 
     Works on the last two axes of ``v``.
     """
+    if v.ndim == 2 and min(v.shape) >= 2:
+        return _fwidth_2d(v)
     return _quad_difference(v, axis=-1) + _quad_difference(v, axis=-2)
+
+
+def _fwidth_2d(v: np.ndarray) -> np.ndarray:
+    """:func:`fwidth` of one (H, W) array, H, W >= 2, in place of moveaxis's bookkeeping (the renderer's strips)."""
+    h, w = v.shape
+    out = np.empty_like(v)
+    even = w - w % 2
+    d = np.abs(v[:, 1:even:2] - v[:, 0:even:2])
+    out[:, 0:even:2] = d
+    out[:, 1:even:2] = d
+    if w % 2:  # a lone last column pairs with its neighbour
+        out[:, -1] = np.abs(v[:, -1] - v[:, -2])
+    even = h - h % 2
+    d = np.abs(v[1:even:2] - v[0:even:2])
+    out[0:even:2] += d
+    out[1:even:2] += d
+    if h % 2:
+        out[-1] += np.abs(v[-1] - v[-2])
+    return out
 
 
 def _quad_difference(v: np.ndarray, axis: int) -> np.ndarray:
@@ -116,48 +137,175 @@ def render_cpu(
     if outline_colour is not None or shadow is not None or palette is not None:
         effects = resolve_effects(image, outline_colour=outline_colour, shadow=shadow, palette=palette)
     field_max = float(np.iinfo(image.region_fields.dtype).max)
-    fields = np.stack([_sample_linear(f, width, height, field_max) for f in image.region_fields])
-    indices = _sample_nearest(image.region_indices, width, height)
-    (f1, i1, id1), (f2, i2, id2) = top_two(fields, indices, np.arange(4, dtype=np.uint8))
-    # f1 - f2 has a kink on the boundary (the two IDs swap places there); oriented by ID
-    # order it is smooth, so its screen-space derivative is the ramp's true width.
-    gap = f1 - f2
-    oriented = np.where(id1 < id2, gap, -gap)
-    t = np.clip(0.5 + gap / np.maximum(fwidth(oriented), 1e-6), 0.0, 1.0)[..., None]
+    fields = np.empty((4, height, width), np.float32)
+    for k, f in enumerate(image.region_fields):
+        fields[k] = _sample_linear(f, width, height, field_max)
+    packed = _sample_nearest(_packed(image.region_indices), width, height)
     lut = (image.lut if effects is None else effects.lut).astype(np.float32) / 255.0
     lut[:, :3] *= lut[:, 3:4]  # premultiplied
-    c2 = lut[i2]
-    colour = c2 + (lut[i1] - c2) * t
-
+    tables = _channel_tables(lut)
     from_lut = image.outline_indices is not None and (effects is None or effects.outline_from_lut)
+    ink_index = None
     if from_lut:  # each texel's outline colour from the CLUT (spec #chunk-oidx), nearest texel
-        ink = lut[_sample_nearest(image.outline_indices, width, height)]
+        ink_index = _sample_nearest(image.outline_indices, width, height)
+        ink = None
     else:
         ink = np.array(p.outline_colour if effects is None else effects.outline_colour, np.float32) / 255.0
         ink[:3] *= ink[3]
     o = None
     if image.outline is not None:
         o = _sample_linear(image.outline, width, height, float(np.iinfo(image.outline.dtype).max))
-        coverage = np.clip(0.5 + (o - cutoff) / np.maximum(fwidth(o), 1e-6), 0.0, 1.0)[..., None]
-        colour += (ink - colour) * coverage
 
-    if effects is not None and effects.shadow is not None:
-        dx, dy, softness, shadow_rgba = effects.shadow
+    shadow = None if effects is None else effects.shadow
+    glow = shadow is not None and shadow[0] == 0 and shadow[1] == 0
+    # The glow reuses the sprite's own samples: keep them whole.
+    kept = (np.empty((height, width), np.float32), np.empty((height, width), np.uint8),
+            np.empty((height, width), np.uint8)) if glow else None
+    colour = np.empty((4, height, width), np.float32)
+    # Shading is planar (one (H, W) array per channel, each step the float32 operation the
+    # spec writes, so the same pixels as on (H, W, 4) arrays, where numpy runs a slow
+    # 4-wide broadcast per pixel) and goes by strips of rows whose temporaries stay in cache.
+    for rows in _strips(height):
+        ink_rows = ink if ink_index is None else [cv2.LUT(ink_index[rows], tables[c]) for c in range(4)]
+        _shade(colour[:, rows], fields[:, rows], packed[rows], tables, ink_rows, None if o is None else o[rows],
+               cutoff, None if kept is None else tuple(a[rows] for a in kept))
+    del fields, packed
+
+    if shadow is not None:
+        dx, dy, softness, shadow_rgba = shadow
         ink_alpha = None if from_lut else ink[3]  # None: the CLUT alpha of each texel's outline colour
-        if dx == 0 and dy == 0:  # a glow: the sprite's own samples
-            alpha = _sprite_alpha(image, lut[:, 3], ink_alpha, cutoff, width, height, 0.0, 0.0, softness,
-                                  (gap, i1, i2), o)
+        if glow:  # a glow: the sprite's own samples
+            alpha = _sprite_alpha(image, lut[:, 3], ink_alpha, cutoff, width, height, 0.0, 0.0, softness, kept, o)
         else:
             alpha = _sprite_alpha(image, lut[:, 3], ink_alpha, cutoff, width, height, dx, dy, softness)
         sc = np.array(shadow_rgba, np.float32) / 255.0
         sc[:3] *= sc[3]
-        colour += (sc * alpha[..., None]) * (1.0 - colour[..., 3:4])
+        under = 1.0 - colour[3]
+        for c in range(4):
+            colour[c] += (sc[c] * alpha) * under
 
     if background is not None:
         bg = np.array(background, np.float32) / 255.0
         bg[:3] *= bg[3]
-        colour += bg * (1.0 - colour[..., 3:4])
-    return to_straight_rgba8(colour)
+        under = 1.0 - colour[3]
+        for c in range(4):
+            colour[c] += bg[c] * under
+    return _straight_rgba8_planar(colour)
+
+
+#: Output rows shaded at a time: a strip's temporaries (1024 px wide) fit in a core's cache.
+STRIP_ROWS = 32
+
+
+def _strips(height: int):
+    """Row slices of at most STRIP_ROWS rows, starting on even rows (fwidth pairs rows 2k, 2k + 1).
+
+    A lone last row pairs with the one above it, so it joins the strip before.
+    """
+    starts = list(range(0, height, STRIP_ROWS))
+    if len(starts) > 1 and height - starts[-1] == 1:
+        starts.pop()
+    for i, start in enumerate(starts):
+        yield slice(start, starts[i + 1] if i + 1 < len(starts) else height)
+
+
+def _shade(out, fields, packed, tables, ink, o, cutoff, kept=None) -> None:
+    """Premultiplied colour of a strip of pixels into ``out`` (4, rows, W): regions, then outline.
+
+    ``ink`` is the outline colour, per channel a scalar or a (rows, W) array; ``kept``,
+    when given, receives the strip's (gap, i1, i2) for the glow.
+    """
+    f1, f2, i1, i2, first_lower = _first_two(fields, packed)
+    # f1 - f2 has a kink on the boundary (the two IDs swap places there); oriented by ID
+    # order it is smooth, so its screen-space derivative is the ramp's true width.
+    gap = f1 - f2
+    oriented = np.where(first_lower, gap, -gap)
+    t = np.clip(0.5 + gap / np.maximum(fwidth(oriented), 1e-6), 0.0, 1.0)
+    for c in range(4):
+        c2 = cv2.LUT(i2, tables[c])
+        np.add(c2, (cv2.LUT(i1, tables[c]) - c2) * t, out=out[c])
+    if o is not None:
+        coverage = np.clip(0.5 + (o - cutoff) / np.maximum(fwidth(o), 1e-6), 0.0, 1.0)
+        for c in range(4):
+            out[c] += (ink[c] - out[c]) * coverage
+    if kept is not None:
+        kept[0][...], kept[1][...], kept[2][...] = gap, i1, i2
+
+
+def _packed(indices: np.ndarray) -> np.ndarray:
+    """(4, h, w) uint8 index channels as one (h, w) uint32 per texel: channel k in byte 3 - k.
+
+    So that a pixel's index for field slot ``3 - k`` (see :func:`_first_two`) is
+    ``packed >> (8 * slot) & 255``, with one nearest-texel lookup for all four.
+    """
+    return np.ascontiguousarray(indices[::-1].transpose(1, 2, 0)).view("<u4")[..., 0].astype(np.uint32, copy=False)
+
+
+def _first_two(fields: np.ndarray, packed: np.ndarray):
+    """:func:`top_two` of four fields in [0, 2) for the renderer, on integer keys.
+
+    Non-negative floats order as their bit patterns do, so ``bits << 2 | (3 - k)`` orders
+    by field, ties to the lower ID, exactly as the tournament of :func:`top_two` does, and
+    the largest and second largest of the four keys take 6 max/min operations instead of
+    the tournament's 21 selections.
+
+    Returns
+    -------
+    f1, f2 : (H, W) float32
+    i1, i2 : (H, W) uint8
+        Their LUT indices, from ``packed`` (:func:`_packed`, sampled).
+    first_lower : (H, W) bool
+        Whether f1's ID is lower than f2's.
+    """
+    keys = fields.view(np.uint32) << np.uint32(2)
+    for k in range(4):
+        keys[k] |= np.uint32(3 - k)
+    hi1, lo1 = np.maximum(keys[0], keys[1]), np.minimum(keys[0], keys[1])
+    hi2, lo2 = np.maximum(keys[2], keys[3]), np.minimum(keys[2], keys[3])
+    first = np.maximum(hi1, hi2)
+    second = np.minimum(hi1, hi2, out=hi1)
+    np.maximum(second, np.maximum(lo1, lo2, out=lo1), out=second)
+    slot1, slot2 = first & np.uint32(3), second & np.uint32(3)
+
+    def index(slot):
+        return ((packed >> (slot << np.uint32(3))) & np.uint32(255)).astype(np.uint8)
+
+    f1 = (first >> np.uint32(2)).view(np.float32)
+    f2 = (second >> np.uint32(2)).view(np.float32)
+    return f1, f2, index(slot1), index(slot2), slot1 > slot2
+
+
+def _channel_tables(lut: np.ndarray) -> np.ndarray:
+    """(4, 256) float32: each channel of the (N, 4) LUT as a cv2.LUT table."""
+    tables = np.zeros((4, 256), np.float32)
+    tables[:, : len(lut)] = lut.T
+    return tables
+
+
+def _straight_rgba8_planar(colour: np.ndarray) -> np.ndarray:
+    """:func:`to_straight_rgba8` of a planar (4, H, W) premultiplied image (overwritten), to (H, W, 4) uint8."""
+    _, height, width = colour.shape
+    opaque = colour[3].min() >= 1.0  # over a background: nothing to divide
+    out = np.empty((height, width, 4), np.uint8)
+    for rows in _strips(height):
+        alpha = colour[3, rows]
+        if not opaque:
+            # x / alpha where alpha > 0, else 0 (np.divide's where= runs slower than this).
+            covered = alpha > 0
+            divisor = np.where(covered, alpha, np.float32(1))
+        planes = []
+        for c in range(4):  # alpha last: the colour channels divide by it first
+            value = colour[c, rows]
+            if c < 3 and not opaque:
+                value = value / divisor
+                value[~covered] = 0
+            np.multiply(value, 255.0, out=value)
+            value += 0.5
+            plane = np.empty(value.shape, np.uint8)
+            np.clip(value, 0, 255, out=plane, casting="unsafe")
+            planes.append(plane)
+        out[rows] = cv2.merge(planes)
+    return out
 
 
 def top_two(fields, *payloads):

@@ -136,3 +136,30 @@ def test_limited_signed_distance_gives_the_same_saturated_field():
                 full = np.clip(0.5 + flat.signed_distance(mask) / (2 * spread), 0, 1)
                 limited = np.clip(0.5 + flat.signed_distance(mask, limit=spread) / (2 * spread), 0, 1)
                 assert np.array_equal(full, limited)
+
+
+def test_first_two_is_the_tournament():
+    from mcdf.plugins.render_cpu import _first_two, _packed, top_two
+
+    rng = np.random.default_rng(6)
+    # few distinct values: many ties, which go to the lower ID
+    fields = (rng.integers(0, 4, (4, 37, 41)) / 3).astype(np.float32)
+    fields[1, :5] = np.float32(1.0)
+    indices = rng.integers(0, 256, (4, 37, 41)).astype(np.uint8)
+    (f1, i1, id1), (f2, i2, id2) = top_two(fields, indices, np.arange(4, dtype=np.uint8)[:, None, None] + 0 * indices)
+    g1, g2, j1, j2, first_lower = _first_two(fields.copy(), _packed(indices))
+    assert np.array_equal(f1, g1) and np.array_equal(f2, g2)
+    assert np.array_equal(i1, j1) and np.array_equal(i2, j2) and np.array_equal(id1 < id2, first_lower)
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (3, 5), (33, 7), (64, 10), (65, 9)])
+def test_planar_straight_conversion_is_to_straight_rgba8(shape):
+    from mcdf.plugins.render_cpu import _straight_rgba8_planar, to_straight_rgba8
+
+    rng = np.random.default_rng(7)
+    colour = rng.random((*shape, 4)).astype(np.float32)
+    colour[..., 3] = np.where(rng.random(shape) < 0.2, 0, colour[..., 3])
+    colour[..., :3] *= colour[..., 3:4]
+    for image in (colour, np.concatenate([colour[..., :3], np.ones((*shape, 1), np.float32)], axis=2)):
+        planar = np.moveaxis(image, -1, 0).copy()  # the conversion overwrites it
+        assert np.array_equal(_straight_rgba8_planar(planar), to_straight_rgba8(image))
