@@ -22,7 +22,16 @@ import numpy as np
 
 from mcdf.atomic import atomic_write_bytes
 from mcdf.errors import McdfFormatError
-from mcdf.model import N_REGION_IDS, OUTLINE_METRICS, McdfImage, RenderParameters
+from mcdf.model import (
+    MAX_FRAME_NAME_BYTES,
+    MAX_FRAMES,
+    N_REGION_IDS,
+    OUTLINE_METRICS,
+    Frame,
+    McdfImage,
+    RenderParameters,
+    frame_table_problem,
+)
 
 # spec: #signature
 SIGNATURE = b"\x8dMCDF\r\n\x1a\n"
@@ -31,6 +40,8 @@ VERSION_MAJOR = 1
 VERSION_MINOR = 0
 #: Minor version that added the ancillary oIDX chunk (outline colours).
 VERSION_MINOR_OIDX = 1
+#: Minor version that added the ancillary fRMS chunk (a sprite sheet's frame table).
+VERSION_MINOR_FRMS = 2
 
 # spec: #limits
 MAX_DIMENSION = 16384
@@ -56,6 +67,8 @@ _HEAD = struct.Struct("<BBHIIII")  # spec: #chunk-head (20 bytes)
 _PARM = struct.Struct("<B3xfffff4B")  # spec: #chunk-parm (28 bytes)
 _CLUT_HEADER = struct.Struct("<HH")  # spec: #chunk-clut
 _CHAN_HEADER = struct.Struct("<BBBBB3x")  # spec: #chunk-chan (8 bytes)
+_FRMS_HEADER = struct.Struct("<HH")  # spec: #chunk-frms: count, padding
+_FRMS_RECORD = struct.Struct("<IIIIIIfH")  # x, y, width, height, source w, h, cutoff, name length (30 bytes)
 
 _KNOWN_CRITICAL = (b"HEAD", b"PARM", b"CLUT", b"CHAN", b"DONE")
 
@@ -102,13 +115,24 @@ def _channel_chunk(semantic: int, slot: int, samples: np.ndarray, compress: bool
     return _chunk(chunk_type, _CHAN_HEADER.pack(semantic, slot, sample_type, encoding, filt) + payload)
 
 
+def frames_chunk_data(frames, padding: int) -> bytes:
+    """The data of an ``fRMS`` chunk (spec: #chunk-frms) for a valid frame table."""
+    parts = [_FRMS_HEADER.pack(len(frames), padding)]
+    for f in frames:
+        name = f.name.encode("utf-8")
+        parts.append(_FRMS_RECORD.pack(f.x, f.y, f.width, f.height, f.source_width, f.source_height, f.cutoff,
+                                       len(name)) + name)
+    return b"".join(parts)
+
+
 def encode_bytes(image: McdfImage, *, compress: bool = True) -> bytes:
     """Serialise ``image`` to ``.mcdf`` bytes. Deterministic: same image, same bytes."""
     image.validate()
     p = image.params
     parts = [SIGNATURE]
     sw, sh = image.source_size
-    minor = VERSION_MINOR if image.outline_indices is None else VERSION_MINOR_OIDX
+    # spec: #versioning-rules, the lowest version whose features the file uses
+    minor = VERSION_MINOR_FRMS if image.frames else VERSION_MINOR if image.outline_indices is None else VERSION_MINOR_OIDX
     parts.append(_chunk(b"HEAD", _HEAD.pack(VERSION_MAJOR, minor, 0, image.width, image.height, sw, sh)))
     parts.append(
         _chunk(
@@ -133,6 +157,8 @@ def encode_bytes(image: McdfImage, *, compress: bool = True) -> bytes:
         parts.append(_channel_chunk(SEMANTIC_REGION_INDEX, k + 1, image.region_indices[k], compress))
     if image.outline_indices is not None:
         parts.append(_channel_chunk(SEMANTIC_OUTLINE_INDEX, 0, image.outline_indices, compress))
+    if image.frames:
+        parts.append(_chunk(b"fRMS", frames_chunk_data(image.frames, image.frame_padding)))
     if image.info:
         # spec: #chunk-info. RFC 8259 JSON: NaN and Infinity are refused (ValueError).
         text = json.dumps(image.info, sort_keys=True, separators=(",", ":"), allow_nan=False).encode("utf-8")
@@ -295,6 +321,7 @@ def decode_bytes(data: bytes, *, name: str = "<bytes>", max_pixels: int = MAX_PI
     params = lut = None
     channels: dict[tuple[int, int], np.ndarray] = {}
     info: dict | None = None
+    frames: tuple[list[Frame], int] | None = None
     for _ in range(MAX_CHUNKS - 1):  # HEAD was the first
         chunk_type, body = r.next_chunk()
         if chunk_type == b"DONE":
@@ -324,6 +351,11 @@ def decode_bytes(data: bytes, *, name: str = "<bytes>", max_pixels: int = MAX_PI
             if (SEMANTIC_OUTLINE_INDEX, 0) in channels:
                 raise r.fail("more than one oIDX chunk")
             channels[(SEMANTIC_OUTLINE_INDEX, 0)] = _parse_chan(r, body, w, h, b"oIDX")[2]
+        elif chunk_type == b"fRMS":
+            # spec: #chunk-frms. Ancillary; a reader that knows it rejects a malformed one.
+            if frames is not None:
+                raise r.fail("more than one fRMS chunk")
+            frames = _parse_frms(r, body, w, h)
         elif chunk_type == b"HEAD":
             raise r.fail("more than one HEAD chunk")
         elif chunk_type == b"iNFO":
@@ -339,7 +371,41 @@ def decode_bytes(data: bytes, *, name: str = "<bytes>", max_pixels: int = MAX_PI
         raise r.fail(f"{len(r.data) - r.pos} bytes of trailing data after DONE")
     if params is None or lut is None:
         raise r.fail("missing PARM or CLUT chunk")
-    return _assemble(r, params, lut, channels, source_size, info or {})
+    image = _assemble(r, params, lut, channels, source_size, info or {})
+    if frames is not None:
+        image.frames, image.frame_padding = frames
+    return image
+
+
+def _parse_frms(r: _Reader, body: memoryview, w: int, h: int) -> tuple[list[Frame], int]:
+    # spec: #chunk-frms
+    if len(body) < _FRMS_HEADER.size:
+        raise r.fail("fRMS chunk too short")
+    count, padding = _FRMS_HEADER.unpack_from(body)
+    if not 1 <= count <= MAX_FRAMES:
+        raise r.fail(f"fRMS must hold 1 to {MAX_FRAMES} frames, declares {count}")
+    pos, frames = _FRMS_HEADER.size, []
+    for i in range(count):
+        if pos + _FRMS_RECORD.size > len(body):
+            raise r.fail(f"fRMS chunk ends inside frame {i}")
+        x, y, fw, fh, sw, sh, cutoff, n = _FRMS_RECORD.unpack_from(body, pos)
+        pos += _FRMS_RECORD.size
+        if not 1 <= n <= MAX_FRAME_NAME_BYTES or pos + n > len(body):
+            raise r.fail(f"fRMS frame {i}: name of {n} bytes (1..{MAX_FRAME_NAME_BYTES}, within the chunk)")
+        try:
+            name = bytes(body[pos:pos + n]).decode("utf-8")
+        except UnicodeDecodeError:
+            raise r.fail(f"fRMS frame {i}: name is not UTF-8") from None
+        pos += n
+        if sw > MAX_SOURCE_DIMENSION or sh > MAX_SOURCE_DIMENSION:
+            raise r.fail(f"fRMS frame {i}: impossible source size {sw}x{sh}")
+        frames.append(Frame(name, x, y, fw, fh, sw, sh, cutoff))
+    if pos != len(body):
+        raise r.fail(f"fRMS chunk holds {len(body) - pos} bytes after its {count} frames")
+    why = frame_table_problem(frames, w, h, padding)
+    if why:
+        raise r.fail(f"invalid fRMS: {why}")
+    return frames, padding
 
 
 def _reject_constant(name: str):

@@ -399,6 +399,7 @@ def render(
     palette=None,
     layout: str | None = None,
     max_memory: int | None = None,
+    frame: str | None = None,
 ) -> np.ndarray:
     """Render ``image`` to (height, width, 4) uint8 RGBA with the named renderer stage.
 
@@ -412,9 +413,16 @@ def render(
     swaps LUT colours without re-encoding. ``layout`` ('separate', 'paper', 'packed')
     draws from the textures of that layout (spec ``#layouts``). ``max_memory`` (bytes; default
     :func:`mcdf.budget.max_memory`, 1.5 GiB) refuses, before allocating, a render that would
-    need more (:class:`mcdf.budget.MemoryBudgetError`).
+    need more (:class:`mcdf.budget.MemoryBudgetError`). ``frame`` draws one frame of a sprite
+    sheet (``mcdf atlas``) as that sprite encoded alone looks: sizes and ``scale`` are then
+    the frame's, and its own cutoff is the default (ValueError naming the frames when the
+    sheet has no such frame, or when the image has no frame table).
     """
     registry = registry or default_registry()
+    if frame is not None:
+        from mcdf.atlas import frame_image
+
+        image = frame_image(image, frame)
     width, height = output_size(image, width=width, height=height, scale=scale)
     # Before any allocation: a 4 KB file declaring an 8192x8192 source would take 7.5 GB at
     # that size. ``max_memory`` (default mcdf.budget.max_memory()) refuses it in one line.

@@ -64,6 +64,103 @@ class RenderParameters:
         return {**asdict(self), "outline_colour": list(self.outline_colour)}
 
 
+#: Most frames a frame table holds (spec ``#chunk-frms``).
+MAX_FRAMES = 4096
+#: Most bytes of a frame's name, UTF-8 encoded.
+MAX_FRAME_NAME_BYTES = 255
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One sprite of a sheet: a rectangle of the fields (spec ``#chunk-frms``).
+
+    Attributes
+    ----------
+    name : str
+        Unique within the sheet, 1 to 255 bytes of UTF-8 without control characters.
+    x, y, width, height : int
+        The rectangle in texels: columns ``x .. x + width - 1``, rows ``y .. y + height - 1``.
+    source_width, source_height : int
+        The size of the image this frame was encoded from (0, 0 when unknown): its render size.
+    cutoff : float
+        The frame's own default outline cutoff (the sheet's ``params.cutoff`` is one for all).
+    """
+
+    name: str
+    x: int
+    y: int
+    width: int
+    height: int
+    source_width: int = 0
+    source_height: int = 0
+    cutoff: float = 0.5
+
+    def __post_init__(self):
+        for name in ("x", "y", "width", "height", "source_width", "source_height"):
+            object.__setattr__(self, name, int(getattr(self, name)))
+        object.__setattr__(self, "cutoff", float(np.float32(self.cutoff)))  # stored as binary32
+
+    def to_dict(self) -> dict:
+        """JSON-ready form (``mcdf inspect --json``, ``mcdf.json``)."""
+        return asdict(self)
+
+    def problem(self) -> str | None:
+        """Why this frame cannot be stored (name, sizes, cutoff), or None."""
+        if not isinstance(self.name, str) or not self.name:
+            return "a frame name must be a non-empty string"
+        try:
+            raw = self.name.encode("utf-8")
+        except UnicodeEncodeError:
+            return f"frame name {self.name!r} is not text (a lone surrogate)"
+        if len(raw) > MAX_FRAME_NAME_BYTES:
+            return f"frame name {self.name[:20]!r}... is longer than {MAX_FRAME_NAME_BYTES} bytes of UTF-8"
+        if any(ord(c) < 0x20 or ord(c) == 0x7F for c in self.name):
+            return f"frame name {self.name!r} holds a control character"
+        if self.x < 0 or self.y < 0 or self.width < 1 or self.height < 1:
+            return f"frame {self.name!r}: impossible rectangle {self.width}x{self.height} at ({self.x}, {self.y})"
+        if (self.source_width == 0) != (self.source_height == 0) or min(self.source_width, self.source_height) < 0:
+            return f"frame {self.name!r}: source size {self.source_width}x{self.source_height} must be both 0 or both positive"
+        if not (np.isfinite(self.cutoff) and 0.0 <= self.cutoff <= 1.0):
+            return f"frame {self.name!r}: cutoff {self.cutoff} is not in [0, 1]"
+        return None
+
+
+def frame_table_problem(frames, width: int, height: int, padding: int) -> str | None:
+    """Why ``frames`` (with ``padding`` texels around each) is not a valid table for a ``width`` x ``height`` field.
+
+    Every frame must be valid, lie inside the field, have a unique name, and its rectangle
+    grown by ``padding`` (clipped to the field) must not overlap another's grown rectangle.
+    """
+    if not 1 <= len(frames) <= MAX_FRAMES:
+        return f"a frame table holds 1 to {MAX_FRAMES} frames, got {len(frames)}"
+    if not 0 <= padding <= 0xFFFF:
+        return f"frame padding must be 0..65535 texels, got {padding}"
+    seen = set()
+    for f in frames:
+        why = f.problem()
+        if why:
+            return why
+        if f.x + f.width > width or f.y + f.height > height:
+            return f"frame {f.name!r} ({f.width}x{f.height} at ({f.x}, {f.y})) lies outside the {width}x{height} field"
+        if f.name in seen:
+            return f"two frames are named {f.name!r}"
+        seen.add(f.name)
+    r = np.array([(f.x, f.y, f.x + f.width, f.y + f.height) for f in frames], np.int64)
+    r[:, :2] = np.maximum(r[:, :2] - padding, 0)
+    r[:, 2] = np.minimum(r[:, 2] + padding, width)
+    r[:, 3] = np.minimum(r[:, 3] + padding, height)
+    # pairwise overlap of the grown rectangles, in blocks so that 4096 frames stay small
+    for start in range(0, len(r), 512):
+        a = r[start:start + 512, None, :]
+        hit = (a[..., 0] < r[None, :, 2]) & (r[None, :, 0] < a[..., 2]) & (a[..., 1] < r[None, :, 3]) & (r[None, :, 1] < a[..., 3])
+        hit[np.arange(len(a)), np.arange(start, start + len(a))] = False
+        if hit.any():
+            i, j = np.argwhere(hit)[0]
+            return (f"frames {frames[start + i].name!r} and {frames[j].name!r} overlap"
+                    + (f" (each with its padding of {padding} texels)" if padding else ""))
+    return None
+
+
 @dataclass
 class McdfImage:
     """A multi-colour distance field image.
@@ -86,6 +183,10 @@ class McdfImage:
     source_size : (width, height) of the image the fields were computed from.
     info : dict
         Free metadata (JSON-serialisable), stored in the ancillary ``iNFO`` chunk.
+    frames : list of Frame
+        A sprite sheet's frame table (the ancillary ``fRMS`` chunk); empty for one sprite.
+    frame_padding : int
+        Texels around each frame that repeat its edge texels (``mcdf atlas`` writes them).
     """
 
     region_fields: np.ndarray
@@ -96,6 +197,18 @@ class McdfImage:
     outline_indices: np.ndarray | None = None
     source_size: tuple[int, int] = (0, 0)
     info: dict = field(default_factory=dict)
+    frames: list[Frame] = field(default_factory=list)
+    frame_padding: int = 0
+
+    def frame(self, name: str) -> Frame:
+        """The frame called ``name``; ValueError with a one-line reason when there is none."""
+        for f in self.frames:
+            if f.name == name:
+                return f
+        if not self.frames:
+            raise ValueError("has no frames (only a sprite sheet made by 'mcdf atlas' has a frame table)")
+        names = ", ".join(repr(f.name) for f in self.frames[:8]) + (", ..." if len(self.frames) > 8 else "")
+        raise ValueError(f"has no frame named {name!r} (its {len(self.frames)} frames: {names})")
 
     @property
     def width(self) -> int:
@@ -132,6 +245,10 @@ class McdfImage:
                 raise ValueError("outline_indices must be a uint8 array of shape (H, W)")
             if int(self.outline_indices.max(initial=0)) >= len(self.lut):
                 raise ValueError("outline_indices refer past the end of the LUT")
+        if self.frames:
+            why = frame_table_problem(self.frames, w, h, self.frame_padding)
+            if why:
+                raise ValueError(why)
 
     def outline_colours(self) -> np.ndarray:
         """The LUT indices of the outline colours in use (empty without outline_indices)."""

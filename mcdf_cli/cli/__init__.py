@@ -26,6 +26,7 @@ COMMANDS = {
     "inspect": ("mcdf.cli.inspect_file", "inspect_command"),
     "export": ("mcdf.cli.export", "export_command"),
     "import": ("mcdf.cli.export", "import_command"),
+    "atlas": ("mcdf.cli.atlas", "atlas_command"),
     "pipeline": ("mcdf.cli.pipeline", "pipeline_group"),
     "plugins": ("mcdf.cli.plugins", "plugins_group"),
     "eval": ("mcdf.cli.evaluate", "eval_command"),

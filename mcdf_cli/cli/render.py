@@ -21,8 +21,10 @@ from mcdf.options import RENDER
 @click.option("--recolour", multiple=True, metavar="OLD=NEW",
               help="Swap a LUT colour (#rrggbb[aa] or a LUT index) for another; repeatable.")
 @RENDER.click_options("layout")
+@click.option("--frame", metavar="NAME", default=None,
+              help="Draw this frame of a sprite sheet (mcdf atlas) as the sprite alone looks; sizes are the frame's.")
 def render_command(sources, output, width, height, scale, stretch, cutoff, background, renderer, outline_colour,
-                   shadow, recolour, layout):
+                   shadow, recolour, layout, frame):
     """Render .mcdf files at any size.
 
     \b
@@ -32,6 +34,7 @@ def render_command(sources, output, width, height, scale, stretch, cutoff, backg
       mcdf render fields/*.mcdf -o renders/ --scale 2
       mcdf render cat.mcdf -o fx.png --scale 4 --shadow 2,3,2,#00000080 --recolour '#dc2828=#2850dc'
       mcdf render cat.mcdf -o gpu.png --scale 4 --renderer gl
+      mcdf render sheet.mcdf --frame walk-3 -o walk-3.png --scale 4
     """
     from mcdf.colours import parse_colour
     from mcdf.images import image_format
@@ -57,6 +60,10 @@ def render_command(sources, output, width, height, scale, stretch, cutoff, backg
         from mcdf.images import save_image
 
         image = mcdf.read_mcdf(path)
+        if frame is not None:
+            from mcdf.atlas import frame_image
+
+            image = frame_image(image, frame)
         w, h = (width, height) if stretch or not (width and height) else fit_inside(image, width, height)
         pixels = mcdf.render(image, width=w, height=h, scale=scale, cutoff=cutoff, background=bg,
                              renderer=renderer, layout=layout, **effects)
