@@ -7,6 +7,11 @@ pixel is a blend: it is explained as a mix of the nearest flat pixel's colour A 
 palette colour B that fits best, and takes B if it is more than half B. That puts each
 edge where the source's coverage crosses one half, and keeps antialiased strokes too thin
 to have any flat pixel of their own (a 2-3 pixel line is all edge).
+
+Colours are RGBA: a flat semi-transparent fill (``opacity=".4"``) is a palette colour like
+any other, with its own alpha, and blends are unmixed on premultiplied colour, so an
+antialiased edge between a semi-transparent fill and the transparent background (or an
+opaque fill) is placed where its coverage crosses one half, as an opaque one is.
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ def flatten_colours(
     merge_threshold: float = 8.0,
     flat_tolerance: int = 10,
     alpha_threshold: int = 128,
+    min_alpha: int = 8,
     min_area: int = 8,
     max_colours: int = MAX_PALETTE,
 ) -> FlatImage:
@@ -38,11 +44,18 @@ def flatten_colours(
     rgba : (H, W, 4) ndarray of uint8
         sRGB colour with straight alpha.
     merge_threshold : float, optional
-        Colours closer than this (CIE76 delta E, in CIELAB) merge into one palette entry.
+        Colours closer than this merge into one palette entry: CIE76 delta E in CIELAB, with
+        alpha as a fourth term (:data:`ALPHA_WEIGHT` units per alpha level, so full alpha
+        against none is as far as white from black).
     flat_tolerance : int, optional
-        A pixel is flat if no channel in its 3x3 neighbourhood differs by more than this.
+        A pixel is flat if no channel (alpha included) in its 3x3 neighbourhood differs by
+        more than this.
     alpha_threshold : int, optional
-        Pixels with alpha below this are transparent background.
+        Colours found only in edge pixels (strokes too thin to have a flat pixel) are
+        opaque at this alpha or more and transparent background below it.
+    min_alpha : int, optional
+        Pixels with alpha below this are transparent background; flat pixels at or above
+        it keep their alpha (semi-transparent flat colours).
     min_area : int, optional
         Palette colours covering fewer flat pixels than this are dropped (their pixels
         join a neighbour), so noise does not become regions.
@@ -52,8 +65,8 @@ def flatten_colours(
     Returns
     -------
     FlatImage
-        ``labels`` (H, W) int32 and ``palette`` (P, 4) uint8. A transparent background,
-        if any, is the entry (0, 0, 0, 0).
+        ``labels`` (H, W) int32 and ``palette`` (P, 4) uint8 straight-alpha RGBA. A
+        transparent background, if any, is the entry (0, 0, 0, 0).
 
     Notes
     -----
@@ -64,23 +77,23 @@ def flatten_colours(
     if rgba.ndim != 3 or rgba.shape[2] != 4 or rgba.dtype != np.uint8:
         raise InputImageError(f"flatten needs an (H, W, 4) uint8 image, got {rgba.dtype} {rgba.shape}")
     rgba = np.ascontiguousarray(rgba)
-    opaque = rgba[..., 3] >= alpha_threshold
-    # RGB zeroed where transparent, alpha 0 or 255 (OpenCV on all four channels at once:
-    # numpy's per-pixel broadcasts over 4 channels cost several times as much).
-    o8 = opaque.view(np.uint8) * np.uint8(255)
-    keyed = cv2.bitwise_and(rgba, cv2.merge((o8, o8, o8, o8)))
-    keyed[..., 3] = o8
+    visible = rgba[..., 3] >= min_alpha
+    # RGBA zeroed where transparent (OpenCV on all four channels at once: numpy's per-pixel
+    # broadcasts over 4 channels cost several times as much).
+    v8 = visible.view(np.uint8) * np.uint8(255)
+    keyed = cv2.bitwise_and(rgba, cv2.merge((v8, v8, v8, v8)))
     # Flat: no channel of the 3x3 neighbourhood spreads over more than flat_tolerance.
     spread = cv2.morphologyEx(keyed, cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8))
     flat = cv2.threshold(spread, flat_tolerance, 255, cv2.THRESH_BINARY)[1].view(np.uint32)[..., 0] == 0
     if not flat.any():  # e.g. noise or a 1x1 image: fall back to every pixel
         flat = np.ones_like(flat)
 
-    # Colour keys: 24-bit RGB (r << 16 | g << 8 | b) for opaque pixels, -1 for transparent;
-    # BGRA bytes read as a little-endian int32 are that key in the low 24 bits.
-    key = cv2.cvtColor(keyed, cv2.COLOR_RGBA2BGRA).view("<i4")[..., 0].astype(np.int32, copy=False) & 0xFFFFFF
-    key[~opaque] = -1
+    # Pixel colour keys: a << 24 | r << 16 | g << 8 | b as uint32, 0 for transparent (BGRA
+    # bytes read as a little-endian uint32 are that key); palette keys are int64, -1 for
+    # transparent (:func:`_palette_keys`).
+    key = cv2.cvtColor(keyed, cv2.COLOR_RGBA2BGRA).view("<u4")[..., 0].astype(np.uint32, copy=False)
     colours, counts, colour_of_pixel = _by_frequency(key[flat])
+    colours = _palette_keys(colours)
     representatives, palette_id = _merge_colours(colours, counts, merge_threshold, min_area, max_colours)
     seeds = np.full(key.shape, -1, np.int32)
     seeds[flat] = palette_id[colour_of_pixel]
@@ -92,13 +105,16 @@ def flatten_colours(
         # Colours that only occur in non-flat pixels (strokes too thin to have a flat
         # pixel): the most frequent of the pixels that no blend of two or three
         # palette colours explains (three meet where a stroke's edge crosses a fill's).
-        extra_keys, extra_counts, _ = _by_frequency(key.ravel()[unexplained])
+        # An edge pixel's alpha is its coverage, not its colour's: opaque from alpha_threshold.
+        edge_keys = _opaque_keys(key.ravel()[unexplained], alpha_threshold)
+        extra_keys, extra_counts, _ = _by_frequency(edge_keys)
+        extra_keys = _palette_keys(extra_keys)
         reps, _ = _merge_colours(extra_keys, extra_counts, merge_threshold, min_area, max_colours - len(palette_keys))
         candidates = extra_keys[reps]
         to_known = np.linalg.norm(_to_lab(candidates)[:, None, :] - _to_lab(palette_keys)[None], axis=2)
         new = candidates[to_known.min(axis=1) > merge_threshold]
         if new.size:
-            near = np.linalg.norm(_to_lab(key.ravel()[unexplained])[:, None, :] - _to_lab(new)[None], axis=2)
+            near = np.linalg.norm(_to_lab(_palette_keys(edge_keys))[:, None, :] - _to_lab(new)[None], axis=2)
             match = near.min(axis=1) <= merge_threshold
             seeds.ravel()[unexplained[match]] = len(palette_keys) + np.argmin(near[match], axis=1)
             palette_keys = np.concatenate([palette_keys, new])
@@ -173,14 +189,16 @@ _HASH_MULTIPLIERS = (2654435769, 2246822519, 3266489917, 668265263, 374761393, 2
 
 
 def _hash(keys: np.ndarray, multiplier: int) -> np.ndarray:
-    """16-bit multiplicative hash of int32 keys (the top half of ``keys * multiplier`` mod 2**32)."""
-    return (np.ascontiguousarray(keys, np.int32).view(np.uint32) * np.uint32(multiplier)) >> np.uint32(16)
+    """16-bit multiplicative hash of 32-bit keys (the top half of ``keys * multiplier`` mod 2**32)."""
+    keys = np.ascontiguousarray(keys)
+    bits = keys.view(np.uint32) if keys.dtype.itemsize == 4 else keys.astype(np.uint32)
+    return (bits * np.uint32(multiplier)) >> np.uint32(16)
 
 
 def _perfect_hash(unique: np.ndarray):
     """``(multiplier, table)`` with ``table[_hash(k, multiplier)]`` the index of each key of ``unique``.
 
-    ``unique`` must be distinct int32 keys; None when none of the multipliers tried keeps
+    ``unique`` must be distinct 32-bit keys; None when none of the multipliers tried keeps
     them apart (or there are too many keys for that to be likely).
     """
     if len(unique) > 4096:
@@ -216,11 +234,25 @@ def _label_blends(seeds: np.ndarray, observed: np.ndarray, palette: np.ndarray):
     return labels, rest[~fits]
 
 
+def _palette_keys(pixel_keys: np.ndarray) -> np.ndarray:
+    """uint32 pixel keys (0: transparent) as int64 palette keys ``a << 24 | r << 16 | g << 8 | b`` (-1: transparent)."""
+    keys = pixel_keys.astype(np.int64)
+    keys[keys == 0] = -1
+    return keys
+
+
+def _opaque_keys(pixel_keys: np.ndarray, alpha_threshold: int) -> np.ndarray:
+    """uint32 pixel keys with alpha snapped: 255 from ``alpha_threshold``, else transparent (0)."""
+    opaque = (pixel_keys >> np.uint32(24)) >= alpha_threshold
+    return np.where(opaque, pixel_keys | np.uint32(0xFF000000), np.uint32(0)).astype(np.uint32)
+
+
 def _palette_rgba(keys: np.ndarray) -> np.ndarray:
-    palette = np.zeros((len(keys), 4), np.uint8)
-    for i, k in enumerate(keys):
-        if k >= 0:
-            palette[i] = ((k >> 16) & 255, (k >> 8) & 255, k & 255, 255)
+    """(P, 4) uint8 straight RGBA of int64 palette keys (alpha from the key; -1: (0, 0, 0, 0))."""
+    keys = np.asarray(keys, np.int64)
+    shifts = np.array([16, 8, 0, 24], np.int64)
+    palette = ((keys[:, None] >> shifts) & 255).astype(np.uint8)
+    palette[keys < 0] = 0
     return palette
 
 
@@ -286,10 +318,22 @@ def _merge_colours(colours, counts, threshold, min_area, max_colours):
     return np.array(representatives, np.int64), palette_id
 
 
+#: Colour-distance units per alpha level: alpha 0 to 255 spans 100, as CIELAB L from black to white.
+ALPHA_WEIGHT = 100 / 255
+
+
 def _to_lab(keys: np.ndarray) -> np.ndarray:
+    """(N, 4) float32 CIELAB plus weighted alpha of int64 palette keys: Euclidean distance is the colour distance.
+
+    Opaque colours differ in L, a, b only (CIE76 delta E); alpha adds
+    :data:`ALPHA_WEIGHT` per level; transparent (-1) is far from every colour.
+    """
+    keys = np.asarray(keys, np.int64)
     rgb = np.stack([(keys >> 16) & 255, (keys >> 8) & 255, keys & 255], axis=1).astype(np.float32) / 255
-    lab = cv2.cvtColor(rgb[None], cv2.COLOR_RGB2Lab)[0]
-    lab[keys < 0] = (-1000.0, 0.0, 0.0)  # transparent: far from every colour
+    lab = np.empty((len(keys), 4), np.float32)
+    lab[:, :3] = cv2.cvtColor(rgb[None], cv2.COLOR_RGB2Lab)[0]
+    lab[:, 3] = ((keys >> 24) & 255).astype(np.float32) * np.float32(ALPHA_WEIGHT)
+    lab[keys < 0] = (-1000.0, 0.0, 0.0, 0.0)  # transparent: far from every colour
     return lab
 
 
