@@ -78,7 +78,7 @@ def describe(image: McdfImage, *, file_bytes: int | None = None, path: str | Non
     sw, sh = image.source_size
     return {
         "file": path,
-        "version": "1.1" if image.outline_indices is not None else "1.0",
+        "version": "1.2" if image.frames else "1.1" if image.outline_indices is not None else "1.0",
         "file_bytes": file_bytes,
         "memory_bytes": image.nbytes(),
         "source_raster_bytes": 4 * sw * sh if sw and sh else None,
@@ -90,6 +90,8 @@ def describe(image: McdfImage, *, file_bytes: int | None = None, path: str | Non
         "channels": channels,
         "lut": ["#" + "".join(f"{c:02x}" for c in entry) for entry in image.lut.tolist()],
         "region_id_coverage": {str(k): round(float(np.mean(ids == k)), 4) for k in range(1, 5)},
+        "frames": [f.to_dict() for f in image.frames],
+        "frame_padding": image.frame_padding,
         "info": image.info,
         "problems": problems(image),
     }
@@ -149,6 +151,17 @@ def format_description(d: dict) -> str:
                          f"({layout['gpu_bytes'] / texels:.1f} per texel{ratio}): {textures}")
         else:
             lines.append(f"    {layout['name']:<9} does not fit: {layout['reason']}")
+    frames = d.get("frames") or []
+    if frames:
+        used = sum(f["width"] * f["height"] for f in frames)
+        lines.append(f"  frames ({len(frames)}, padding {d['frame_padding']} texels; the sheet is "
+                     f"{texels / used:.2f}x their {used} texels):")
+        shown = frames if len(frames) <= 24 else frames[:20]
+        for f in shown:
+            lines.append(f"    {f['name']:<22} {f['width']}x{f['height']} at ({f['x']}, {f['y']}), source "
+                         f"{f['source_width']}x{f['source_height']}, cutoff {f['cutoff']:.4g}")
+        if len(shown) < len(frames):
+            lines.append(f"    ... and {len(frames) - len(shown)} more (--json lists all)")
     if d["problems"]:
         lines.append("  problems:")
         lines.extend(f"    - {msg}" for msg in d["problems"])

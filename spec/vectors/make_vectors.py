@@ -178,6 +178,25 @@ def encoded(name: str, rgba: np.ndarray, *, compress: bool = True, **options) ->
     return encode_bytes(image, compress=compress)
 
 
+def sprite_sheet() -> bytes:
+    """Two sprites packed by ``mcdf.make_atlas`` into one sheet with a frame table (fRMS, version 1.2)."""
+    from mcdf.atlas import make_atlas
+
+    sheet = make_atlas([("disc", two_colour_disc()), ("square", rounded_square())], size=32, padding=2, cutoff=0.5)
+    sheet.info = {"generator": "spec/vectors/make_vectors.py", "vector": "frames"}
+    return encode_bytes(sheet)
+
+
+def frms(frames, padding: int) -> bytes:
+    """fRMS data (spec #chunk-frms), written from the spec: count, padding, then per frame
+    x, y, width, height, source width, source height (u32), cutoff (f32), name length (u16), name."""
+    out = struct.pack("<HH", len(frames), padding)
+    for name, x, y, w, h in frames:
+        raw = name.encode()
+        out += struct.pack("<IIIIIIfH", x, y, w, h, 0, 0, 0.5, len(raw)) + raw
+    return out
+
+
 def tolerant_reader_file(base: bytes) -> bytes:
     """The transparent sprite, rewritten into a layout the reference writer never produces but a reader must accept.
 
@@ -257,6 +276,14 @@ VALID = [
         "composited over a translucent blue at 2x, cutoff 0.6.",
         lambda: tolerant_reader_file(encoded("transparent", transparent_sprite(), size=48)),
         {"width": 96, "height": 96, "cutoff": 0.6, "background": [40, 60, 200, 128]},
+    ),
+    (
+        "frames",
+        "A sprite sheet (version 1.2): the disc and the rounded square at 32 texels, packed with 2 texels "
+        "of padding that repeat each frame's edge, one merged CLUT, and a frame table (fRMS); the whole "
+        "sheet rendered at 2x.",
+        sprite_sheet,
+        {"width": 72, "height": 144, "cutoff": None, "background": None},
     ),
 ]
 
@@ -340,6 +367,17 @@ def invalid_files(base: bytes) -> list[tuple[str, str, bytes]]:
     out.append(("oidx-past-lut", "the oIDX chunk holds outline colour index 200, past the end of the CLUT (a reader "
                                  "that implements oIDX must reject it; a 1.0 reader skips the chunk)",
                 join_chunks(chunks[:-1] + [(b"oIDX", oidx)] + chunks[-1:])))
+
+    # fRMS (version 1.2): well formed but for one rule each
+    def with_frames(frames, padding=0):
+        return join_chunks(chunks[:-1] + [(b"fRMS", frms(frames, padding))] + chunks[-1:])
+
+    out.append(("frames-overlap", "the fRMS chunk's two frames overlap (each 5x5 texels, at (0, 0) and (3, 3))",
+                with_frames([("a", 0, 0, 5, 5), ("b", 3, 3, 5, 5)])))
+    out.append(("frames-outside", f"the fRMS chunk's frame reaches column {w + 1}, past the {w}-texel-wide field",
+                with_frames([("a", 2, 0, w, 4)])))
+    out.append(("frames-padding-overlap", "the fRMS chunk's frames are 1 texel apart, but each has 1 texel of padding",
+                with_frames([("a", 0, 0, 3, 3), ("b", 4, 0, 3, 3)], padding=1)))
     return out
 
 
@@ -363,6 +401,9 @@ def facts(data: bytes) -> dict:
         "channels": channels,
         "outline_colours": image.outline_colours().tolist(),
         "info": image.info,
+        # only in a file with a frame table, so the vectors made before fRMS keep their bytes
+        **({"frames": [f.to_dict() for f in image.frames], "frame_padding": image.frame_padding}
+           if image.frames else {}),
     }
 
 

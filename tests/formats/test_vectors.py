@@ -40,6 +40,9 @@ REJECTION = {
     "invalid-zero-size.mcdf": "impossible field size 0x",
     "invalid-zlib-bomb.mcdf": "does not inflate to exactly",
     "invalid-oidx-past-lut.mcdf": "oIDX refers to colour 200",
+    "invalid-frames-overlap.mcdf": "invalid fRMS: frames 'a' and 'b' overlap",
+    "invalid-frames-outside.mcdf": "lies outside the 8x8 field",
+    "invalid-frames-padding-overlap.mcdf": "overlap (each with its padding of 1 texels)",
 }
 
 SEMANTICS = {1: "outline", 2: "region-field", 3: "region-index"}
@@ -106,6 +109,9 @@ def test_vector_facts(path):
     ]
     assert channels == expected["channels"]
     assert image.outline_colours().tolist() == expected["outline_colours"]
+    assert [f.to_dict() for f in image.frames] == expected.get("frames", [])
+    assert image.frame_padding == expected.get("frame_padding", 0)
+    assert (b"fRMS" in [t for t, _ in chunks]) == bool(image.frames) == (expected["version"] == "1.2")
     assert (b"oIDX" in [t for t, _ in chunks]) == (image.outline_indices is not None) == (expected["version"] == "1.1")
 
     # ... and consistent with what the reader returned.
