@@ -215,8 +215,7 @@ def subpixel_signed_distance(
     # ones as e's, so OpenCV's label - 1 indexes qx, qy directly.
     _, labels = cv2.distanceTransformWithLabels((~crop).view(np.uint8), cv2.DIST_L2, 5,
                                                 labelType=cv2.DIST_LABEL_PIXEL)
-    labels = labels.astype(np.intp)
-    labels -= 1
+    labels = np.subtract(labels, 1, dtype=np.intp)
     near_x, near_y = qx[labels], qy[labels]
     dx = np.arange(x0, x1, dtype=np.float32) - near_x
     dy = np.arange(y0, y1, dtype=np.float32)[:, None] - near_y
@@ -227,8 +226,7 @@ def subpixel_signed_distance(
         # true one) everywhere, then libm's exact hypot (4x slower) where it may count.
         dist = np.sqrt(dx * dx + dy * dy)
         np.hypot(dx, dy, out=dist, where=dist < limit * 1.001 + 0.01)
-    inside = mask[box]
-    sd_box = np.where(inside, dist, -dist)
+    sd_box = np.negative(dist, out=dist, where=~mask[box])  # positive inside
     if y0 == 0 and x0 == 0 and y1 == h and x1 == w:
         sd = sd_box
     else:

@@ -160,11 +160,10 @@ def zhang_suen_thinning(mask: np.ndarray) -> np.ndarray:
         delete &= deletable[a0:a1, b0:b1]
         delete[0] = delete[-1] = 0  # the outer ring's codes saw the window's border, not the image
         delete[:, 0] = delete[:, -1] = 0
-        hit_rows = np.flatnonzero(delete.any(axis=1))
-        if len(hit_rows):
-            hit_cols = np.flatnonzero(delete.any(axis=0))
+        x, y, bw, bh = cv2.boundingRect(delete)  # of the nonzero pixels; bw = 0 when there are none
+        if bw:
             window ^= delete
-            boxes = [boxes[1], (a0 + hit_rows[0], a0 + hit_rows[-1] + 1, b0 + hit_cols[0], b0 + hit_cols[-1] + 1)]
+            boxes = [boxes[1], (a0 + y, a0 + y + bh, b0 + x, b0 + x + bw)]
         else:
             boxes = [boxes[1], (hc, 0, wc, 0)]
         step += 1
