@@ -1,10 +1,13 @@
 """Speed and memory: encode 512 -> 256 and render 1024, against OpenCV building blocks in the same run.
 
-    python benchmarks/speed.py [--data ../shared/data/openmoji/color] [--images 8] [--repeats 15]
+    python benchmarks/speed.py [--data ../shared/data/openmoji/color] [--images 8] [--repeats 15] [--check]
 
 Prints medians in milliseconds, and each step's time as a multiple of one OpenCV exact EDT
-and one Zhang-Suen thinning of the same 512x512 outline mask, so the numbers carry over
-between machines.
+(``cv2.distanceTransform(mask, DIST_L2, DIST_MASK_PRECISE)``) and one Zhang-Suen thinning
+of the same 512x512 outline mask, so the numbers carry over between machines; then the
+medians over images against the targets (:data:`TARGETS`, in EDTs) with peak memory
+(tracemalloc: numpy arrays, OpenCV's own scratch not counted). ``--check`` exits 1 when
+a target is missed.
 """
 
 from __future__ import annotations
@@ -23,6 +26,8 @@ from mcdf.plugins.flatten import flatten_colours
 from mcdf.plugins.outline import extract_outline
 
 ROOT = Path(__file__).resolve().parent.parent
+#: Most time, in exact EDTs of the 512x512 outline mask, for encode 512 -> 256 and a 1024x1024 CPU render.
+TARGETS = {"encode": 15.0, "render": 10.0}
 
 
 def median_ms(function, repeats: int) -> float:
@@ -43,11 +48,12 @@ def peak_mib(function) -> float:
     return peak / 2**20
 
 
-def main(argv=None) -> None:
+def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data" / "openmoji" / "color")
     parser.add_argument("--images", type=int, default=8)
     parser.add_argument("--repeats", type=int, default=15)
+    parser.add_argument("--check", action="store_true", help="exit 1 when encode or render misses its target")
     args = parser.parse_args(argv)
     svgs = sorted(args.data.glob("*.svg"))[: args.images] or sorted((ROOT / "examples" / "openmoji").glob("*.svg"))
     cv2.setNumThreads(1)  # comparable numbers: one core for everything
@@ -70,18 +76,25 @@ def main(argv=None) -> None:
         })
     print(f"{len(rows)} images, 512x512 input, 256x256 fields, 1024x1024 render, 1 thread, "
           f"median of {args.repeats} runs (ms)\n")
-    print("| image | encode | render | exact EDT | Zhang-Suen | encode / EDT | encode / thinning | render / EDT | "
-          "peak MiB encode | peak MiB render |")
+    print(f"| image | encode | render | exact EDT | Zhang-Suen | encode / EDT (target {TARGETS['encode']:.0f}) | "
+          f"encode / thinning | render / EDT (target {TARGETS['render']:.0f}) | peak MiB encode | peak MiB render |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['image']} | {r['encode']:.1f} | {r['render']:.1f} | {r['edt']:.2f} | {r['thinning']:.2f} | "
-              f"{r['encode'] / r['edt']:.0f}x | {r['encode'] / r['thinning']:.1f}x | {r['render'] / r['edt']:.0f}x | "
+              f"{r['encode'] / r['edt']:.1f} | {r['encode'] / r['thinning']:.1f} | {r['render'] / r['edt']:.1f} | "
               f"{r['encode_mib']:.0f} | {r['render_mib']:.0f} |")
-    med = {k: statistics.median(r[k] for r in rows) for k in ("encode", "render", "edt", "thinning")}
-    print(f"\nmedian over images: encode {med['encode']:.1f} ms (budget 150), render {med['render']:.1f} ms "
-          f"(budget 150); encode = {med['encode'] / med['edt']:.0f} EDTs = {med['encode'] / med['thinning']:.1f} "
-          f"thinnings; render = {med['render'] / med['edt']:.0f} EDTs")
+    med = {k: statistics.median(r[k] for r in rows)
+           for k in ("encode", "render", "edt", "thinning", "encode_mib", "render_mib")}
+    print(f"\nmedian over images: one exact EDT {med['edt']:.2f} ms, one Zhang-Suen thinning {med['thinning']:.2f} ms")
+    missed = []
+    for step in ("encode", "render"):
+        edts = med[step] / med["edt"]
+        met = edts <= TARGETS[step]
+        missed += [] if met else [step]
+        print(f"{step}: {med[step]:.1f} ms = {edts:.1f} EDTs (target {TARGETS[step]:.0f}: "
+              f"{'met' if met else 'MISSED'}), peak {med[step + '_mib']:.0f} MiB")
+    return 1 if args.check and missed else 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())
