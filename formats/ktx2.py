@@ -31,6 +31,7 @@ import numpy as np
 from mcdf import layouts
 from mcdf.fileio import NotRegularFile, open_regular
 from mcdf.formats.sidecar import (
+    FRAMES_FILE,
     WRITER,
     build_sidecar,
     check_dimensions,
@@ -40,6 +41,7 @@ from mcdf.formats.sidecar import (
     parse_sidecar,
     sniff_format,
     stat_mode_is_dir,
+    texturepacker_json,
     write_folder,
 )
 from mcdf.model import McdfImage
@@ -113,6 +115,8 @@ def write_ktx2(image: McdfImage, path, *, layout: str | None = None) -> None:
         files[spec.name + SUFFIX] = ktx2_bytes(
             textures.textures[spec.name],
             metadata=texture_metadata(spec.name, spec.filter, spec.channels))
+    if image.frames:  # a sprite sheet: its frames for Phaser, PixiJS and other TexturePacker readers
+        files[FRAMES_FILE] = texturepacker_json(image, "mcdf_fields" + SUFFIX)
     write_folder(path, files, build_sidecar(FORMAT, textures, image, SUFFIX))
 
 

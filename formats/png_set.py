@@ -34,6 +34,7 @@ from PIL import Image, UnidentifiedImageError
 from mcdf import layouts
 from mcdf.formats.mcdf_container import MAX_PIXELS
 from mcdf.formats.sidecar import (
+    FRAMES_FILE,
     TextureEntry,
     build_sidecar,
     check_dimensions,
@@ -41,6 +42,7 @@ from mcdf.formats.sidecar import (
     fail,
     image_from_textures,
     parse_sidecar,
+    texturepacker_json,
     read_limited,
     sniff_format,
     write_folder,
@@ -73,6 +75,8 @@ def write_png_set(image: McdfImage, path, *, layout: str | None = None) -> None:
     check_layout(image, layout)
     textures = layouts.pack(image, layout)
     files = {spec.name + SUFFIX: png_bytes(textures.textures[spec.name]) for spec in textures.specs}
+    if image.frames:  # a sprite sheet: its frames for Phaser, PixiJS and other TexturePacker readers
+        files[FRAMES_FILE] = texturepacker_json(image, "mcdf_fields" + SUFFIX)
     write_folder(path, files, build_sidecar(FORMAT, textures, image, SUFFIX))
 
 

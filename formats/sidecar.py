@@ -19,7 +19,7 @@ import re
 import shutil
 import stat
 import tempfile
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -282,7 +282,13 @@ class Sidecar:
     lut_size: int
     source_size: tuple[int, int]
     info: dict
+    frames: list = field(default_factory=list)
+    frame_padding: int = 0
 
+
+#: The TexturePacker "JSON hash" frames file beside a sprite sheet's textures (Phaser, PixiJS).
+FRAMES_FILE = "mcdf_frames.json"
+_FRAME_KEYS = ("name", "x", "y", "width", "height", "source_width", "source_height", "cutoff")
 
 _SIDECAR_KEYS = ("format", "format_version", "writer", "layout", "layout_code", "width", "height", "colour_space",
                  "textures", "uniforms", "params", "lut_size", "source_size", "info")
@@ -319,7 +325,52 @@ def build_sidecar(fmt: str, textures: layouts.TextureSet, image: McdfImage, suff
         "lut_size": textures.lut_size,
         "source_size": [int(v) for v in image.source_size],
         "info": image.info,
+        # a sprite sheet's frame table (spec/exports.md#sidecar-frames); absent for one sprite
+        **({"frames": [f.to_dict() for f in image.frames], "frame_padding": image.frame_padding}
+           if image.frames else {}),
     }
+
+
+def texturepacker_json(image: McdfImage, texture_file: str) -> bytes:
+    """The frames of a sheet as a TexturePacker JSON-hash file (what Phaser and PixiJS load).
+
+    Rectangles are in texels of the textures; ``sourceSize`` is the frame's size in texels
+    (nothing is trimmed or rotated); each frame also carries ``mcdf``: its source size and cutoff.
+    """
+    frames = {}
+    for f in image.frames:
+        frames[f.name] = {
+            "frame": {"x": f.x, "y": f.y, "w": f.width, "h": f.height},
+            "rotated": False,
+            "trimmed": False,
+            "spriteSourceSize": {"x": 0, "y": 0, "w": f.width, "h": f.height},
+            "sourceSize": {"w": f.width, "h": f.height},
+            "mcdf": {"source_size": [f.source_width, f.source_height], "cutoff": f.cutoff},
+        }
+    meta = {"app": "mcdf", "version": mcdf.__version__, "image": texture_file, "format": "RGBA8888",
+            "size": {"w": image.width, "h": image.height}, "scale": "1", "mcdf_padding": image.frame_padding}
+    return (json.dumps({"frames": frames, "meta": meta}, indent=2, ensure_ascii=False) + "\n").encode("utf-8")
+
+
+def frames_from(where, value, padding, width: int, height: int) -> tuple[list, int]:
+    """The checked ``frames`` and ``frame_padding`` of a sidecar."""
+    from mcdf.model import MAX_FRAMES, Frame, frame_table_problem
+
+    if not isinstance(value, list) or not 1 <= len(value) <= MAX_FRAMES:
+        raise fail(where, f"frames must be a list of 1 to {MAX_FRAMES} objects")
+    padding = check_int(where, padding, "frame_padding", 0, 0xFFFF)
+    frames = []
+    for i, obj in enumerate(value):
+        check_keys(where, obj, _FRAME_KEYS, what=f"frame {i}")
+        for key in _FRAME_KEYS[1:7]:
+            check_int(where, obj[key], f"frame {i} {key}", 0, 1 << 20 if key.startswith("source") else MAX_DIMENSION)
+        if not isinstance(obj["name"], str) or not is_number(obj["cutoff"]):
+            raise fail(where, f"frame {i}: name must be a string and cutoff a number")
+        frames.append(Frame(**{k: obj[k] for k in _FRAME_KEYS}))
+    why = frame_table_problem(frames, width, height, padding)
+    if why:
+        raise fail(where, why)
+    return frames, padding
 
 
 def sidecar_bytes(sidecar: dict) -> bytes:
@@ -362,7 +413,7 @@ def parse_sidecar(folder, fmt: str, suffix: str) -> Sidecar:
     """Read and check ``folder/mcdf.json`` of format ``fmt`` whose texture files end in ``suffix``."""
     folder = Path(folder)
     where = folder / SIDECAR_NAME
-    obj = check_keys(where, read_sidecar_json(folder), _SIDECAR_KEYS)
+    obj = check_keys(where, read_sidecar_json(folder), _SIDECAR_KEYS, ("frames", "frame_padding"))
     if obj["format"] != fmt:
         raise fail(where, f"format must be {fmt!r}, got {obj['format']!r}")
     check_format_version(where, obj)
@@ -382,7 +433,13 @@ def parse_sidecar(folder, fmt: str, suffix: str) -> Sidecar:
     source_size = source_size_from(where, obj["source_size"])
     info = check_info(where, obj["info"])
     textures = _parse_textures(where, obj["textures"], layout, params, width, height, lut_size, suffix)
-    return Sidecar(fmt, layout, width, height, textures, params, outline_from_lut, lut_size, source_size, info)
+    frames, padding = [], 0
+    if "frames" in obj or "frame_padding" in obj:
+        if "frames" not in obj or "frame_padding" not in obj:
+            raise fail(where, "frames and frame_padding come together")
+        frames, padding = frames_from(where, obj["frames"], obj["frame_padding"], width, height)
+    return Sidecar(fmt, layout, width, height, textures, params, outline_from_lut, lut_size, source_size, info,
+                   frames, padding)
 
 
 def _parse_textures(where, value, layout, params, width, height, lut_size, suffix) -> list[TextureEntry]:
@@ -430,6 +487,7 @@ def image_from_textures(folder, sidecar: Sidecar, arrays: dict[str, np.ndarray])
     try:
         image = layouts.unpack(texture_set, source_size=sidecar.source_size, info=sidecar.info)
         again = layouts.pack(image, sidecar.layout)
+        image.frames, image.frame_padding = list(sidecar.frames), sidecar.frame_padding
     except ValueError as exc:
         raise fail(folder, f"textures do not form an image: {exc}") from None
     for entry in sidecar.textures:

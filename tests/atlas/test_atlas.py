@@ -228,3 +228,45 @@ def test_cli_errors_are_one_line_exit_2(sprite_files, tmp_path):
     assert result.exit_code == 2 and "must be a .mcdf file" in result.output
     result = run("atlas", tmp_path / "missing.png", "-o", out)
     assert result.exit_code == 2 and "missing.png: no such file" in result.output
+
+
+# --------------------------------------------------------------------------- export
+
+
+@pytest.mark.parametrize("fmt, layout", [("png-set", "paper"), ("png-set", "packed"), ("ktx2", "separate")])
+def test_export_writes_the_sheet_once_with_its_frames(sheet_and_alone, tmp_path, fmt, layout):
+    import json
+
+    from mcdf.formats.mcdf_container import encode_bytes
+
+    sheet, _ = sheet_and_alone
+    out = tmp_path / "sheet"
+    mcdf.export_image(sheet, out, format=fmt, layout=layout)
+    sidecar = json.loads((out / "mcdf.json").read_text())
+    assert (sidecar["width"], sidecar["height"]) == (sheet.width, sheet.height)
+    assert sidecar["frames"] == [f.to_dict() for f in sheet.frames] and sidecar["frame_padding"] == 3
+    packer = json.loads((out / "mcdf_frames.json").read_text())
+    assert set(packer["frames"]) == {f.name for f in sheet.frames}
+    tall = next(f for f in sheet.frames if f.name == "tall")
+    assert packer["frames"]["tall"]["frame"] == {"x": tall.x, "y": tall.y, "w": tall.width, "h": tall.height}
+    assert packer["meta"]["size"] == {"w": sheet.width, "h": sheet.height}
+    assert packer["frames"]["tall"]["rotated"] is False
+    assert encode_bytes(mcdf.import_image(out)) == encode_bytes(sheet)  # frames come back
+
+
+def test_a_bad_frame_table_in_the_sidecar_is_refused(sheet_and_alone, tmp_path):
+    import json
+
+    sheet, _ = sheet_and_alone
+    out = tmp_path / "sheet"
+    mcdf.export_image(sheet, out, format="png-set")
+    sidecar = json.loads((out / "mcdf.json").read_text())
+    sidecar["frames"][1]["x"] = sidecar["frames"][0]["x"]
+    sidecar["frames"][1]["y"] = sidecar["frames"][0]["y"]
+    (out / "mcdf.json").write_text(json.dumps(sidecar))
+    with pytest.raises(mcdf.McdfFormatError, match="overlap"):
+        mcdf.import_image(out)
+    del sidecar["frame_padding"]
+    (out / "mcdf.json").write_text(json.dumps(sidecar))
+    with pytest.raises(mcdf.McdfFormatError, match="come together"):
+        mcdf.import_image(out)
