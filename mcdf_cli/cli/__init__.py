@@ -27,6 +27,7 @@ COMMANDS = {
     "export": ("mcdf.cli.export", "export_command"),
     "import": ("mcdf.cli.export", "import_command"),
     "atlas": ("mcdf.cli.atlas", "atlas_command"),
+    "view": ("mcdf.cli.view", "view_command"),
     "pipeline": ("mcdf.cli.pipeline", "pipeline_group"),
     "plugins": ("mcdf.cli.plugins", "plugins_group"),
     "eval": ("mcdf.cli.evaluate", "eval_command"),
