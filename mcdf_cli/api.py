@@ -70,7 +70,8 @@ def encode_file(path: str | os.PathLike, *, input_size: int | None = None,
     This is ``mcdf encode`` as a function: ``input_size`` (default twice ``size``) is the
     longest side inputs are worked at (SVGs rasterised at it, larger rasters reduced to it;
     a raster smaller than an explicit ``input_size`` is kept and a warning says so),
-    ``merge_threshold`` and ``line_colours`` go to the
+    ``merge_threshold`` (None: automatic, raised for lossy sources from their measured
+    compression noise) and ``line_colours`` go to the
     default flatten and outline stages, the rest to :func:`encode`. The file's name is kept
     in ``info["source"]``.
     """
@@ -140,7 +141,8 @@ def encode(
     bits : {8, 16}
         Field sample precision (``sample_bits``, its old name, works for one release).
     min_region_area : int
-        Connected regions smaller than this many input pixels join their neighbours.
+        Connected regions smaller than this many input pixels join their neighbours (raised
+        for a lossy source when the flatten stage says so in ``FlatImage.settings``).
     flatten, outline, colouring, regions : str
         Names of the stages to use; ``*_options`` are passed to them as keywords.
 
@@ -177,6 +179,12 @@ def encode(
     flat_stage = registry.get("flatten", flatten)
     flat = flat_stage(rgba, **(flatten_options or {}))
     _check_flat(flat_stage, flat, (h, w))
+    chosen = getattr(flat, "settings", None) or {}
+    if chosen:  # a lossy source: the flatten stage chose its settings from the measured noise
+        min_region_area = max(min_region_area, int(chosen.get("min_region_area", min_region_area)))
+        warnings.append(f"lossy source (compression noise {getattr(flat, 'noise', 0.0):.2f}): merge_threshold "
+                        f"{chosen.get('merge_threshold')} and min_region_area {min_region_area} chosen "
+                        f"automatically (give merge_threshold to choose yourself)")
 
     outline_samples = None
     outline_colours = None

@@ -203,8 +203,9 @@ ENCODE = Settings(
     Setting("bits", int, 8, "Field sample precision.", choices=(8, 16), aliases=("sample_bits",)),
     Setting("min_region_area", int, 4, "Regions smaller than this many input pixels join their neighbours.",
             1, 1 << 24),
-    Setting("merge_threshold", float, 8.0, "Colours closer than this (CIELAB delta E) merge when flattening.",
-            0, 200, stage="flatten"),
+    Setting("merge_threshold", float, None, "Colours closer than this (CIELAB delta E) merge when flattening.",
+            0, 200, stage="flatten", default_help="8, raised for lossy sources (JPEG, lossy WebP) from their "
+            "measured compression noise"),
     Setting("line_colours", str, "dark", "Outline strokes: dark ones, or also thin, long strokes of any colour "
             "(each line keeps its colour, from the LUT).", choices=LINE_COLOURS, stage="outline"),
     Setting("max_pixels", int, MAX_INPUT_PIXELS, "Refuse inputs (and SVG renders) of more pixels than this, "

@@ -51,6 +51,11 @@ class FlatImage:
     source: np.ndarray | None = None
     #: ``source`` premultiplied, float32, one row per pixel; computed on first use if None.
     observed: np.ndarray | None = field(default=None, repr=False)
+    #: The source's measured compression noise (0 for clean art; see ``mcdf.plugins.flatten``).
+    noise: float = 0.0
+    #: Settings the stage chose for a noisy source (``merge_threshold``, ``min_region_area``, ...);
+    #: the encoder takes ``min_region_area`` from it and reports them.
+    settings: dict = field(default_factory=dict)
 
     def signed_distance(self, mask: np.ndarray, *, limit: float | None = None) -> np.ndarray:
         """Signed distance to the edge of ``mask`` (a union of labels), sub-pixel where possible.

@@ -30,7 +30,7 @@ MAX_PALETTE = 256
 def flatten_colours(
     rgba: np.ndarray,
     *,
-    merge_threshold: float = 8.0,
+    merge_threshold: float | None = None,
     flat_tolerance: int = 10,
     alpha_threshold: int = 128,
     min_alpha: int = 8,
@@ -46,7 +46,11 @@ def flatten_colours(
     merge_threshold : float, optional
         Colours closer than this merge into one palette entry: CIE76 delta E in CIELAB, with
         alpha as a fourth term (:data:`ALPHA_WEIGHT` units per alpha level, so full alpha
-        against none is as far as white from black).
+        against none is as far as white from black). None (the default): automatic,
+        :data:`MERGE_THRESHOLD` for clean art; for a lossy source (a JPEG, a lossy WebP),
+        whose :func:`compression_noise` is over :data:`NOISE_LEVEL`, raised
+        (:func:`noise_settings`), and flat pixels, blends and small colours judged with
+        tolerances to match. A number is used as it is, noise or not.
     flat_tolerance : int, optional
         A pixel is flat if no channel (alpha included) in its 3x3 neighbourhood differs by
         more than this.
@@ -66,7 +70,9 @@ def flatten_colours(
     -------
     FlatImage
         ``labels`` (H, W) int32 and ``palette`` (P, 4) uint8 straight-alpha RGBA. A
-        transparent background, if any, is the entry (0, 0, 0, 0).
+        transparent background, if any, is the entry (0, 0, 0, 0). ``noise`` is the
+        measured compression noise and ``settings`` the automatic settings it chose ({}
+        for clean art or an explicit ``merge_threshold``).
 
     Notes
     -----
@@ -84,6 +90,14 @@ def flatten_colours(
     keyed = cv2.bitwise_and(rgba, cv2.merge((v8, v8, v8, v8)))
     # Flat: no channel of the 3x3 neighbourhood spreads over more than flat_tolerance.
     spread = cv2.morphologyEx(keyed, cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8))
+    noise = compression_noise(spread)
+    chosen = {}
+    if merge_threshold is None:
+        chosen = noise_settings(noise)
+        merge_threshold = chosen.get("merge_threshold", MERGE_THRESHOLD)
+        flat_tolerance = max(flat_tolerance, chosen.get("flat_tolerance", flat_tolerance))
+        min_area = max(min_area, chosen.get("min_area", min_area))
+    unmix_tolerance = chosen.get("unmix_tolerance", UNMIX_TOLERANCE)
     flat = cv2.threshold(spread, flat_tolerance, 255, cv2.THRESH_BINARY)[1].view(np.uint32)[..., 0] == 0
     if not flat.any():  # e.g. noise or a 1x1 image: fall back to every pixel
         flat = np.ones_like(flat)
@@ -100,7 +114,7 @@ def flatten_colours(
     palette_keys = colours[representatives]
     observed = premultiplied(rgba).reshape(-1, 4)
 
-    labels, unexplained = _label_blends(seeds, observed, _palette_rgba(palette_keys))
+    labels, unexplained = _label_blends(seeds, observed, _palette_rgba(palette_keys), unmix_tolerance)
     if unexplained.size and len(palette_keys) < max_colours:
         # Colours that only occur in non-flat pixels (strokes too thin to have a flat
         # pixel): the most frequent of the pixels that no blend of two or three
@@ -118,8 +132,53 @@ def flatten_colours(
             match = near.min(axis=1) <= merge_threshold
             seeds.ravel()[unexplained[match]] = len(palette_keys) + np.argmin(near[match], axis=1)
             palette_keys = np.concatenate([palette_keys, new])
-            labels, _ = _label_blends(seeds, observed, _palette_rgba(palette_keys))
-    return FlatImage(labels=labels, palette=_palette_rgba(palette_keys), source=rgba, observed=observed)
+            labels, _ = _label_blends(seeds, observed, _palette_rgba(palette_keys), unmix_tolerance)
+    return FlatImage(labels=labels, palette=_palette_rgba(palette_keys), source=rgba, observed=observed,
+                     noise=noise, settings=chosen)
+
+
+#: The merge threshold for clean art (CIE76 delta E).
+MERGE_THRESHOLD = 8.0
+#: Largest distance of a blend pixel from its two colours' mixing line (premultiplied, 0-1) for clean art.
+UNMIX_TOLERANCE = 0.06
+#: :func:`compression_noise` (per cent) above which a source counts as lossy. Clean rasterised
+#: OpenMoji measure 0.00-0.08 at 512 pixels and up to 0.36 at 128; q50-q90 JPEGs and q60-q90
+#: lossy WebPs of the same art 1.4-12.6.
+NOISE_LEVEL = 1.0
+#: Largest 3x3 spread (levels) of a pixel counted in :func:`compression_noise`: larger is an edge.
+QUIET_SPREAD = 24
+#: Largest 3x3 spread (levels) of a wobble: a codec's quantisation noise, not antialiasing.
+WOBBLE = 4
+
+
+def compression_noise(spread: np.ndarray) -> float:
+    """The share (per cent) of the pixels that are no edge whose 3x3 neighbourhood wobbles.
+
+    ``spread`` is the (H, W, 4) uint8 morphological gradient (3x3 max - min, per channel)
+    of the input. Flat colour regions of clean art are exactly uniform and antialiasing
+    spreads over many levels; a lossy codec's quantisation leaves flat regions and the
+    pixels beside every edge wobbling by 1 to :data:`WOBBLE` levels. Pixels whose spread
+    exceeds :data:`QUIET_SPREAD` (edges) are left out of the count.
+    """
+    widest = cv2.max(cv2.max(spread[..., 0], spread[..., 1]), cv2.max(spread[..., 2], spread[..., 3]))
+    quiet = int(np.count_nonzero(widest <= QUIET_SPREAD))
+    wobbling = int(np.count_nonzero((widest >= 1) & (widest <= WOBBLE)))
+    return 100.0 * wobbling / quiet if quiet else 0.0
+
+
+def noise_settings(noise: float) -> dict:
+    """The flatten settings for a source of :func:`compression_noise` ``noise`` ({} for clean art).
+
+    For a lossy source: ``merge_threshold`` 20 delta E (ringing beside edges is 10-15
+    delta E off the true colour), ``flat_tolerance`` 24 (a flat region wobbles), colours
+    of fewer than 64 flat pixels dropped, blends explained within twice the clean tolerance,
+    and ``min_region_area`` 32 pixels (islands of ringing join their neighbours; the encoder
+    reads it from :attr:`FlatImage.settings`).
+    """
+    if noise <= NOISE_LEVEL:
+        return {}
+    return {"merge_threshold": 20.0, "flat_tolerance": QUIET_SPREAD, "min_area": 64,
+            "unmix_tolerance": 2 * UNMIX_TOLERANCE, "min_region_area": 32}
 
 
 def _three_colour_fit(observed: np.ndarray, nearest: np.ndarray, palette: np.ndarray, *,
@@ -212,7 +271,7 @@ def _perfect_hash(unique: np.ndarray):
     return None
 
 
-def _label_blends(seeds: np.ndarray, observed: np.ndarray, palette: np.ndarray):
+def _label_blends(seeds: np.ndarray, observed: np.ndarray, palette: np.ndarray, tolerance: float = UNMIX_TOLERANCE):
     """Give every unlabelled pixel of ``seeds`` a label (see module notes).
 
     Returns the labels and the flat indices of pixels no blend of two or three palette
@@ -225,11 +284,11 @@ def _label_blends(seeds: np.ndarray, observed: np.ndarray, palette: np.ndarray):
     blends = np.flatnonzero(~assigned.ravel())
     nearest = labels.ravel()[blends]
     pm = premultiplied(palette)
-    labels.ravel()[blends], explained = _unmix(observed[blends], nearest, pm)
+    labels.ravel()[blends], explained = _unmix(observed[blends], nearest, pm, tolerance=tolerance)
     # Three colours meet where a stroke's edge crosses a fill's: such a pixel takes the
     # colour with the largest share, and is no sign of a colour missing from the palette.
     rest, rest_nearest = blends[~explained], nearest[~explained]
-    fits, dominant = _three_colour_fit(observed[rest], rest_nearest, pm)
+    fits, dominant = _three_colour_fit(observed[rest], rest_nearest, pm, tolerance=tolerance)
     labels.ravel()[rest[fits]] = dominant[fits]
     return labels, rest[~fits]
 
@@ -256,7 +315,7 @@ def _palette_rgba(keys: np.ndarray) -> np.ndarray:
     return palette
 
 
-def _unmix(observed: np.ndarray, nearest: np.ndarray, palette: np.ndarray, *, tolerance: float = 0.06,
+def _unmix(observed: np.ndarray, nearest: np.ndarray, palette: np.ndarray, *, tolerance: float = UNMIX_TOLERANCE,
            chunk: int = 8192) -> np.ndarray:
     """Label blend pixels: B if the pixel is best explained as a mix of A (its nearest flat colour) and B, over half B.
 
