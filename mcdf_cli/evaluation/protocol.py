@@ -372,7 +372,9 @@ def _colour_item(path: Path, config: EvalConfig, metrics, tables) -> dict:
 
 
 def _init_worker() -> None:
-    cv2.setNumThreads(1)  # one process per core already
+    from mcdf.threads import pin_threads
+
+    pin_threads(1)  # one process per core already
     warnings.simplefilter("ignore", RuntimeWarning)
 
 

@@ -11,16 +11,16 @@ from mcdf.pipeline.schema import ConfigError, PipelineConfig
 
 
 def _worker_init(parent_pid: int | None = None) -> None:
-    """Pool and cluster workers: one OpenCV thread each, so N workers use N cores, not N squared.
+    """Pool and cluster workers: one OpenCV and one BLAS thread each, so N workers use N cores, not N squared.
 
     Not in the parent process itself (a Dask cluster of threads runs there). Pool workers
     (``parent_pid`` None) also exit when the process that started them dies, killed say,
     instead of waiting for work as orphans for ever.
     """
-    import cv2
+    from mcdf.threads import pin_threads
 
     if os.getpid() != parent_pid:
-        cv2.setNumThreads(1)
+        pin_threads(1)
     if parent_pid is None:
         _exit_with_parent()
 
