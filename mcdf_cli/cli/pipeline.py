@@ -89,9 +89,17 @@ def run_command(config, force, executor, workers, address, progress, verbose):
     rate = f" ({summary['items_per_s']:.1f} items/s)" if summary.get("items_per_s") else ""
     where = f"; summary -> {cfg.output.dir / SUMMARY_NAME}" if cfg.output.summary else ""
     echo(f"{counts['done']} done, {counts['skipped']} up to date, {counts['failed']} failed "
-               f"in {summary['wall_s']:.1f} s{rate} -> {cfg.output.dir}{where}")
+         f"in {summary['wall_s']:.1f} s{rate} -> {cfg.output.dir}{where}")
+    for sheet in summary.get("atlases", []):
+        if sheet["status"] == "done":
+            left = f", left out: {', '.join(sheet['left_out'])}" if sheet["left_out"] else ""
+            echo(f"atlas {sheet['name']}: {sheet['frames']} frames, {sheet['size'][0]}x{sheet['size'][1]} texels "
+                 f"-> {', '.join(sheet['outputs'])}{left}")
     if counts["failed"]:
         echo(f"mcdf: {counts['failed']} of {counts['inputs']} inputs failed", err=True)
+    if counts.get("failed_atlases"):
+        echo(f"mcdf: {counts['failed_atlases']} of {len(summary['atlases'])} atlases failed", err=True)
+    if counts["failed"] or counts.get("failed_atlases"):
         sys.exit(1)
 
 

@@ -14,7 +14,7 @@ from mcdf.errors import McdfError
 from mcdf.options import ENCODE
 from mcdf.fileio import NotRegularFile, read_regular
 from mcdf.pipeline.checker import Checker, dotted, toml_repr
-from mcdf.pipeline.schema import (ENCODE_KEYS, EXECUTORS, STAMP_DIR, SUMMARY_NAME, ConfigError, EncodeConfig,
+from mcdf.pipeline.schema import (AtlasConfig, ENCODE_KEYS, EXECUTORS, STAMP_DIR, SUMMARY_NAME, ConfigError, EncodeConfig,
                                   ExportConfig,
                                   InputConfig, OutputConfig, PipelineConfig, RenderConfig, RunConfig, StageConfig,
                                   StagesConfig)
@@ -168,8 +168,8 @@ def _parse_output_dir(ck: Checker, data: Mapping, base: Path) -> Path:
 
 def _parse_output(ck: Checker, table: dict, out_dir: Path, registry: StageRegistry) -> OutputConfig:
     """``[output]`` but its ``dir`` (``out_dir``, which the render and export dirs are checked against)."""
-    ck.keys(table, ("output",), ("dir", "mcdf", "summary", "render", "export", "metrics", "metrics_background",
-                                 "allow_outside"))
+    ck.keys(table, ("output",), ("dir", "mcdf", "summary", "render", "export", "atlas", "metrics",
+                                 "metrics_background", "allow_outside"))
     allow_outside = ck.boolean(table, ("output", "allow_outside"), False)
     renders = exports = ()
     before = len(ck.errors)
@@ -177,6 +177,9 @@ def _parse_output(ck: Checker, table: dict, out_dir: Path, registry: StageRegist
         renders = _parse_renders(ck, table, out_dir, allow_outside)
     with ck.collect():
         exports = _parse_exports(ck, table, out_dir, allow_outside, registry)
+    atlases = ()
+    with ck.collect():
+        atlases = _parse_atlases(ck, table, registry)
     outputs_ok = len(ck.errors) == before
     metrics = ck.get(table, ("output", "metrics"), [])
     if isinstance(metrics, str):
@@ -197,11 +200,13 @@ def _parse_output(ck: Checker, table: dict, out_dir: Path, registry: StageRegist
         summary=ck.boolean(table, ("output", "summary"), True),
         renders=renders,
         exports=exports,
+        atlases=atlases,
         metrics=tuple(dict.fromkeys(metrics)),
         metrics_background=background,
     )
-    if outputs_ok and not (output.mcdf or output.renders or output.exports or output.metrics):
-        raise ck.error(("output", "mcdf"), "nothing to write: mcdf = false and no renders, exports or metrics")
+    if outputs_ok and not (output.mcdf or output.renders or output.exports or output.atlases or output.metrics):
+        raise ck.error(("output", "mcdf"), "nothing to write: mcdf = false and no renders, exports, atlases or "
+                                           "metrics")
     return output
 
 
@@ -386,6 +391,41 @@ def _parse_exports(ck: Checker, table: dict, out_dir: Path, allow_outside: bool,
             extension = stage.attributes.get("suffix") or ""
             exports.append(ExportConfig(fmt, layout, suffix, folder, str(extension)))
     return tuple(exports)
+
+
+def _parse_atlases(ck: Checker, table: dict, registry: StageRegistry) -> tuple[AtlasConfig, ...]:
+    from mcdf.export import KIND, check_layout_option
+
+    atlases = []
+    for key, entry in _output_tables(ck, table, "atlas"):
+        with ck.collect():
+            ck.keys(entry, key, ("name", "padding", "max_size", "export", "layout"))
+            name = ck.get(entry, (*key, "name"), "atlas")
+            if not isinstance(name, str) or not name or name in (".", "..") or not _SAFE_NAME.fullmatch(name):
+                raise ck.error((*key, "name"), f"must be a file name of letters, digits and ._@+-, got "
+                                               f"{toml_repr(name)}")
+            padding = ck.number(entry, (*key, "padding"), None, integer=True, lo=0, hi=256)
+            max_size = ck.number(entry, (*key, "max_size"), 4096, integer=True, lo=16, hi=16384)
+            fmt = ck.get(entry, (*key, "export"), None)
+            layout = ck.get(entry, (*key, "layout"), None)
+            extension = ""
+            if fmt is not None:
+                if not isinstance(fmt, str) or not fmt:
+                    raise ck.error((*key, "export"), f"must be the name of an {KIND} stage, got {toml_repr(fmt)}")
+                stage = ck.stage_name(KIND, fmt, (*key, "export"), registry)
+                try:
+                    check_layout_option(stage, layout)
+                except McdfError as exc:
+                    raise ck.error((*key, "layout"), f"{exc} (plugin {stage.plugin})") from None
+                layout = layout if layout is not None else stage.attributes.get("default_layout")
+                extension = str(stage.attributes.get("suffix") or "")
+            elif layout is not None:
+                raise ck.error((*key, "layout"), "a layout needs an export format (export = \"png-set\", ...)")
+            atlases.append(AtlasConfig(name, padding, max_size, fmt, layout, extension))
+    names = [a.name for a in atlases]
+    if len(set(names)) < len(names):
+        raise ck.error(("output", "atlas"), f"two atlases are named {next(n for n in names if names.count(n) > 1)!r}")
+    return tuple(atlases)
 
 
 def _output_folder(ck: Checker, entry: dict, key: tuple, out_dir: Path, allow_outside: bool) -> str:
@@ -629,6 +669,15 @@ def _check_output_names(ck: Checker, config: PipelineConfig) -> None:
             written[target] = (label, path, key)
             if folder:
                 folders.add(target)
+    for i, atlas in enumerate(out.atlases):
+        for rel in atlas.filenames():
+            target = os.path.normpath(os.path.join(out.dir, rel))
+            if target in reserved or target in written:
+                what = reserved.get(target) or f"{written[target][0]} of {written[target][1].name}"
+                raise ck.error(("output", "atlas", i, "name"), f"atlas {atlas.name!r} would write "
+                                                               f"{_shown(target, out.dir)}, as {what} does; "
+                                                               "give it another name")
+            written[target] = (f"atlas {atlas.name!r}", Path(rel), ("output", "atlas", i, "name"))
     for target, (label, path, key) in written.items() if folders else ():
         parent = os.path.dirname(target)
         while parent not in folders and os.path.dirname(parent) != parent:

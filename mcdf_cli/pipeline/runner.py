@@ -18,6 +18,7 @@ from mcdf.pipeline.parts import cache_path
 from mcdf.pipeline.plan import Plan, WorkItem, plan, remove_stale_temporaries, stamp_path
 from mcdf.pipeline.progress import Progress
 from mcdf.pipeline.schema import EXECUTORS, STEPS, SUMMARY_NAME, ConfigError, PipelineConfig
+from mcdf.pipeline.sheets import build_sheet
 from mcdf.stages import StageRegistry
 
 
@@ -65,7 +66,8 @@ def run(config: PipelineConfig | Mapping | str | os.PathLike, *, executor: str |
     remove_stale_temporaries([config.output.dir / SUMMARY_NAME] + [
         path for item in the_plan.items
         for path in (stamp_path(config.output.dir, item.name), config.output.dir / cache_path(item.name),
-                     *(config.output.dir / rel for rel in config.outputs(item.name)))])
+                     *(config.output.dir / rel for rel in config.outputs(item.name)))]
+        + [config.output.dir / rel for atlas in config.output.atlases for rel in atlas.filenames()])
     planned_s = time.perf_counter() - t0
     results: dict[int, dict] = {}
     bar = Progress(len(the_plan.todo), enabled=bool(show))
@@ -99,6 +101,13 @@ def run(config: PipelineConfig | Mapping | str | os.PathLike, *, executor: str |
     finally:
         summary = summary_of(the_plan, results, details, started, planned_s, time.perf_counter() - run_t0,
                            time.perf_counter() - t0, interrupted)
+        if config.output.atlases and not interrupted:
+            summary["atlases"] = [build_sheet(config, atlas, summary["items"], registry)
+                                  for atlas in config.output.atlases]
+            for sheet in summary["atlases"]:
+                if sheet["status"] == "failed":
+                    say(f"mcdf: error: {sheet['error']}")
+                    summary["counts"]["failed_atlases"] = summary["counts"].get("failed_atlases", 0) + 1
         summary_error = _write_summary(config, summary) if config.output.summary else None
     if summary_error:
         # After the items' own outputs: they are written and stamped, only the summary is missing.

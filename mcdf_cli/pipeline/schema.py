@@ -97,6 +97,7 @@ class EncodeConfig:
     bits: int = ENCODE.bits.default
     min_region_area: int = ENCODE.min_region_area.default
     max_pixels: int = ENCODE.max_pixels.default
+    strict: bool = ENCODE.strict.default
 
 
 #: The ``[encode]`` keys: every encode setting that is not a stage's parameter.
@@ -163,6 +164,28 @@ class ExportConfig:
 
 
 @dataclass(frozen=True)
+class AtlasConfig:
+    """One ``[[output.atlas]]``: every item's fields packed into one sprite sheet, ``OUT/NAME.mcdf``.
+
+    ``padding`` None means the spread rounded up (:func:`mcdf.atlas.make_atlas`); ``export``
+    names an exporter that also writes the sheet's textures (``OUT/NAME`` or ``OUT/NAME.exr``),
+    in ``layout`` (None: the exporter's default).
+    """
+
+    name: str = "atlas"
+    padding: int | None = None
+    max_size: int = 4096
+    export: str | None = None
+    layout: str | None = None
+    extension: str = ""
+
+    def filenames(self) -> list[str]:
+        """What this sheet writes, relative to the output folder."""
+        files = [f"{self.name}.mcdf"]
+        return files + [f"{self.name}{self.extension}"] if self.export else files
+
+
+@dataclass(frozen=True)
 class OutputConfig:
     """``[output]``: where results go and which ones."""
 
@@ -171,6 +194,7 @@ class OutputConfig:
     summary: bool = True
     renders: tuple[RenderConfig, ...] = ()
     exports: tuple[ExportConfig, ...] = ()
+    atlases: tuple[AtlasConfig, ...] = ()
     metrics: tuple[str, ...] = ()
     metrics_background: tuple[int, int, int, int] = (255, 255, 255, 255)
 
