@@ -29,12 +29,17 @@ from mcdf import hookimpl, layouts
 from mcdf.model import McdfImage
 
 
-def _sample_linear(channel: np.ndarray, width: int, height: int, scale: float) -> np.ndarray:
-    """Bilinear samples at output pixel centres, clamp-to-edge, as float32 in [0, 1]."""
+def _sample_linear(channel: np.ndarray, width: int, height: int, scale: float, out: np.ndarray | None = None) -> np.ndarray:
+    """Bilinear samples at output pixel centres, clamp-to-edge, as float32 in [0, 1] (into ``out``, if given)."""
     data = channel.astype(np.float32) * np.float32(1.0 / scale)
     # cv2.resize maps pixel centres ((x + 0.5) * src / dst - 0.5) and replicates borders,
     # which is GPU bilinear filtering with clamp-to-edge; float input keeps weights exact.
-    return cv2.resize(data, (width, height), interpolation=cv2.INTER_LINEAR)
+    if out is None:
+        return cv2.resize(data, (width, height), interpolation=cv2.INTER_LINEAR)
+    result = cv2.resize(data, (width, height), dst=out, interpolation=cv2.INTER_LINEAR)
+    if result is not out:  # OpenCV made its own array (it cannot write into this one)
+        out[...] = result
+    return out
 
 
 def _sample_nearest(channels: np.ndarray, width: int, height: int) -> np.ndarray:
@@ -139,7 +144,7 @@ def render_cpu(
     field_max = float(np.iinfo(image.region_fields.dtype).max)
     fields = np.empty((4, height, width), np.float32)
     for k, f in enumerate(image.region_fields):
-        fields[k] = _sample_linear(f, width, height, field_max)
+        _sample_linear(f, width, height, field_max, out=fields[k])
     packed = _sample_nearest(_packed(image.region_indices), width, height)
     lut = (image.lut if effects is None else effects.lut).astype(np.float32) / 255.0
     lut[:, :3] *= lut[:, 3:4]  # premultiplied
