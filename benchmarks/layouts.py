@@ -28,6 +28,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from quality import WHITE, magnify, over_white  # noqa: E402  (the colour benchmark's protocol)
 
+from mcdf.threads import pin_threads  # noqa: E402
+
 ROOT = Path(__file__).resolve().parent.parent
 LAYOUTS = ("separate", "paper", "packed")
 
@@ -94,7 +96,7 @@ def main(argv=None) -> int:
         print(f"no SVG files in {args.data}", file=sys.stderr)
         return 2
     start = time.perf_counter()
-    with ProcessPoolExecutor(args.jobs) as pool:
+    with ProcessPoolExecutor(args.jobs, initializer=pin_threads) as pool:
         rows = list(pool.map(evaluate, svgs, [sizes] * len(svgs), [args.gl] * len(svgs)))
     wall = time.perf_counter() - start
     count = len(rows)

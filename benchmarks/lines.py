@@ -276,9 +276,9 @@ def registry():
 
 
 def _init_worker():
-    import cv2
+    from mcdf.threads import pin_threads
 
-    cv2.setNumThreads(1)
+    pin_threads(1)
 
 
 def load_variant(svg_path: Path, variant: str, tmpdir: Path) -> tuple[np.ndarray, np.ndarray]:

@@ -42,6 +42,8 @@ VERSION_MINOR = 0
 VERSION_MINOR_OIDX = 1
 #: Minor version that added the ancillary fRMS chunk (a sprite sheet's frame table).
 VERSION_MINOR_FRMS = 2
+#: HEAD.version_minor of a file whose outline metric is RelSDF 2 (code 4, spec 1.3).
+VERSION_MINOR_RELSDF2 = 3
 
 # spec: #limits
 MAX_DIMENSION = 16384
@@ -133,6 +135,8 @@ def encode_bytes(image: McdfImage, *, compress: bool = True) -> bytes:
     sw, sh = image.source_size
     # spec: #versioning-rules, the lowest version whose features the file uses
     minor = VERSION_MINOR_FRMS if image.frames else VERSION_MINOR if image.outline_indices is None else VERSION_MINOR_OIDX
+    if image.params.outline_metric == "relsdf2":
+        minor = max(minor, VERSION_MINOR_RELSDF2)
     parts.append(_chunk(b"HEAD", _HEAD.pack(VERSION_MAJOR, minor, 0, image.width, image.height, sw, sh)))
     parts.append(
         _chunk(

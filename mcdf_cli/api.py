@@ -16,7 +16,7 @@ from mcdf import __version__
 from mcdf.errors import InputImageError, StageError
 from mcdf.geometry import field_shape, texel_centres
 from mcdf.limits import MAX_FIELD_SIZE
-from mcdf.options import ENCODE, renamed
+from mcdf.options import ENCODE, ENCODE_OUTLINE_METRICS, STORED_OUTLINE_METRIC, renamed
 from mcdf.model import N_REGION_IDS, OUTLINE_METRICS, McdfImage, RenderParameters
 from mcdf.pluginmanager import default_registry
 from mcdf.stages import Colouring, FlatImage, Outline, StageRegistry
@@ -157,8 +157,9 @@ def encode(
     registry = registry or default_registry()
     if rgba.ndim != 3 or rgba.shape[2] != 4 or rgba.dtype != np.uint8:
         raise InputImageError(f"encode needs an (H, W, 4) uint8 image, got {rgba.dtype} {rgba.shape}")
-    if outline_metric not in OUTLINE_METRICS:
-        raise ValueError(f"outline_metric must be one of {', '.join(OUTLINE_METRICS)}, got {outline_metric!r}")
+    if outline_metric not in ENCODE_OUTLINE_METRICS:
+        raise ValueError(f"outline_metric must be one of {', '.join(ENCODE_OUTLINE_METRICS)}, got {outline_metric!r}")
+    outline_metric = STORED_OUTLINE_METRIC.get(outline_metric, outline_metric)  # 'relsdf' -> RelSDF 2
     if not 1 <= size <= MAX_FIELD_SIZE:
         raise ValueError(f"size must lie in 1..{MAX_FIELD_SIZE}, got {size}")
     if bits not in (8, 16):
@@ -198,12 +199,15 @@ def encode(
         metric = registry.get("field_metric", outline_metric)
         field = metric(found, spread=spread * px_per_texel, base=relsdf_base, rate=relsdf_rate)
         _check_field(metric, field, (h, w))
-        outline_samples = _quantise(cv2.resize(field, (out_w, out_h), interpolation=cv2.INTER_AREA), bits)
+        small = cv2.resize(field, (out_w, out_h), interpolation=cv2.INTER_AREA)
+        if outline_metric == "relsdf2":
+            small = _relsdf2_centre_values(small, found, px_per_texel, (out_w, out_h))
+        outline_samples = _quantise(small, bits)
         changes = {"outline_colour": found.colour}
         outline_colours = outline_colour_labels(outline_stage, found, (h, w))
         if outline_colours is not None:
             changes["outline_colour"] = tuple(int(c) for c in found.regions.palette[outline_colours[1][0]])
-        if cutoff is None:
+        if cutoff is None and outline_metric != "relsdf2":  # RelSDF 2 draws the edge at 0.5 as it is
             changes["cutoff"] = calibrated_cutoff(outline_samples, found.mask)
         params = RenderParameters(**{**params.__dict__, **changes})
         layer = found.regions
@@ -337,6 +341,25 @@ def touching_conflicts(regions: np.ndarray, ids: np.ndarray, colours: np.ndarray
             pairs = np.unique(np.minimum(pa, pb).astype(np.int64) * len(ids) + np.maximum(pa, pb))
             found.update((int(p // len(ids)), int(p % len(ids))) for p in pairs)
     return found
+
+
+def _relsdf2_centre_values(small: np.ndarray, found: Outline, px_per_texel: float, size) -> np.ndarray:
+    """RelSDF 2's texel-centre values from its area averages (spec #field-values, metric 4).
+
+    ``(f / w)^2`` is quadratic in the distance across a line, so its mean over a texel's k x k
+    source pixels exceeds the centre value by the distance's variance over them,
+    ``(k^2 - 1) / 12`` pixels^2, over ``w^2``: subtracted here, so that bicubic sampling draws
+    lines at their width, thin ones included.
+    """
+    from mcdf.model import RELSDF2_RANGE
+
+    variance = max(px_per_texel * px_per_texel - 1.0, 0.0) / 12.0
+    if variance == 0.0 or not found.skeleton.any():
+        return small
+    inverse = 1.0 / (found.half_width.astype(np.float32) ** 2 * np.float32(RELSDF2_RANGE ** 2))
+    bias = cv2.resize(inverse, size, interpolation=cv2.INTER_AREA) * np.float32(variance)
+    saturated = small >= 1.0  # clamped far from lines: no quadratic to correct
+    return np.where(saturated, small, np.maximum(small - bias, 0.0)).astype(np.float32)
 
 
 def calibrated_cutoff(samples: np.ndarray, mask: np.ndarray, *, limits=(0.4, 0.6)) -> float:

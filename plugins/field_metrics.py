@@ -10,6 +10,7 @@ import numpy as np
 
 from mcdf import hookimpl
 from mcdf.distance import distance_to
+from mcdf.model import RELSDF2_RANGE
 from mcdf.stages import Outline
 
 
@@ -68,8 +69,43 @@ def relsdf_field(outline: Outline, *, base: float = 2.0, rate: float = 10.0, **_
     return np.clip(n, 0.0, 1.0).astype(np.float32)
 
 
+def relsdf2_field(outline: Outline, **_) -> np.ndarray:
+    """RelSDF 2 (spec metric 4): the squared relative distance ``(f / w)^2 / R^2``, clamped to [0, 1].
+
+    ``f`` and ``w`` as for :func:`relsdf_field` (``f = w - d``). Eq. 2 is applied after sampling:
+    a renderer recovers ``f / w = R sqrt(n)`` and draws ``f / w <= b^(r (0.5 - c))``, so a cutoff
+    scales every line by the same factor as RelSDF's. Unlike RelSDF's logarithm, ``(f / w)^2``
+    is a quadratic polynomial across a straight line of constant width (``f`` = distance to
+    the centre line), which bicubic (Catmull-Rom) sampling reproduces exactly: lines thinner
+    than a texel, and lines lying between texel centres, keep their width, and thick lines'
+    edges are free of RelSDF's bilinear waves. 0.5 is no longer the edge (``n = 1 / R^2``).
+
+    The writer stores texel-centre values: an area average of ``(f / w)^2`` over a texel's
+    square exceeds the centre value by the variance of the distance over the square, which
+    the encoder subtracts (``mcdf.encode``).
+
+    Examples
+    --------
+    >>> from mcdf.stages import FlatImage
+    >>> from mcdf.plugins.outline import extract_outline
+    >>> labels = np.zeros((9, 15), np.int32); labels[:, 5:10] = 1
+    >>> pal = np.array([[255, 255, 255, 255], [0, 0, 0, 255]], np.uint8)
+    >>> field = relsdf2_field(extract_outline(FlatImage(labels, pal)))
+    >>> [round(float(v), 3) for v in field[4, 7:15]]
+    [0.0, 0.04, 0.062, 0.116, 0.25, 0.449, 0.71, 1.0]
+    """
+    if not outline.skeleton.any():
+        return np.ones(outline.mask.shape, np.float32)
+    w = outline.half_width.astype(np.float32)
+    f = np.maximum(w - outline.signed_distance, 0.0)
+    ratio = f / (w * np.float32(RELSDF2_RANGE))
+    return np.clip(ratio * ratio, 0.0, 1.0).astype(np.float32)
+
+
 @hookimpl
 def mcdf_register_stages(register):
     register("field_metric", "df", df_field, description="Distance from line centres (no thickness)")
     register("field_metric", "sdf", sdf_field, description="Signed distance to the outline edge (Green 2007)")
     register("field_metric", "relsdf", relsdf_field, description="Relative SDF: log distance over line thickness")
+    register("field_metric", "relsdf2", relsdf2_field,
+             description="RelSDF 2: squared distance over line thickness, eq. 2 after bicubic sampling")
