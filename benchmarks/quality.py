@@ -20,6 +20,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from mcdf.threads import pin_threads
+
 ROOT = Path(__file__).resolve().parent.parent
 WHITE = (255, 255, 255, 255)
 
@@ -71,7 +73,7 @@ def main(argv=None) -> int:
         print(f"no SVG files in {args.data}", file=sys.stderr)
         return 2
     start = time.perf_counter()
-    with ProcessPoolExecutor(args.jobs) as pool:
+    with ProcessPoolExecutor(args.jobs, initializer=pin_threads) as pool:
         rows = list(pool.map(evaluate, svgs, [args.field_size] * len(svgs)))
     wall = time.perf_counter() - start
 
