@@ -73,12 +73,15 @@ def encode_file(path: str | os.PathLike, *, input_size: int | None = None,
     ``merge_threshold`` (None: automatic, raised for lossy sources from their measured
     compression noise) and ``line_colours`` go to the
     default flatten and outline stages, the rest to :func:`encode`. The file's name is kept
-    in ``info["source"]``.
+    in ``info["source"]``. ``strict`` (see :func:`encode`) also fails on an SVG whose
+    ``<text>`` is not drawn.
     """
     settings = renamed(settings, ENCODE, "encode_file")
     size = settings.get("size", ENCODE.size.default)
     rgba = load_image(path, input_size=input_size or 2 * size, max_pixels=max_pixels, registry=registry)
-    notes = []
+    notes = source_warnings(path)
+    if notes and settings.get("strict"):
+        raise InputImageError(f"{path}: {notes[0]} (strict)")
     if input_size is not None and max(rgba.shape[:2]) < input_size:
         notes.append(f"{Path(path).name}: input_size {input_size} is larger than the {rgba.shape[1]}x"
                      f"{rgba.shape[0]} input; worked at its own size (magnifying a raster adds no detail)")
@@ -94,6 +97,28 @@ def encode_file(path: str | os.PathLike, *, input_size: int | None = None,
     image.info["source"] = Path(path).name.encode("utf-8", "surrogateescape").decode("utf-8", "replace")
     image.info["warnings"] = notes + list(image.info.get("warnings", []))
     return image
+
+
+def source_warnings(path: str | os.PathLike, data: bytes | None = None) -> list[str]:
+    """Warnings about an input file that its pixels cannot show: an SVG's ``<text>``, drawn without fonts.
+
+    ``data`` is the file's content when already read; otherwise an SVG is read (at most its
+    size limit) and any other file gives none.
+    """
+    from mcdf.fit import svg_text_warning
+
+    path = Path(path)
+    if path.suffix.lower() != ".svg":
+        return []
+    if data is None:
+        from mcdf.fileio import read_regular
+
+        try:
+            data = read_regular(path, 32 << 20)
+        except OSError:
+            return []
+    found = svg_text_warning(data)
+    return [found] if found else []
 
 
 def encode(
@@ -114,6 +139,8 @@ def encode(
     outline_options: dict | None = None,
     colouring: str = "graph",
     regions: str = "regsdf",
+    strict: bool = ENCODE.strict.default,
+    fit: bool = True,
     registry: StageRegistry | None = None,
     **deprecated,
 ) -> McdfImage:
@@ -145,12 +172,25 @@ def encode(
         for a lossy source when the flatten stage says so in ``FlatImage.settings``).
     flatten, outline, colouring, regions : str
         Names of the stages to use; ``*_options`` are passed to them as keywords.
+    strict : bool
+        Raise :class:`InputImageError` instead of warning when the input is not flat-colour
+        art: gradients or shading, noise, a lossy source, a tiny input magnified
+        (:func:`mcdf.fit.class_warnings`).
+    fit : bool
+        Compute ``info["fit"]`` (:func:`mcdf.fit.fit_score`: the image rendered and compared
+        with the input) and the warnings that rely on it.
 
     Returns
     -------
     McdfImage
         ``info["warnings"]`` lists anything the caller should tell the user (for example
-        regions that four IDs could not separate).
+        regions that four IDs could not separate); ``info["fit"]`` holds ``psnr`` (dB),
+        ``off`` (share of pixels off by more than 8 levels) and ``size``.
+
+    Raises
+    ------
+    InputImageError
+        With ``strict``, the first sign that the input is not flat-colour art.
     """
     if deprecated:
         bits = renamed(deprecated, ENCODE, "encode", current=False).get("bits", bits)
@@ -181,9 +221,10 @@ def encode(
     flat = flat_stage(rgba, **(flatten_options or {}))
     _check_flat(flat_stage, flat, (h, w))
     chosen = getattr(flat, "settings", None) or {}
+    doubts: list[str] = []  # signs that the input is not flat-colour art (errors when strict)
     if chosen:  # a lossy source: the flatten stage chose its settings from the measured noise
         min_region_area = max(min_region_area, int(chosen.get("min_region_area", min_region_area)))
-        warnings.append(f"lossy source (compression noise {getattr(flat, 'noise', 0.0):.2f}): merge_threshold "
+        doubts.append(f"lossy source ({getattr(flat, 'noise', 0.0):.1f} % of flat pixels wobble): merge_threshold "
                         f"{chosen.get('merge_threshold')} and min_region_area {min_region_area} chosen "
                         f"automatically (give merge_threshold to choose yourself)")
 
@@ -270,6 +311,14 @@ def encode(
     if outline_indices is not None:  # only then: single-colour outlines encode exactly as before
         image.info["outline_colours"] = len(outline_colours[1])
     image.validate()
+    if fit:
+        from mcdf.fit import class_warnings, fit_score
+
+        image.info["fit"] = fit_score(rgba, image, registry)
+        doubts += class_warnings(rgba, image, image.info["fit"], size=size)
+    if doubts and strict:
+        raise InputImageError(f"{doubts[0]} (strict)")
+    image.info["warnings"] = doubts + warnings
     return image
 
 

@@ -60,6 +60,15 @@ def info_warnings(info: dict) -> list[str]:
     return [w if isinstance(w, str) else json.dumps(w, ensure_ascii=False) for w in value]
 
 
+def info_fit(info: dict) -> dict | None:
+    """``info["fit"]`` (the encoder's fit score, :func:`mcdf.fit.fit_score`) when it is well formed, else None."""
+    fit = info.get("fit") if isinstance(info, dict) else None
+    if not isinstance(fit, dict):
+        return None
+    ok = all(isinstance(fit.get(k), (int, float)) and not isinstance(fit.get(k), bool) for k in ("psnr", "off"))
+    return fit if ok else None
+
+
 def describe(image: McdfImage, *, file_bytes: int | None = None, path: str | None = None) -> dict:
     """A JSON-serialisable description of ``image`` (what ``mcdf inspect`` prints)."""
     p = image.params
@@ -93,6 +102,7 @@ def describe(image: McdfImage, *, file_bytes: int | None = None, path: str | Non
         "frames": [f.to_dict() for f in image.frames],
         "frame_padding": image.frame_padding,
         "info": image.info,
+        "fit": info_fit(image.info),
         "problems": problems(image),
     }
 
@@ -162,6 +172,12 @@ def format_description(d: dict) -> str:
                          f"{f['source_width']}x{f['source_height']}, cutoff {f['cutoff']:.4g}")
         if len(shown) < len(frames):
             lines.append(f"    ... and {len(frames) - len(shown)} more (--json lists all)")
+    fit = d.get("fit")
+    if fit:
+        at = fit.get("size")
+        where = f" at {at[0]}x{at[1]}" if isinstance(at, list) and len(at) == 2 else ""
+        lines.append(f"  fit: {fit['psnr']:.2f} dB PSNR against the input{where}, {100 * fit['off']:.1f} % of "
+                     f"the pixels off by more than 8 levels")
     if d["problems"]:
         lines.append("  problems:")
         lines.extend(f"    - {msg}" for msg in d["problems"])

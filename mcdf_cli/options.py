@@ -39,7 +39,8 @@ class Setting:
     ----------
     name : str
         The name everywhere: Python keyword and TOML key; ``--name-with-dashes`` on the CLI.
-    type : {int, float, str}
+    type : {int, float, str, bool}
+        A bool is a flag on the CLI (``--strict``) and ``true``/``false`` in TOML.
     default : object
         None means "not set": the help says what happens then.
     help : str
@@ -82,6 +83,8 @@ class Setting:
             return "one of " + ", ".join(map(str, self.choices))
         low = "" if self.minimum is None else (f"> {self.minimum:g}" if self.min_open else f">= {self.minimum:g}")
         high = "" if self.maximum is None else f"<= {self.maximum:g}"
+        if self.type is bool:
+            return "true or false"
         kind = {int: "an integer", float: "a number", str: "a string"}[self.type]
         bounds = " and ".join(p for p in (low, high) if p)
         return f"{kind} {bounds}" if bounds else kind
@@ -90,6 +93,10 @@ class Setting:
         """``value`` converted to the setting's type; ValueError ('must be ...') when it does not fit."""
         if value is None:
             return None
+        if self.type is bool:
+            if not isinstance(value, bool):
+                raise ValueError(f"must be true or false, got {value!r}")
+            return value
         ok_type = (isinstance(value, (int, float)) and not isinstance(value, bool)
                    if self.type is float else isinstance(value, self.type) and not isinstance(value, bool))
         if not ok_type:
@@ -124,6 +131,8 @@ class Setting:
         import click
 
         flags = [*self.flags, self.flag]
+        if self.type is bool:
+            return click.option(*flags, self.name, is_flag=True, default=self.default, help=self.help, **overrides)
         show = self.default_help is None and self.default is not None
         text = self.help + (f" [default: {self.default_help}]" if self.default_help else "")
         kwargs = dict(type=self.click_type(), default=self.default, show_default=show, help=text)
@@ -216,6 +225,8 @@ ENCODE = Settings(
             "(each line keeps its colour, from the LUT).", choices=LINE_COLOURS, stage="outline"),
     Setting("max_pixels", int, MAX_INPUT_PIXELS, "Refuse inputs (and SVG renders) of more pixels than this, "
             "before decoding them.", 1, None, metavar="N"),
+    Setting("strict", bool, False, "Fail, instead of warning, on an input that is not flat-colour art "
+            "(gradients, noise, a lossy source, SVG text not drawn, a tiny input magnified)."),
 )
 
 RENDER = Settings(

@@ -92,11 +92,13 @@ def flatten_colours(
     spread = cv2.morphologyEx(keyed, cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8))
     noise = compression_noise(spread)
     chosen = {}
-    if merge_threshold is None:
+    if merge_threshold is None and rgba.shape[0] * rgba.shape[1] >= MIN_NOISE_PIXELS:
         chosen = noise_settings(noise)
         merge_threshold = chosen.get("merge_threshold", MERGE_THRESHOLD)
         flat_tolerance = max(flat_tolerance, chosen.get("flat_tolerance", flat_tolerance))
         min_area = max(min_area, chosen.get("min_area", min_area))
+    if merge_threshold is None:
+        merge_threshold = MERGE_THRESHOLD
     unmix_tolerance = chosen.get("unmix_tolerance", UNMIX_TOLERANCE)
     flat = cv2.threshold(spread, flat_tolerance, 255, cv2.THRESH_BINARY)[1].view(np.uint32)[..., 0] == 0
     if not flat.any():  # e.g. noise or a 1x1 image: fall back to every pixel
@@ -142,9 +144,14 @@ MERGE_THRESHOLD = 8.0
 #: Largest distance of a blend pixel from its two colours' mixing line (premultiplied, 0-1) for clean art.
 UNMIX_TOLERANCE = 0.06
 #: :func:`compression_noise` (per cent) above which a source counts as lossy. Clean rasterised
-#: OpenMoji measure 0.00-0.08 at 512 pixels and up to 0.36 at 128; q50-q90 JPEGs and q60-q90
-#: lossy WebPs of the same art 1.4-12.6.
-NOISE_LEVEL = 1.0
+#: OpenMoji measure 0.00-0.02 at 128-512 pixels; q50-q90 JPEGs and q60-q90 lossy WebPs of the
+#: same art 0.9-8.9.
+NOISE_LEVEL = 0.5
+#: :func:`compression_noise` above which the wobble is no codec's but smooth shading (a gradient
+#: steps by a level or two from pixel to pixel everywhere): the clean-art settings stay.
+SHADING_LEVEL = 50.0
+#: Inputs of fewer pixels (a 16x16 icon is nearly all edge) are never judged lossy.
+MIN_NOISE_PIXELS = 64 * 64
 #: Largest 3x3 spread (levels) of a pixel counted in :func:`compression_noise`: larger is an edge.
 QUIET_SPREAD = 24
 #: Largest 3x3 spread (levels) of a wobble: a codec's quantisation noise, not antialiasing.
@@ -157,17 +164,20 @@ def compression_noise(spread: np.ndarray) -> float:
     ``spread`` is the (H, W, 4) uint8 morphological gradient (3x3 max - min, per channel)
     of the input. Flat colour regions of clean art are exactly uniform and antialiasing
     spreads over many levels; a lossy codec's quantisation leaves flat regions and the
-    pixels beside every edge wobbling by 1 to :data:`WOBBLE` levels. Pixels whose spread
-    exceeds :data:`QUIET_SPREAD` (edges) are left out of the count.
+    pixels near every edge wobbling by 1 to :data:`WOBBLE` levels. Pixels whose spread
+    exceeds :data:`QUIET_SPREAD` (edges), and those within 2 pixels of them (antialiasing),
+    are left out of the count.
     """
     widest = cv2.max(cv2.max(spread[..., 0], spread[..., 1]), cv2.max(spread[..., 2], spread[..., 3]))
-    quiet = int(np.count_nonzero(widest <= QUIET_SPREAD))
-    wobbling = int(np.count_nonzero((widest >= 1) & (widest <= WOBBLE)))
+    # Antialiasing beside an edge spreads over a few levels too: only pixels 3 or more away count.
+    away = cv2.dilate((widest > QUIET_SPREAD).view(np.uint8), np.ones((5, 5), np.uint8)) == 0
+    quiet = int(np.count_nonzero(away))
+    wobbling = int(np.count_nonzero(away & (widest >= 1) & (widest <= WOBBLE)))
     return 100.0 * wobbling / quiet if quiet else 0.0
 
 
 def noise_settings(noise: float) -> dict:
-    """The flatten settings for a source of :func:`compression_noise` ``noise`` ({} for clean art).
+    """The flatten settings for a source of :func:`compression_noise` ``noise`` ({} for clean art or shading).
 
     For a lossy source: ``merge_threshold`` 20 delta E (ringing beside edges is 10-15
     delta E off the true colour), ``flat_tolerance`` 24 (a flat region wobbles), colours
@@ -175,7 +185,7 @@ def noise_settings(noise: float) -> dict:
     and ``min_region_area`` 32 pixels (islands of ringing join their neighbours; the encoder
     reads it from :attr:`FlatImage.settings`).
     """
-    if noise <= NOISE_LEVEL:
+    if not NOISE_LEVEL < noise <= SHADING_LEVEL:
         return {}
     return {"merge_threshold": 20.0, "flat_tolerance": QUIET_SPREAD, "min_area": 64,
             "unmix_tolerance": 2 * UNMIX_TOLERANCE, "min_region_area": 32}

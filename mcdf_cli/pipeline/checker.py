@@ -126,12 +126,14 @@ class Checker:
         try:
             return setting.check(value)
         except ValueError as exc:
-            if setting.type is float:
+            if setting.type is bool:
+                ok_type = isinstance(value, bool)
+            elif setting.type is float:
                 ok_type = isinstance(value, (int, float)) and not isinstance(value, bool)
             else:
                 ok_type = isinstance(value, setting.type) and not isinstance(value, bool)
             if not ok_type:
-                kind = {int: "an integer", float: "a number", str: "a string"}[setting.type]
+                kind = {int: "an integer", float: "a number", str: "a string", bool: "true or false"}[setting.type]
                 message = f"must be {kind}, got {toml_repr(value)}"
                 if setting.choices:
                     message = f"must be {setting.describe_range()}, got {toml_repr(value)}"

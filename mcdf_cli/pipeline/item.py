@@ -157,13 +157,13 @@ def process_item(item: WorkItem, config: PipelineConfig, registry: StageRegistry
             outline_metric=enc.outline_metric, relsdf_base=enc.relsdf_base, relsdf_rate=enc.relsdf_rate,
             flatten=stages.flatten.name, flatten_options=stages.flatten.params,
             outline=stages.outline.name, outline_options=stages.outline.params,
-            colouring=stages.colouring.name, regions=stages.regions.name, registry=registry,
+            colouring=stages.colouring.name, regions=stages.regions.name, strict=enc.strict, registry=registry,
         )
         name = Path(item.source).name  # not UTF-8: U+FFFD, not lone surrogates, which iNFO cannot hold
         image.info["source"] = name.encode("utf-8", "surrogateescape").decode("utf-8", "replace")
         result["warnings"] = list(image.info.get("warnings", []))
         result["image"] = {"size": [image.width, image.height], "colours": len(image.lut),
-                           "regions": image.info.get("regions")}
+                           "regions": image.info.get("regions"), "fit": image.info.get("fit")}
         lap("encode")
         for i, export in enumerate(config.output.exports):  # before writing anything: all the outputs or none
             step = "export"
