@@ -25,6 +25,8 @@ MAGNIFIED = 8
 #: More regions than this per 1000 field texels: noise or a photograph, not cartoon art
 #: (OpenMoji: 0.01-1.5; uniform noise: over 15).
 REGIONS_PER_KILOTEXEL = 8.0
+#: ... and at least this many regions (a 64x1 strip of fields has few texels, not many regions).
+MANY_REGIONS = 100
 #: A poorly fitting input is noise, not shading, when more than :data:`NOISY_SHARE` of its
 #: pixels have a 3x3 spread over :data:`NOISY_SPREAD` levels (a gradient changes slowly).
 NOISY_SPREAD = 24
@@ -77,9 +79,10 @@ def class_warnings(rgba: np.ndarray, image, fit: dict, *, size: int) -> list[str
         return found  # the likely cause of any poor fit too
     regions = int(image.info.get("regions", 0))
     per_kilotexel = 1000.0 * regions / max(1, image.width * image.height)
-    if per_kilotexel > REGIONS_PER_KILOTEXEL or fit["psnr"] < GRADIENT_PSNR and fit["off"] > GRADIENT_OFF:
+    many = per_kilotexel > REGIONS_PER_KILOTEXEL and regions >= MANY_REGIONS
+    if many or fit["psnr"] < GRADIENT_PSNR and fit["off"] > GRADIENT_OFF:
         spread = cv2.morphologyEx(rgba, cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8)).max(axis=2)
-        if per_kilotexel > REGIONS_PER_KILOTEXEL or np.mean(spread > NOISY_SPREAD) > NOISY_SHARE:
+        if many or np.mean(spread > NOISY_SPREAD) > NOISY_SHARE:
             found.append(f"noise or a photograph, not flat colours ({regions} regions; the encoding fits the input "
                          f"at {fit['psnr']:.1f} dB): a larger --merge-threshold or --min-region-area merges them")
         else:

@@ -154,6 +154,10 @@ def check_result(name: str, rgba: np.ndarray, image: mcdf.McdfImage, render: np.
         assert dark.mean() > 0.05 and render[0, 0, 3] == 0 and render[48, 48, 3] == 0
 
 
+#: Odd inputs that are honestly not flat-colour art at their size or source, and what they say.
+EXPECTED_WARNINGS = {"one_pixel.png": "magnified 64x", "cmyk.jpg": "lossy source"}
+
+
 @pytest.mark.parametrize("name", RESULTS)
 def test_odd_inputs_give_a_correct_result(name, tmp_path):
     path = write_case(name, tmp_path)
@@ -165,6 +169,9 @@ def test_odd_inputs_give_a_correct_result(name, tmp_path):
     if name == "pinwheel5.png":  # more regions than four IDs can separate: a warning, still exit 0
         assert len(warnings) == 1 and warnings[0].startswith(f"mcdf: warning: {path}: ")
         assert "had to share a region ID" in warnings[0]
+    elif name in EXPECTED_WARNINGS:  # an honest one-line warning (issue 11 item 4), still exit 0
+        assert len(warnings) == 1 and warnings[0].startswith(f"mcdf: warning: {path}: ")
+        assert EXPECTED_WARNINGS[name] in warnings[0]
     else:
         assert warnings == []
     image = mcdf.read_mcdf(out)
