@@ -24,6 +24,7 @@ _EXPORTS = {
     "encode": "mcdf.api",
     "encode_file": "mcdf.api",
     "load_image": "mcdf.api",
+    "input_frames": "mcdf.api",
     "render": "mcdf.api",
     "stage": "mcdf.api",
     "read_mcdf": "mcdf.formats.mcdf_container",

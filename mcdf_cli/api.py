@@ -37,35 +37,59 @@ def stage(kind: str, name: str, *, registry: StageRegistry | None = None):
     return (registry or default_registry()).get(kind, name)
 
 
+def _source_stage(path: Path, registry: StageRegistry):
+    suffix = path.suffix.lower()
+    for name in registry.names("source"):
+        stage = registry.get("source", name)
+        if suffix in stage.attributes.get("suffixes", ()):
+            return stage
+    raise InputImageError(f"{path}: unsupported input type {suffix or '(no suffix)'!r}")
+
+
+def input_frames(path: str | os.PathLike, *, registry: StageRegistry | None = None) -> list[tuple[int | None, str]]:
+    """The items one input file makes, as ``(frame, name)``.
+
+    A still image is one item, ``[(None, STEM)]``; an animated GIF, APNG or WebP of N frames
+    is N, ``[(0, 'STEM-0'), ..., (N - 1, 'STEM-(N-1)')]``, each encoded on its own
+    (``load_image(path, frame=k)``). The count comes from the source stage's ``frames``
+    attribute (a function of the path; a stage without one reads still images only).
+    """
+    path = Path(path)
+    stage = _source_stage(path, registry or default_registry())
+    count = stage.attributes.get("frames")
+    n = int(count(path)) if callable(count) else 1
+    return [(None, path.stem)] if n <= 1 else [(k, f"{path.stem}-{k}") for k in range(n)]
+
+
 def load_image(path: str | os.PathLike, *, input_size: int | None = 512, registry: StageRegistry | None = None,
-               max_pixels: int | None = None, **deprecated) -> np.ndarray:
+               max_pixels: int | None = None, frame: int | None = None, **deprecated) -> np.ndarray:
     """Read an input image as (H, W, 4) uint8 RGBA with the source stage for its suffix.
 
     ``input_size`` is the longest side inputs are worked at: vector inputs are rasterised at
     it, rasters larger than it are reduced to it with an area filter on premultiplied colour
     (the antialiasing stays), smaller rasters are kept as they are; None: every input at its
     own size. Source stages take it as ``target_size`` (its old name here, which still works
-    for one release).
+    for one release). ``frame`` picks one frame of an animated input (:func:`input_frames`).
     """
     if deprecated:
         input_size = renamed(deprecated, ENCODE, "load_image", current=False).get("input_size", input_size)
     registry = registry or default_registry()
     path = Path(path)
-    suffix = path.suffix.lower()
-    for name in registry.names("source"):
-        stage = registry.get("source", name)
-        if suffix in stage.attributes.get("suffixes", ()):
-            kwargs = {"target_size": input_size}
-            if max_pixels is not None:
-                kwargs["max_pixels"] = max_pixels
-            return _checked_rgba(stage, stage(path, **kwargs))
-    raise InputImageError(f"{path}: unsupported input type {suffix or '(no suffix)'!r}")
+    stage = _source_stage(path, registry)
+    kwargs = {"target_size": input_size}
+    if max_pixels is not None:
+        kwargs["max_pixels"] = max_pixels
+    if frame is not None:
+        kwargs["frame"] = frame
+    return _checked_rgba(stage, stage(path, **kwargs))
 
 
 def encode_file(path: str | os.PathLike, *, input_size: int | None = None,
                 max_pixels: int | None = None, merge_threshold: float | None = None,
-                line_colours: str | None = None, registry: StageRegistry | None = None, **settings) -> McdfImage:
-    """Load an input file and encode it, with the settings of :data:`mcdf.options.ENCODE` by name.
+                line_colours: str | None = None, frame: int | None = None, registry: StageRegistry | None = None,
+                **settings) -> McdfImage:
+    """Load an input file (or one ``frame`` of an animated one) and encode it, with the settings of
+    :data:`mcdf.options.ENCODE` by name.
 
     This is ``mcdf encode`` as a function: ``input_size`` (default twice ``size``) is the
     longest side inputs are worked at (SVGs rasterised at it, larger rasters reduced to it;
@@ -78,7 +102,7 @@ def encode_file(path: str | os.PathLike, *, input_size: int | None = None,
     """
     settings = renamed(settings, ENCODE, "encode_file")
     size = settings.get("size", ENCODE.size.default)
-    rgba = load_image(path, input_size=input_size or 2 * size, max_pixels=max_pixels, registry=registry)
+    rgba = load_image(path, input_size=input_size or 2 * size, max_pixels=max_pixels, frame=frame, registry=registry)
     notes = source_warnings(path)
     if notes and settings.get("strict"):
         raise InputImageError(f"{path}: {notes[0]} (strict)")
@@ -95,6 +119,8 @@ def encode_file(path: str | os.PathLike, *, input_size: int | None = None,
                    registry=registry, **settings)
     # A name that is not UTF-8 gets U+FFFD, not lone surrogates, which iNFO cannot hold.
     image.info["source"] = Path(path).name.encode("utf-8", "surrogateescape").decode("utf-8", "replace")
+    if frame is not None:
+        image.info["frame"] = int(frame)
     image.info["warnings"] = notes + list(image.info.get("warnings", []))
     return image
 

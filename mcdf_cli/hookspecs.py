@@ -18,8 +18,9 @@ its call signature; the built-in implementation of each kind is a worked example
     ``load(path, *, target_size, max_pixels) -> (H, W, 4) uint8 RGBA``. Reads an input
     file. ``target_size`` is the working resolution's longest side: vector inputs are
     rasterised at it, larger rasters reduced to it (area filter, premultiplied), smaller
-    ones kept.
-    Registered with ``suffixes=(".png", ...)``.
+    ones kept. Registered with ``suffixes=(".png", ...)``. A source of animated files also
+    registers ``frames=count_function`` (``count(path) -> int``) and takes ``frame=k``
+    (passed only for files of more than one frame: see ``mcdf.input_frames``).
 ``flatten``
     ``flatten(rgba, **params) -> FlatImage``: an antialiased RGBA raster to a label map of
     flat colours plus palette (``mcdf.stages.FlatImage``).

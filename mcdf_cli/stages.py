@@ -142,7 +142,7 @@ class Colouring:
 
 
 class SourceStage(Protocol):
-    def __call__(self, path, *, target_size: int | None, max_pixels: int = ...) -> np.ndarray: ...
+    def __call__(self, path, *, target_size: int | None, max_pixels: int = ..., frame: int = ...) -> np.ndarray: ...
 
 
 class FlattenStage(Protocol):

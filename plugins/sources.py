@@ -38,7 +38,7 @@ def _check_size(path: Path, width: int, height: int, max_pixels: int) -> None:
 
 
 def load_raster(path, *, target_size: int | None = None, max_pixels: int = MAX_INPUT_PIXELS,
-                max_memory: int | None = None, data: bytes | None = None) -> np.ndarray:
+                max_memory: int | None = None, data: bytes | None = None, frame: int | None = None) -> np.ndarray:
     """Read a PNG, JPEG, WebP (the formats of :data:`RASTER_FORMATS`) as RGBA uint8.
 
     Parameters
@@ -57,6 +57,9 @@ def load_raster(path, *, target_size: int | None = None, max_pixels: int = MAX_I
         plus encoding at the working size must fit.
     data : bytes, optional
         The file's content, already read: it is decoded instead of the file.
+    frame : int, optional
+        Of an animated GIF, APNG or WebP, the frame to read (0 is the first), as a viewer
+        shows it (Pillow composites each frame over the ones before as the file says).
 
     Returns
     -------
@@ -75,6 +78,11 @@ def load_raster(path, *, target_size: int | None = None, max_pixels: int = MAX_I
                 _check_size(path, img.width, img.height, max_pixels)
                 _check_memory(path, img.width, img.height, max_memory, target_size)
                 reduce = target_size is not None and max(img.width, img.height) > target_size
+                if frame is not None:
+                    count = int(getattr(img, "n_frames", 1))
+                    if not 0 <= frame < count:
+                        raise InputImageError(f"{path}: has no frame {frame} (it has {count})")
+                    img.seek(frame)
                 img.load()
                 rgba = _to_rgba(img, writable=not reduce)  # the reduction reads it only
         return reduce_rgba(rgba, int(target_size)) if reduce else rgba
@@ -90,6 +98,20 @@ def load_raster(path, *, target_size: int | None = None, max_pixels: int = MAX_I
         raise InputImageError(f"{path}: image exceeds the limit of {max_pixels} pixels ({exc})") from None
     except (OSError, ValueError, SyntaxError, Image.DecompressionBombWarning, Image.DecompressionBombError) as exc:
         raise InputImageError(f"{path}: cannot decode image ({exc})") from None
+
+
+def raster_frames(path, *, data: bytes | None = None) -> int:
+    """How many frames an animated GIF, APNG or WebP holds (1 for a still image or one Pillow cannot read).
+
+    Only the header and the frame table are read, not the pixels; a file that cannot be read
+    counts 1, and :func:`load_raster` reports what is wrong with it.
+    """
+    path = Path(path)
+    try:
+        with _raster_source(path, data) as source, Image.open(source, formats=RASTER_FORMATS) as img:
+            return max(1, int(getattr(img, "n_frames", 1)))
+    except Exception:  # noqa: BLE001  (reported by load_raster, with the file's name)
+        return 1
 
 
 def reduced_shape(width: int, height: int, longest: int) -> tuple[int, int]:
@@ -496,5 +518,6 @@ def mcdf_register_stages(register):
         load_raster,
         description="PNG, JPEG, WebP, ... through Pillow",
         suffixes=(".png", ".jpg", ".jpeg", ".webp", ".bmp", ".gif", ".tif", ".tiff", ".tga"),
+        frames=raster_frames,
     )
     register("source", "svg", load_svg, description="SVG through resvg", suffixes=(".svg",))

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import os
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import click
@@ -19,7 +20,7 @@ CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
 
 def echo(message: str = "", *, err: bool = False) -> None:
     """Print one line that holds file names, under any locale (names that are not text print as ``\\xNN``)."""
-    echo(display_text(str(message)), err=err)
+    click.echo(display_text(str(message)), err=err)
 
 
 class UserError(click.ClickException):
@@ -29,6 +30,23 @@ class UserError(click.ClickException):
 
     def show(self, file=None):
         echo(f"mcdf: error: {self.format_message()}", err=True)
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One frame of an animated input: shown as ``PATH[k]``, its output named ``NAME`` (``STEM-k``)."""
+
+    path: Path
+    index: int
+    name: str
+
+    def __str__(self) -> str:
+        return f"{self.path}[{self.index}]"
+
+
+def item_name(item) -> str:
+    """The name an input's output gets: a file's stem, a frame's ``STEM-k``."""
+    return item.name if isinstance(item, Frame) else Path(item).stem
 
 
 def batch_targets(inputs, output: Path, suffix: str, *, is_target=None) -> tuple[bool, list[Path]]:
@@ -51,8 +69,8 @@ def batch_targets(inputs, output: Path, suffix: str, *, is_target=None) -> tuple
     if len(inputs) > 1 and not output.exists() and output.suffix and not str(output).endswith(("/", os.sep)):
         raise UserError(f"{output}: {len(inputs)} inputs need an output folder, not one file "
                         f"(end the folder's name with / to make it)")
-    targets = [output / f"{Path(path).stem}{suffix}" if batch else output for path in inputs]
-    sources = {_identity(p): p for p in inputs}
+    targets = [output / f"{item_name(path)}{suffix}" if batch else output for path in inputs]
+    sources = {_identity(p.path if isinstance(p, Frame) else p): p for p in inputs}
     seen: dict[Path, Path] = {}
     for path, target in zip(inputs, targets):
         if target in seen:

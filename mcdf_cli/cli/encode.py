@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from mcdf.cli.common import CONTEXT, echo, run_batch
+from mcdf.cli.common import CONTEXT, Frame, echo, run_batch
 from mcdf.options import ENCODE
 
 
@@ -25,13 +25,23 @@ def encode_command(inputs, output, **settings):
       mcdf encode sprites/*.png -o fields/      # a batch; a bad file does not stop it
     """
     import mcdf
+    from mcdf.errors import McdfError
 
-    def work(path: Path, target: Path) -> str:
-        image = mcdf.encode_file(path, **settings)
+    items: list = []
+    for path in inputs:  # every frame of an animated GIF, APNG or WebP is an item: NAME-0, NAME-1, ...
+        try:
+            frames = mcdf.input_frames(path)
+        except McdfError:  # an unsupported or unreadable file: its own item reports it
+            frames = [(None, path.stem)]
+        items += [path] if frames[0][0] is None else [Frame(path, k, name) for k, name in frames]
+
+    def work(item, target: Path) -> str:
+        path, frame = (item.path, item.index) if isinstance(item, Frame) else (item, None)
+        image = mcdf.encode_file(path, frame=frame, **settings)
         mcdf.write_mcdf(image, target)
         for warning in image.info.get("warnings", []):
             echo(f"mcdf: warning: {path}: {warning}", err=True)
         inks = f", {image.info['outline_colours']} outline colours" if "outline_colours" in image.info else ""
         return f"({image.width}x{image.height}, {len(image.lut)} colours{inks}, {image.info['regions']} regions)"
 
-    run_batch(inputs, output, ".mcdf", work)
+    run_batch(items, output, ".mcdf", work)

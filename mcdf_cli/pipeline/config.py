@@ -130,7 +130,7 @@ def parse_config(data: Mapping, *, base_dir: str | os.PathLike = ".", source: st
         # Outputs are never inputs (a folder or glob that holds the output folder would take in its renders).
         kept = tuple(f for f in files if not f.is_relative_to(out_dir))
         if kept:
-            inputs = InputConfig(tuple(paths), kept, recursive)
+            inputs = InputConfig(tuple(paths), kept, recursive, tuple(_frames(path, registry) for path in kept))
         elif files:  # (none at all: each entry's error is recorded)
             ck.record(ck.error(("input", "paths"), f"every input lies inside the output folder {out_dir}"))
     if inputs is not None and output is not None and out_dir is not None:
@@ -619,11 +619,22 @@ def _is_regular(path: Path) -> bool:
         return False
 
 
+def _frames(path: Path, registry: StageRegistry) -> tuple[tuple[int | None, str], ...]:
+    """The items ``path`` makes (see :attr:`InputConfig.frames`); an unreadable file is one item, which reports it."""
+    from mcdf.api import input_frames
+
+    try:
+        made = input_frames(path, registry=registry)
+    except McdfError:
+        made = [(None, path.stem)]
+    name = item_name(path)
+    return tuple((frame, name if frame is None else f"{name}-{frame}") for frame, _ in made)
+
+
 def _check_output_names(ck: Checker, config: PipelineConfig) -> None:
     """Refuse configs whose outputs would overwrite each other (or land inside an export folder)."""
     by_name: dict[str, Path] = {}
-    for path in config.input.files:
-        name = item_name(path)
+    for path, _, name in config.input.items():
         if name in by_name:
             raise ck.error(("input", "paths"), f"two inputs would write the same outputs ({name}.*): "
                                                f"{by_name[name]} and {path}")
@@ -654,10 +665,10 @@ def _check_output_names(ck: Checker, config: PipelineConfig) -> None:
                 os.path.normpath(out.dir / STAMP_DIR): f"the stamps folder {STAMP_DIR}"}
     written: dict[str, tuple[str, Path, tuple]] = {}
     folders: set[str] = set()
-    for path in config.input.files:
+    for path, _, name in config.input.items():
         for table, label, filename, folder in entries:
             key = blame(table, "dir")
-            target = os.path.normpath(os.path.join(out.dir, filename(item_name(path))))
+            target = os.path.normpath(os.path.join(out.dir, filename(name)))
             mine = next((reserved[t] for t in (target, os.path.dirname(target)) if t in reserved), None)
             if mine:
                 raise ck.error(key, f"{label} of {path.name} would write {_shown(target, out.dir)}, which is "

@@ -95,13 +95,15 @@ def load_input(item: WorkItem, config: PipelineConfig, registry) -> tuple:
             takes_data = "data" in parameters or any(p.kind is p.VAR_KEYWORD for p in parameters.values())
         except (TypeError, ValueError):
             takes_data = False
+    frame = {"frame": item.frame} if item.frame is not None else {}
     if takes_data:
-        rgba = stage(path, target_size=config.input_size, max_pixels=config.encode.max_pixels, data=data)
+        rgba = stage(path, target_size=config.input_size, max_pixels=config.encode.max_pixels, data=data, **frame)
         if not (isinstance(rgba, np.ndarray) and rgba.ndim == 3 and rgba.shape[2] == 4 and rgba.dtype == np.uint8):
             raise StageError(f"source stage {stage.name!r} (plugin {stage.plugin}) did not return an (H, W, 4) "
                              f"uint8 image")
         return rgba, digest
-    rgba = mcdf.load_image(path, input_size=config.input_size, registry=registry, max_pixels=config.encode.max_pixels)
+    rgba = mcdf.load_image(path, input_size=config.input_size, registry=registry, max_pixels=config.encode.max_pixels,
+                           **frame)
     try:
         after = hashlib.sha256(read_regular(path, MAX_INPUT_BYTES)).hexdigest()
     except OSError:
@@ -161,6 +163,8 @@ def process_item(item: WorkItem, config: PipelineConfig, registry: StageRegistry
         )
         name = Path(item.source).name  # not UTF-8: U+FFFD, not lone surrogates, which iNFO cannot hold
         image.info["source"] = name.encode("utf-8", "surrogateescape").decode("utf-8", "replace")
+        if item.frame is not None:
+            image.info["frame"] = item.frame
         result["warnings"] = list(image.info.get("warnings", []))
         result["image"] = {"size": [image.width, image.height], "colours": len(image.lut),
                            "regions": image.info.get("regions"), "fit": image.info.get("fit")}

@@ -15,7 +15,6 @@ from pathlib import Path
 from mcdf import __version__
 from mcdf.fileio import open_regular, read_regular
 from mcdf.pipeline import parts
-from mcdf.pipeline.config import item_name
 from mcdf.pipeline.schema import STAMP_DIR, PipelineConfig
 from mcdf.stages import StageRegistry
 
@@ -37,6 +36,7 @@ class WorkItem:
     encoded: str = ""
     fresh: tuple[str, ...] = ()
     previous: str = ""
+    frame: int | None = None  # of an animated input: which frame this item is
 
 
 def stamp_key(input_sha256: str, settings_sha256: str) -> str:
@@ -96,13 +96,13 @@ def plan(config: PipelineConfig, *, force: bool = False, registry: StageRegistry
     digests = parts.part_digests(config, registry)
     check_stamp_folder(config.output.dir, config.source)
     items, todo, skipped, stamps = [], [], [], {}
-    for i, path in enumerate(config.input.files):
+    for i, (path, frame, name) in enumerate(config.input.items()):
         try:
             input_hash = _sha256_file(path)
         except OSError as exc:
             input_hash = f"unreadable: {exc}"
         key = stamp_key(input_hash, digest)
-        item = WorkItem(i, str(path), item_name(path), input_hash, key, digest, digests)
+        item = WorkItem(i, str(path), name, input_hash, key, digest, digests, frame=frame)
         stamp = None if force else _read_stamp(config.output.dir, item.name)
         if stamp is not None and stamp.get("key") == key and _outputs_exist(config, item.name):
             skipped.append(item)

@@ -70,12 +70,23 @@ class StageConfig:
 class InputConfig:
     """``[input]``: what to encode.
 
-    ``paths`` as written (files, globs, folders); ``files`` the resolved, absolute input files.
+    ``paths`` as written (files, globs, folders); ``files`` the resolved, absolute input files;
+    ``frames`` per file the items it makes, ``(frame, name)``: ``((None, STEM),)`` for a still
+    image, one per frame (``STEM-k``) for an animated GIF, APNG or WebP (empty: still images).
     """
 
     paths: tuple[str, ...]
     files: tuple[Path, ...] = ()
     recursive: bool = False
+    frames: tuple[tuple[tuple[int | None, str], ...], ...] = ()
+
+    def items(self) -> list[tuple[Path, int | None, str]]:
+        """Every item, ``(file, frame or None, name)``, in input order."""
+        from mcdf.pipeline.config import item_name
+
+        if not self.frames:
+            return [(path, None, item_name(path)) for path in self.files]
+        return [(path, frame, name) for path, made in zip(self.files, self.frames) for frame, name in made]
 
 
 @dataclass(frozen=True)
