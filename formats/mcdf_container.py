@@ -172,6 +172,11 @@ def encode_bytes(image: McdfImage, *, compress: bool = True) -> bytes:
             raise ValueError("info holds a lone surrogate (a name that is not UTF-8?), which is not text") from None
         if len(text) > MAX_INFO_BYTES:
             raise ValueError(f"info serialises to {len(text)} bytes, more than the iNFO limit of {MAX_INFO_BYTES}")
+        try:  # numbers beyond binary64 or longer than the limit, nesting too deep: no reader takes them
+            parse_info_text(text)
+        except ValueError:
+            raise ValueError("info breaks the iNFO rules (spec #chunk-info): a number beyond binary64 or of more "
+                             f"than {MAX_INFO_NUMBER_CHARS} characters, or nesting deeper than {MAX_INFO_DEPTH}") from None
         parts.append(_chunk(b"iNFO", text))
     parts.append(_chunk(b"DONE", b""))
     return b"".join(parts)
@@ -416,11 +421,60 @@ def _reject_constant(name: str):
     raise ValueError(f"{name} is not JSON")
 
 
+#: Longest number token, and deepest nesting of arrays and objects, that iNFO allows (spec #chunk-info).
+MAX_INFO_NUMBER_CHARS = 64
+MAX_INFO_DEPTH = 64
+
+
 def _finite_float(text: str) -> float:
+    if len(text) > MAX_INFO_NUMBER_CHARS:
+        raise ValueError(f"a number of {len(text)} characters")
     value = float(text)
     if value in (float("inf"), float("-inf")):  # 1e999 would be Infinity, which no writer can write back
         raise ValueError(f"{text} is out of range")
     return value
+
+
+def _finite_int(text: str) -> int:
+    # 10^400 written out is an integer whose binary64 value is infinite: out of range as 1e400 is
+    if len(text) > MAX_INFO_NUMBER_CHARS:
+        raise ValueError(f"a number of {len(text)} characters")
+    value = int(text)
+    float(value)  # OverflowError (an ArithmeticError) beyond binary64
+    return value
+
+
+def _unique_members(pairs):
+    seen = {}
+    for key, value in pairs:
+        if key in seen:
+            raise ValueError(f"duplicate member {key!r}")
+        seen[key] = value
+    return seen
+
+
+def _depth(value, limit: int) -> None:
+    stack = [(value, 1)]
+    while stack:
+        item, depth = stack.pop()
+        if isinstance(item, (dict, list)):
+            if depth > limit:
+                raise ValueError(f"nested deeper than {limit}")
+            stack.extend((v, depth + 1) for v in (item.values() if isinstance(item, dict) else item))
+
+
+def parse_info_text(data: bytes) -> dict:
+    """The object of an iNFO chunk's bytes, under the rules of spec #chunk-info; ValueError otherwise."""
+    try:
+        info = json.loads(data.decode("utf-8"), parse_constant=_reject_constant, parse_float=_finite_float,
+                          parse_int=_finite_int, object_pairs_hook=_unique_members)
+        json.dumps(info, ensure_ascii=False).encode("utf-8")  # "\ud800" escapes a lone surrogate: not text
+        _depth(info, MAX_INFO_DEPTH)
+    except (ValueError, RecursionError, ArithmeticError):  # UnicodeDecodeError and JSONDecodeError are ValueErrors
+        raise ValueError("not UTF-8 JSON within the iNFO rules") from None
+    if not isinstance(info, dict):
+        raise ValueError("not a JSON object")
+    return info
 
 
 def _parse_info(r: _Reader, body: memoryview) -> dict:
@@ -428,14 +482,11 @@ def _parse_info(r: _Reader, body: memoryview) -> dict:
     if len(body) > MAX_INFO_BYTES:
         raise r.fail(f"iNFO chunk larger than {MAX_INFO_BYTES} bytes")
     try:
-        info = json.loads(bytes(body).decode("utf-8"), parse_constant=_reject_constant,
-                          parse_float=_finite_float)
-        json.dumps(info, ensure_ascii=False).encode("utf-8")  # "\ud800" escapes a lone surrogate: not text
-    except (ValueError, RecursionError):  # UnicodeDecodeError and JSONDecodeError are ValueErrors
+        return parse_info_text(bytes(body))
+    except ValueError as error:
+        if "object" in str(error):
+            raise r.fail("iNFO chunk must hold a JSON object") from None
         raise r.fail("iNFO chunk is not UTF-8 JSON") from None
-    if not isinstance(info, dict):
-        raise r.fail("iNFO chunk must hold a JSON object")
-    return info
 
 
 def _assemble(r, params, lut, channels, source_size, info) -> McdfImage:

@@ -64,11 +64,11 @@ int mcdf_pick_index(ivec4 v, int slot) {
 // 1 paper, 2 packed). Index and CLUT data are read with texelFetch, so their filtering never
 // matters; data channels hold bytes v / 255 (or v * 257 / 65535 in 16-bit textures).
 
-// The texel under the texel-space point p (nearest, clamp to edge); all textures but the
-// CLUT have the fields' size.
+// The texel under the texel-space point p (nearest, clamp to edge), p rounded to 1/256 texel
+// first (section 9.2), as the field taps are; all textures but the CLUT have the fields' size.
 ivec2 mcdf_texel_at(vec2 p) {
     ivec2 last = textureSize(mcdf_fields, 0) - ivec2(1);
-    return clamp(ivec2(floor(p)), ivec2(0), last);
+    return clamp(ivec2(floor(floor(p * 256.0 + vec2(0.5)) / 256.0)), ivec2(0), last);
 }
 
 ivec4 mcdf_bytes(vec4 v) {
@@ -141,6 +141,45 @@ ivec2 mcdf_top_two(vec4 f) {
     return ivec2(s1, s2);
 }
 
+// Section 9.2: the bilinear numerators of the four region fields at the texel-space point p,
+// exact integers that no rounding order can reorder. The pixel centre less half a texel is
+// rounded to 1/256 texel; the four taps' weights are products of whole 1/256ths. Samples are
+// taken on the 16-bit scale (8-bit ones as q * 257, which orders and ties exactly as q), so
+// the numerators stay below 2^32: the field value is N / (65536 * 65535).
+uvec4 mcdf_field_texel(ivec2 t) {
+    return uvec4(floor(texelFetch(mcdf_fields, t, 0) * 65535.0 + vec4(0.5)));
+}
+
+uvec4 mcdf_field_numerators(vec2 p) {
+    ivec2 last = textureSize(mcdf_fields, 0) - ivec2(1);
+    ivec2 u = ivec2(floor((p - vec2(0.5)) * 256.0 + vec2(0.5)));
+    ivec2 a = u & ivec2(255);
+    ivec2 t0 = clamp((u - a) / 256, ivec2(0), last);
+    ivec2 t1 = clamp((u - a) / 256 + ivec2(1), ivec2(0), last);
+    uint ax = uint(a.x);
+    uint ay = uint(a.y);
+    uvec4 top = mcdf_field_texel(t0) * (256u - ax) + mcdf_field_texel(ivec2(t1.x, t0.y)) * ax;
+    uvec4 bottom = mcdf_field_texel(ivec2(t0.x, t1.y)) * (256u - ax) + mcdf_field_texel(t1) * ax;
+    return top * (256u - ay) + bottom * ay;
+}
+
+uint mcdf_pick_uint(uvec4 v, int slot) {
+    return slot == 0 ? v.x : (slot == 1 ? v.y : (slot == 2 ? v.z : v.w));
+}
+
+// Section 9.4: slots of the largest and the second largest numerator; ties go to the lower slot.
+ivec2 mcdf_top_two_exact(uvec4 n) {
+    int s1 = 0;
+    if (n.y > mcdf_pick_uint(n, s1)) { s1 = 1; }
+    if (n.z > mcdf_pick_uint(n, s1)) { s1 = 2; }
+    if (n.w > mcdf_pick_uint(n, s1)) { s1 = 3; }
+    int s2 = s1 == 0 ? 1 : 0;
+    for (int s = s2 + 1; s < 4; s++) {
+        if (s != s1 && mcdf_pick_uint(n, s) > mcdf_pick_uint(n, s2)) { s2 = s; }
+    }
+    return ivec2(s1, s2);
+}
+
 // Effect (section 9.6): signed distance in texels (positive inside) from the outline's drawn
 // edge: exact for DF and SDF; for RelSDF f / w - f_c / w, from its inverse b^(r (0.5 - o)),
 // that is the distance of a line of half thickness 1 texel.
@@ -178,12 +217,13 @@ vec4 mcdf_shadow(vec2 uv, vec2 size) {
 vec4 mcdf_shade(vec2 uv) {
     vec2 size = vec2(textureSize(mcdf_fields, 0));
 
-    // the two largest region fields blend their colours across a one-pixel ramp
-    vec4 f = texture(mcdf_fields, uv);
+    // the two largest region fields blend their colours across a one-pixel ramp; the gap is a
+    // whole number of numerator units, so its fwidth is 0 or at least 1
+    uvec4 n = mcdf_field_numerators(uv * size);
     ivec4 idx = mcdf_indices_at(uv * size);
-    ivec2 s = mcdf_top_two(f);
-    float g = mcdf_pick(f, s.x) - mcdf_pick(f, s.y);
-    float t = clamp(0.5 + g / max(mcdf_fwidth(s.x < s.y ? g : -g), 0.000001), 0.0, 1.0);
+    ivec2 s = mcdf_top_two_exact(n);
+    float g = float(mcdf_pick_uint(n, s.x) - mcdf_pick_uint(n, s.y));
+    float t = clamp(0.5 + g / max(mcdf_fwidth(s.x < s.y ? g : -g), 1.0), 0.0, 1.0);
     vec4 c2 = mcdf_lut_colour(mcdf_pick_index(idx, s.y));
     vec4 colour = c2 + (mcdf_lut_colour(mcdf_pick_index(idx, s.x)) - c2) * t;
 
@@ -201,7 +241,8 @@ vec4 mcdf_shade(vec2 uv) {
 
     // the image over the background
     colour = colour + mcdf_premultiply(mcdf_background) * (1.0 - colour.a);
-    return colour.a > 0.0 ? vec4(colour.rgb / colour.a, colour.a) : vec4(0.0);
+    // straight alpha; a pixel whose alpha rounds to 0 in 8 bits is (0, 0, 0, 0)
+    return colour.a * 255.0 >= 0.5 ? vec4(colour.rgb / colour.a, colour.a) : vec4(0.0);
 }
 // END mcdf-shading
 

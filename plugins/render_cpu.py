@@ -26,11 +26,7 @@ import cv2
 import numpy as np
 
 from mcdf import hookimpl, layouts
-from mcdf.model import RELSDF2_RANGE, McdfImage
-
-#: RelSDF 2 draws at most f / w = 0.875 R (cutoffs below 0.5 - log_b(3.5) / r draw that):
-#: the saturated far field (f / w = R) must stay outside the line.
-RELSDF2_K_MAX = 0.875 * RELSDF2_RANGE
+from mcdf.model import McdfImage
 
 
 def _sample_linear(channel: np.ndarray, width: int, height: int, scale: float, out: np.ndarray | None = None) -> np.ndarray:
@@ -47,11 +43,22 @@ def _sample_linear(channel: np.ndarray, width: int, height: int, scale: float, o
 
 
 def _sample_nearest(channels: np.ndarray, width: int, height: int) -> np.ndarray:
-    """Nearest-texel samples: texel floor((x + 0.5) * src / dst), as a GPU's nearest filter."""
+    """Nearest-texel samples: the texel under the pixel centre rounded to 1/256 texel (spec #render-sampling).
+
+    Texel ``min(P div 256, n - 1)`` with ``P = floor((256 (2x + 1) n + N) / (2N))``, the centre
+    ``(x + 0.5) n / N`` in 1/256ths rounded half up: the grid the bilinear taps use, so that a
+    shader's floating-point position finds the same texel.
+    """
     h, w = channels.shape[-2:]
-    rows = np.minimum(((np.arange(height) + 0.5) * h / height).astype(np.int64), h - 1)
-    cols = np.minimum(((np.arange(width) + 0.5) * w / width).astype(np.int64), w - 1)
+    rows = np.minimum(_grid_position(height, h) // WEIGHT_ONE, h - 1)
+    cols = np.minimum(_grid_position(width, w) // WEIGHT_ONE, w - 1)
     return channels.take(rows, axis=-2).take(cols, axis=-1)
+
+
+def _grid_position(n_out: int, n_in: int) -> np.ndarray:
+    """Each output pixel centre's texel-space position in whole 1/256ths, rounded half up, exactly."""
+    x = np.arange(n_out, dtype=np.int64)
+    return (WEIGHT_ONE * (2 * x + 1) * n_in + n_out) // (2 * n_out)
 
 
 def fwidth(v: np.ndarray) -> np.ndarray:
@@ -145,10 +152,10 @@ def render_cpu(
     effects = None
     if outline_colour is not None or shadow is not None or palette is not None:
         effects = resolve_effects(image, outline_colour=outline_colour, shadow=shadow, palette=palette)
-    field_max = float(np.iinfo(image.region_fields.dtype).max)
-    fields = np.empty((4, height, width), np.float32)
-    for k, f in enumerate(image.region_fields):
-        _sample_linear(f, width, height, field_max, out=fields[k])
+    fields = field_numerators(image.region_fields, width, height)
+    # a numerator's value as a field sample in [0, 1] (spec #render-sampling)
+    field_unit = np.float32((2.0**24 if fields.dtype == np.float32 else 1.0)
+                            / (WEIGHT_ONE * WEIGHT_ONE * np.iinfo(image.region_fields.dtype).max))
     packed = _sample_nearest(_packed(image.region_indices), width, height)
     lut = (image.lut if effects is None else effects.lut).astype(np.float32) / 255.0
     lut[:, :3] *= lut[:, 3:4]  # premultiplied
@@ -163,8 +170,7 @@ def render_cpu(
         ink[:3] *= ink[3]
     o = None
     if image.outline is not None:
-        o = outline_samples(image.outline, p, width, height)
-    level = outline_level(p, cutoff)  # where o is drawn: the cutoff, or -k for RelSDF 2
+        o = _sample_linear(image.outline, width, height, float(np.iinfo(image.outline.dtype).max))
 
     shadow = None if effects is None else effects.shadow
     glow = shadow is not None and shadow[0] == 0 and shadow[1] == 0
@@ -178,7 +184,7 @@ def render_cpu(
     for rows in _strips(height):
         ink_rows = ink if ink_index is None else [cv2.LUT(ink_index[rows], tables[c]) for c in range(4)]
         _shade(colour[:, rows], fields[:, rows], packed[rows], tables, ink_rows, None if o is None else o[rows],
-               level, None if kept is None else tuple(a[rows] for a in kept))
+               cutoff, None if kept is None else tuple(a[rows] for a in kept), field_unit)
     del fields, packed
 
     if shadow is not None:
@@ -219,18 +225,19 @@ def _strips(height: int):
         yield slice(start, starts[i + 1] if i + 1 < len(starts) else height)
 
 
-def _shade(out, fields, packed, tables, ink, o, cutoff, kept=None) -> None:
+def _shade(out, fields, packed, tables, ink, o, cutoff, kept=None, field_unit=None) -> None:
     """Premultiplied colour of a strip of pixels into ``out`` (4, rows, W): regions, then outline.
 
-    ``ink`` is the outline colour, per channel a scalar or a (rows, W) array; ``kept``,
-    when given, receives the strip's (gap, i1, i2) for the glow.
+    ``fields`` are the strip's bilinear numerators (:func:`field_numerators`); ``ink`` is the
+    outline colour, per channel a scalar or a (rows, W) array; ``kept``, when given, receives
+    the strip's (gap, i1, i2) for the glow, the gap in field units (``field_unit`` each).
     """
-    f1, f2, i1, i2, first_lower = _first_two(fields, packed)
-    # f1 - f2 has a kink on the boundary (the two IDs swap places there); oriented by ID
-    # order it is smooth, so its screen-space derivative is the ramp's true width.
-    gap = f1 - f2
+    gap, i1, i2, first_lower, unit = _first_two(fields, packed)
+    # f1 - f2 has a kink on the boundary (the two slots swap places there); oriented by slot
+    # order it is smooth, so its screen-space derivative is the ramp's true width. The gap is
+    # a whole number of numerator units, so is its fwidth: 0 or at least 1 (spec #render-shading).
     oriented = np.where(first_lower, gap, -gap)
-    t = np.clip(0.5 + gap / np.maximum(fwidth(oriented), 1e-6), 0.0, 1.0)
+    t = np.clip(0.5 + gap / np.maximum(fwidth(oriented), unit), 0.0, 1.0)
     for c in range(4):
         c2 = cv2.LUT(i2, tables[c])
         np.add(c2, (cv2.LUT(i1, tables[c]) - c2) * t, out=out[c])
@@ -239,7 +246,64 @@ def _shade(out, fields, packed, tables, ink, o, cutoff, kept=None) -> None:
         for c in range(4):
             out[c] += (ink[c] - out[c]) * coverage
     if kept is not None:
-        kept[0][...], kept[1][...], kept[2][...] = gap, i1, i2
+        kept[0][...], kept[1][...], kept[2][...] = gap * field_unit, i1, i2
+
+
+#: Bilinear weights are whole multiples of 1 / WEIGHT_ONE along each axis (spec #render-sampling).
+WEIGHT_ONE = 256
+
+
+def _axis_taps(n_out: int, n_in: int):
+    """Per output pixel along one axis: its two bilinear taps (clamped to the edge) and the
+    second's weight in 1/256, exactly as spec #render-sampling computes them, in integers.
+
+    ``U = floor((256 (2x + 1) n_in + n_out) / (2 n_out)) - 128`` is the pixel centre's texel
+    position less half a texel, rounded to the nearest 1/256 (halves up).
+    """
+    u = _grid_position(n_out, n_in) - WEIGHT_ONE // 2
+    i0 = u // WEIGHT_ONE
+    weight = (u - i0 * WEIGHT_ONE).astype(np.uint32)
+    return np.clip(i0, 0, n_in - 1), np.clip(i0 + 1, 0, n_in - 1), weight
+
+
+def _on_grid(n_out: int, n_in: int) -> bool:
+    """Whether every pixel centre along this axis lies exactly on the 1/256 texel grid (power-of-two zooms, for one)."""
+    x = np.arange(n_out, dtype=np.int64)
+    return bool(np.all((WEIGHT_ONE * (2 * x + 1) * n_in) % (2 * n_out) == 0))
+
+
+def field_numerators(fields: np.ndarray, width: int, height: int) -> np.ndarray:
+    """Bilinear numerators of the (4, h, w) region fields at the output pixel centres, (4, H, W).
+
+    ``N = sum of wx * wy * q`` over the four taps, with integer weights (``wx + wx' = 256``):
+    exact integers, ``N / (65536 (2^bits - 1))`` being the field sample (spec
+    #render-sampling). For u8 fields (N < 2^24) float32 ``N / 2^24``, exact; for u16 the
+    uint64 N. Two separable passes, each exact.
+    """
+    h, w = fields.shape[-2:]
+    if fields.dtype == np.uint8 and _on_grid(width, w) and _on_grid(height, h):
+        # Every weight is already a whole 1/256th and every product and sum an integer below
+        # 2^24: OpenCV's float32 bilinear filter (GPU-style, clamp-to-edge) is then exact.
+        out = np.empty((len(fields), height, width), np.float32)
+        for k, f in enumerate(fields):
+            _sample_linear(f, width, height, float(WEIGHT_ONE), out=out[k])
+        return out
+    c0, c1, a = _axis_taps(width, w)
+    r0, r1, b = _axis_taps(height, h)
+    wide = np.uint64 if fields.dtype.itemsize > 1 else np.uint32
+    q = fields.astype(np.uint32)
+    # across the row: (256 - a) q[i0] + a q[i1] < 2^24, exact in uint32
+    across = q[:, :, c0] * (np.uint32(WEIGHT_ONE) - a) + q[:, :, c1] * a
+    if wide is np.uint64:
+        across = across.astype(np.uint64)
+    out = np.empty((len(fields), height, width), wide)
+    b = b.astype(wide)[:, None]
+    nb = wide(WEIGHT_ONE) - b
+    for k in range(len(fields)):
+        np.add(across[k].take(r0, axis=0) * nb, across[k].take(r1, axis=0) * b, out=out[k])
+    if wide is np.uint32:  # N < 2^24: exactly N / 2^24 in float32
+        return out.astype(np.float32) * np.float32(2.0**-24)
+    return out
 
 
 def _packed(indices: np.ndarray) -> np.ndarray:
@@ -251,38 +315,47 @@ def _packed(indices: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(indices[::-1].transpose(1, 2, 0)).view("<u4")[..., 0].astype(np.uint32, copy=False)
 
 
-def _first_two(fields: np.ndarray, packed: np.ndarray):
-    """:func:`top_two` of four fields in [0, 2) for the renderer, on integer keys.
+def _first_two(numerators: np.ndarray, packed: np.ndarray):
+    """The two largest of four bilinear numerators (:func:`field_numerators`), ties to the lower slot.
 
-    Non-negative floats order as their bit patterns do, so ``bits << 2 | (3 - k)`` orders
-    by field, ties to the lower ID, exactly as the tournament of :func:`top_two` does, and
-    the largest and second largest of the four keys take 6 max/min operations instead of
-    the tournament's 21 selections.
+    ``key << 2 | (3 - k)`` orders by numerator, ties to the lower slot, exactly as spec
+    #render-shading selects (the key: N itself, or for u8 fields the bits of the float32
+    ``N / 2^24``, which order as N does), and the largest and second largest of the four keys
+    take 6 max/min operations. No rounding anywhere: nothing can flip a tie.
 
     Returns
     -------
-    f1, f2 : (H, W) float32
+    gap : (H, W) float32
+        ``N[s1] - N[s2]`` in units of ``unit`` (exact for u8 fields).
     i1, i2 : (H, W) uint8
         Their LUT indices, from ``packed`` (:func:`_packed`, sampled).
     first_lower : (H, W) bool
-        Whether f1's ID is lower than f2's.
+        Whether s1 is lower than s2.
+    unit : float32
+        One numerator unit in ``gap``'s scale.
     """
-    keys = fields.view(np.uint32) << np.uint32(2)
+    floating = numerators.dtype == np.float32
+    keys = numerators.view(np.uint32) << np.uint32(2) if floating else numerators << np.uint64(2)
+    kind = keys.dtype.type
     for k in range(4):
-        keys[k] |= np.uint32(3 - k)
+        keys[k] |= kind(3 - k)
     hi1, lo1 = np.maximum(keys[0], keys[1]), np.minimum(keys[0], keys[1])
     hi2, lo2 = np.maximum(keys[2], keys[3]), np.minimum(keys[2], keys[3])
     first = np.maximum(hi1, hi2)
     second = np.minimum(hi1, hi2, out=hi1)
     np.maximum(second, np.maximum(lo1, lo2, out=lo1), out=second)
-    slot1, slot2 = first & np.uint32(3), second & np.uint32(3)
+    slot1, slot2 = (first & kind(3)).astype(np.uint32), (second & kind(3)).astype(np.uint32)
 
     def index(slot):
         return ((packed >> (slot << np.uint32(3))) & np.uint32(255)).astype(np.uint8)
 
-    f1 = (first >> np.uint32(2)).view(np.float32)
-    f2 = (second >> np.uint32(2)).view(np.float32)
-    return f1, f2, index(slot1), index(slot2), slot1 > slot2
+    if floating:  # multiples of 2^-24 below 1: their difference is exact
+        gap = (first >> kind(2)).view(np.float32) - (second >> kind(2)).view(np.float32)
+        unit = np.float32(2.0**-24)
+    else:
+        gap = ((first >> kind(2)) - (second >> kind(2))).astype(np.float32)
+        unit = np.float32(1.0)
+    return gap, index(slot1), index(slot2), slot1 > slot2, unit
 
 
 def _channel_tables(lut: np.ndarray) -> np.ndarray:
@@ -300,20 +373,22 @@ def _straight_rgba8_planar(colour: np.ndarray) -> np.ndarray:
     for rows in _strips(height):
         alpha = colour[3, rows]
         if not opaque:
-            # x / alpha where alpha > 0, else 0 (np.divide's where= runs slower than this).
-            covered = alpha > 0
-            divisor = np.where(covered, alpha, np.float32(1))
+            # x / alpha where alpha > 0 (np.divide's where= runs slower than this)
+            divisor = np.where(alpha > 0, alpha, np.float32(1))
         planes = []
         for c in range(4):  # alpha last: the colour channels divide by it first
             value = colour[c, rows]
             if c < 3 and not opaque:
                 value = value / divisor
-                value[~covered] = 0
             np.multiply(value, 255.0, out=value)
             value += 0.5
             plane = np.empty(value.shape, np.uint8)
             np.clip(value, 0, 255, out=plane, casting="unsafe")
             planes.append(plane)
+        if not opaque:  # a pixel whose alpha rounds to 0 is (0, 0, 0, 0) (spec #render-shading)
+            clear = planes[3] == 0
+            for plane in planes[:3]:
+                plane[clear] = 0
         out[rows] = cv2.merge(planes)
     return out
 
@@ -363,6 +438,7 @@ def to_straight_rgba8(premultiplied: np.ndarray) -> np.ndarray:
     out = np.empty(premultiplied.shape, np.uint8)
     np.clip(rgb * 255.0 + 0.5, 0, 255, out=out[..., :3], casting="unsafe")
     np.clip(alpha * 255.0 + 0.5, 0, 255, out=out[..., 3:4], casting="unsafe")
+    out[out[..., 3] == 0] = 0  # alpha 0 is (0, 0, 0, 0) (spec #render-shading)
     return out
 
 
@@ -395,7 +471,7 @@ def _sprite_alpha(image, lut_alpha, ink_alpha, cutoff, width, height, dx, dy, so
     alpha = a2 + (lut_alpha[i1] - a2) * t
     if image.outline is not None:
         if o is None:
-            o = outline_samples(image.outline, image.params, width, height, shift=(dx, dy))
+            o = _sample_linear_at(image.outline, cols, rows, float(np.iinfo(image.outline.dtype).max))
         coverage = np.clip(0.5 + outline_distance(o, image.params, cutoff) / k, 0.0, 1.0)
         if ink_alpha is None:  # per-texel outline colours: the alpha of the one at the shifted point
             ink_alpha = lut_alpha[image.outline_indices.take(rows[3], axis=0).take(cols[3], axis=1)]
@@ -411,65 +487,10 @@ def outline_distance(o: np.ndarray, params, cutoff: float) -> np.ndarray:
     ``(f_c - f) / w``, the distance of a line with ``w`` = 1 texel (thicker lines' shadows
     soften in proportion to their thickness).
     """
-    if params.outline_metric == "relsdf2":  # o = -f / w (outline_samples): D = k - f / w, as RelSDF's
-        return o - np.float32(outline_level(params, cutoff))
     if params.outline_metric == "relsdf":
         b, r = np.float32(params.relsdf_base), np.float32(params.relsdf_rate)
         return np.power(b, r * np.float32(0.5 - cutoff)) - np.power(b, r * (np.float32(0.5) - o))
     return (o - np.float32(cutoff)) * np.float32(2.0 * params.outline_spread)
-
-
-def outline_level(params, cutoff: float) -> float:
-    """The value at which :func:`outline_samples` draws the outline's edge: the cutoff, or for
-    RelSDF 2 ``-k`` with ``k = min(b^(r (0.5 - c)), K_MAX)`` (spec #render-shading)."""
-    if params.outline_metric != "relsdf2":
-        return cutoff
-    k = float(np.float32(params.relsdf_base) ** (np.float32(params.relsdf_rate) * np.float32(0.5 - cutoff)))
-    return -min(k, RELSDF2_K_MAX)
-
-
-def outline_samples(channel: np.ndarray, params, width: int, height: int, *, shift=None) -> np.ndarray:
-    """The outline channel at output pixel centres (shifted by ``-shift`` = (dx, dy) texels for
-    the shadow, as :func:`_shifted_axis`), float32: bilinear samples in [0, 1], or for RelSDF 2 ``-f / w`` from
-    bicubic (Catmull-Rom) samples ``n``: ``-R sqrt(max(n, 0))`` (spec #render-sampling)."""
-    scale = float(np.iinfo(channel.dtype).max)
-    if params.outline_metric != "relsdf2":
-        if shift is None:
-            return _sample_linear(channel, width, height, scale)
-        h, w = channel.shape
-        return _sample_linear_at(channel, _shifted_axis(width, w, shift[0]), _shifted_axis(height, h, shift[1]), scale)
-    data = channel.astype(np.float32) * np.float32(1.0 / scale)
-    h, w = channel.shape
-    dx, dy = (0.0, 0.0) if shift is None else shift
-    xt, xw = _cubic_taps(width, w, dx)
-    yt, yw = _cubic_taps(height, h, dy)
-    across = data[:, xt[0]] * xw[0]
-    for k in (1, 2, 3):
-        across += data[:, xt[k]] * xw[k]
-    n = across[yt[0]] * yw[0][:, None]
-    for k in (1, 2, 3):
-        n += across[yt[k]] * yw[k][:, None]
-    np.maximum(n, 0.0, out=n)
-    np.sqrt(n, out=n)
-    n *= np.float32(-RELSDF2_RANGE)
-    return n
-
-
-def _catmull_rom(a: np.ndarray):
-    """The four Catmull-Rom weights of taps i0 - 1 .. i0 + 2 at fraction ``a`` (float32)."""
-    a2, a3 = a * a, a * a * a
-    return (np.float32(0.5) * (-a3 + 2 * a2 - a), np.float32(0.5) * (3 * a3 - 5 * a2 + 2),
-            np.float32(0.5) * (-3 * a3 + 4 * a2 + a), np.float32(0.5) * (a3 - a2))
-
-
-def _cubic_taps(n_out: int, n_in: int, shift: float = 0.0):
-    """Per output pixel along one axis (its centre shifted by -shift texels): its four bicubic
-    taps (clamped to the edge) and their weights."""
-    u = ((np.arange(n_out, dtype=np.float64) + 0.5) * (n_in / n_out) - shift - 0.5).astype(np.float32)
-    i0 = np.floor(u)
-    weights = _catmull_rom(u - i0)
-    i0 = i0.astype(np.int64)
-    return [np.clip(i0 + k, 0, n_in - 1) for k in (-1, 0, 1, 2)], weights
 
 
 def _shifted_axis(n_out: int, n_in: int, shift: float):
@@ -479,7 +500,7 @@ def _shifted_axis(n_out: int, n_in: int, shift: float):
     i0 = np.floor(u)
     weight = (u - i0).astype(np.float32)
     i0 = i0.astype(np.int64)
-    nearest = np.clip(np.floor(centre).astype(np.int64), 0, n_in - 1)
+    nearest = np.clip(np.floor(np.floor(centre * WEIGHT_ONE + 0.5) / WEIGHT_ONE).astype(np.int64), 0, n_in - 1)
     return np.clip(i0, 0, n_in - 1), np.clip(i0 + 1, 0, n_in - 1), weight, nearest
 
 

@@ -168,6 +168,33 @@ def tiny_sprite() -> np.ndarray:
     return rgba
 
 
+def ties_file() -> bytes:
+    """Hand-made u8 fields whose bilinear numerators tie exactly (spec #render-shading), outline metric none."""
+    from mcdf.model import McdfImage, RenderParameters
+
+    n = 8
+    y, x = np.mgrid[0:n, 0:n]
+    levels = np.array([0, 64, 128, 192, 255], np.uint8)
+    a = levels[(x + 2 * y) % 5]
+    b = levels[(3 * x + y) % 5]
+    # F3 mirrors F1 top to bottom and F4 mirrors F2 left to right: mirrored taps meet in ties of
+    # the first and the second place, with either slot order
+    fields = np.stack([a, b, a[::-1], b[:, ::-1]])
+    fields[:, :2, :2] = 128  # all four equal
+    fields[:, 6:, 6:] = 0  # all four 0
+    fields[0, 6:, :2] = 200  # the second place tied three ways, and fwidth(S) = 0
+    fields[1:, 6:, :2] = 90
+    lut = np.array([[230, 40, 40, 255], [40, 200, 60, 255], [40, 60, 220, 255], [240, 220, 40, 255],
+                    [255, 0, 255, 0], [0, 255, 0, 1]], np.uint8)
+    indices = np.stack([(x + y) % 4, (x * y + 1) % 6, (2 * x + 3) % 6, np.full((n, n), 4)]).astype(np.uint8)
+    # alpha 0 (with a colour) against alpha 1: mixed, alpha rounds to 0 on one side
+    indices[:, 4:, :4] = np.array([4, 5, 4, 5], np.uint8)[:, None, None]
+    image = McdfImage(region_fields=fields, region_indices=indices, lut=lut,
+                      params=RenderParameters(outline_metric="none"), source_size=(n, n),
+                      info={"generator": "spec/vectors/make_vectors.py", "vector": "ties"})
+    return encode_bytes(image)
+
+
 # --------------------------------------------------------------------------- vectors
 
 
@@ -268,6 +295,15 @@ VALID = [
         "rendered at 2x over white.",
         lambda: encoded("outline-colours", two_inks(), size=64),
         {"width": 128, "height": 128, "cutoff": None, "background": [255, 255, 255, 255]},
+    ),
+    (
+        "ties",
+        "Hand-made 8-bit fields whose bilinear numerators tie exactly: all four equal, the first place "
+        "tied, the second place tied two and three ways on either side of the first, fwidth(S) = 0, and "
+        "a colourful alpha-0 CLUT entry against an alpha-1 one (pixels whose alpha rounds to 0 are "
+        "(0, 0, 0, 0)); stretched to 2.5x, off the 1/256-texel grid.",
+        ties_file,
+        {"width": 20, "height": 20, "cutoff": None, "background": None},
     ),
     (
         "tolerant-reader",

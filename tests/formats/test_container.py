@@ -663,6 +663,31 @@ def test_info_that_is_not_json(good, body):
     rejects(join(replace(split(good), b"iNFO", body)), "iNFO chunk is not UTF-8 JSON")
 
 
+@pytest.mark.parametrize(
+    "body",
+    [
+        b'{"a": 1' + b"0" * 400 + b"}",  # 10^400 written out: beyond binary64, as 1e400 is
+        b'{"a": 1e400}',
+        b'{"a": -2e308}',
+        b'{"a": 0.' + b"1" * 70 + b"}",  # a number token of more than 64 characters
+        b'{"a": 1, "a": 2}',  # duplicate member names
+        b'{"a": {"b": 1, "b": 1}}',  # ... at any depth
+        b'{"a": "x", "\\u0061": "y"}',  # the same name after unescaping
+        b'{"a": ' + b"[" * 64 + b"]" * 64 + b"}",  # 65 levels of nesting
+    ],
+    ids=["long-integer", "1e400", "-2e308", "long-token", "duplicate", "nested-duplicate", "escaped-duplicate", "depth-65"],
+)
+def test_info_rules(good, body):
+    """spec #chunk-info: numbers within binary64 and 64 characters, unique member names, 64 levels."""
+    rejects(join(replace(split(good), b"iNFO", body)), "iNFO chunk is not UTF-8 JSON")
+
+
+@pytest.mark.parametrize("body", [b'{"a": 1e-400, "b": 1.7976931348623157e308, "c": 9007199254740993}',
+                                  b'{"a": ' + b"[" * 63 + b"]" * 63 + b"}"])
+def test_info_within_the_rules(good, body):
+    assert isinstance(decode_bytes(join(replace(split(good), b"iNFO", body))).info["a"], (float, list))
+
+
 @pytest.mark.parametrize("body", [b"[1, 2]", b'"text"', b"3", b"null"])
 def test_info_must_be_an_object(good, body):
     rejects(join(replace(split(good), b"iNFO", body)), "iNFO chunk must hold a JSON object")
