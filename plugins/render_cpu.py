@@ -26,7 +26,11 @@ import cv2
 import numpy as np
 
 from mcdf import hookimpl, layouts
-from mcdf.model import McdfImage
+from mcdf.model import RELSDF2_RANGE, McdfImage
+
+#: RelSDF 2 draws at most f / w = 0.875 R (cutoffs below 0.5 - log_b(3.5) / r draw that):
+#: the saturated far field (f / w = R) must stay outside the line.
+RELSDF2_K_MAX = 0.96875 * RELSDF2_RANGE
 
 
 def _sample_linear(channel: np.ndarray, width: int, height: int, scale: float, out: np.ndarray | None = None) -> np.ndarray:
@@ -170,7 +174,8 @@ def render_cpu(
         ink[:3] *= ink[3]
     o = None
     if image.outline is not None:
-        o = _sample_linear(image.outline, width, height, float(np.iinfo(image.outline.dtype).max))
+        o = outline_samples(image.outline, p, width, height)
+    level = outline_level(p, cutoff)  # where o is drawn: the cutoff, or -k for RelSDF 2
 
     shadow = None if effects is None else effects.shadow
     glow = shadow is not None and shadow[0] == 0 and shadow[1] == 0
@@ -184,7 +189,7 @@ def render_cpu(
     for rows in _strips(height):
         ink_rows = ink if ink_index is None else [cv2.LUT(ink_index[rows], tables[c]) for c in range(4)]
         _shade(colour[:, rows], fields[:, rows], packed[rows], tables, ink_rows, None if o is None else o[rows],
-               cutoff, None if kept is None else tuple(a[rows] for a in kept), field_unit)
+               level, None if kept is None else tuple(a[rows] for a in kept), field_unit)
     del fields, packed
 
     if shadow is not None:
@@ -471,7 +476,7 @@ def _sprite_alpha(image, lut_alpha, ink_alpha, cutoff, width, height, dx, dy, so
     alpha = a2 + (lut_alpha[i1] - a2) * t
     if image.outline is not None:
         if o is None:
-            o = _sample_linear_at(image.outline, cols, rows, float(np.iinfo(image.outline.dtype).max))
+            o = outline_samples(image.outline, image.params, width, height, shift=(dx, dy))
         coverage = np.clip(0.5 + outline_distance(o, image.params, cutoff) / k, 0.0, 1.0)
         if ink_alpha is None:  # per-texel outline colours: the alpha of the one at the shifted point
             ink_alpha = lut_alpha[image.outline_indices.take(rows[3], axis=0).take(cols[3], axis=1)]
@@ -487,10 +492,65 @@ def outline_distance(o: np.ndarray, params, cutoff: float) -> np.ndarray:
     ``(f_c - f) / w``, the distance of a line with ``w`` = 1 texel (thicker lines' shadows
     soften in proportion to their thickness).
     """
+    if params.outline_metric == "relsdf2":  # o = -f / w (outline_samples): D = k - f / w, as RelSDF's
+        return o - np.float32(outline_level(params, cutoff))
     if params.outline_metric == "relsdf":
         b, r = np.float32(params.relsdf_base), np.float32(params.relsdf_rate)
         return np.power(b, r * np.float32(0.5 - cutoff)) - np.power(b, r * (np.float32(0.5) - o))
     return (o - np.float32(cutoff)) * np.float32(2.0 * params.outline_spread)
+
+
+def outline_level(params, cutoff: float) -> float:
+    """The value at which :func:`outline_samples` draws the outline's edge: the cutoff, or for
+    RelSDF 2 ``-k`` with ``k = min(b^(r (0.5 - c)), K_MAX)`` (spec #render-shading)."""
+    if params.outline_metric != "relsdf2":
+        return cutoff
+    k = float(np.float32(params.relsdf_base) ** (np.float32(params.relsdf_rate) * np.float32(0.5 - cutoff)))
+    return -min(k, RELSDF2_K_MAX)
+
+
+def outline_samples(channel: np.ndarray, params, width: int, height: int, *, shift=None) -> np.ndarray:
+    """The outline channel at output pixel centres (shifted by ``-shift`` = (dx, dy) texels for
+    the shadow, as :func:`_shifted_axis`), float32: bilinear samples in [0, 1], or for RelSDF 2 ``-f / w`` from
+    bicubic (Catmull-Rom) samples ``n``: ``-R sqrt(max(n, 0))`` (spec #render-sampling)."""
+    scale = float(np.iinfo(channel.dtype).max)
+    if params.outline_metric != "relsdf2":
+        if shift is None:
+            return _sample_linear(channel, width, height, scale)
+        h, w = channel.shape
+        return _sample_linear_at(channel, _shifted_axis(width, w, shift[0]), _shifted_axis(height, h, shift[1]), scale)
+    data = channel.astype(np.float32) * np.float32(1.0 / scale)
+    h, w = channel.shape
+    dx, dy = (0.0, 0.0) if shift is None else shift
+    xt, xw = _cubic_taps(width, w, dx)
+    yt, yw = _cubic_taps(height, h, dy)
+    across = data[:, xt[0]] * xw[0]
+    for k in (1, 2, 3):
+        across += data[:, xt[k]] * xw[k]
+    n = across[yt[0]] * yw[0][:, None]
+    for k in (1, 2, 3):
+        n += across[yt[k]] * yw[k][:, None]
+    np.maximum(n, 0.0, out=n)
+    np.sqrt(n, out=n)
+    n *= np.float32(-RELSDF2_RANGE)
+    return n
+
+
+def _catmull_rom(a: np.ndarray):
+    """The four Catmull-Rom weights of taps i0 - 1 .. i0 + 2 at fraction ``a`` (float32)."""
+    a2, a3 = a * a, a * a * a
+    return (np.float32(0.5) * (-a3 + 2 * a2 - a), np.float32(0.5) * (3 * a3 - 5 * a2 + 2),
+            np.float32(0.5) * (-3 * a3 + 4 * a2 + a), np.float32(0.5) * (a3 - a2))
+
+
+def _cubic_taps(n_out: int, n_in: int, shift: float = 0.0):
+    """Per output pixel along one axis (its centre shifted by -shift texels): its four bicubic
+    taps (clamped to the edge) and their weights."""
+    u = ((np.arange(n_out, dtype=np.float64) + 0.5) * (n_in / n_out) - shift - 0.5).astype(np.float32)
+    i0 = np.floor(u)
+    weights = _catmull_rom(u - i0)
+    i0 = i0.astype(np.int64)
+    return [np.clip(i0 + k, 0, n_in - 1) for k in (-1, 0, 1, 2)], weights
 
 
 def _shifted_axis(n_out: int, n_in: int, shift: float):
