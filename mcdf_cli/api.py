@@ -86,8 +86,8 @@ def load_image(path: str | os.PathLike, *, input_size: int | None = 512, registr
 
 def encode_file(path: str | os.PathLike, *, input_size: int | None = None,
                 max_pixels: int | None = None, merge_threshold: float | None = None,
-                line_colours: str | None = None, frame: int | None = None, registry: StageRegistry | None = None,
-                **settings) -> McdfImage:
+                line_colours: str | None = None, frame: int | None = None, progress=None,
+                registry: StageRegistry | None = None, **settings) -> McdfImage:
     """Load an input file (or one ``frame`` of an animated one) and encode it, with the settings of
     :data:`mcdf.options.ENCODE` by name.
 
@@ -116,7 +116,7 @@ def encode_file(path: str | os.PathLike, *, input_size: int | None = None,
     if line_colours is not None and line_colours != ENCODE.line_colours.default:
         outline_options["line_colours"] = line_colours
     image = encode(rgba, flatten_options=flatten_options or None, outline_options=outline_options or None,
-                   registry=registry, **settings)
+                   progress=progress, registry=registry, **settings)
     # A name that is not UTF-8 gets U+FFFD, not lone surrogates, which iNFO cannot hold.
     image.info["source"] = Path(path).name.encode("utf-8", "surrogateescape").decode("utf-8", "replace")
     if frame is not None:
@@ -167,6 +167,8 @@ def encode(
     regions: str = "regsdf",
     strict: bool = ENCODE.strict.default,
     fit: bool = True,
+    key_colour: str | tuple | None = ENCODE.key_colour.default,
+    progress=None,
     registry: StageRegistry | None = None,
     **deprecated,
 ) -> McdfImage:
@@ -205,6 +207,13 @@ def encode(
     fit : bool
         Compute ``info["fit"]`` (:func:`mcdf.fit.fit_score`: the image rendered and compared
         with the input) and the warnings that rely on it.
+    key_colour : 'auto', colour or None
+        Make the flat background of this colour transparent first (:mod:`mcdf.keying`: only
+        the part connected to the border, its antialiased edge unmixed); 'auto' takes the
+        border's colour when the border is flat, and warns when it is not. None: off.
+    progress : callable, optional
+        Called with the name of each step as it starts (``'flatten'``, ``'outline'``,
+        ``'colouring'``, ``'regions'``, ``'fit'``), for progress displays.
 
     Returns
     -------
@@ -243,6 +252,11 @@ def encode(
     )
     warnings: list[str] = []
 
+    step = progress or (lambda name: None)
+    keyed = None
+    if key_colour is not None:
+        rgba, keyed = _keyed(rgba, key_colour, warnings)
+    step("flatten")
     flat_stage = registry.get("flatten", flatten)
     flat = flat_stage(rgba, **(flatten_options or {}))
     _check_flat(flat_stage, flat, (h, w))
@@ -258,6 +272,7 @@ def encode(
     outline_colours = None
     layer = flat
     if outline_metric != "none":
+        step("outline")
         outline_stage = registry.get("outline", outline)
         found = outline_stage(flat, **(outline_options or {}))
         if not isinstance(found, Outline):
@@ -294,6 +309,7 @@ def encode(
         nearest = nearest_source(found.mask)[np.ix_(rows, cols)]
         outline_indices = lut_of_label[outline_labels.ravel()[nearest]].astype(np.uint8)
 
+    step("colouring")
     colour_stage = registry.get("colouring", colouring)
     result = colour_stage(region_map, lut_index, reach=reach * px_per_texel)
     if not isinstance(result, Colouring) or result.ids.shape != region_colour.shape:
@@ -311,6 +327,7 @@ def encode(
             f"({pixels} pixel pairs); colours may bleed there (fallback: {result.method})"
         )
 
+    step("regions")
     region_stage = registry.get("regions", regions)
     fields, indices = region_stage(layer, region_map, result.ids, lut_index, spread=spread * px_per_texel,
                                    size=(out_w, out_h))
@@ -336,10 +353,13 @@ def encode(
     )
     if outline_indices is not None:  # only then: single-colour outlines encode exactly as before
         image.info["outline_colours"] = len(outline_colours[1])
+    if keyed is not None:
+        image.info["key_colour"] = "#%02x%02x%02x" % keyed
     image.validate()
     if fit:
         from mcdf.fit import class_warnings, fit_score
 
+        step("fit")
         image.info["fit"] = fit_score(rgba, image, registry)
         doubts += class_warnings(rgba, image, image.info["fit"], size=size)
     if doubts and strict:
@@ -573,6 +593,25 @@ def output_size(image: McdfImage, *, width=None, height=None, scale=None) -> tup
     if width > 32768 or height > 32768 or width * height > 1 << 28:
         raise ValueError(f"render size {width}x{height} is too large")
     return width, height
+
+
+def _keyed(rgba: np.ndarray, key_colour, warnings: list[str]) -> tuple[np.ndarray, tuple | None]:
+    """``rgba`` with its flat background keyed out (:mod:`mcdf.keying`), and the key used (None: none)."""
+    from mcdf.colours import parse_colour
+    from mcdf.keying import border_key, key_background
+
+    if isinstance(key_colour, str) and key_colour.strip().lower() == "auto":
+        key = border_key(rgba)
+        if key is None:
+            warnings.append("key_colour auto: the border is not one flat opaque colour; nothing was keyed out "
+                            "(give the colour: key_colour='#ffffff')")
+            return rgba, None
+    else:
+        colour = parse_colour(key_colour) if isinstance(key_colour, str) else tuple(key_colour)
+        if colour is None or len(colour) < 3:
+            raise ValueError(f"key_colour must be 'auto' or a colour, got {key_colour!r}")
+        key = tuple(int(c) for c in colour[:3])
+    return key_background(rgba, key), key
 
 
 def _quantise(field: np.ndarray, bits: int) -> np.ndarray:

@@ -227,6 +227,9 @@ ENCODE = Settings(
             "before decoding them.", 1, None, metavar="N"),
     Setting("strict", bool, False, "Fail, instead of warning, on an input that is not flat-colour art "
             "(gradients, noise, a lossy source, SVG text not drawn, a tiny input magnified)."),
+    Setting("key_colour", str, None, "Make a flat background transparent: 'auto' (the border's colour) or a "
+            "colour (white, #f4f4f4, 255,255,255), for JPEGs and screenshots.", default_help="off",
+            metavar="auto|COLOUR"),
 )
 
 RENDER = Settings(

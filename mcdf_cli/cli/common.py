@@ -44,6 +44,36 @@ class Frame:
         return f"{self.path}[{self.index}]"
 
 
+class StageProgress:
+    """One updating line on a terminal's stderr naming the step an encode is at, once it has run 2 s.
+
+    Call it with each step's name (``mcdf.encode(..., progress=...)``); :meth:`done` clears
+    the line. Nothing is shown when stderr is not a terminal, or for encodes that finish sooner.
+    """
+
+    DELAY_S = 2.0
+
+    def __init__(self, label: str, *, stream=None):
+        import time
+
+        self.stream = stream or sys.stderr
+        self.label, self.start, self.shown, self._clock = label, time.perf_counter(), False, time.perf_counter
+        self.enabled = bool(getattr(self.stream, "isatty", lambda: False)())
+
+    def __call__(self, step: str) -> None:
+        elapsed = self._clock() - self.start
+        if self.enabled and elapsed >= self.DELAY_S:
+            self.stream.write(f"\r\x1b[K{display_text(self.label)}: {step} ({elapsed:.0f} s)")
+            self.stream.flush()
+            self.shown = True
+
+    def done(self) -> None:
+        if self.shown:
+            self.stream.write("\r\x1b[K")
+            self.stream.flush()
+            self.shown = False
+
+
 def item_name(item) -> str:
     """The name an input's output gets: a file's stem, a frame's ``STEM-k``."""
     return item.name if isinstance(item, Frame) else Path(item).stem

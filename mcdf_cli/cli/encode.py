@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from mcdf.cli.common import CONTEXT, Frame, echo, run_batch
+from mcdf.cli.common import CONTEXT, Frame, StageProgress, echo, run_batch
 from mcdf.options import ENCODE
 
 
@@ -37,7 +37,11 @@ def encode_command(inputs, output, **settings):
 
     def work(item, target: Path) -> str:
         path, frame = (item.path, item.index) if isinstance(item, Frame) else (item, None)
-        image = mcdf.encode_file(path, frame=frame, **settings)
+        progress = StageProgress(str(item))
+        try:
+            image = mcdf.encode_file(path, frame=frame, progress=progress, **settings)
+        finally:
+            progress.done()
         mcdf.write_mcdf(image, target)
         for warning in image.info.get("warnings", []):
             echo(f"mcdf: warning: {path}: {warning}", err=True)

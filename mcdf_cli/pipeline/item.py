@@ -159,7 +159,8 @@ def process_item(item: WorkItem, config: PipelineConfig, registry: StageRegistry
             outline_metric=enc.outline_metric, relsdf_base=enc.relsdf_base, relsdf_rate=enc.relsdf_rate,
             flatten=stages.flatten.name, flatten_options=stages.flatten.params,
             outline=stages.outline.name, outline_options=stages.outline.params,
-            colouring=stages.colouring.name, regions=stages.regions.name, strict=enc.strict, registry=registry,
+            colouring=stages.colouring.name, regions=stages.regions.name, strict=enc.strict,
+            key_colour=enc.key_colour, registry=registry,
         )
         name = Path(item.source).name  # not UTF-8: U+FFFD, not lone surrogates, which iNFO cannot hold
         image.info["source"] = name.encode("utf-8", "surrogateescape").decode("utf-8", "replace")

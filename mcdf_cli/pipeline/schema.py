@@ -109,6 +109,7 @@ class EncodeConfig:
     min_region_area: int = ENCODE.min_region_area.default
     max_pixels: int = ENCODE.max_pixels.default
     strict: bool = ENCODE.strict.default
+    key_colour: str | None = ENCODE.key_colour.default
 
 
 #: The ``[encode]`` keys: every encode setting that is not a stage's parameter.
