@@ -37,7 +37,7 @@ from mcdf.formats.mcdf_container import (
     _finite_float,
     _reject_constant,
 )
-from mcdf.model import OUTLINE_METRICS, McdfImage, RenderParameters
+from mcdf.model import OUTLINE_METRICS, RELSDF2_RANGE, McdfImage, RenderParameters
 
 SIDECAR_NAME = "mcdf.json"
 #: Version of the exports' own metadata (sidecar, EXR header attribute); spec/exports.md.
@@ -209,7 +209,8 @@ def check_info(where, info) -> dict:
 
 def shader_uniforms(params: RenderParameters, outline_from_lut: bool) -> dict:
     """The reference shader's uniforms that come from the file (spec/mcdf-v1.md#reference-shader)."""
-    relsdf = [params.relsdf_base, params.relsdf_rate] if params.outline_metric == "relsdf" else [0.0, 0.0]
+    relsdf = [params.relsdf_base, params.relsdf_rate] if params.outline_metric in ("relsdf", "relsdf2") else [0.0, 0.0]
+    extra = {"mcdf_relsdf2_range": RELSDF2_RANGE} if params.outline_metric == "relsdf2" else {}
     return {
         "mcdf_cutoff": params.cutoff,
         "mcdf_has_outline": params.outline_metric != "none",
@@ -218,6 +219,7 @@ def shader_uniforms(params: RenderParameters, outline_from_lut: bool) -> dict:
         "mcdf_region_spread": params.region_spread,
         "mcdf_outline_spread": params.outline_spread,
         "mcdf_relsdf": relsdf,
+        **extra,
     }
 
 

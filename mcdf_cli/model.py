@@ -19,7 +19,7 @@ OUTLINE_METRICS: tuple[OutlineMetric, ...] = _OUTLINE_METRICS
 
 #: RelSDF 2 (outline metric 4) stores (f / w)^2 / R^2 with this R: f / w up to 4, so every cutoff
 #: down to 0.5 - log_b(4) / r (0.3 with b = 2, r = 10) draws its line (spec #field-values).
-RELSDF2_RANGE = 4.0
+RELSDF2_RANGE = 3.0
 
 #: Number of region IDs (and so RegSDF field channels and index channels).
 N_REGION_IDS = 4

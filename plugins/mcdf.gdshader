@@ -29,7 +29,8 @@ uniform vec2 mcdf_shadow_offset = vec2(0.0, 0.0);            // texels, x right,
 uniform float mcdf_shadow_softness = 0.0;                    // texels
 uniform float mcdf_region_spread = 4.0;                      // PARM.region_spread, texels
 uniform float mcdf_outline_spread = 4.0;                     // PARM.outline_spread, texels
-uniform vec2 mcdf_relsdf = vec2(2.0, 10.0);                  // (b, r) for RelSDF, (0, 0) for DF, SDF
+uniform vec2 mcdf_relsdf = vec2(2.0, 10.0);                  // (b, r) for RelSDF and RelSDF 2, (0, 0) for DF, SDF
+uniform float mcdf_relsdf2_range = 3.0;                      // R of RelSDF 2 (metric 4); 0 for every other metric
 
 // fwidth with fine (per 2x2 quad row and column) derivatives, spec section 9.3.
 float mcdf_fwidth(float v) {
@@ -173,10 +174,49 @@ ivec2 mcdf_top_two_exact(uvec4 n) {
     return ivec2(s1, s2);
 }
 
+// RelSDF 2 (metric 4, section 9.2): the outline at the texel-space point p: -f / w from a
+// bicubic (Catmull-Rom) sample n of the squared relative distance, -R sqrt(max(n, 0)); for
+// the other metrics the bilinear sample.
+float mcdf_outline_at(vec2 p, vec2 size) {
+    if (mcdf_relsdf2_range <= 0.0) {
+        return texture(mcdf_outline, p / size).r;
+    }
+    ivec2 last = textureSize(mcdf_outline, 0) - ivec2(1);
+    vec2 u = p - vec2(0.5);
+    vec2 i0 = floor(u);
+    vec2 a = u - i0;
+    vec2 a2 = a * a;
+    vec2 a3 = a2 * a;
+    vec4 wx = 0.5 * vec4(-a3.x + 2.0 * a2.x - a.x, 3.0 * a3.x - 5.0 * a2.x + 2.0, -3.0 * a3.x + 4.0 * a2.x + a.x, a3.x - a2.x);
+    vec4 wy = 0.5 * vec4(-a3.y + 2.0 * a2.y - a.y, 3.0 * a3.y - 5.0 * a2.y + 2.0, -3.0 * a3.y + 4.0 * a2.y + a.y, a3.y - a2.y);
+    float n = 0.0;
+    for (int j = 0; j < 4; j++) {
+        float row = 0.0;
+        for (int i = 0; i < 4; i++) {
+            ivec2 t = clamp(ivec2(i0) + ivec2(i - 1, j - 1), ivec2(0), last);
+            row += texelFetch(mcdf_outline, t, 0).r * mcdf_pick(wx, i);
+        }
+        n += row * mcdf_pick(wy, j);
+    }
+    return -mcdf_relsdf2_range * sqrt(max(n, 0.0));
+}
+
+// Where mcdf_outline_at draws the outline's edge: the cutoff, or for RelSDF 2 -k, with
+// k = min(b^(r (0.5 - c)), 0.96875 R) the largest f / w drawn (eq. 2 after sampling).
+float mcdf_outline_level() {
+    if (mcdf_relsdf2_range <= 0.0) {
+        return mcdf_cutoff;
+    }
+    return -min(pow(mcdf_relsdf.x, mcdf_relsdf.y * (0.5 - mcdf_cutoff)), 0.96875 * mcdf_relsdf2_range);
+}
+
 // Effect (section 9.6): signed distance in texels (positive inside) from the outline's drawn
 // edge: exact for DF and SDF; for RelSDF f / w - f_c / w, from its inverse b^(r (0.5 - o)),
 // that is the distance of a line of half thickness 1 texel.
 float mcdf_outline_distance(float o) {
+    if (mcdf_relsdf2_range > 0.0) {
+        return o - mcdf_outline_level();  // RelSDF 2: k - f / w, as RelSDF's
+    }
     if (mcdf_relsdf.y > 0.0) {
         return pow(mcdf_relsdf.x, mcdf_relsdf.y * (0.5 - mcdf_cutoff)) - pow(mcdf_relsdf.x, mcdf_relsdf.y * (0.5 - o));
     }
@@ -199,7 +239,7 @@ vec4 mcdf_shadow(vec2 uv, vec2 size) {
     float a1 = mcdf_lut_entry(mcdf_pick_index(idx, s.x)).a;
     float alpha = a2 + (a1 - a2) * t;
     if (mcdf_has_outline) {
-        float o = texture(mcdf_outline, p / size).r;
+        float o = mcdf_outline_at(p, size);
         float coverage = clamp(0.5 + mcdf_outline_distance(o) / k, 0.0, 1.0);
         alpha = max(alpha, coverage * mcdf_ink_at(p).a);
     }
@@ -222,8 +262,8 @@ vec4 mcdf_shade(vec2 uv) {
 
     // the outline over the colour
     if (mcdf_has_outline) {
-        float o = texture(mcdf_outline, uv).r;
-        float coverage = clamp(0.5 + (o - mcdf_cutoff) / max(mcdf_fwidth(o), 0.000001), 0.0, 1.0);
+        float o = mcdf_outline_at(uv * size, size);
+        float coverage = clamp(0.5 + (o - mcdf_outline_level()) / max(mcdf_fwidth(o), 0.000001), 0.0, 1.0);
         colour = colour + (mcdf_ink_at(uv * size) - colour) * coverage;
     }
 

@@ -38,7 +38,7 @@ import numpy as np
 
 from mcdf import hookimpl, layouts
 from mcdf.errors import StageError
-from mcdf.model import McdfImage
+from mcdf.model import RELSDF2_RANGE, McdfImage
 from mcdf.effects import Effects, resolve_effects
 
 VERTEX_SHADER = "mcdf.vert.glsl"
@@ -289,13 +289,17 @@ class GLContext:
         GL.glUniform1f(u["mcdf_cutoff"], cutoff)
         GL.glUniform4f(u["mcdf_outline_colour"], *colour(effects.outline_colour))
         GL.glUniform4f(u["mcdf_background"], *colour(background))
+        relsdf2 = params.outline_metric == "relsdf2"  # RelSDF 2: bicubic samples, eq. 2 after sampling
+        GL.glUniform1f(u["mcdf_relsdf2_range"], RELSDF2_RANGE if relsdf2 else 0.0)
+        if relsdf2:
+            GL.glUniform2f(u["mcdf_relsdf"], params.relsdf_base, params.relsdf_rate)
         if effects.shadow is not None:
             dx, dy, softness, rgba = effects.shadow
             GL.glUniform4f(u["mcdf_shadow_colour"], *colour(rgba))
             GL.glUniform2f(u["mcdf_shadow_offset"], dx, dy)
             GL.glUniform1f(u["mcdf_shadow_softness"], softness)
             GL.glUniform1f(u["mcdf_region_spread"], params.region_spread)
-            relsdf = params.outline_metric == "relsdf"
+            relsdf = params.outline_metric in ("relsdf", "relsdf2")
             GL.glUniform1f(u["mcdf_outline_spread"], params.outline_spread)
             GL.glUniform2f(u["mcdf_relsdf"], *((params.relsdf_base, params.relsdf_rate) if relsdf else (0, 0)))
         else:
