@@ -42,8 +42,8 @@ VERSION_MINOR = 0
 VERSION_MINOR_OIDX = 1
 #: Minor version that added the ancillary fRMS chunk (a sprite sheet's frame table).
 VERSION_MINOR_FRMS = 2
-#: HEAD.version_minor of a file whose outline metric is RelSDF 2 (code 4, spec 1.3).
-VERSION_MINOR_RELSDF2 = 3
+#: HEAD.version_minor of a file whose outline metric is RelSDF 2 (code 4, spec 1.4).
+VERSION_MINOR_RELSDF2 = 4
 
 # spec: #limits
 MAX_DIMENSION = 16384
