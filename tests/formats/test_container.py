@@ -495,7 +495,7 @@ def test_parm_values_apply_whatever_the_metric(good):
 
 
 def test_unknown_outline_metric(good):
-    rejects(join(replace(split(good), b"PARM", parm(metric=4))), "unknown outline metric code 4")
+    rejects(join(replace(split(good), b"PARM", parm(metric=5))), "unknown outline metric code 5")
 
 
 @pytest.mark.parametrize("length", [0, 27, 29])
