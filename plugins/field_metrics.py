@@ -78,7 +78,8 @@ def relsdf2_field(outline: Outline, **_) -> np.ndarray:
     is a quadratic polynomial across a straight line of constant width (``f`` = distance to
     the centre line), which bicubic (Catmull-Rom) sampling reproduces exactly: lines thinner
     than a texel, and lines lying between texel centres, keep their width, and thick lines'
-    edges are free of RelSDF's bilinear waves. 0.5 is no longer the edge (``n = 1 / R^2``).
+    edges are free of RelSDF's bilinear waves. 0.5 is no longer the edge (``n = 1 / R^2``, 0.111
+    with R = 3).
 
     The writer stores texel-centre values: an area average of ``(f / w)^2`` over a texel's
     square exceeds the centre value by the variance of the distance over the square, which
@@ -92,7 +93,7 @@ def relsdf2_field(outline: Outline, **_) -> np.ndarray:
     >>> pal = np.array([[255, 255, 255, 255], [0, 0, 0, 255]], np.uint8)
     >>> field = relsdf2_field(extract_outline(FlatImage(labels, pal)))
     >>> [round(float(v), 3) for v in field[4, 7:15]]
-    [0.0, 0.04, 0.062, 0.116, 0.25, 0.449, 0.71, 1.0]
+    [0.0, 0.018, 0.071, 0.16, 0.284, 0.79, 1.0, 1.0]
     """
     if not outline.skeleton.any():
         return np.ones(outline.mask.shape, np.float32)
