@@ -31,6 +31,9 @@ MANY_REGIONS = 100
 #: pixels have a 3x3 spread over :data:`NOISY_SPREAD` levels (a gradient changes slowly).
 NOISY_SPREAD = 24
 NOISY_SHARE = 0.5
+#: Fields smaller than this (longest side, texels) are too small for the fit to tell shading or
+#: noise from edges: nearly every texel of a 16-texel sprite lies on an edge.
+MIN_JUDGED_FIELDS = 64
 
 
 def fit_score(rgba: np.ndarray, image, registry) -> dict:
@@ -80,7 +83,8 @@ def class_warnings(rgba: np.ndarray, image, fit: dict, *, size: int) -> list[str
     regions = int(image.info.get("regions", 0))
     per_kilotexel = 1000.0 * regions / max(1, image.width * image.height)
     many = per_kilotexel > REGIONS_PER_KILOTEXEL and regions >= MANY_REGIONS
-    if many or fit["psnr"] < GRADIENT_PSNR and fit["off"] > GRADIENT_OFF:
+    judged = max(image.width, image.height) >= MIN_JUDGED_FIELDS
+    if many or judged and fit["psnr"] < GRADIENT_PSNR and fit["off"] > GRADIENT_OFF:
         spread = cv2.morphologyEx(rgba, cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8)).max(axis=2)
         if many or np.mean(spread > NOISY_SPREAD) > NOISY_SHARE:
             found.append(f"noise or a photograph, not flat colours ({regions} regions; the encoding fits the input "

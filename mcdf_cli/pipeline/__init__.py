@@ -40,7 +40,7 @@ _EXPORTS = {
     **dict.fromkeys(("load_config", "parse_config"), "mcdf.pipeline.config"),
     "cpu_count": "mcdf.pipeline.executors",
     "process_item": "mcdf.pipeline.item",
-    **dict.fromkeys(("Plan", "WorkItem", "plan", "remove_stale_temporaries", "stamp_path"), "mcdf.pipeline.plan"),
+    **dict.fromkeys(("Plan", "WorkItem", "plan", "remove_stale_temporaries", "stamp_path"), "mcdf.pipeline.planning"),
     "run": "mcdf.pipeline.runner",
     **dict.fromkeys(("check_stages", "trial_run"), "mcdf.pipeline.trial"),
     **dict.fromkeys(("EXECUTORS", "STAMP_DIR", "STEPS", "SUMMARY_NAME", "ConfigError", "EncodeConfig", "ExportConfig",

@@ -6,7 +6,7 @@ import os
 from contextlib import contextmanager
 
 from mcdf.pipeline.item import process_item
-from mcdf.pipeline.plan import WorkItem
+from mcdf.pipeline.planning import WorkItem
 from mcdf.pipeline.schema import ConfigError, PipelineConfig
 
 

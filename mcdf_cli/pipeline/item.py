@@ -20,7 +20,7 @@ from mcdf.colours import composite_over
 from mcdf.errors import McdfError, StageError
 from mcdf.images import save_image
 from mcdf.pipeline import parts
-from mcdf.pipeline.plan import WorkItem, check_stamp_folder, stamp_key, stamp_path
+from mcdf.pipeline.planning import WorkItem, check_stamp_folder, stamp_key, stamp_path
 from mcdf.pipeline.schema import STEPS, PipelineConfig
 from mcdf.stages import StageRegistry
 

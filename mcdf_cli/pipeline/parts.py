@@ -40,8 +40,8 @@ def part_digests(config: PipelineConfig, registry=None) -> tuple[tuple[str, str]
 
 
 def part_keys(input_sha256: str, digests) -> dict[str, str]:
-    """The stamp key of each part for an input of hash ``input_sha256`` (see :func:`~mcdf.pipeline.plan.stamp_key`)."""
-    from mcdf.pipeline.plan import stamp_key
+    """The stamp key of each part for an input of hash ``input_sha256`` (see :func:`~mcdf.pipeline.planning.stamp_key`)."""
+    from mcdf.pipeline.planning import stamp_key
 
     return {label: stamp_key(input_sha256, digest) for label, digest in digests}
 

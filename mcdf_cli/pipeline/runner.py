@@ -15,7 +15,7 @@ from mcdf.pipeline.config import load_config, parse_config
 from mcdf.pipeline.executors import run_dask, run_pool
 from mcdf.pipeline.item import process_item
 from mcdf.pipeline.parts import cache_path
-from mcdf.pipeline.plan import Plan, WorkItem, plan, remove_stale_temporaries, stamp_path
+from mcdf.pipeline.planning import Plan, WorkItem, plan, remove_stale_temporaries, stamp_path
 from mcdf.pipeline.progress import Progress
 from mcdf.pipeline.schema import EXECUTORS, STEPS, SUMMARY_NAME, ConfigError, PipelineConfig
 from mcdf.pipeline.sheets import build_sheet

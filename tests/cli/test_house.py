@@ -209,3 +209,16 @@ def test_usage_errors_are_one_line(argv):
     result = CliRunner().invoke(cli, argv)
     assert result.exit_code == 2
     assert result.output.startswith("mcdf: error: ") and result.output.count("\n") == 1, result.output
+
+
+def test_no_public_name_of_a_package_is_also_one_of_its_submodules():
+    """A submodule import sets the package attribute of its name: ``pipeline.plan`` would become
+    the module ``mcdf.pipeline.plan`` instead of the function, depending on import order."""
+    import pkgutil
+
+    import mcdf.evaluation
+    import mcdf.pipeline
+
+    for package in (mcdf, mcdf.pipeline, mcdf.evaluation):
+        submodules = {m.name for m in pkgutil.iter_modules(package.__path__)}
+        assert not submodules & set(package.__all__), package.__name__

@@ -280,8 +280,8 @@ BAD = {
     "not a table": ("export = 3\n",
                     r"config.toml:5: output\.export: must be a table \(\[output\.export\]\) or tables"),
     "nothing to write": ("mcdf = false\n",
-                         r"config.toml:5: output\.mcdf: nothing to write: mcdf = false and no renders, exports or "
-                         r"metrics"),
+                         r"config.toml:5: output\.mcdf: nothing to write: mcdf = false and no renders, exports, "
+                         r"atlases or metrics"),
 }
 
 

@@ -138,17 +138,22 @@ def test_limited_signed_distance_gives_the_same_saturated_field():
                 assert np.array_equal(full, limited)
 
 
-def test_first_two_is_the_tournament():
+@pytest.mark.parametrize("kind", ["u64", "f32"])
+def test_first_two_is_the_tournament(kind):
+    """The integer-key selection of the two largest numerators is the comparison tournament, ties included."""
     from mcdf.plugins.render_cpu import _first_two, _packed, top_two
 
     rng = np.random.default_rng(6)
-    # few distinct values: many ties, which go to the lower ID
-    fields = (rng.integers(0, 4, (4, 37, 41)) / 3).astype(np.float32)
-    fields[1, :5] = np.float32(1.0)
+    # few distinct values: many ties, which go to the lower slot
+    values = rng.integers(0, 4, (4, 37, 41))
+    values[1, :5] = 3
+    numerators = values.astype(np.uint64) if kind == "u64" else (values / 4).astype(np.float32)
     indices = rng.integers(0, 256, (4, 37, 41)).astype(np.uint8)
-    (f1, i1, id1), (f2, i2, id2) = top_two(fields, indices, np.arange(4, dtype=np.uint8)[:, None, None] + 0 * indices)
-    g1, g2, j1, j2, first_lower = _first_two(fields.copy(), _packed(indices))
-    assert np.array_equal(f1, g1) and np.array_equal(f2, g2)
+    slots = np.arange(4, dtype=np.uint8)[:, None, None] + 0 * indices
+    (f1, i1, id1), (f2, i2, id2) = top_two(numerators.astype(np.float64), indices, slots)
+    gap, j1, j2, first_lower, unit = _first_two(numerators.copy(), _packed(indices))
+    assert np.array_equal(gap.astype(np.float64), f1 - f2)  # in the numerators' own scale
+    assert float(unit) == (1.0 if kind == "u64" else 2.0**-24)  # one numerator unit in that scale
     assert np.array_equal(i1, j1) and np.array_equal(i2, j2) and np.array_equal(id1 < id2, first_lower)
 
 

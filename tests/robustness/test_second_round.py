@@ -465,7 +465,7 @@ def test_the_stamp_hashes_the_bytes_that_were_encoded(tmp_path):
     """Before: the plan hashed the input, the encoder read it later: a file swapped in between was encoded
     and stamped with the old hash, and the next run called that stale output up to date."""
     from mcdf.pipeline.item import process_item
-    from mcdf.pipeline.plan import plan as make_plan
+    from mcdf.pipeline.planning import plan as make_plan
 
     (tmp_path / "in").mkdir()
     Image.fromarray(testing.draw(32, [testing.disc(16, 16, 12, testing.RED)])).save(tmp_path / "in" / "a.png")
