@@ -424,18 +424,25 @@ def _lut_with_outline_colours(lut: np.ndarray, palette: np.ndarray, ordered: np.
 
 def touching_conflicts(regions: np.ndarray, ids: np.ndarray, colours: np.ndarray) -> set[tuple[int, int]]:
     """Pairs of 8-neighbouring regions of different colours that share an ID (a colouring's errors)."""
-    found: set[tuple[int, int]] = set()
+    # Each region has one colour, so such pixels lie where regions meet: collect the distinct
+    # pairs of touching regions (a few thousand pixel pairs), then judge each pair once.
     h, w = regions.shape
-    id_map, colour_map = ids[regions], np.asarray(colours)[regions]
+    ids, colours = np.asarray(ids), np.asarray(colours)
+    n = len(ids)
+    pairs = []
     for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):
-        window_a = (slice(0, h - dy), slice(max(0, -dx), w - max(0, dx)))
-        window_b = (slice(dy, h), slice(max(0, dx), w - max(0, -dx)))
-        bad = (id_map[window_a] == id_map[window_b]) & (colour_map[window_a] != colour_map[window_b])
-        if bad.any():
-            pa, pb = regions[window_a][bad], regions[window_b][bad]
-            pairs = np.unique(np.minimum(pa, pb).astype(np.int64) * len(ids) + np.maximum(pa, pb))
-            found.update((int(p // len(ids)), int(p % len(ids))) for p in pairs)
-    return found
+        a = regions[0 : h - dy, max(0, -dx) : w - max(0, dx)]
+        b = regions[dy:h, max(0, dx) : w - max(0, -dx)]
+        meet = a != b
+        if meet.any():
+            pa, pb = a[meet].astype(np.int64), b[meet].astype(np.int64)
+            pairs.append(np.unique(np.minimum(pa, pb) * n + np.maximum(pa, pb)))
+    if not pairs:
+        return set()
+    pairs = np.unique(np.concatenate(pairs))
+    lo, hi = pairs // n, pairs % n
+    bad = (ids[lo] == ids[hi]) & (colours[lo] != colours[hi])
+    return set(zip(lo[bad].tolist(), hi[bad].tolist()))
 
 
 def _relsdf2_centre_values(small: np.ndarray, found: Outline, px_per_texel: float, size) -> np.ndarray:
@@ -487,8 +494,13 @@ def connected_regions(labels: np.ndarray, *, min_area: int = 4) -> tuple[np.ndar
     colours = np.flatnonzero(np.bincount(labels.ravel())) if labels.size and labels.min() >= 0 else np.unique(labels)
     colour_of_region = []
     for colour in colours:
-        count, comp = cv2.connectedComponents((labels == colour).view(np.uint8), connectivity=8, ltype=cv2.CV_32S)
-        np.copyto(regions, comp + (next_label - 1), where=comp > 0)
+        # On the colour's bounding box only, from even coordinates: OpenCV scans 2x2 blocks
+        # and numbers components in that scan's order, which the box then keeps.
+        mask = (labels == colour).view(np.uint8)
+        x, y, bw, bh = cv2.boundingRect(mask)
+        box = (slice(y & ~1, y + bh), slice(x & ~1, x + bw))
+        count, comp = cv2.connectedComponents(mask[box], connectivity=8, ltype=cv2.CV_32S)
+        np.copyto(regions[box], comp + (next_label - 1), where=comp > 0)
         next_label += count - 1
         colour_of_region += [colour] * (count - 1)
     colour_of_region = np.array(colour_of_region, labels.dtype)

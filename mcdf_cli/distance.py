@@ -82,17 +82,45 @@ def nearest_source(mask: np.ndarray, *, at: tuple[np.ndarray, np.ndarray] | None
     >>> nearest_source(m).tolist()
     [[0, 0, 3, 3]]
     """
-    sources = np.flatnonzero(mask.ravel())
-    if sources.size == 0:
+    h, w = mask.shape
+    # Only the pixels that are no source have an answer other than themselves, and OpenCV's
+    # two chamfer passes reach at most 2 pixels per step: on the bounding box of those
+    # pixels grown by 2 (or the image border) they give the same labels as on the whole
+    # image, the ring of sources around it standing in for everything beyond.
+    open_rows = np.flatnonzero(~mask.all(axis=1))
+    if open_rows.size == 0:
+        if not mask.any():
+            raise ValueError("nearest_source needs at least one True pixel")
+        nearest = np.arange(h * w, dtype=np.int64).reshape(h, w)  # every pixel is a source
+        return nearest if at is None else nearest[np.ix_(*at)]
+    open_cols = np.flatnonzero(~mask.all(axis=0))
+    y0, y1 = max(int(open_rows[0]) - 2, 0), min(int(open_rows[-1]) + 3, h)
+    x0, x1 = max(int(open_cols[0]) - 2, 0), min(int(open_cols[-1]) + 3, w)
+    crop = np.ascontiguousarray(mask[y0:y1, x0:x1]).ravel()
+    sources = np.flatnonzero(crop)
+    if sources.size == 0:  # no source in the box, so none anywhere (a source outside would lie on its ring)
         raise ValueError("nearest_source needs at least one True pixel")
     _, labels = cv2.distanceTransformWithLabels(
-        (~mask).view(np.uint8), cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL
+        (~crop).view(np.uint8).reshape(y1 - y0, x1 - x0), cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL
     )
-    if at is not None:
-        labels = labels[np.ix_(*at)]
     # OpenCV numbers the source pixels 1..N in raster order. (Gathers run fastest with
     # intp indices; np.take with int32 ones takes a slow path, several times slower.)
-    return np.concatenate(([0], sources))[labels.astype(np.intp)]
+    cropped = (y1 - y0, x1 - x0) != (h, w)
+    if not cropped and 2 * sources.size < h * w:  # sparse sources: look every pixel up
+        if at is not None:
+            labels = labels[np.ix_(*at)]
+        return np.concatenate(([0], sources))[labels.astype(np.intp)]
+    # Dense sources, or a box: sources are their own nearest, only the others are looked up.
+    others = np.flatnonzero(~crop)
+    found = sources[labels.ravel()[others].astype(np.intp) - 1]
+    if cropped:  # box indices to image ones
+        cw = x1 - x0
+        others = (others // cw + y0) * w + (others % cw + x0)
+        found = (found // cw + y0) * w + (found % cw + x0)
+    nearest = np.arange(h * w, dtype=np.int64)
+    nearest[others] = found
+    nearest = nearest.reshape(h, w)
+    return nearest if at is None else nearest[np.ix_(*at)]
 
 
 def premultiplied(rgba: np.ndarray) -> np.ndarray:
@@ -216,24 +244,47 @@ def subpixel_signed_distance(
     _, labels = cv2.distanceTransformWithLabels((~crop).view(np.uint8), cv2.DIST_L2, 5,
                                                 labelType=cv2.DIST_LABEL_PIXEL)
     labels = np.subtract(labels, 1, dtype=np.intp)
-    near_x, near_y = qx[labels], qy[labels]
-    dx = np.arange(x0, x1, dtype=np.float32) - near_x
-    dy = np.arange(y0, y1, dtype=np.float32)[:, None] - near_y
+    # Both coordinates of the edge points in one gather (as complex64: x real, y imaginary).
+    q = np.empty(len(e), np.complex64)
+    q.real, q.imag = qx, qy
+    near = q[labels]
+    dx = np.subtract(np.arange(x0, x1, dtype=np.float32), near.real)
+    dy = np.subtract(np.arange(y0, y1, dtype=np.float32)[:, None], near.imag)
+    del near
     if limit is None:
-        dist = np.hypot(dx, dy)
+        dist = _hypot(dx, dy)
     else:
         # Beyond the limit any distance past it will do: a cheap one (within 1e-6 of the
         # true one) everywhere, then libm's exact hypot (4x slower) where it may count.
-        dist = np.sqrt(dx * dx + dy * dy)
+        dist = np.multiply(dx, dx)
+        dist += np.square(dy)
+        np.sqrt(dist, out=dist)
         np.hypot(dx, dy, out=dist, where=dist < limit * 1.001 + 0.01)
-    sd_box = np.negative(dist, out=dist, where=~mask[box])  # positive inside
+    np.negative(dist, out=dist, where=~mask[box])  # positive inside
     if y0 == 0 and x0 == 0 and y1 == h and x1 == w:
-        sd = sd_box
+        sd = dist
     else:
-        sd = np.where(mask, FAR, -FAR)  # float32: FAR is
-        sd[box] = sd_box
+        sd = mask.astype(np.float32)  # FAR inside, -FAR outside (exact in float32)
+        sd *= np.float32(2 * FAR)
+        sd -= FAR
+        sd[box] = dist
     sd.ravel()[e] = -offset  # edge pixels know their side from their coverage
     return sd.astype(np.float32, copy=False)
+
+
+def _hypot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``np.hypot`` of float32 arrays, bit for bit, in two thirds of the time.
+
+    glibc's ``hypotf`` is the float64 square root of the float64 sum of squares (exact
+    squares of float32 values), rounded to float32: the same operations on whole arrays.
+    """
+    x = x.astype(np.float64)
+    y = y.astype(np.float64)
+    np.multiply(x, x, out=x)
+    np.multiply(y, y, out=y)
+    x += y
+    np.sqrt(x, out=x)
+    return x.astype(np.float32)
 
 
 _NEIGHBOURS = ((0, 1), (0, -1), (1, 0), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1))
@@ -242,18 +293,37 @@ _NEIGHBOURS = ((0, 1), (0, -1), (1, 0), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, 
 def _neighbour_across(flat_mask: np.ndarray, pixels: np.ndarray, h: int, w: int) -> np.ndarray:
     """For each pixel, an 8-neighbour on the other side of the mask (4-neighbours first)."""
     # The mask framed by 2s (off the image: on neither side), so that one gather per
-    # direction replaces bounds checks and index arithmetic on both axes.
+    # direction replaces bounds checks and index arithmetic on both axes. Each pixel's
+    # neighbours across make an 8-bit code (bit k: direction k), whose lowest set bit
+    # a table turns into the offset of the first of them (0: none, the pixel itself).
     framed = np.full((h + 2, w + 2), 2, np.uint8)
     framed[1:-1, 1:-1] = flat_mask.reshape(h, w)
     framed = framed.ravel()
-    y, x = np.divmod(pixels, w)
-    at = (y + 1) * (w + 2) + (x + 1)
+    at = pixels + (2 * (pixels // w) + w + 3)  # (y + 1) * (w + 2) + (x + 1)
     other_side = (~flat_mask[pixels]).view(np.uint8)
-    partner = np.full(len(pixels), -1, np.int64)
-    for dy, dx in _NEIGHBOURS:
-        take = (partner < 0) & (framed[at + (dy * (w + 2) + dx)] == other_side)
-        partner[take] = pixels[take] + (dy * w + dx)
-    return np.where(partner < 0, pixels, partner)
+    code = np.zeros(len(pixels), np.uint8)
+    for k, (dy, dx) in enumerate(_NEIGHBOURS):
+        across = framed[at + (dy * (w + 2) + dx)] == other_side
+        code |= across.view(np.uint8) << np.uint8(k)
+    return pixels + _FIRST_ACROSS[w][code]
+
+
+class _FirstAcross(dict):
+    """Per image width: the flat offset of the first direction set in each 8-bit code (0 for none)."""
+
+    def __missing__(self, w: int) -> np.ndarray:
+        offsets = np.array([dy * w + dx for dy, dx in _NEIGHBOURS], np.int64)
+        codes = np.arange(256)
+        first = np.zeros(256, np.int64)
+        for k in range(7, -1, -1):  # the lowest set bit wins
+            first = np.where((codes >> k) & 1, offsets[k], first)
+        if len(self) > 16:
+            self.clear()
+        self[w] = first
+        return first
+
+
+_FIRST_ACROSS = _FirstAcross()
 
 
 def _edge_offset(ux: np.ndarray, uy: np.ndarray, a: np.ndarray) -> np.ndarray:

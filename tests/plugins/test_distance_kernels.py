@@ -1,0 +1,113 @@
+"""The distance and region kernels give the same results as the slow, obvious ones they replace."""
+
+import cv2
+import numpy as np
+import pytest
+
+
+def reference_nearest_source(mask: np.ndarray, at=None) -> np.ndarray:
+    """nearest_source as first written: OpenCV's labels on the whole image, one table lookup per pixel."""
+    sources = np.flatnonzero(mask.ravel())
+    _, labels = cv2.distanceTransformWithLabels((~mask).view(np.uint8), cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL)
+    if at is not None:
+        labels = labels[np.ix_(*at)]
+    return np.concatenate(([0], sources))[labels.astype(np.intp)]
+
+
+def nearest_source_masks(seed: int, count: int):
+    rng = np.random.default_rng(seed)
+    for i in range(count):
+        h, w = (int(v) for v in rng.integers(1, 70, 2))
+        kind = i % 4
+        if kind == 0:  # noise of any density
+            mask = rng.random((h, w)) < rng.uniform(0.01, 0.99)
+        elif kind == 1:  # dense sources around a few noisy holes (the bounding-box path)
+            mask = np.ones((h, w), bool)
+            for _ in range(int(rng.integers(1, 4))):
+                y, x, r = int(rng.integers(0, h)), int(rng.integers(0, w)), int(rng.integers(1, 12))
+                box = (slice(max(0, y - r), y + r), slice(max(0, x - r), x + r))
+                mask[box] = rng.random(mask[box].shape) < 0.2
+        elif kind == 2:  # thin lines of non-sources (outlines, antialiased edges)
+            mask = np.ones((h, w), np.uint8)
+            cv2.line(mask, tuple(int(v) for v in rng.integers(0, 70, 2)), tuple(int(v) for v in rng.integers(0, 70, 2)), 0,
+                     int(rng.integers(1, 6)))
+            mask = mask.astype(bool)
+        else:  # a few sources, or a few holes
+            mask = np.zeros((h, w), bool)
+            mask[rng.integers(0, h, 3), rng.integers(0, w, 3)] = True
+            if rng.random() < 0.5:
+                mask = ~mask
+        if mask.any():
+            at = None
+            if rng.random() < 0.5:
+                at = (np.sort(rng.integers(0, h, int(rng.integers(1, h + 1)))),
+                      np.sort(rng.integers(0, w, int(rng.integers(1, w + 1)))))
+            yield mask, at
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_nearest_source_is_the_whole_image_one(seed):
+    from mcdf.distance import nearest_source
+
+    for mask, at in nearest_source_masks(seed, 400):
+        ours, reference = nearest_source(mask, at=at), reference_nearest_source(mask, at)
+        assert ours.dtype == reference.dtype and np.array_equal(ours, reference)
+    everywhere = np.ones((5, 7), bool)
+    assert np.array_equal(nearest_source(everywhere), np.arange(35).reshape(5, 7))
+    with pytest.raises(ValueError):
+        nearest_source(np.zeros((5, 7), bool))
+
+
+def reference_touching_conflicts(regions, ids, colours):
+    """touching_conflicts as first written: per pixel pair, on whole ID and colour maps."""
+    found = set()
+    h, w = regions.shape
+    id_map, colour_map = ids[regions], np.asarray(colours)[regions]
+    for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        window_a = (slice(0, h - dy), slice(max(0, -dx), w - max(0, dx)))
+        window_b = (slice(dy, h), slice(max(0, dx), w - max(0, -dx)))
+        bad = (id_map[window_a] == id_map[window_b]) & (colour_map[window_a] != colour_map[window_b])
+        pa, pb = regions[window_a][bad], regions[window_b][bad]
+        found.update((int(min(a, b)), int(max(a, b))) for a, b in zip(pa, pb))
+    return found
+
+
+def test_touching_conflicts_are_the_pixel_ones():
+    from mcdf.api import touching_conflicts
+
+    rng = np.random.default_rng(8)
+    for _ in range(60):
+        h, w = (int(v) for v in rng.integers(1, 40, 2))
+        n = int(rng.integers(1, 12))
+        regions = rng.integers(0, n, (h, w)).astype(np.int32)
+        if rng.random() < 0.5:
+            regions = cv2.resize(regions.astype(np.uint8), (w * 3, h * 3), interpolation=cv2.INTER_NEAREST).astype(np.int32)
+        ids = rng.integers(1, 3, n).astype(np.uint8)
+        colours = rng.integers(0, 3, n)
+        assert touching_conflicts(regions, ids, colours) == reference_touching_conflicts(regions, ids, colours)
+
+
+def test_neighbour_across_is_the_first_of_the_eight():
+    from mcdf.distance import _NEIGHBOURS, _neighbour_across
+
+    rng = np.random.default_rng(9)
+    for _ in range(40):
+        h, w = (int(v) for v in rng.integers(1, 30, 2))
+        mask = rng.random((h, w)) < rng.uniform(0.1, 0.9)
+        pixels = np.flatnonzero(np.ones(h * w, bool))
+        expected = []
+        for p in pixels:
+            y, x = divmod(int(p), w)
+            across = [(y + dy) * w + (x + dx) for dy, dx in _NEIGHBOURS
+                      if 0 <= y + dy < h and 0 <= x + dx < w and mask[y + dy, x + dx] != mask[y, x]]
+            expected.append(across[0] if across else p)
+        assert np.array_equal(_neighbour_across(mask.ravel(), pixels, h, w), np.array(expected, np.int64))
+
+
+def test_float64_hypot_is_numpys():
+    from mcdf.distance import _hypot
+
+    rng = np.random.default_rng(10)
+    x = (rng.integers(-600, 600, 200_000) + rng.random(200_000)).astype(np.float32)
+    y = np.concatenate([(rng.standard_normal(100_000) * 3), rng.integers(-600, 600, 100_000) - rng.random(100_000)]).astype(np.float32)
+    assert np.array_equal(_hypot(x, y), np.hypot(x, y))
