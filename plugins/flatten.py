@@ -342,8 +342,8 @@ def _unmix(observed: np.ndarray, nearest: np.ndarray, palette: np.ndarray, *, to
         norm2 = np.einsum("npk,npk->np", towards, towards)
         offset = c - a
         alpha = np.clip(np.einsum("nk,npk->np", offset, towards) / np.maximum(norm2, 1e-12), 0.0, 1.0)
-        residual = np.linalg.norm(offset[:, None, :] - alpha[..., None] * towards, axis=2)
-        residual[norm2 < 1e-6] = np.linalg.norm(offset, axis=1)[:, None].repeat(norm2.shape[1], 1)[norm2 < 1e-6]
+        residual = _residual(offset, alpha, towards)
+        np.copyto(residual, np.linalg.norm(offset, axis=1)[:, None], where=norm2 < 1e-6)
         best = np.argmin(residual, axis=1)
         rows = np.arange(len(c))
         fits = residual[rows, best] <= tolerance
@@ -353,6 +353,21 @@ def _unmix(observed: np.ndarray, nearest: np.ndarray, palette: np.ndarray, *, to
         out[start : start + chunk] = np.where(take, best, nearest[start : start + chunk])
         explained[start : start + chunk] = fits
     return out, explained
+
+
+def _residual(offset: np.ndarray, alpha: np.ndarray, towards: np.ndarray) -> np.ndarray:
+    """``np.linalg.norm(offset[:, None] - alpha[..., None] * towards, axis=2)``, bit for bit, a quarter of the time.
+
+    One (n, P) plane per channel, squares summed in the channels' order as the norm does,
+    instead of a reduction over a 4-long axis.
+    """
+    total = None
+    for k in range(offset.shape[1]):
+        d = np.multiply(alpha, towards[:, :, k])
+        np.subtract(offset[:, k, None], d, out=d)
+        d *= d
+        total = d if total is None else np.add(total, d, out=total)
+    return np.sqrt(total, out=total)
 
 
 def _merge_colours(colours, counts, threshold, min_area, max_colours):

@@ -1,4 +1,4 @@
-"""The distance and region kernels give the same results as the slow, obvious ones they replace."""
+"""The distance, region and flatten kernels give the same results as the slow, obvious ones they replace."""
 
 import cv2
 import numpy as np
@@ -111,3 +111,39 @@ def test_float64_hypot_is_numpys():
     x = (rng.integers(-600, 600, 200_000) + rng.random(200_000)).astype(np.float32)
     y = np.concatenate([(rng.standard_normal(100_000) * 3), rng.integers(-600, 600, 100_000) - rng.random(100_000)]).astype(np.float32)
     assert np.array_equal(_hypot(x, y), np.hypot(x, y))
+
+
+def reference_unmix(observed, nearest, palette, *, tolerance=0.06, chunk=8192):
+    """flatten's _unmix as first written: the residual as a norm over the 4-long channel axis."""
+    out = nearest.copy()
+    explained = np.zeros(len(observed), bool)
+    for start in range(0, len(observed), chunk):
+        c = observed[start : start + chunk]
+        a = palette[nearest[start : start + chunk]]
+        towards = palette[None, :, :] - a[:, None, :]
+        norm2 = np.einsum("npk,npk->np", towards, towards)
+        offset = c - a
+        alpha = np.clip(np.einsum("nk,npk->np", offset, towards) / np.maximum(norm2, 1e-12), 0.0, 1.0)
+        residual = np.linalg.norm(offset[:, None, :] - alpha[..., None] * towards, axis=2)
+        residual[norm2 < 1e-6] = np.linalg.norm(offset, axis=1)[:, None].repeat(norm2.shape[1], 1)[norm2 < 1e-6]
+        best = np.argmin(residual, axis=1)
+        rows = np.arange(len(c))
+        out[start : start + chunk] = np.where(alpha[rows, best] > 0.5, best, nearest[start : start + chunk])
+        explained[start : start + chunk] = residual[rows, best] <= tolerance
+    return out, explained
+
+
+def test_unmix_is_the_first_one():
+    from mcdf.plugins.flatten import _unmix
+
+    rng = np.random.default_rng(11)
+    for n, p in ((1, 1), (50, 3), (9000, 12), (20000, 40)):
+        palette = rng.random((p, 4)).astype(np.float32)
+        if p > 2:
+            palette[1] = palette[0]  # a repeated colour: zero-length mixing lines
+        nearest = rng.integers(0, p, n)
+        mix = rng.random((n, 1)).astype(np.float32)
+        observed = (mix * palette[nearest] + (1 - mix) * palette[rng.integers(0, p, n)]
+                    + rng.normal(0, 0.03, (n, 4))).astype(np.float32)
+        for ours, reference in zip(_unmix(observed, nearest, palette), reference_unmix(observed, nearest, palette)):
+            assert ours.dtype == reference.dtype and np.array_equal(ours, reference)
