@@ -19,7 +19,7 @@ Printed: the median and the worst image per zoom and background, mcdf and raster
 
     python benchmarks/artefacts.py [--data DIR]... [--limit N] [--images 1F409,...] [--zooms 2,4,8,16]
                                   [--jobs 2] [--per-image] [--json OUT.json] [--crops DIR]
-                                  [--flip-images 12] [--from-json OUT.json]
+                                  [--flip-images 12] [--bits 8|16] [--from-json OUT.json]
 
 Defaults: examples/openmoji and ../shared/data/openmoji/color (an image in both is run once).
 """
@@ -54,8 +54,8 @@ def composite(rgba: np.ndarray, bg) -> np.ndarray:
 
 def edge_distance(truth: np.ndarray) -> np.ndarray:
     """Distance (px) of every pixel to the nearest true edge pixel of an RGBA truth."""
-    a = truth[..., 3:4].astype(np.int16)
-    pm = (truth.astype(np.int16) * np.concatenate([a, a, a, np.full_like(a, 255)], axis=2) + 127) // 255
+    a = truth[..., 3:4].astype(np.int32)
+    pm = (truth.astype(np.int32) * np.concatenate([a, a, a, np.full_like(a, 255)], axis=2) + 127) // 255
     edge = np.zeros(truth.shape[:2], bool)
     dx = np.abs(np.diff(pm, axis=1)).max(axis=2) > EDGE_LEVELS
     dy = np.abs(np.diff(pm, axis=0)).max(axis=2) > EDGE_LEVELS
@@ -186,6 +186,7 @@ def main(argv=None) -> int:
     parser.add_argument("--flip-images", type=int, default=12,
                         help="FLIP (slow: seconds per megapixel) on the first N images only, -1 all")
     parser.add_argument("--crops", type=Path, help="write each image's first 8x window over black (truth | mcdf)")
+    parser.add_argument("--bits", type=int, default=8, choices=(8, 16), help="field sample precision to encode with")
     parser.add_argument("--from-json", type=Path, help="print the summary of an earlier --json run and stop")
     args = parser.parse_args(argv)
     if args.from_json:
@@ -210,7 +211,8 @@ def main(argv=None) -> int:
     start = time.perf_counter()
     with ProcessPoolExecutor(args.jobs, initializer=pin_threads) as pool:
         flips = [args.flip_images < 0 or i < args.flip_images for i in range(len(svgs))]
-        rows = list(pool.map(evaluate, svgs, [zooms] * len(svgs), [args.crops] * len(svgs), flips))
+        rows = list(pool.map(evaluate, svgs, [zooms] * len(svgs), [args.crops] * len(svgs), flips,
+                             [{"bits": args.bits}] * len(svgs)))
     wall = time.perf_counter() - start
     if args.per_image:
         for r in rows:

@@ -333,6 +333,16 @@ def encode(
                                    size=(out_w, out_h))
     if fields.shape != (N_REGION_IDS, out_h, out_w) or indices.shape != fields.shape:
         raise StageError(f"regions stage {regions!r} returned channels of shape {fields.shape}, not {(4, out_h, out_w)}")
+    # The slots in the order that draws no seam through a fill where one can (mcdf.slots); a
+    # flip under the outline is never seen: samples well inside the outline's pixels do not count.
+    from mcdf.slots import slot_order
+
+    hidden = None
+    if outline_samples is not None and found.mask.any():
+        inked = cv2.erode(found.mask.view(np.uint8), np.ones((3, 3), np.uint8))
+        hidden = cv2.resize(inked.astype(np.float32), (2 * out_w, 2 * out_h), interpolation=cv2.INTER_AREA) > 0.99
+    order = slot_order(np.asarray(fields, np.float32), hidden)
+    fields, indices = np.ascontiguousarray(fields[order]), np.ascontiguousarray(indices[order])
 
     image = McdfImage(
         region_fields=_quantise(fields, bits),
