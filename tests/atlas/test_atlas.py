@@ -143,8 +143,8 @@ def test_frames_of_different_outline_colours_keep_them():
                                 testing.disc(24, 24, 16, (120, 20, 10, 255), thickness=3)])
     black_ink = testing.smiley(48)
     alone = {n: mcdf.encode(rgba, size=24) for n, rgba in (("a", red_ink), ("b", black_ink))}
-    if alone["a"].params.outline_colour == alone["b"].params.outline_colour:
-        pytest.skip("the two sprites' outlines came out in one colour")
+    # the premise: the two sprites' outlines have different colours (else the test shows nothing)
+    assert alone["a"].params.outline_colour != alone["b"].params.outline_colour
     sheet = make_atlas([("a", red_ink), ("b", black_ink)], size=24)
     assert sheet.outline_indices is not None
     for name, image in alone.items():
