@@ -67,3 +67,27 @@ def smiley(size: int = 128) -> np.ndarray:
         disc(46 * k, 50 * k, 5 * k, BLACK),
         disc(82 * k, 50 * k, 5 * k, BLACK),
     ])
+
+
+#: Chromium's names on PATH, for the tests that screenshot pages in a headless browser.
+BROWSERS = ("chromium", "chromium-browser", "google-chrome")
+
+
+def chromium(purpose: str) -> str:
+    """The path of a Chromium for a test; skips the test without one, fails it under CI (``CI=true``).
+
+    ``purpose`` names what needs it, for the failure message.
+    """
+    import os
+    import shutil
+
+    import pytest
+
+    for name in BROWSERS:
+        path = shutil.which(name)
+        if path:
+            return path
+    reason = f"no Chromium on PATH (tried {', '.join(BROWSERS)}; Debian: apt-get install chromium)"
+    if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+        pytest.fail(f"CI must have a browser for {purpose}: {reason}")
+    pytest.skip(reason)

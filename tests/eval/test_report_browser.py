@@ -7,31 +7,18 @@ where it fails: .ci/run installs Debian's chromium, so a missing browser must no
 from __future__ import annotations
 
 import base64
-import os
 import re
-import shutil
 import subprocess
 
 import numpy as np
-import pytest
 from PIL import Image
 
-BROWSERS = ("chromium", "chromium-browser", "google-chrome")
-
-
-def browser() -> str:
-    for name in BROWSERS:
-        path = shutil.which(name)
-        if path:
-            return path
-    reason = f"no Chromium on PATH (tried {', '.join(BROWSERS)}; Debian: apt-get install chromium)"
-    if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
-        pytest.fail(f"CI must have a browser for the report test: {reason}")
-    pytest.skip(reason)
+from mcdf import testing
 
 
 def screenshot(page, out, tmp_path, size=(1200, 900)) -> np.ndarray:
-    command = [browser(), "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+    command = [testing.chromium("the report test"), "--headless", "--no-sandbox", "--disable-gpu",
+               "--disable-background-networking",
                "--disable-component-update", "--disable-sync", "--no-first-run", "--hide-scrollbars",
                f"--user-data-dir={tmp_path / 'profile'}", f"--screenshot={out}", f"--window-size={size[0]},{size[1]}",
                page.resolve().as_uri()]

@@ -9,7 +9,6 @@ from __future__ import annotations
 import base64
 import functools
 import http.server
-import os
 import re
 import shutil
 import subprocess
@@ -27,23 +26,12 @@ from mcdf.cli import cli
 from mcdf.webgl import (JS_BEGIN, JS_END, fragment_shader_es, reference_fragment_shader, runtime_js, runtime_path,
                         shading_block)
 
-BROWSERS = ("chromium", "chromium-browser", "google-chrome")
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples" / "openmoji"
 
 
-def browser() -> str:
-    for name in BROWSERS:
-        path = shutil.which(name)
-        if path:
-            return path
-    reason = f"no Chromium on PATH (tried {', '.join(BROWSERS)}; Debian: apt-get install chromium)"
-    if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
-        pytest.fail(f"CI must have a browser for the WebGL tests: {reason}")
-    pytest.skip(reason)
-
 
 def screenshot(target: str, out: Path, tmp_path: Path, size=(512, 512)) -> np.ndarray:
-    command = [browser(), "--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+    command = [testing.chromium("the WebGL tests"), "--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
                f"--window-size={size[0]},{size[1]}", "--virtual-time-budget=5000", "--hide-scrollbars",
                "--no-first-run", "--disable-background-networking", "--disable-component-update",
                f"--user-data-dir={tmp_path / 'profile'}", f"--screenshot={out}", target]
