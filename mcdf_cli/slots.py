@@ -44,35 +44,40 @@ def slot_order(fields: np.ndarray, hidden: np.ndarray | None = None) -> np.ndarr
     k, h, w = fields.shape
     if h < 2 or w < 2:
         return np.arange(k)
-    sampled = np.stack([cv2.resize(np.asarray(f, np.float32), (2 * w, 2 * h), interpolation=cv2.INTER_LINEAR)
-                        for f in fields])
-    if hidden is not None and hidden.shape != sampled.shape[1:]:
+    sampled = [cv2.resize(np.asarray(f, np.float32), (2 * w, 2 * h), interpolation=cv2.INTER_LINEAR) for f in fields]
+    if hidden is not None and hidden.shape != sampled[0].shape:
         hidden = None
     # Which class leads and which classes tie for second place do not depend on the order, nor
     # does G: only the orientation does. So the flipping pairs are gathered once, by the pair of
     # (leader, runners-up) keys either side with their summed weight, and each order is a lookup.
     key, g = _keys(sampled)
-    seen = np.ones(g.shape, bool) if hidden is None else ~hidden
+    seen = None if hidden is None else ~hidden
     n_keys = k << k
-    weights = np.zeros((n_keys, n_keys))
+    pairs, weights = [], []
     for axis in (0, 1):
         a = [slice(None), slice(None)]
         b = [slice(None), slice(None)]
         a[axis], b[axis] = slice(1, None), slice(None, -1)
-        ka, kb = key[tuple(a)], key[tuple(b)]
-        weight = np.minimum(g[tuple(a)], g[tuple(b)]) - FLIP_MARGIN
-        pick = (ka != kb) & (weight > 0) & seen[tuple(a)] & seen[tuple(b)]
-        np.add.at(weights, (ka[pick], kb[pick]), weight[pick])
+        a, b = tuple(a), tuple(b)
+        ka, kb = key[a], key[b]
+        weight = np.minimum(g[a], g[b])
+        weight -= np.float32(FLIP_MARGIN)
+        pick = (ka != kb) & (weight > 0)
+        if seen is not None:
+            pick &= seen[a] & seen[b]
+        pairs.append(ka[pick].astype(np.intp) * n_keys + kb[pick])
+        weights.append(weight[pick])
+    # Summed in the samples' order, axis 0 first, as one accumulation (float64).
+    weights = np.bincount(np.concatenate(pairs), np.concatenate(weights).astype(np.float64),
+                          minlength=n_keys * n_keys).reshape(n_keys, n_keys)
+    # Per order (24) and key: does the leader's slot lie below every runner-up's (S > 0)?
+    orders = list(itertools.permutations(range(k)))
+    slot = np.argsort(np.array(orders), axis=1)  # slot of each class, per order
     leader, runners = np.divmod(np.arange(n_keys), 1 << k)
-    costs = {}
-    for order in itertools.permutations(range(k)):
-        slot = np.argsort(order)  # slot of each class
-        ahead = np.zeros(n_keys, bool)  # S > 0: the leader's slot is below the runner-up's
-        for key_value in range(n_keys):
-            classes = [c for c in range(k) if runners[key_value] >> c & 1]
-            if classes:
-                ahead[key_value] = slot[leader[key_value]] < min(slot[c] for c in classes)
-        costs[order] = float(weights[ahead[:, None] != ahead[None, :]].sum())
+    member = (runners[:, None] >> np.arange(k)) & 1 == 1  # (n_keys, k)
+    runner_slot = np.where(member[None], slot[:, None, :], k).min(axis=2)  # (orders, n_keys)
+    ahead = member.any(axis=1)[None] & (slot[:, leader] < runner_slot)
+    costs = {order: float(weights[ahead[i][:, None] != ahead[i][None, :]].sum()) for i, order in enumerate(orders)}
     identity = tuple(range(k))
     best = min(costs, key=lambda order: (costs[order], order != identity, order))
     if costs[identity] - costs[best] < max(MIN_GAIN, 0.1 * costs[identity]):
@@ -80,18 +85,39 @@ def slot_order(fields: np.ndarray, hidden: np.ndarray | None = None) -> np.ndarr
     return np.array(best)
 
 
-def _keys(f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per sample: ``leader * 2^k + (bit mask of the classes tied for second place)``, and G."""
-    k = f.shape[0]
-    s1 = np.argmax(f, axis=0)
-    top = np.take_along_axis(f, s1[None], 0)[0]
-    rest = f.copy()
-    np.put_along_axis(rest, s1[None], -np.inf, 0)
-    second = rest.max(axis=0)
-    runners = np.zeros(s1.shape, np.int64)
-    for c in range(k):
-        runners |= (rest[c] == second).astype(np.int64) << c
-    return s1.astype(np.int64) * (1 << k) + runners, top - second
+def _keys(f) -> tuple[np.ndarray, np.ndarray]:
+    """Per sample: ``leader * 2^k + (bit mask of the classes tied for second place)``, and G.
+
+    ``f``: the four fields (equal-shape float32 planes). The leader is the first class holding
+    the largest value (as ``argmax``), the runners-up the others holding the second largest
+    (counted with multiplicity: a tie for the top makes it the second too). On whole planes:
+    the two values by a sorting network, the key from which classes hold each (a table).
+    """
+    a, b, c, d = f
+    # OpenCV's min/max/compare: the same values as numpy's, without its NaN handling (fields have none).
+    hi_ab, hi_cd = cv2.max(a, b), cv2.max(c, d)
+    top = cv2.max(hi_ab, hi_cd)
+    second = cv2.max(cv2.min(hi_ab, hi_cd), cv2.max(cv2.min(a, b), cv2.min(c, d)))
+    code = np.zeros(top.shape, np.uint8)
+    for value, shift in ((top, 4), (second, 0)):
+        for cls, plane in enumerate(f):
+            held = cv2.compare(plane, value, cv2.CMP_EQ)  # 255 where equal
+            held &= np.uint8(1 << (shift + cls))
+            code |= held
+    return cv2.LUT(code, _KEY_TABLE), cv2.subtract(top, second)
+
+
+def _key_table() -> np.ndarray:
+    """``(classes at the top) << 4 | (classes at the second value)`` -> the key of :func:`_keys`."""
+    table = np.zeros(256, np.uint8)
+    for at_top in range(1, 16):
+        leader = (at_top & -at_top).bit_length() - 1
+        for at_second in range(16):
+            table[at_top << 4 | at_second] = leader << 4 | (at_second & ~(1 << leader))
+    return table
+
+
+_KEY_TABLE = _key_table()
 
 
 def _flip_cost(f: np.ndarray, hidden: np.ndarray | None = None) -> float:
