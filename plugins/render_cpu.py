@@ -237,21 +237,61 @@ def _shade(out, fields, packed, tables, ink, o, cutoff, kept=None, field_unit=No
     outline colour, per channel a scalar or a (rows, W) array; ``kept``, when given, receives
     the strip's (gap, i1, i2) for the glow, the gap in field units (``field_unit`` each).
     """
+    if out.shape[1:] == (1, 1):  # OpenCV takes a (1, 1) array for a scalar
+        _shade_lone_pixel(out, fields, packed, tables, ink, o, cutoff, kept, field_unit)
+        return
     gap, i1, i2, first_lower, unit = _first_two(fields, packed)
     # f1 - f2 has a kink on the boundary (the two slots swap places there); oriented by slot
     # order it is smooth, so its screen-space derivative is the ramp's true width. The gap is
     # a whole number of numerator units, so is its fwidth: 0 or at least 1 (spec #render-shading).
-    oriented = np.where(first_lower, gap, -gap)
-    t = np.clip(0.5 + gap / np.maximum(fwidth(oriented), unit), 0.0, 1.0)
-    for c in range(4):
-        c2 = cv2.LUT(i2, tables[c])
-        np.add(c2, (cv2.LUT(i1, tables[c]) - c2) * t, out=out[c])
+    # The float32 steps are the spec's, one IEEE operation each; OpenCV's run them in place,
+    # about twice as fast as numpy's on these strips.
+    t = fwidth(_negated_where(gap, ~first_lower))
+    cv2.max(t, float(unit), dst=t)
+    cv2.divide(gap, t, dst=t)
+    _clamp_unit(cv2.add(t, 0.5, dst=t))
+    c1, c2 = np.empty_like(t), np.empty_like(t)
+    for c in range(4):  # c2 + (c1 - c2) t
+        cv2.LUT(i1, tables[c], dst=c1)
+        cv2.LUT(i2, tables[c], dst=c2)
+        cv2.add(c2, cv2.multiply(cv2.subtract(c1, c2, dst=c1), t, dst=c1), dst=out[c])
     if o is not None:
-        coverage = np.clip(0.5 + (o - cutoff) / np.maximum(fwidth(o), 1e-6), 0.0, 1.0)
-        for c in range(4):
-            out[c] += (ink[c] - out[c]) * coverage
+        coverage = fwidth(o)
+        cv2.max(coverage, 1e-6, dst=coverage)
+        cv2.divide(cv2.subtract(o, float(cutoff), dst=c1), coverage, dst=coverage)
+        _clamp_unit(cv2.add(coverage, 0.5, dst=coverage))
+        for c in range(4):  # out + (ink - out) coverage
+            cv2.subtract(ink[c] if np.ndim(ink[c]) else float(ink[c]), out[c], dst=c1)
+            cv2.add(out[c], cv2.multiply(c1, coverage, dst=c1), dst=out[c])
     if kept is not None:
         kept[0][...], kept[1][...], kept[2][...] = gap * field_unit, i1, i2
+
+
+def _shade_lone_pixel(out, fields, packed, tables, ink, o, cutoff, kept, field_unit) -> None:
+    """:func:`_shade` of a 1 x 1 strip as a 1 x 2 strip of the pixel twice (its fwidth stays 0)."""
+    def twice(a):
+        return None if a is None else np.repeat(a, 2, axis=-1)
+
+    wide = np.empty((4, 1, 2), np.float32)
+    wide_kept = None if kept is None else tuple(np.empty((1, 2), a.dtype) for a in kept)
+    _shade(wide, twice(fields), twice(packed), tables, [v if np.ndim(v) == 0 else twice(v) for v in ink],
+           twice(o), cutoff, wide_kept, field_unit)
+    out[...] = wide[..., :1]
+    for a, b in zip(kept or (), wide_kept or ()):
+        a[...] = b[..., :1]
+
+
+def _clamp_unit(v: np.ndarray) -> np.ndarray:
+    """``clamp(v, 0, 1)`` in place."""
+    return cv2.min(cv2.max(v, 0.0, dst=v), 1.0, dst=v)
+
+
+def _negated_where(v: np.ndarray, negate: np.ndarray) -> np.ndarray:
+    """``np.where(negate, -v, v)`` for float32 ``v`` >= 0 (or +-0), by setting the sign bit: several times faster."""
+    bits = negate.view(np.uint8).astype(np.uint32)
+    bits <<= np.uint32(31)
+    bits |= v.view(np.uint32)
+    return bits.view(np.float32)
 
 
 #: Bilinear weights are whole multiples of 1 / WEIGHT_ONE along each axis (spec #render-sampling).
@@ -349,7 +389,8 @@ def _first_two(numerators: np.ndarray, packed: np.ndarray):
     first = np.maximum(hi1, hi2)
     second = np.minimum(hi1, hi2, out=hi1)
     np.maximum(second, np.maximum(lo1, lo2, out=lo1), out=second)
-    slot1, slot2 = (first & kind(3)).astype(np.uint32), (second & kind(3)).astype(np.uint32)
+    slot1 = (first & kind(3)).astype(np.uint32, copy=False)
+    slot2 = (second & kind(3)).astype(np.uint32, copy=False)
 
     def index(slot):
         return ((packed >> (slot << np.uint32(3))) & np.uint32(255)).astype(np.uint8)
@@ -373,27 +414,28 @@ def _channel_tables(lut: np.ndarray) -> np.ndarray:
 def _straight_rgba8_planar(colour: np.ndarray) -> np.ndarray:
     """:func:`to_straight_rgba8` of a planar (4, H, W) premultiplied image (overwritten), to (H, W, 4) uint8."""
     _, height, width = colour.shape
+    if height == width == 1:  # OpenCV takes a (1, 1) array for a scalar: convert the pixel twice
+        return _straight_rgba8_planar(np.repeat(colour, 2, axis=-1))[:, :1]
     opaque = colour[3].min() >= 1.0  # over a background: nothing to divide
     out = np.empty((height, width, 4), np.uint8)
     for rows in _strips(height):
         alpha = colour[3, rows]
         if not opaque:
-            # x / alpha where alpha > 0 (np.divide's where= runs slower than this)
-            divisor = np.where(alpha > 0, alpha, np.float32(1))
+            # Alpha below 2^-20 rounds to 0, and such pixels become (0, 0, 0, 0) below: the
+            # floor only keeps x / 0 out of the division.
+            divisor = cv2.max(alpha, 2.0**-20)
         planes = []
         for c in range(4):  # alpha last: the colour channels divide by it first
             value = colour[c, rows]
             if c < 3 and not opaque:
-                value = value / divisor
-            np.multiply(value, 255.0, out=value)
-            value += 0.5
-            plane = np.empty(value.shape, np.uint8)
-            np.clip(value, 0, 255, out=plane, casting="unsafe")
-            planes.append(plane)
+                value = cv2.divide(value, divisor)
+            cv2.add(cv2.multiply(value, 255.0, dst=value), 0.5, dst=value)
+            # premultiplied colours lie in [0, alpha], so value > 0 and the cast after the
+            # upper clamp is floor(clamp(value)) (np.clip into uint8 runs 3x slower)
+            planes.append(cv2.min(value, 255.0, dst=value).astype(np.uint8))
         if not opaque:  # a pixel whose alpha rounds to 0 is (0, 0, 0, 0) (spec #render-shading)
-            clear = planes[3] == 0
-            for plane in planes[:3]:
-                plane[clear] = 0
+            seen = cv2.compare(planes[3], 0, cv2.CMP_NE)  # 255 where alpha > 0
+            planes[:3] = [cv2.bitwise_and(plane, seen) for plane in planes[:3]]
         out[rows] = cv2.merge(planes)
     return out
 
