@@ -6,28 +6,32 @@ footprint, nearest-texel indices), so regions that lie within ``reach`` pixels o
 other must also differ; that graph need not be planar. Regions of the same colour may
 share an ID even when close: their fields merge, their colour is the same.
 
-Search order: networkx's greedy strategies, then an exact backtracking search with a
-step budget. Fallback when four IDs cannot separate every pair: a minimum-conflict
+Search order: greedy DSATUR (:func:`dsatur`, on the near pairs' arrays), then networkx's
+other greedy strategies, then an exact backtracking search with a step budget. Fallback when four IDs cannot separate every pair: a minimum-conflict
 assignment that lets the weakest pairs (fewest pixels within reach) share an ID; the
 pairs are reported in :attr:`Colouring.conflicts` and the encoder warns about them.
 """
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import cv2
-import networkx as nx
 import numpy as np
 
 from mcdf import hookimpl
 from mcdf.model import N_REGION_IDS
 from mcdf.stages import Colouring
 
+if TYPE_CHECKING:  # networkx is imported where a graph is built or searched, not with the stage
+    import networkx as nx
+
 _STRATEGIES = ("DSATUR", "largest_first", "smallest_last", "connected_sequential_bfs")
 SEARCH_BUDGET = 200_000
 MAX_SEARCH_NODES = 600
 
 
-def region_graph(regions: np.ndarray, region_colours: np.ndarray, *, reach: float) -> nx.Graph:
+def region_graph(regions: np.ndarray, region_colours: np.ndarray, *, reach: float):
     """Graph of regions of different colours lying within ``reach`` pixels of each other.
 
     Parameters
@@ -49,28 +53,58 @@ def region_graph(regions: np.ndarray, region_colours: np.ndarray, *, reach: floa
     networkx.Graph
         Nodes 0..R-1; edge attribute ``weight`` = number of near pixel pairs.
     """
-    n_regions = int(regions.max()) + 1 if regions.size else 0
+    n_regions, lo, hi, counts = near_pairs(regions, region_colours, reach=reach)
+    return _as_graph(n_regions, lo, hi, counts)
+
+
+def _as_graph(n_regions: int, lo: np.ndarray, hi: np.ndarray, counts: np.ndarray):
+    import networkx as nx
+
     graph = nx.Graph()
     graph.add_nodes_from(range(n_regions))
+    graph.add_weighted_edges_from(zip(lo.tolist(), hi.tolist(), counts.tolist()))
+    return graph
+
+
+def near_pairs(regions: np.ndarray, region_colours: np.ndarray, *, reach: float):
+    """The edges of :func:`region_graph` as arrays: ``(R, lo, hi, weight)``, pairs ``lo < hi`` in increasing order."""
+    n_regions = int(regions.max()) + 1 if regions.size else 0
+    region_colours = np.asarray(region_colours)
     reach = max(float(reach), 1.5)
     r = int(np.floor(reach))
     h, w = regions.shape
+    empty = np.zeros(0, np.int64)
+    if n_regions < 2:
+        return n_regions, empty, empty, empty
     # Offsets past the image's own extent meet only padding: clip them per axis, so a strip
     # (65535x1, whose reach in pixels is huge along it) pads and loops over its length alone,
     # not over a (2r + 1)^2 square (before: 1.1 GB and 30 s for a 65535x1 PNG at --size 64).
     ry, rx = min(r, max(h - 1, 0)), min(r, max(w - 1, 0))
-    padded = np.full((h + 2 * ry, w + 2 * rx), -1, np.int64)
-    padded[ry : ry + h, rx : rx + w] = regions
-    # Only pixels with another region within reach can pair up: look at those alone.
+    # Regions of one colour never pair (each region has one colour): only pixels with another
+    # colour within the box around them can, and a pair is two pixels of different colours.
+    # Colours are dense codes (uint8 when there are at most 255 of them, -1 / 255 is padding).
+    _, colour_code = np.unique(region_colours, return_inverse=True)
+    n_codes = int(colour_code.max()) + 1
+    code_type = np.uint8 if n_codes < 255 else np.int32
+    pad_code = 255 if code_type is np.uint8 else -1
+    colour = colour_code.astype(code_type)[regions]
     kernel = np.ones((2 * ry + 1, 2 * rx + 1), np.uint8)
-    as_float = regions.astype(np.float32)  # exact for fewer than 2**24 regions
-    near = np.flatnonzero((cv2.dilate(as_float, kernel) != cv2.erode(as_float, kernel)).ravel())
+    probe = colour if code_type is np.uint8 else colour.astype(np.float32)  # exact below 2**24
+    near = np.flatnonzero((cv2.dilate(probe, kernel) != cv2.erode(probe, kernel)).ravel())
+    if near.size == 0:
+        return n_regions, empty, empty, empty
     y, x = np.divmod(near, w)
-    # Flat indices into the padded map: one 1-D gather per offset (2-D fancy indexing costs several times that).
+    # Flat indices into the padded maps: one 1-D gather per offset (2-D fancy indexing costs several times that).
     padded_width = w + 2 * rx
     base = (y + ry) * padded_width + (x + rx)
-    flat_padded = padded.ravel()
+    padded_colour = np.full((h + 2 * ry, padded_width), pad_code, code_type)
+    padded_colour[ry : ry + h, rx : rx + w] = colour
+    padded_colour = padded_colour.ravel()
+    padded = np.zeros((h + 2 * ry, padded_width), np.int32)
+    padded[ry : ry + h, rx : rx + w] = regions
+    padded = padded.ravel()
     a = regions.ravel()[near].astype(np.int64)
+    ca = colour.ravel()[near]
     keys = []
     step = max(1, int(reach // 6)) if reach > 12 else 1
     for dy in range(0, ry + 1):
@@ -79,23 +113,28 @@ def region_graph(regions: np.ndarray, region_colours: np.ndarray, *, reach: floa
                 continue  # each unordered offset once
             if step > 1 and dx * dx + dy * dy > 2 and (dy % step or dx % step):
                 continue
-            b = flat_padded[base + (dy * padded_width + dx)]
-            differ = (a != b) & (b >= 0)
-            if differ.any():
-                pa, pb = a[differ], b[differ]
-                keep = region_colours[pa] != region_colours[pb]
-                lo, hi = np.minimum(pa[keep], pb[keep]), np.maximum(pa[keep], pb[keep])
-                keys.append(lo * n_regions + hi)
-    if keys:
-        pairs, counts = np.unique(np.concatenate(keys), return_counts=True)
-        graph.add_weighted_edges_from(
-            (int(p // n_regions), int(p % n_regions), int(c)) for p, c in zip(pairs, counts)
-        )
-    return graph
+            at = base + (dy * padded_width + dx)
+            cb = padded_colour[at]
+            pair = np.flatnonzero((cb != ca) & (cb != pad_code))
+            if pair.size:
+                pa, pb = a[pair], padded[at[pair]]
+                keys.append(np.minimum(pa, pb) * n_regions + np.maximum(pa, pb))
+    if not keys:
+        return n_regions, empty, empty, empty
+    keys = np.concatenate(keys)
+    if n_regions * n_regions <= 1 << 22:  # counting beats sorting while the table is small
+        counts = np.bincount(keys, minlength=n_regions * n_regions)
+        pairs = np.flatnonzero(counts)
+        counts = counts[pairs]
+    else:
+        pairs, counts = np.unique(keys, return_counts=True)
+    return n_regions, pairs // n_regions, pairs % n_regions, counts.astype(np.int64)
 
 
 def colour_graph(graph: nx.Graph) -> Colouring:
     """Give every node an ID in 1..4 with no edge inside one ID, or the fallback."""
+    import networkx as nx
+
     nodes = sorted(graph.nodes)
     if not nodes:
         return Colouring(ids=np.zeros(0, np.uint8), method="empty")
@@ -115,8 +154,57 @@ def colour_graph(graph: nx.Graph) -> Colouring:
 
 
 def colour_regions(regions: np.ndarray, region_colours: np.ndarray, *, reach: float = 4.0) -> Colouring:
-    """Colour the regions of a label map; see :func:`region_graph` and :func:`colour_graph`."""
-    return colour_graph(region_graph(regions, np.asarray(region_colours), reach=reach))
+    """Colour the regions of a label map; see :func:`region_graph` and :func:`colour_graph`.
+
+    The same IDs as ``colour_graph(region_graph(...))``: the first strategy, DSATUR, runs on the
+    pairs' arrays (:func:`dsatur`, networkx's order exactly); networkx is imported and the graph
+    built only when it needs more than four IDs.
+    """
+    n_regions, lo, hi, counts = near_pairs(regions, region_colours, reach=reach)
+    if n_regions == 0:
+        return Colouring(ids=np.zeros(0, np.uint8), method="empty")
+    colours = dsatur(n_regions, lo, hi)
+    if colours.max() < N_REGION_IDS:
+        return Colouring(ids=(colours + 1).astype(np.uint8), method=f"greedy {_STRATEGIES[0]}")
+    return colour_graph(_as_graph(n_regions, lo, hi, counts))
+
+
+def dsatur(n: int, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Greedy colours (0, 1, ...) of nodes 0..n-1 with edges ``lo``-``hi``, in DSATUR order.
+
+    ``networkx.greedy_color(graph, "DSATUR")`` for a graph whose nodes were added as 0..n-1:
+    each step colours, of the uncoloured nodes, the one with the most distinct colours among
+    its neighbours, then the most neighbours, then the lowest number, with the lowest colour
+    no neighbour has. Here the saturations are kept up to date as nodes are coloured, instead
+    of recounted from every coloured node at each step (networkx: steps x edges).
+    """
+    lo, hi = np.asarray(lo, np.int64), np.asarray(hi, np.int64)
+    ends = np.concatenate([lo, hi])
+    others = np.concatenate([hi, lo])
+    order = np.argsort(ends, kind="stable")
+    starts = np.searchsorted(ends[order], np.arange(n + 1))
+    neighbours = others[order].tolist()
+    starts = starts.tolist()
+    degree = np.diff(starts)
+    # One key per node, largest first: saturation, then degree, then the lowest node (argmax's first).
+    key = degree.astype(np.int64)
+    big = int(degree.max(initial=0)) + 1
+    done = np.int64(-1)
+    seen = [0] * n  # per node: bit mask of its neighbours' colours
+    colours = [0] * n
+    for _ in range(n):
+        node = int(np.argmax(key))
+        key[node] = done
+        used = seen[node]
+        colour = (~used & (used + 1)).bit_length() - 1  # the lowest colour not in use
+        colours[node] = colour
+        bit = 1 << colour
+        for m in neighbours[starts[node] : starts[node + 1]]:
+            if not seen[m] & bit:
+                seen[m] |= bit
+                if key[m] >= 0:
+                    key[m] += big
+    return np.array(colours, np.int64)
 
 
 def verify_colouring(graph: nx.Graph, ids: np.ndarray) -> list[tuple[int, int]]:
@@ -165,6 +253,8 @@ def _backtrack(graph: nx.Graph, budget: int) -> dict | None:
 
 def _min_conflict(graph: nx.Graph) -> dict:
     """Greedy DSATUR order; each node takes the ID with the least conflicting weight."""
+    import networkx as nx
+
     order = list(nx.greedy_color(graph, strategy="DSATUR"))  # insertion order = visiting order
     colours: dict = {}
     for node in order:

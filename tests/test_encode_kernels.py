@@ -121,3 +121,107 @@ def test_slot_order_of_encoded_sprites_is_the_reference(monkeypatch):
                                       testing.line((0, 80), (160, 80), 6, (250, 220, 30, 255))])
     mcdf.encode(rings, size=80, outline_metric="none", fit=False)
     assert seen and all(seen)
+
+
+def reference_region_graph(regions, region_colours, *, reach):
+    """The region graph as first written: every pixel with another region in its box, one gather per offset."""
+    import networkx as nx
+
+    n_regions = int(regions.max()) + 1 if regions.size else 0
+    graph = nx.Graph()
+    graph.add_nodes_from(range(n_regions))
+    reach = max(float(reach), 1.5)
+    r = int(np.floor(reach))
+    h, w = regions.shape
+    ry, rx = min(r, max(h - 1, 0)), min(r, max(w - 1, 0))
+    padded = np.full((h + 2 * ry, w + 2 * rx), -1, np.int64)
+    padded[ry : ry + h, rx : rx + w] = regions
+    kernel = np.ones((2 * ry + 1, 2 * rx + 1), np.uint8)
+    as_float = regions.astype(np.float32)
+    near = np.flatnonzero((cv2.dilate(as_float, kernel) != cv2.erode(as_float, kernel)).ravel())
+    y, x = np.divmod(near, w)
+    padded_width = w + 2 * rx
+    base = (y + ry) * padded_width + (x + rx)
+    flat_padded = padded.ravel()
+    a = regions.ravel()[near].astype(np.int64)
+    keys = []
+    step = max(1, int(reach // 6)) if reach > 12 else 1
+    for dy in range(0, ry + 1):
+        for dx in range(-rx, rx + 1):
+            if (dy == 0 and dx <= 0) or dx * dx + dy * dy > reach * reach:
+                continue
+            if step > 1 and dx * dx + dy * dy > 2 and (dy % step or dx % step):
+                continue
+            b = flat_padded[base + (dy * padded_width + dx)]
+            differ = (a != b) & (b >= 0)
+            if differ.any():
+                pa, pb = a[differ], b[differ]
+                keep = region_colours[pa] != region_colours[pb]
+                lo, hi = np.minimum(pa[keep], pb[keep]), np.maximum(pa[keep], pb[keep])
+                keys.append(lo * n_regions + hi)
+    if keys:
+        pairs, counts = np.unique(np.concatenate(keys), return_counts=True)
+        graph.add_weighted_edges_from(
+            (int(p // n_regions), int(p % n_regions), int(c)) for p, c in zip(pairs, counts)
+        )
+    return graph
+
+
+def random_region_maps(seed: int, count: int):
+    """Label maps with regions 0..R-1 (blocky, speckled, strips) and a colour per region, some shared."""
+    rng = np.random.default_rng(seed)
+    for i in range(count):
+        h, w = (int(v) for v in rng.integers(1, 50, 2))
+        labels = rng.integers(0, int(rng.integers(1, 40)), (h, w))
+        if i % 2:  # blocks a few pixels wide
+            f = int(rng.integers(2, 5))
+            labels = np.repeat(np.repeat(labels, f, 0), f, 1)
+        _, regions = np.unique(labels, return_inverse=True)
+        regions = regions.reshape(labels.shape).astype(np.int32)
+        n = int(regions.max()) + 1
+        colours = rng.integers(0, max(1, n // 2 + 1), n) if i % 3 else np.arange(n)
+        if i % 7 == 3:
+            colours = colours * 37 % 300  # more than 255 distinct values possible: not uint8 codes
+        yield regions, colours, float(rng.choice([1.0, 1.5, 2.9, 4.0, 7.5, 13.0, 26.0]))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_region_graph_is_the_reference(seed):
+    from mcdf.plugins.colouring import colour_graph, colour_regions, region_graph
+
+    for regions, colours, reach in random_region_maps(seed, 50):
+        expected = reference_region_graph(regions, colours, reach=reach)
+        graph = region_graph(regions, colours, reach=reach)
+        assert list(graph.nodes) == list(expected.nodes)
+        assert list(graph.edges(data="weight")) == list(expected.edges(data="weight"))
+        fast, slow = colour_regions(regions, colours, reach=reach), colour_graph(expected)
+        assert np.array_equal(fast.ids, slow.ids) and fast.method == slow.method and fast.conflicts == slow.conflicts
+
+
+def test_dsatur_is_networkx_greedy_dsatur():
+    import networkx as nx
+
+    from mcdf.plugins.colouring import dsatur
+
+    rng = np.random.default_rng(5)
+    for i in range(120):
+        n = int(rng.integers(1, 60))
+        graph = nx.gnp_random_graph(n, float(rng.uniform(0.02, 0.5)), seed=i)
+        graph = nx.Graph([(a, b) for a, b in graph.edges if a != b]) if i % 2 else graph
+        relabelled = nx.Graph()
+        relabelled.add_nodes_from(range(n))
+        relabelled.add_edges_from(graph.edges)
+        edges = np.array(sorted((min(e), max(e)) for e in relabelled.edges), np.int64).reshape(-1, 2)
+        expected = nx.greedy_color(relabelled, strategy="DSATUR")
+        assert dsatur(n, edges[:, 0], edges[:, 1]).tolist() == [expected[v] for v in range(n)]
+
+
+def test_the_colouring_stage_does_not_import_networkx():
+    import subprocess
+    import sys
+
+    code = ("import sys, numpy as np, mcdf.plugins.colouring as c; "
+            "r = np.repeat(np.arange(4), 10)[None].repeat(8, 0).astype(np.int32); "
+            "print(c.colour_regions(r, np.arange(4), reach=2).method, 'networkx' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["greedy", "DSATUR", "False"]
