@@ -257,13 +257,17 @@ vec4 mcdf_shadow(vec2 uv, vec2 size) {
 vec4 mcdf_shade(vec2 uv) {
     vec2 size = vec2(textureSize(mcdf_fields, 0));
 
-    // the two largest region fields blend their colours across a one-pixel ramp; the gap is a
-    // whole number of numerator units, so its fwidth is 0 or at least 1
+    // the two largest region fields blend their colours across a one-pixel ramp, whose width is
+    // the change of the two fields over a pixel: fwidth of each of the four fields (not of the
+    // selected ones, which jump where the runner-up changes), summed for the two slots chosen;
+    // the numerators are whole numbers, so the sum is 0 or at least 1
     uvec4 n = mcdf_field_numerators(uv * size);
+    vec4 nf = vec4(n);
+    vec4 dn = vec4(mcdf_fwidth(nf.x), mcdf_fwidth(nf.y), mcdf_fwidth(nf.z), mcdf_fwidth(nf.w));
     ivec4 idx = mcdf_indices_at(uv * size);
     ivec2 s = mcdf_top_two_exact(n);
     float g = float(mcdf_pick_uint(n, s.x) - mcdf_pick_uint(n, s.y));
-    float t = clamp(0.5 + g / max(mcdf_fwidth(s.x < s.y ? g : -g), 1.0), 0.0, 1.0);
+    float t = clamp(0.5 + g / max(mcdf_pick(dn, s.x) + mcdf_pick(dn, s.y), 1.0), 0.0, 1.0);
     vec4 c2 = mcdf_lut_colour(mcdf_pick_index(idx, s.y));
     vec4 colour = c2 + (mcdf_lut_colour(mcdf_pick_index(idx, s.x)) - c2) * t;
 

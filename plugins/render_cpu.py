@@ -5,9 +5,10 @@ at texel centres, index channels by nearest texel, then shades per pixel exactly
 ``spec/mcdf-v1.md#rendering`` says:
 
 1. the two largest region fields f1 >= f2 (IDs a, b) pick two LUT colours;
-2. they blend by ``t = clamp(0.5 + (f1 - f2) / fwidth(s))``, a one-pixel-wide ramp
-   centred on the region boundary, where ``s = f1 - f2`` signed by whether a < b
-   (unsigned, f1 - f2 has a kink on the boundary and its derivative would be wrong);
+2. they blend by ``t = clamp(0.5 + (f1 - f2) / (fwidth(F_a) + fwidth(F_b)))``, a
+   one-pixel-wide ramp centred on the region boundary, with the screen-space derivatives of
+   the two fields themselves (each of the four taken over the whole output, then two picked
+   per pixel: nothing jumps where the runner-up b changes);
 3. the outline covers them by ``clamp(0.5 + (o - cutoff) / fwidth(o))``, where fwidth is
    the screen-space change of the outline field over one pixel, in the CLUT colour its
    outline colour index names (nearest texel), or ``PARM.outline_colour`` without one;
@@ -240,13 +241,14 @@ def _shade(out, fields, packed, tables, ink, o, cutoff, kept=None, field_unit=No
     if out.shape[1:] == (1, 1):  # OpenCV takes a (1, 1) array for a scalar
         _shade_lone_pixel(out, fields, packed, tables, ink, o, cutoff, kept, field_unit)
         return
-    gap, i1, i2, first_lower, unit = _first_two(fields, packed)
-    # f1 - f2 has a kink on the boundary (the two slots swap places there); oriented by slot
-    # order it is smooth, so its screen-space derivative is the ramp's true width. The gap is
-    # a whole number of numerator units, so is its fwidth: 0 or at least 1 (spec #render-shading).
-    # The float32 steps are the spec's, one IEEE operation each; OpenCV's run them in place,
-    # about twice as fast as numpy's on these strips.
-    t = fwidth(_negated_where(gap, ~first_lower))
+    gap, i1, i2, first_lower, unit, slot1, slot2 = _first_two(fields, packed, slots=True)
+    # The ramp's width is the change of the two chosen fields over a pixel: the fwidth of each
+    # field's own numerators (continuous everywhere, unlike f1 - f2, whose slots change from
+    # pixel to pixel), summed for the two slots this pixel chose. Numerators are whole numbers
+    # of units, so the sum is 0 or at least 1 unit (spec #render-shading). The float32 steps
+    # are the spec's, one IEEE operation each; OpenCV's run them in place, about twice as fast
+    # as numpy's on these strips.
+    t = _ramp_width(fields, slot1, slot2)
     cv2.max(t, float(unit), dst=t)
     cv2.divide(gap, t, dst=t)
     _clamp_unit(cv2.add(t, 0.5, dst=t))
@@ -265,6 +267,22 @@ def _shade(out, fields, packed, tables, ink, o, cutoff, kept=None, field_unit=No
             cv2.add(out[c], cv2.multiply(c1, coverage, dst=c1), dst=out[c])
     if kept is not None:
         kept[0][...], kept[1][...], kept[2][...] = gap * field_unit, i1, i2
+
+
+def _ramp_width(fields: np.ndarray, slot1: np.ndarray, slot2: np.ndarray) -> np.ndarray:
+    """``fwidth(N_s1) + fwidth(N_s2)`` per pixel (spec #render-shading), float32 in numerator units.
+
+    ``fields`` are a strip's (4, rows, W) numerators; ``slot1``, ``slot2`` the codes ``3 - s``
+    of :func:`_first_two`. fwidth is taken of each of the four fields, then each pixel adds
+    the two it chose (an exact integer for u8 fields; u16 ones in int64, then float32).
+    """
+    total = np.zeros(slot1.shape, np.float32)
+    for k in range(len(fields)):
+        numerators = fields[k] if fields.dtype == np.float32 else fields[k].astype(np.int64)
+        width = fwidth(numerators).astype(np.float32, copy=False)
+        chosen = ((slot1 == 3 - k) | (slot2 == 3 - k)).view(np.uint8)
+        cv2.add(total, width, dst=total, mask=chosen)
+    return total
 
 
 def _shade_lone_pixel(out, fields, packed, tables, ink, o, cutoff, kept, field_unit) -> None:
@@ -360,7 +378,7 @@ def _packed(indices: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(indices[::-1].transpose(1, 2, 0)).view("<u4")[..., 0].astype(np.uint32, copy=False)
 
 
-def _first_two(numerators: np.ndarray, packed: np.ndarray):
+def _first_two(numerators: np.ndarray, packed: np.ndarray, *, slots: bool = False):
     """The two largest of four bilinear numerators (:func:`field_numerators`), ties to the lower slot.
 
     ``key << 2 | (3 - k)`` orders by numerator, ties to the lower slot, exactly as spec
@@ -378,6 +396,8 @@ def _first_two(numerators: np.ndarray, packed: np.ndarray):
         Whether s1 is lower than s2.
     unit : float32
         One numerator unit in ``gap``'s scale.
+    slot1, slot2 : (H, W) uint32
+        Only with ``slots``: ``3 - s`` of the largest and second largest slot (0-based ``s``).
     """
     floating = numerators.dtype == np.float32
     keys = numerators.view(np.uint32) << np.uint32(2) if floating else numerators << np.uint64(2)
@@ -401,6 +421,8 @@ def _first_two(numerators: np.ndarray, packed: np.ndarray):
     else:
         gap = ((first >> kind(2)) - (second >> kind(2))).astype(np.float32)
         unit = np.float32(1.0)
+    if slots:
+        return gap, index(slot1), index(slot2), slot1 > slot2, unit, slot1, slot2
     return gap, index(slot1), index(slot2), slot1 > slot2, unit
 
 

@@ -182,7 +182,7 @@ def ties_file() -> bytes:
     fields = np.stack([a, b, a[::-1], b[:, ::-1]])
     fields[:, :2, :2] = 128  # all four equal
     fields[:, 6:, 6:] = 0  # all four 0
-    fields[0, 6:, :2] = 200  # the second place tied three ways, and fwidth(S) = 0
+    fields[0, 6:, :2] = 200  # the second place tied three ways, and every fwidth 0
     fields[1:, 6:, :2] = 90
     lut = np.array([[230, 40, 40, 255], [40, 200, 60, 255], [40, 60, 220, 255], [240, 220, 40, 255],
                     [255, 0, 255, 0], [0, 255, 0, 1]], np.uint8)
@@ -192,6 +192,34 @@ def ties_file() -> bytes:
     image = McdfImage(region_fields=fields, region_indices=indices, lut=lut,
                       params=RenderParameters(outline_metric="none"), source_size=(n, n),
                       info={"generator": "spec/vectors/make_vectors.py", "vector": "ties"})
+    return encode_bytes(image)
+
+
+def runner_up_file() -> bytes:
+    """Hand-made u8 fields where the runner-up slot changes inside a fill (spec #render-shading), metric none.
+
+    A red band (slot 2) runs diagonally between a grey region (slot 1) above-left and a white one
+    (slot 3) below-right, with a small blue disc (slot 4) on the band's edge: inside the red, on the
+    band's centre line, the second largest field changes from slot 1 to slot 3, on either side of
+    slot 2. A ramp taken from the selected difference (version 1.3's ``S = +-G``) jumps there and
+    dots the line with grey and white; the ramp of the fields' own derivatives draws flat red.
+    """
+    from mcdf.model import McdfImage, RenderParameters
+
+    n, spread = 16, 4.0
+    y, x = np.mgrid[0:n, 0:n] + 0.5
+    along = (x + y) / np.sqrt(2.0)  # texels across the diagonal band
+    band = (along - 11.0, 18.0 - along)  # the band's two edges: inside where both are positive
+    d_red = np.minimum(*band)
+    disc = 2.5 - np.hypot(x - 10.5, y - 4.0)
+    d = np.stack([-band[0], np.minimum(d_red, -disc), -band[1], disc])
+    d[0] = np.minimum(d[0], -disc)
+    fields = np.clip(np.round((0.5 + d / (2 * spread)) * 255), 0, 255).astype(np.uint8)
+    lut = np.array([[128, 128, 128, 255], [220, 30, 30, 255], [255, 255, 255, 255], [30, 60, 220, 255]], np.uint8)
+    indices = np.broadcast_to(np.arange(4, dtype=np.uint8)[:, None, None], (4, n, n)).copy()
+    image = McdfImage(region_fields=fields, region_indices=indices, lut=lut,
+                      params=RenderParameters(outline_metric="none", region_spread=spread), source_size=(n, n),
+                      info={"generator": "spec/vectors/make_vectors.py", "vector": "runner-up"})
     return encode_bytes(image)
 
 
@@ -299,11 +327,19 @@ VALID = [
     (
         "ties",
         "Hand-made 8-bit fields whose bilinear numerators tie exactly: all four equal, the first place "
-        "tied, the second place tied two and three ways on either side of the first, fwidth(S) = 0, and "
+        "tied, the second place tied two and three ways on either side of the first, no change of the fields over a pixel (fwidth = 0), and "
         "a colourful alpha-0 CLUT entry against an alpha-1 one (pixels whose alpha rounds to 0 are "
         "(0, 0, 0, 0)); stretched to 2.5x, off the 1/256-texel grid.",
         ties_file,
         {"width": 20, "height": 20, "cutoff": None, "background": None},
+    ),
+    (
+        "runner-up",
+        "Hand-made 8-bit fields: a red diagonal band (slot 2) between grey (slot 1) and white (slot 3) "
+        "regions and a blue disc (slot 4): inside the band the runner-up slot changes from 1 to 3; "
+        "rendered at 8x, where the ramp must stay one pixel wide and the band's centre flat red.",
+        runner_up_file,
+        {"width": 128, "height": 128, "cutoff": None, "background": None},
     ),
     (
         "tolerant-reader",

@@ -162,6 +162,16 @@ def test_conformance_difference():
     np.testing.assert_allclose(conformance_difference(b, a), [[0, 2, 0]])
 
 
+def test_runner_up_vector_is_flat_inside_its_band():
+    """spec #render-shading (1.5): where the runner-up slot changes inside a fill the fill stays flat."""
+    with Image.open(VECTORS / "runner-up.png") as png:
+        pixels = np.asarray(png)
+    y, x = (np.mgrid[0:128, 0:128] + 0.5) / 8
+    along = (x + y) / np.sqrt(2)
+    inner = (along > 12) & (along < 17) & (np.hypot(x - 10.5, y - 4.0) > 3.5)
+    assert (pixels[inner] == (220, 30, 30, 255)).all()
+
+
 def test_transparent_vectors_stay_transparent():
     """Where the sprite's LUT colour has alpha 0 the render does too (spec #chunk-clut)."""
     with Image.open(VECTORS / "transparent.png") as png:

@@ -94,6 +94,67 @@ def test_region_ramp_follows_each_axis_scale():
     assert alpha[31] == 255 and alpha[33] == 0 and abs(alpha[32] - 128) <= 3
 
 
+def runner_up_image(n=16) -> McdfImage:
+    """A red band (slot 2) between grey (slot 1, left) and white (slot 3, right), analytic fields, spread 4:
+    inside the band the runner-up slot changes from 1 to 3, on either side of the band's slot."""
+    x = np.arange(n) + 0.5
+    left, right = x - 5.0, 11.0 - x  # the band's edges at x = 5 and 11: inside where both > 0
+    d = np.stack([-left, np.minimum(left, right), -right, np.full(n, -8.0)])
+    fields = np.broadcast_to(np.clip(np.round((0.5 + d / 8) * 255), 0, 255).astype(np.uint8)[:, None, :], (4, n, n))
+    indices = np.broadcast_to(np.arange(4, dtype=np.uint8)[:, None, None], (4, n, n))
+    lut = np.array([[128, 128, 128, 255], [220, 30, 30, 255], [255, 255, 255, 255], [0, 0, 0, 255]], np.uint8)
+    return McdfImage(fields.copy(), indices.copy(), lut, RenderParameters(outline_metric="none"), source_size=(n, n))
+
+
+@pytest.mark.parametrize("width", [128, 130, 64])
+def test_a_fill_stays_flat_where_the_runner_up_changes(width):
+    """Spec #render-shading (1.5): the ramp is the fields' own fwidth, so it does not jump on the
+    band's centre line, where the second largest field changes slot (the 1.3 rule's fwidth(+-G)
+    jumped by 2G there; along a diagonal it dotted the line with grey)."""
+    image = runner_up_image()
+    out = mcdf.render(image, width=width, height=width, renderer="cpu")
+    scale = width / 16
+    centres = (np.arange(width) + 0.5) / scale
+    inside = (centres > 6.0) & (centres < 10.0)
+    assert (out[:, inside, :3] == (220, 30, 30)).all()
+    # ... and each boundary is still a ramp of about one pixel
+    row = out[0, :, 0].astype(int)
+    assert np.count_nonzero((row != 128) & (row != 220) & (row != 255)) <= 4
+
+
+def test_a_diagonal_runner_up_change_leaves_no_specks():
+    """The same on the conformance vector's diagonal band: at 8x the band's inside is flat red."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "spec" / "vectors" / "make_vectors.py"
+    spec = importlib.util.spec_from_file_location("make_vectors", path)
+    vectors = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(vectors)
+    image = mcdf.formats.mcdf_container.decode_bytes(vectors.runner_up_file())
+    out = mcdf.render(image, width=128, height=128, renderer="cpu")
+    y, x = (np.mgrid[0:128, 0:128] + 0.5) / 8
+    along = (x + y) / np.sqrt(2)
+    inner = (along > 12) & (along < 17) & (np.hypot(x - 10.5, y - 4.0) > 3.5)
+    assert inner.sum() > 4000
+    assert (out[inner][:, :3] == (220, 30, 30)).all()
+
+
+def test_ramp_width_is_the_two_fields_fwidth():
+    """Across a two-region boundary t ramps by G / (fwidth(N_a) + fwidth(N_b)): at 8x one pixel
+    moves the boundary by 1/8 texel, so the colours mix in about one pixel."""
+    from mcdf.plugins.render_cpu import _first_two, _packed, _ramp_width, field_numerators
+
+    image = half_plane_image()
+    fields = field_numerators(image.region_fields, 64, 64)
+    packed = _sample_nearest(_packed(image.region_indices), 64, 64)
+    gap, _, _, _, unit, slot1, slot2 = _first_two(fields, packed, slots=True)
+    width = _ramp_width(fields, slot1, slot2)
+    expected = sum(fwidth(fields[k]) for k in (0, 1))
+    assert np.array_equal(width, expected)
+    assert (width[:, 28:36] > 0).all()
+
+
 def test_background_is_composited_and_transparency_kept():
     image = half_plane_image()
     over = mcdf.render(image, width=16, background=(0, 0, 255, 255))
