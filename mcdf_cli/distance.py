@@ -106,6 +106,17 @@ def nearest_source(mask: np.ndarray, *, at: tuple[np.ndarray, np.ndarray] | None
     # OpenCV numbers the source pixels 1..N in raster order. (Gathers run fastest with
     # intp indices; np.take with int32 ones takes a slow path, several times slower.)
     cropped = (y1 - y0, x1 - x0) != (h, w)
+    if at is not None:  # a source's label is its own: look up the pixels asked for alone
+        rows, cols = (np.asarray(v, np.intp) for v in at)
+        in_rows, in_cols = (rows >= y0) & (rows < y1), (cols >= x0) & (cols < x1)
+        found = sources[labels[np.ix_(np.where(in_rows, rows - y0, 0), np.where(in_cols, cols - x0, 0))]
+                        .astype(np.intp) - 1]
+        cw = x1 - x0
+        found = (found // cw + y0) * w + (found % cw + x0)
+        outside = ~(in_rows[:, None] & in_cols[None, :])  # off the box: every pixel there is a source
+        if outside.any():
+            found[outside] = (rows[:, None] * w + cols[None, :])[outside]
+        return found.astype(np.int64, copy=False)
     if not cropped and 2 * sources.size < h * w:  # sparse sources: look every pixel up
         if at is not None:
             labels = labels[np.ix_(*at)]

@@ -58,17 +58,22 @@ def region_channels(
     rows, cols = texel_centres(h, height), texel_centres(w, width)
     fields = np.zeros((N_REGION_IDS, height, width), np.float32)
     indices = np.zeros((N_REGION_IDS, height, width), np.uint8)
-    present = np.bincount(regions.ravel(), minlength=len(region_ids)) > 0
+    region_lut_index = np.asarray(region_lut_index)
     for k in range(N_REGION_IDS):
         mask = id_map == k + 1
         if not mask.any():
             continue  # unused ID: field 0 everywhere, index 0
         # The field saturates `spread` pixels from the edge: only distances up to there count.
         sd = layer.signed_distance(mask, limit=spread)
-        n = np.clip(0.5 + sd / (2.0 * spread), 0.0, 1.0)
+        n = np.divide(sd, np.float32(2.0 * spread), dtype=np.float32)  # 0.5 + sd / (2 spread), clipped,
+        n += np.float32(0.5)  # in float32 and in place
+        np.clip(n, 0.0, 1.0, out=n)
         fields[k] = cv2.resize(n, (width, height), interpolation=cv2.INTER_AREA)
-        colours = np.unique(np.asarray(region_lut_index)[(region_ids == k + 1) & present])
-        if len(colours) == 1:  # every region of this ID has one colour: nearest is that colour (most IDs)
+        # One colour among this ID's regions (most IDs): the nearest region's colour is that one.
+        # (Regions of this ID absent from the map, if any, change nothing: the lookup below
+        # finds present regions only, so it gives the same answer, just slower.)
+        colours = np.unique(region_lut_index[region_ids == k + 1])
+        if len(colours) == 1:
             indices[k] = colours[0]
             continue
         nearest = nearest_source(mask, at=(rows, cols))

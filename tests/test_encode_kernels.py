@@ -225,3 +225,34 @@ def test_the_colouring_stage_does_not_import_networkx():
             "print(c.colour_regions(r, np.arange(4), reach=2).method, 'networkx' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
     assert out == ["greedy", "DSATUR", "False"]
+
+
+def reference_nearest_source(mask):
+    """Every pixel's nearest True pixel, from OpenCV's labels over the whole image."""
+    h, w = mask.shape
+    _, labels = cv2.distanceTransformWithLabels((~mask).view(np.uint8), cv2.DIST_L2, 5,
+                                                labelType=cv2.DIST_LABEL_PIXEL)
+    return np.concatenate(([0], np.flatnonzero(mask)))[labels]
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_nearest_source_at_some_pixels_is_the_whole_lookup(seed):
+    from mcdf.distance import nearest_source
+
+    rng = np.random.default_rng(seed)
+    for i in range(150):
+        h, w = (int(v) for v in rng.integers(1, 40, 2))
+        mask = rng.random((h, w)) < rng.uniform(0.01, 0.99)
+        if i % 3 == 0:
+            mask = cv2.dilate(mask.view(np.uint8), np.ones((3, 3), np.uint8)).view(bool)
+        if i % 5 == 0:  # sources all round a small hole: the lookup box is cropped
+            mask[:] = True
+            mask[int(rng.integers(0, h)), int(rng.integers(0, w))] = False
+        if not mask.any():
+            continue
+        rows = np.sort(rng.integers(0, h, int(rng.integers(1, h + 1))))
+        cols = np.sort(rng.integers(0, w, int(rng.integers(1, w + 1))))
+        expected = reference_nearest_source(mask)
+        assert np.array_equal(nearest_source(mask), expected)
+        found = nearest_source(mask, at=(rows, cols))
+        assert found.dtype == np.int64 and np.array_equal(found, expected[np.ix_(rows, cols)])
