@@ -83,3 +83,40 @@ def test_a_large_svg_raster_encodes_within_the_default_memory_budget(tmp_path):
     png = _png(tmp_path / "stop.png", mcdf.load_image(svg, input_size=2048))
     image = mcdf.encode_file(png, size=64)
     assert image.source_size == (128, 128)
+
+
+def _reference_reduction(rgba: np.ndarray, longest: int) -> np.ndarray:
+    """The area filter on premultiplied colour, all at once (what reduce_rgba computed before it worked in strips)."""
+    import cv2
+
+    from mcdf.plugins.sources import reduced_shape
+
+    size = reduced_shape(rgba.shape[1], rgba.shape[0], longest)
+    alpha = np.ascontiguousarray(rgba[..., 3])
+    premultiplied = cv2.multiply(rgba, cv2.merge([alpha, alpha, alpha, np.full_like(alpha, 255)]), scale=1 / 255)
+    small = cv2.resize(premultiplied, size, interpolation=cv2.INTER_AREA).astype(np.float32)
+    cover = small[..., 3:4]
+    rgb = np.where(cover > 0, small[..., :3] * 255 / np.maximum(cover, 1), 0)
+    return np.clip(np.concatenate([rgb, cover], axis=2) + 0.5, 0, 255).astype(np.uint8)
+
+
+@pytest.mark.parametrize("shape, longest", [((1024, 1024), 128), ((600, 1800), 256), ((1537, 1025), 700)])
+def test_the_reduction_in_strips_and_the_direct_png_decoding_give_the_same_pixels(tmp_path, shape, longest):
+    # A real drawing (edges, semi-transparent antialiasing) on a transparent background whose colour is not black.
+    art = mcdf.load_image(EXAMPLES / "1F409.svg", input_size=max(shape))
+    rgba = np.zeros((*shape, 4), np.uint8)
+    rgba[...] = (0, 255, 0, 0)
+    h, w = min(shape[0], art.shape[0]), min(shape[1], art.shape[1])
+    rgba[:h, :w] = np.where(art[:h, :w, 3:] > 0, art[:h, :w], rgba[:h, :w])
+    expected = _reference_reduction(rgba, longest)
+    assert np.array_equal(reduce_rgba(rgba, longest), expected)
+    # RGBA and opaque RGB PNGs decoded by OpenCV; a palette PNG (with transparency) by Pillow.
+    assert np.array_equal(load_raster(_png(tmp_path / "rgba.png", rgba), target_size=longest), expected)
+    opaque = np.dstack([rgba[..., :3], np.full(shape, 255, np.uint8)])
+    Image.fromarray(rgba[..., :3]).save(tmp_path / "rgb.png")
+    assert np.array_equal(load_raster(tmp_path / "rgb.png", target_size=longest), _reference_reduction(opaque, longest))
+    palette = Image.fromarray(rgba).quantize(16)
+    palette.save(tmp_path / "palette.png")
+    paletted = np.array(Image.open(tmp_path / "palette.png").convert("RGBA"))
+    assert np.array_equal(load_raster(tmp_path / "palette.png", target_size=longest),
+                          _reference_reduction(paletted, longest))
