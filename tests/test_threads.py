@@ -5,13 +5,26 @@ import os
 from concurrent.futures import ProcessPoolExecutor
 
 import cv2
+import pytest
 
-from mcdf.pipeline.executors import _worker_init
+from mcdf.pipeline.executors import _worker_init, pool_context
 
 
-def test_pool_workers_run_one_thread_each():
-    context = multiprocessing.get_context("spawn")
+@pytest.mark.parametrize("kind", ["spawn", "pool"])
+def test_pool_workers_run_one_thread_each(kind):
+    context = pool_context() if kind == "pool" else multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=1, mp_context=context, initializer=_worker_init) as pool:
         assert pool.submit(cv2.getNumThreads).result(timeout=60) == 1
         assert pool.submit(os.getenv, "OMP_NUM_THREADS").result(timeout=60) == "1"
         assert pool.submit(os.getenv, "OPENBLAS_NUM_THREADS").result(timeout=60) == "1"
+
+
+@pytest.mark.skipif("forkserver" not in multiprocessing.get_all_start_methods(), reason="no fork server on this OS")
+def test_pool_workers_come_from_a_fork_server_with_the_encoder_loaded():
+    """Workers are forked from one clean server (not from this process) that imported the stages once."""
+    context = pool_context()
+    assert context.get_start_method() == "forkserver"
+    with ProcessPoolExecutor(max_workers=1, mp_context=context, initializer=_worker_init) as pool:
+        assert pool.submit(os.getppid).result(timeout=60) != os.getpid()
+        loaded = "__import__('sys').modules.keys() & {'mcdf.plugins.render_cpu', 'cv2', 'networkx'}"
+        assert pool.submit(eval, loaded).result(timeout=60) == {"mcdf.plugins.render_cpu", "cv2"}  # no networkx

@@ -27,8 +27,9 @@ cutoff and background and the renderer; an export's format and layout). It keeps
 encoded image (``NAME.mcdf``, or with ``output.mcdf = false`` a copy in the stamps folder),
 so changing only a render's width, or adding an export, re-renders or re-exports only.
 
-Executors: ``inprocess``; ``process`` (the default), a local pool of spawned processes, one
-per core; ``dask``, a Dask distributed cluster (``pip install 'mcdf[dask]'``). Work items
+Executors: ``inprocess``; ``process`` (the default), a local pool of processes, one per core,
+forked from a clean fork server that imports the encoder once (spawned where the OS has no
+fork server); ``dask``, a Dask distributed cluster (``pip install 'mcdf[dask]'``). Work items
 are a path and the config, so nothing big is pickled; with a pool or a cluster the
 workers load the installed plugins themselves (a custom ``registry`` needs ``inprocess``).
 """

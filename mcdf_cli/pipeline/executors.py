@@ -64,17 +64,45 @@ def _worker_environment():
             os.environ.pop(key, None)
 
 
-def run_pool(todo: list[WorkItem], config: PipelineConfig, workers: int, finished) -> int:
+def preload_modules() -> list[str]:
+    """What a fork server imports once for all the pool's workers: the item's code and mcdf's own stages.
+
+    The built-in plugins are the ``mcdf`` entry points of the mcdf distribution itself
+    (third-party plugins are imported by each worker, as it loads the registry).
+    """
+    from importlib.metadata import entry_points
+
+    built_in = {ep.module for ep in entry_points(group="mcdf") if ep.dist is not None and ep.dist.name == "mcdf"}
+    return ["mcdf.pipeline.item", "mcdf.api", *sorted(built_in)]
+
+
+def pool_context():
+    """The multiprocessing context of the pool: a fork server where the OS has one, else spawn.
+
+    Workers start clean either way (no inherited threads or locks: never a fork of this
+    process, which may hold OpenCV's or a BLAS's thread pool). A fork server is one fresh
+    process that imports numpy, OpenCV, the encoder and the built-in stages once
+    (:func:`preload_modules`) and forks every worker from that state, so workers do not each pay
+    the imports (about 0.5 s of CPU apiece). Each worker still finds the installed plugins
+    itself. Spawn (Windows) imports them in every worker.
+    """
     import multiprocessing
+
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("spawn")
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(preload_modules())
+    return context
+
+
+def run_pool(todo: list[WorkItem], config: PipelineConfig, workers: int, finished) -> int:
     from concurrent.futures import ProcessPoolExecutor, as_completed
     from concurrent.futures.process import BrokenProcessPool
 
     n = min(workers or cpu_count(), len(todo))
-    # spawn: workers start clean (no inherited threads or locks) and behave the same on every OS.
-    pool = ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_worker_init)
+    pool = ProcessPoolExecutor(max_workers=n, mp_context=pool_context(), initializer=_worker_init)
     try:
-        with _worker_environment():  # workers are spawned as the first items are submitted
+        with _worker_environment():  # the fork server and workers start as the first items are submitted
             futures = {pool.submit(process_item, item, config): item for item in todo}
         for future in as_completed(futures):
             item = futures[future]
