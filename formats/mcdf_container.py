@@ -44,6 +44,8 @@ VERSION_MINOR_OIDX = 1
 VERSION_MINOR_FRMS = 2
 #: HEAD.version_minor of a file whose outline metric is RelSDF 2 (code 4, spec 1.4).
 VERSION_MINOR_RELSDF2 = 4
+#: HEAD.version_minor of a file with the ancillary cRNR chunk (corner channels, spec 1.5).
+VERSION_MINOR_CRNR = 5
 
 # spec: #limits
 MAX_DIMENSION = 16384
@@ -61,6 +63,7 @@ SEMANTIC_OUTLINE = 1
 SEMANTIC_REGION_FIELD = 2
 SEMANTIC_REGION_INDEX = 3
 SEMANTIC_OUTLINE_INDEX = 4  # only in an oIDX chunk (spec: #chunk-oidx)
+SEMANTIC_CORNERS = 5  # only in a cRNR chunk: two planes, K1 then K2 (spec: #chunk-crnr)
 SAMPLE_TYPES = {1: np.dtype("<u1"), 2: np.dtype("<u2")}
 ENCODING_RAW, ENCODING_ZLIB = 0, 1
 FILTER_NONE, FILTER_SUB = 0, 1
@@ -106,14 +109,14 @@ def _unfilter_sub(filtered: np.ndarray) -> np.ndarray:
 
 def _channel_chunk(semantic: int, slot: int, samples: np.ndarray, compress: bool) -> bytes:
     sample_type = 1 if samples.dtype == np.uint8 else 2
-    filt = FILTER_SUB if semantic in (SEMANTIC_OUTLINE, SEMANTIC_REGION_FIELD) else FILTER_NONE
+    filt = FILTER_SUB if semantic in (SEMANTIC_OUTLINE, SEMANTIC_REGION_FIELD, SEMANTIC_CORNERS) else FILTER_NONE
     filtered = _filter_sub(samples) if filt == FILTER_SUB else samples
     payload = np.ascontiguousarray(filtered, dtype=SAMPLE_TYPES[sample_type]).tobytes()
     encoding = ENCODING_RAW
     if compress:
         payload = zlib.compress(payload, 6)  # level 9 is 3x slower for about 1 % smaller files
         encoding = ENCODING_ZLIB
-    chunk_type = b"oIDX" if semantic == SEMANTIC_OUTLINE_INDEX else b"CHAN"
+    chunk_type = {SEMANTIC_OUTLINE_INDEX: b"oIDX", SEMANTIC_CORNERS: b"cRNR"}.get(semantic, b"CHAN")
     return _chunk(chunk_type, _CHAN_HEADER.pack(semantic, slot, sample_type, encoding, filt) + payload)
 
 
@@ -137,6 +140,8 @@ def encode_bytes(image: McdfImage, *, compress: bool = True) -> bytes:
     minor = VERSION_MINOR_FRMS if image.frames else VERSION_MINOR if image.outline_indices is None else VERSION_MINOR_OIDX
     if image.params.outline_metric == "relsdf2":
         minor = max(minor, VERSION_MINOR_RELSDF2)
+    if image.corners is not None:
+        minor = max(minor, VERSION_MINOR_CRNR)
     parts.append(_chunk(b"HEAD", _HEAD.pack(VERSION_MAJOR, minor, 0, image.width, image.height, sw, sh)))
     parts.append(
         _chunk(
@@ -161,6 +166,9 @@ def encode_bytes(image: McdfImage, *, compress: bool = True) -> bytes:
         parts.append(_channel_chunk(SEMANTIC_REGION_INDEX, k + 1, image.region_indices[k], compress))
     if image.outline_indices is not None:
         parts.append(_channel_chunk(SEMANTIC_OUTLINE_INDEX, 0, image.outline_indices, compress))
+    if image.corners is not None:  # spec: #chunk-crnr, the two planes one after the other
+        parts.append(_channel_chunk(SEMANTIC_CORNERS, 0, image.corners.reshape(2 * image.height, image.width),
+                                    compress))
     if image.frames:
         parts.append(_chunk(b"fRMS", frames_chunk_data(image.frames, image.frame_padding)))
     if image.info:
@@ -266,7 +274,7 @@ def _parse_clut(r: _Reader, body: memoryview) -> np.ndarray:
 
 
 def _parse_chan(r: _Reader, body: memoryview, w: int, h: int, chunk_type: bytes = b"CHAN") -> tuple[int, int, np.ndarray]:
-    # spec: #chunk-chan, #chunk-oidx (the same payload)
+    # spec: #chunk-chan, #chunk-oidx, #chunk-crnr (the same payload; cRNR's holds 2 h rows)
     name = chunk_type.decode()
     if len(body) < _CHAN_HEADER.size:
         raise r.fail(f"{name} chunk too short")
@@ -275,6 +283,10 @@ def _parse_chan(r: _Reader, body: memoryview, w: int, h: int, chunk_type: bytes 
     if chunk_type == b"oIDX":
         if (semantic, slot, sample_type) != (SEMANTIC_OUTLINE_INDEX, 0, 1):
             raise r.fail(f"{label}: oIDX must hold semantic 4, slot 0, sample type 1 (u8)")
+    elif chunk_type == b"cRNR":
+        if (semantic, slot, sample_type) != (SEMANTIC_CORNERS, 0, 1):
+            raise r.fail(f"{label}: cRNR must hold semantic 5, slot 0, sample type 1 (u8)")
+        h = 2 * h  # the two planes
     elif semantic == SEMANTIC_OUTLINE:
         if slot != 0:
             raise r.fail(f"{label}: outline channel must use slot 0")
@@ -360,6 +372,11 @@ def decode_bytes(data: bytes, *, name: str = "<bytes>", max_pixels: int = MAX_PI
             if (SEMANTIC_OUTLINE_INDEX, 0) in channels:
                 raise r.fail("more than one oIDX chunk")
             channels[(SEMANTIC_OUTLINE_INDEX, 0)] = _parse_chan(r, body, w, h, b"oIDX")[2]
+        elif chunk_type == b"cRNR":
+            # spec: #chunk-crnr. Ancillary; a reader that knows it rejects a malformed one.
+            if (SEMANTIC_CORNERS, 0) in channels:
+                raise r.fail("more than one cRNR chunk")
+            channels[(SEMANTIC_CORNERS, 0)] = _parse_chan(r, body, w, h, b"cRNR")[2].reshape(2, h, w)
         elif chunk_type == b"fRMS":
             # spec: #chunk-frms. Ancillary; a reader that knows it rejects a malformed one.
             if frames is not None:
@@ -520,6 +537,7 @@ def _assemble(r, params, lut, channels, source_size, info) -> McdfImage:
         outline_indices=outline_indices,
         source_size=source_size,
         info=info,
+        corners=channels.get((SEMANTIC_CORNERS, 0)),
     )
 
 

@@ -170,6 +170,7 @@ def encode(
     key_colour: str | tuple | None = ENCODE.key_colour.default,
     progress=None,
     registry: StageRegistry | None = None,
+    corners=None,
     **deprecated,
 ) -> McdfImage:
     """Encode an RGBA image into multi-colour distance fields.
@@ -214,6 +215,10 @@ def encode(
     progress : callable, optional
         Called with the name of each step as it starts (``'flatten'``, ``'outline'``,
         ``'colouring'``, ``'regions'``, ``'fit'``), for progress displays.
+    corners : callable, optional
+        Corner channels (spec ``#chunk-crnr``; opt-in): ``corners(layer, slot_map, fields, *,
+        spread) -> (2, h, w) float32 in [0, 1] or None``, such as
+        ``mcdf.plugins.corners.polygon_corners``; None writes none.
 
     Returns
     -------
@@ -343,15 +348,24 @@ def encode(
         hidden = cv2.resize(inked.astype(np.float32), (2 * out_w, 2 * out_h), interpolation=cv2.INTER_AREA) > 0.99
     order = slot_order(np.asarray(fields, np.float32), hidden)
     fields, indices = np.ascontiguousarray(fields[order]), np.ascontiguousarray(indices[order])
+    region_fields = _quantise(fields, bits)
+    corner_channels = None
+    if corners is not None:
+        step("corners")
+        new_slot = np.argsort(order)[np.asarray(result.ids, np.int64) - 1]  # each region's slot, 0-3
+        found = corners(layer, new_slot[region_map], region_fields / np.float32(2**bits - 1), spread=spread)
+        if found is not None:
+            corner_channels = _quantise(np.asarray(found, np.float32), 8)
 
     image = McdfImage(
-        region_fields=_quantise(fields, bits),
+        region_fields=region_fields,
         region_indices=indices.astype(np.uint8),
         lut=np.ascontiguousarray(lut, np.uint8),
         params=params,
         outline=outline_samples,
         outline_indices=outline_indices,
         source_size=(w, h),
+        corners=corner_channels,
         info={
             "encoder": f"mcdf {__version__}",
             "stages": {"flatten": flatten, "outline": outline if outline_metric != "none" else None,

@@ -16,6 +16,11 @@ by name, with the shader variant selected by ``#define MCDF_LAYOUT <code>``:
     B = X3 + 16 X4) and the outline colour index (A). 8 bytes a texel; needs every
     region index below 16.
 
+A file's corner channels (spec ``#chunk-crnr``) go into one more texture, ``mcdf_corners``
+(RG8: K1, K2; linear), in ``separate`` and ``packed`` (2 bytes a texel more: 12 and 10 with an
+outline); ``paper`` has no room for them and drops them (its image is the file's without
+``cRNR``). The texture exports (``spec/exports.md``) do not carry it yet.
+
 :func:`pack` and :func:`unpack` are exact inverses: ``unpack(pack(image))`` holds the
 same channels, LUT and parameters (``source_size`` and ``info`` travel beside a texture
 set, not in it).
@@ -187,6 +192,8 @@ def pack(image: McdfImage, layout: str = "separate") -> TextureSet:
         textures["mcdf_fields"] = fields
         textures["mcdf_outline"] = np.stack([outline, x[0] | (x[1] << 4), x[2] | (x[3] << 4), outline_index], -1)
         textures["mcdf_lut"] = np.ascontiguousarray(image.lut[None])
+    if image.corners is not None and layout != "paper":
+        textures["mcdf_corners"] = np.ascontiguousarray(np.moveaxis(image.corners, 0, -1))
     return TextureSet(layout, textures, image.params, len(image.lut), image.outline_indices is not None)
 
 
@@ -241,6 +248,8 @@ def unpack(textures: TextureSet, *, source_size: tuple[int, int] = (0, 0), info:
                          if textures.has_outline and textures.outline_from_lut else None),
         source_size=source_size,
         info=dict(info or {}),
+        corners=(np.ascontiguousarray(np.moveaxis(t["mcdf_corners"], -1, 0), np.uint8)
+                 if "mcdf_corners" in t else None),
     )
     image.validate()
     return image

@@ -191,6 +191,10 @@ class McdfImage:
         A sprite sheet's frame table (the ancillary ``fRMS`` chunk); empty for one sprite.
     frame_padding : int
         Texels around each frame that repeat its edge texels (``mcdf atlas`` writes them).
+    corners : (2, H, W) ndarray of uint8, or None
+        Corner channels (spec ``#chunk-crnr``, the ancillary ``cRNR`` chunk): pseudo-distances
+        to the two edges of the nearest sharp corner of a region boundary, 255 and 0 (neutral)
+        away from corners. None draws every corner as the region fields round it.
     """
 
     region_fields: np.ndarray
@@ -203,6 +207,7 @@ class McdfImage:
     info: dict = field(default_factory=dict)
     frames: list[Frame] = field(default_factory=list)
     frame_padding: int = 0
+    corners: np.ndarray | None = None
 
     def frame(self, name: str) -> Frame:
         """The frame called ``name``; ValueError with a one-line reason when there is none."""
@@ -249,6 +254,8 @@ class McdfImage:
                 raise ValueError("outline_indices must be a uint8 array of shape (H, W)")
             if int(self.outline_indices.max(initial=0)) >= len(self.lut):
                 raise ValueError("outline_indices refer past the end of the LUT")
+        if self.corners is not None and (self.corners.shape != (2, h, w) or self.corners.dtype != np.uint8):
+            raise ValueError("corners must be a uint8 array of shape (2, H, W)")
         if self.frames:
             why = frame_table_problem(self.frames, w, h, self.frame_padding)
             if why:
@@ -263,5 +270,5 @@ class McdfImage:
     def nbytes(self) -> int:
         """Bytes the channels and LUT occupy in memory, uncompressed."""
         arrays = [self.region_fields, self.region_indices, self.lut]
-        arrays += [a for a in (self.outline, self.outline_indices) if a is not None]
+        arrays += [a for a in (self.outline, self.outline_indices, self.corners) if a is not None]
         return sum(a.nbytes for a in arrays)

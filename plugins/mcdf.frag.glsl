@@ -18,8 +18,10 @@ uniform sampler2D mcdf_fields;    // RGBA = region fields F1..F4 (unorm)
 uniform sampler2D mcdf_outline;   // R = outline field O (unorm); G, B, A by layout
 uniform sampler2D mcdf_indices;   // RGBA = region indices X1..X4 (separate, paper)
 uniform sampler2D mcdf_lut;       // N x 1 RGBA8: the CLUT, straight alpha (separate, packed)
+uniform sampler2D mcdf_corners;   // RG = corner channels K1, K2 (unorm, linear; section 8.9)
 
 uniform bool mcdf_has_outline;     // false for outline metric none
+uniform bool mcdf_has_corners;     // the file has corner channels (cRNR) and they are bound
 uniform float mcdf_cutoff;         // outline cutoff c
 uniform bool mcdf_outline_from_lut; // true: outline colours from the CLUT (file with oIDX, no override)
 uniform vec4 mcdf_outline_colour;  // straight alpha, 0-1: PARM.outline_colour or its override
@@ -267,7 +269,17 @@ vec4 mcdf_shade(vec2 uv) {
     ivec4 idx = mcdf_indices_at(uv * size);
     ivec2 s = mcdf_top_two_exact(n);
     float g = float(mcdf_pick_uint(n, s.x) - mcdf_pick_uint(n, s.y));
-    float t = clamp(0.5 + g / max(mcdf_pick(dn, s.x) + mcdf_pick(dn, s.y), 1.0), 0.0, 1.0);
+    float ramp = max(mcdf_pick(dn, s.x) + mcdf_pick(dn, s.y), 1.0);
+    float t = clamp(0.5 + g / ramp, 0.0, 1.0);
+    if (mcdf_has_corners) {
+        // corner channels (section 8.9): M = median(P1, P2, S), S = N[lower slot] - N[higher],
+        // P = 2 K - 1 in field units (N / (65536 * 65535)); t_lower = clamp(0.5 + M / ramp)
+        vec2 k = (2.0 * texture(mcdf_corners, uv).rg - vec2(1.0)) * (65536.0 * 65535.0);
+        float lower = s.x < s.y ? g : -g;
+        float m = max(min(k.x, k.y), min(max(k.x, k.y), lower));
+        float t_lower = clamp(0.5 + m / ramp, 0.0, 1.0);
+        t = s.x < s.y ? t_lower : 1.0 - t_lower;
+    }
     vec4 c2 = mcdf_lut_colour(mcdf_pick_index(idx, s.y));
     vec4 colour = c2 + (mcdf_lut_colour(mcdf_pick_index(idx, s.x)) - c2) * t;
 

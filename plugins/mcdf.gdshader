@@ -18,8 +18,10 @@ uniform sampler2D mcdf_fields : filter_linear, repeat_disable;    // RGBA = regi
 uniform sampler2D mcdf_outline : filter_linear, repeat_disable;   // R = outline field O; G, B, A by layout
 uniform sampler2D mcdf_indices : filter_nearest, repeat_disable;  // RGBA = region indices / 255 (separate, paper)
 uniform sampler2D mcdf_lut : filter_nearest, repeat_disable;      // N x 1 CLUT, straight alpha (separate, packed)
+uniform sampler2D mcdf_corners : filter_linear, repeat_disable;   // RG = corner channels K1, K2 (cRNR)
 
 uniform bool mcdf_has_outline = true;
+uniform bool mcdf_has_corners = false;                      // the file has corner channels (cRNR)
 uniform bool mcdf_outline_from_lut = false;                  // true: outline colours from the CLUT (oIDX)
 uniform float mcdf_cutoff : hint_range(0.0, 1.0) = 0.5;
 uniform vec4 mcdf_outline_colour = vec4(0.0, 0.0, 0.0, 1.0);  // straight alpha, sRGB as is
@@ -260,7 +262,17 @@ vec4 mcdf_shade(vec2 uv) {
     ivec4 idx = mcdf_indices_at(uv * size);
     ivec2 s = mcdf_top_two_exact(n);
     float g = float(mcdf_pick_uint(n, s.x) - mcdf_pick_uint(n, s.y));
-    float t = clamp(0.5 + g / max(mcdf_pick(dn, s.x) + mcdf_pick(dn, s.y), 1.0), 0.0, 1.0);
+    float ramp = max(mcdf_pick(dn, s.x) + mcdf_pick(dn, s.y), 1.0);
+    float t = clamp(0.5 + g / ramp, 0.0, 1.0);
+    if (mcdf_has_corners) {
+        // corner channels (section 8.9): M = median(P1, P2, S), S = N[lower slot] - N[higher],
+        // P = 2 K - 1 in field units (N / (65536 * 65535)); t_lower = clamp(0.5 + M / ramp)
+        vec2 k = (2.0 * texture(mcdf_corners, uv).rg - vec2(1.0)) * (65536.0 * 65535.0);
+        float lower = s.x < s.y ? g : -g;
+        float m = max(min(k.x, k.y), min(max(k.x, k.y), lower));
+        float t_lower = clamp(0.5 + m / ramp, 0.0, 1.0);
+        t = s.x < s.y ? t_lower : 1.0 - t_lower;
+    }
     vec4 c2 = mcdf_lut_colour(mcdf_pick_index(idx, s.y));
     vec4 colour = c2 + (mcdf_lut_colour(mcdf_pick_index(idx, s.x)) - c2) * t;
 

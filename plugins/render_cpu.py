@@ -177,6 +177,12 @@ def render_cpu(
     if image.outline is not None:
         o = outline_samples(image.outline, p, width, height)
     level = outline_level(p, cutoff)  # where o is drawn: the cutoff, or -k for RelSDF 2
+    corners = None
+    if image.corners is not None:  # spec #chunk-crnr: P = 2 bilinear(K) - 1, in numerator units
+        corners = np.stack([_sample_linear(k, width, height, 255.0) for k in image.corners])
+        corners *= np.float32(2.0)
+        corners -= np.float32(1.0)
+        corners /= field_unit
 
     shadow = None if effects is None else effects.shadow
     glow = shadow is not None and shadow[0] == 0 and shadow[1] == 0
@@ -190,8 +196,9 @@ def render_cpu(
     for rows in _strips(height):
         ink_rows = ink if ink_index is None else [cv2.LUT(ink_index[rows], tables[c]) for c in range(4)]
         _shade(colour[:, rows], fields[:, rows], packed[rows], tables, ink_rows, None if o is None else o[rows],
-               level, None if kept is None else tuple(a[rows] for a in kept), field_unit)
-    del fields, packed
+               level, None if kept is None else tuple(a[rows] for a in kept), field_unit,
+               None if corners is None else corners[:, rows])
+    del fields, packed, corners
 
     if shadow is not None:
         dx, dy, softness, shadow_rgba = shadow
@@ -231,17 +238,24 @@ def _strips(height: int):
         yield slice(start, starts[i + 1] if i + 1 < len(starts) else height)
 
 
-def _shade(out, fields, packed, tables, ink, o, cutoff, kept=None, field_unit=None) -> None:
+def _shade(out, fields, packed, tables, ink, o, cutoff, kept=None, field_unit=None, corners=None) -> None:
     """Premultiplied colour of a strip of pixels into ``out`` (4, rows, W): regions, then outline.
 
     ``fields`` are the strip's bilinear numerators (:func:`field_numerators`); ``ink`` is the
     outline colour, per channel a scalar or a (rows, W) array; ``kept``, when given, receives
-    the strip's (gap, i1, i2) for the glow, the gap in field units (``field_unit`` each).
+    the strip's (gap, i1, i2) for the glow, the gap in field units (``field_unit`` each);
+    ``corners``, the strip's two corner samples ``P`` in numerator units (spec #chunk-crnr).
     """
     if out.shape[1:] == (1, 1):  # OpenCV takes a (1, 1) array for a scalar
-        _shade_lone_pixel(out, fields, packed, tables, ink, o, cutoff, kept, field_unit)
+        _shade_lone_pixel(out, fields, packed, tables, ink, o, cutoff, kept, field_unit, corners)
         return
     gap, i1, i2, first_lower, unit, slot1, slot2 = _first_two(fields, packed, slots=True)
+    if corners is not None:
+        _shade_corners(out, gap, i1, i2, first_lower, unit, _ramp_width(fields, slot1, slot2), tables, corners)
+        _shade_outline(out, o, cutoff, ink)
+        if kept is not None:
+            kept[0][...], kept[1][...], kept[2][...] = gap * field_unit, i1, i2
+        return
     # The ramp's width is the change of the two chosen fields over a pixel: the fwidth of each
     # field's own numerators (continuous everywhere, unlike f1 - f2, whose slots change from
     # pixel to pixel), summed for the two slots this pixel chose. Numerators are whole numbers
@@ -257,16 +271,41 @@ def _shade(out, fields, packed, tables, ink, o, cutoff, kept=None, field_unit=No
         cv2.LUT(i1, tables[c], dst=c1)
         cv2.LUT(i2, tables[c], dst=c2)
         cv2.add(c2, cv2.multiply(cv2.subtract(c1, c2, dst=c1), t, dst=c1), dst=out[c])
-    if o is not None:
-        coverage = fwidth(o)
-        cv2.max(coverage, 1e-6, dst=coverage)
-        cv2.divide(cv2.subtract(o, float(cutoff), dst=c1), coverage, dst=coverage)
-        _clamp_unit(cv2.add(coverage, 0.5, dst=coverage))
-        for c in range(4):  # out + (ink - out) coverage
-            cv2.subtract(ink[c] if np.ndim(ink[c]) else float(ink[c]), out[c], dst=c1)
-            cv2.add(out[c], cv2.multiply(c1, coverage, dst=c1), dst=out[c])
+    _shade_outline(out, o, cutoff, ink, c1)
     if kept is not None:
         kept[0][...], kept[1][...], kept[2][...] = gap * field_unit, i1, i2
+
+
+def _shade_outline(out, o, cutoff, ink, scratch=None) -> None:
+    """The outline over a strip's colours ``out`` (4, rows, W), in place (spec #render-shading)."""
+    if o is None:
+        return
+    c1 = np.empty_like(o) if scratch is None else scratch
+    coverage = fwidth(o)
+    cv2.max(coverage, 1e-6, dst=coverage)
+    cv2.divide(cv2.subtract(o, float(cutoff), dst=c1), coverage, dst=coverage)
+    _clamp_unit(cv2.add(coverage, 0.5, dst=coverage))
+    for c in range(4):  # out + (ink - out) coverage
+        cv2.subtract(ink[c] if np.ndim(ink[c]) else float(ink[c]), out[c], dst=c1)
+        cv2.add(out[c], cv2.multiply(c1, coverage, dst=c1), dst=out[c])
+
+
+def _shade_corners(out, gap, i1, i2, first_lower, unit, width, tables, corners) -> None:
+    """The region colours of a strip with corner channels (spec #chunk-crnr), into ``out``.
+
+    ``S = N[lo] - N[hi]`` (lo, hi: the lower and higher of the two slots), ``M =
+    median(P1, P2, S)``, ``t = clamp(0.5 + M / max(width, unit))`` the weight of the lower
+    slot's colour. With neutral corner samples (P1 = 1, P2 = -1) M = S, the rule without corners.
+    """
+    s = _negated_where(gap, ~first_lower)  # positive towards the lower slot
+    p1, p2 = corners
+    m = np.maximum(np.minimum(p1, p2), np.minimum(np.maximum(p1, p2), s))
+    t = _clamp_unit(m / np.maximum(width, unit) + np.float32(0.5))
+    lower = np.where(first_lower, i1, i2)
+    higher = np.where(first_lower, i2, i1)
+    for c in range(4):
+        c_hi = cv2.LUT(higher, tables[c])
+        np.add(c_hi, (cv2.LUT(lower, tables[c]) - c_hi) * t, out=out[c])
 
 
 def _ramp_width(fields: np.ndarray, slot1: np.ndarray, slot2: np.ndarray) -> np.ndarray:
@@ -285,7 +324,7 @@ def _ramp_width(fields: np.ndarray, slot1: np.ndarray, slot2: np.ndarray) -> np.
     return total
 
 
-def _shade_lone_pixel(out, fields, packed, tables, ink, o, cutoff, kept, field_unit) -> None:
+def _shade_lone_pixel(out, fields, packed, tables, ink, o, cutoff, kept, field_unit, corners=None) -> None:
     """:func:`_shade` of a 1 x 1 strip as a 1 x 2 strip of the pixel twice (its fwidth stays 0)."""
     def twice(a):
         return None if a is None else np.repeat(a, 2, axis=-1)
@@ -293,7 +332,7 @@ def _shade_lone_pixel(out, fields, packed, tables, ink, o, cutoff, kept, field_u
     wide = np.empty((4, 1, 2), np.float32)
     wide_kept = None if kept is None else tuple(np.empty((1, 2), a.dtype) for a in kept)
     _shade(wide, twice(fields), twice(packed), tables, [v if np.ndim(v) == 0 else twice(v) for v in ink],
-           twice(o), cutoff, wide_kept, field_unit)
+           twice(o), cutoff, wide_kept, field_unit, twice(corners))
     out[...] = wide[..., :1]
     for a, b in zip(kept or (), wide_kept or ()):
         a[...] = b[..., :1]

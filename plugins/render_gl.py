@@ -9,6 +9,8 @@ only uploads the channels, sets the uniforms and reads the pixels back:
 - unit 1 ``mcdf_outline``: the outline field, one channel, linear, clamp-to-edge;
 - unit 2 ``mcdf_indices``: the four index channels as one RGBA8 texture, nearest;
 - unit 3 ``mcdf_lut``: the CLUT (after any palette swap), N x 1 RGBA8, nearest;
+- unit 4 ``mcdf_corners``: the corner channels (spec ``#chunk-crnr``), RG, linear, clamp-to-edge;
+  a file without them binds one neutral texel and sets ``mcdf_has_corners`` false;
 
 no mipmaps anywhere. Fields are uploaded as 16-bit unsigned-normalised textures by default,
 also from 8-bit files (``q * 257 / 65535`` is exactly ``q / 255``): llvmpipe filters 8-bit
@@ -46,7 +48,7 @@ FRAGMENT_SHADER = "mcdf.frag.glsl"
 GODOT_SHADER = "mcdf.gdshader"
 
 #: Texture unit of each sampler of the reference shader.
-TEXTURE_UNITS = {"mcdf_fields": 0, "mcdf_outline": 1, "mcdf_indices": 2, "mcdf_lut": 3}
+TEXTURE_UNITS = {"mcdf_fields": 0, "mcdf_outline": 1, "mcdf_indices": 2, "mcdf_lut": 3, "mcdf_corners": 4}
 
 #: Largest tile side drawn at once (even, so tiles keep the spec's 2x2 quads).
 TILE = 4096
@@ -285,6 +287,7 @@ class GLContext:
             return [c / 255.0 for c in rgba] if rgba is not None else [0.0, 0.0, 0.0, 0.0]
 
         GL.glUniform1i(u["mcdf_has_outline"], int(textures.has_outline))
+        GL.glUniform1i(u["mcdf_has_corners"], int("mcdf_corners" in textures.textures))
         GL.glUniform1i(u["mcdf_outline_from_lut"], int(textures.outline_from_lut and effects.outline_from_lut))
         GL.glUniform1f(u["mcdf_cutoff"], cutoff)
         GL.glUniform4f(u["mcdf_outline_colour"], *colour(effects.outline_colour))
@@ -343,6 +346,12 @@ class GLContext:
             self._texture(spec.name, np.ascontiguousarray(array), linear=spec.filter == "linear")
         if "mcdf_outline" not in textures.textures:  # separate layout without an outline: never read
             self._texture("mcdf_outline", np.zeros((1, 1, 2), np.uint8), linear=True)
+        corners = textures.textures.get("mcdf_corners")  # spec #chunk-crnr: RG, linear
+        if corners is None:  # never read (mcdf_has_corners false): one neutral texel
+            corners = np.array([[[255, 0]]], np.uint8)
+        if corners.dtype == np.uint8 and texture_bits == 16:
+            corners = corners.astype(np.uint16) * np.uint16(257)
+        self._texture("mcdf_corners", np.ascontiguousarray(corners), linear=True)
 
     def _texture(self, name: str, data: np.ndarray, *, linear: bool) -> None:
         GL = self.GL

@@ -195,6 +195,36 @@ def ties_file() -> bytes:
     return encode_bytes(image)
 
 
+def corner_sprite(size: int = 128) -> np.ndarray:
+    """A five-pointed star and a chevron on a transparent background, antialiased (4x4 supersampled)."""
+    import cv2
+
+    ss = 4
+    big = np.zeros((size * ss, size * ss, 4), np.uint8)
+    angles = np.radians(-90 + 36 * np.arange(10))
+    radii = np.where(np.arange(10) % 2 == 0, 0.30, 0.12) * size
+    star = np.stack([0.36 * size + radii * np.cos(angles), 0.38 * size + radii * np.sin(angles)], -1)
+    chevron = np.array([[0.55, 0.55], [0.75, 0.75], [0.95, 0.55], [0.95, 0.70], [0.75, 0.90], [0.55, 0.70]]) * size
+    for points, colour in ((star, (245, 197, 24, 255)), (chevron, (124, 58, 237, 255))):
+        cv2.fillPoly(big, [np.round(points * ss * 16).astype(np.int32)], colour, lineType=cv2.LINE_8, shift=4)
+    premultiplied = big.astype(np.float64)
+    premultiplied[..., :3] *= premultiplied[..., 3:] / 255.0
+    small = premultiplied.reshape(size, ss, size, ss, 4).mean(axis=(1, 3))
+    alpha = small[..., 3:]
+    rgb = np.divide(small[..., :3] * 255.0, alpha, out=np.zeros_like(small[..., :3]), where=alpha > 0)
+    return np.clip(np.round(np.concatenate([rgb, alpha], -1)), 0, 255).astype(np.uint8)
+
+
+def corners_file() -> bytes:
+    """The corner sprite encoded with corner channels (a cRNR chunk, version 1.5)."""
+    from mcdf.plugins.corners import polygon_corners
+
+    image = mcdf.encode(corner_sprite(), size=32, outline_metric="none", cutoff=0.5, corners=polygon_corners)
+    assert image.corners is not None
+    image.info = {"generator": "spec/vectors/make_vectors.py", "vector": "corners"}
+    return encode_bytes(image)
+
+
 def runner_up_file() -> bytes:
     """Hand-made u8 fields where the runner-up slot changes inside a fill (spec #render-shading), metric none.
 
@@ -342,6 +372,14 @@ VALID = [
         {"width": 128, "height": 128, "cutoff": None, "background": None},
     ),
     (
+        "corners",
+        "A five-pointed star and a chevron on a transparent background, 32 texels, with corner channels "
+        "(a cRNR chunk, version 1.5): pseudo-distances to the edges at each sharp corner, neutral elsewhere; "
+        "rendered at 8x, where the tips are sharp.",
+        corners_file,
+        {"width": 256, "height": 256, "cutoff": None, "background": None},
+    ),
+    (
         "tolerant-reader",
         "The transparent sprite with version 1.3, iNFO first, CLUT before PARM, unknown public "
         "and private ancillary chunks, CHAN chunks reversed, a sub-filtered raw index channel; "
@@ -450,6 +488,12 @@ def invalid_files(base: bytes) -> list[tuple[str, str, bytes]]:
                 with_frames([("a", 2, 0, w, 4)])))
     out.append(("frames-padding-overlap", "the fRMS chunk's frames are 1 texel apart, but each has 1 texel of padding",
                 with_frames([("a", 0, 0, 3, 3), ("b", 4, 0, 3, 3)], padding=1)))
+
+    # a cRNR chunk (semantic 5, slot 0, u8, raw) one row short of its 2 h rows
+    crnr = bytes([5, 0, 1, 0, 0, 0, 0, 0]) + bytes(w * (2 * h - 1))
+    with_corners = chunks[:-1] + [(b"cRNR", crnr), chunks[-1]]
+    out.append(("crnr-size", f"the cRNR chunk holds {2 * h - 1} rows of samples, two {w}x{h} channels need {2 * h}",
+                join_chunks(with_corners)))
     return out
 
 

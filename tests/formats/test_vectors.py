@@ -43,6 +43,7 @@ REJECTION = {
     "invalid-frames-overlap.mcdf": "invalid fRMS: frames 'a' and 'b' overlap",
     "invalid-frames-outside.mcdf": "lies outside the 8x8 field",
     "invalid-frames-padding-overlap.mcdf": "overlap (each with its padding of 1 texels)",
+    "invalid-crnr-size.mcdf": "cRNR (semantic 5, slot 0): holds 120 bytes of samples",
 }
 
 SEMANTICS = {1: "outline", 2: "region-field", 3: "region-index"}

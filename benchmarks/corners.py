@@ -1,0 +1,273 @@
+"""Corner benchmark (issue 14): how sharp corners come out at 8x, with and without corner channels.
+
+Protocol: each SVG rasterised at 512 is the input, encoded at 256 (the default encoder, then
+with ``corners="polygon"``, spec ``#chunk-crnr``); renders at 2048 (8x of the fields) and at
+512 (2x) are composited over white and over black and compared with the SVG rasterised at
+that size. Per image:
+
+- **corner discs**: mean absolute error (levels, RGB) over the pixels within 8 px (at 2048) of
+  a true vertex: the polygon vertices of the SVG's shapes, and for stroked shapes also the
+  outer corners of the stroke (miter joins), read from the SVG (polygon elements only);
+- **overall**: PSNR (dB) and mean absolute error of the whole render at 2x and at 8x;
+- the same for the 512 input raster magnified bilinearly (at 2x it is the truth itself);
+- encode and render times (seconds; noisy on a shared machine: ratios in the same run).
+
+The polygon SVGs (stars, arrows, chevrons, with and without black strokes) are written by
+``--make-svgs`` to ``benchmarks/data/corners/`` (deterministic; committed). OpenMoji images
+(``--data``) have no polygon vertices in their SVGs: their corner discs are found on the truth
+at 2048 by OpenCV (``cv2.goodFeaturesToTrack``, corners of the alpha and colour edges).
+
+    python benchmarks/corners.py [--data DIR]... [--images a,b] [--jobs 1] [--make-svgs] [--crops DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import re
+import statistics
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from mcdf.threads import pin_threads
+
+ROOT = Path(__file__).resolve().parent.parent
+DATA = ROOT / "benchmarks" / "data" / "corners"
+FIELD_SIZE, INPUT_SIZE, ZOOM, DISC = 256, 512, 8, 8
+BACKGROUNDS = {"white": (255, 255, 255), "black": (0, 0, 0)}
+
+
+# --------------------------------------------------------------------------- the SVGs
+
+def star(cx, cy, r_out, r_in, points, turn=-90.0):
+    out = []
+    for k in range(2 * points):
+        r = r_out if k % 2 == 0 else r_in
+        a = math.radians(turn + 180.0 * k / points)
+        out.append((cx + r * math.cos(a), cy + r * math.sin(a)))
+    return out
+
+
+def arrow(x0, y0, length, shaft, head, head_len, angle=0.0):
+    pts = [(0, -shaft / 2), (length - head_len, -shaft / 2), (length - head_len, -head / 2), (length, 0),
+           (length - head_len, head / 2), (length - head_len, shaft / 2), (0, shaft / 2)]
+    c, s = math.cos(math.radians(angle)), math.sin(math.radians(angle))
+    return [(x0 + x * c - y * s, y0 + x * s + y * c) for x, y in pts]
+
+
+def chevron(cx, cy, width, height, thick):
+    return [(cx - width / 2, cy - height / 2), (cx, cy + height / 2 - thick), (cx + width / 2, cy - height / 2),
+            (cx + width / 2, cy - height / 2 + thick), (cx, cy + height / 2), (cx - width / 2, cy - height / 2 + thick)]
+
+
+def polygon_svg(shapes, stroke: float = 0.0) -> str:
+    """An SVG of 512 x 512 user units with ``shapes`` = [(colour, points)], drawn in order."""
+    body = []
+    for colour, points in shapes:
+        pts = " ".join(f"{x:.3f},{y:.3f}" for x, y in points)
+        extra = (f' stroke="#000000" stroke-width="{stroke:g}" stroke-linejoin="miter" stroke-miterlimit="10"'
+                 if stroke else "")
+        body.append(f'<polygon points="{pts}" fill="{colour}"{extra}/>')
+    return ('<svg xmlns="http://www.w3.org/2000/svg" width="512" height="512" viewBox="0 0 512 512">\n'
+            + "\n".join(body) + "\n</svg>\n")
+
+
+def svg_set() -> dict[str, str]:
+    star5 = star(256, 270, 230, 92, 5)
+    star8 = star(256, 256, 235, 85, 8, turn=-90 + 11.25)
+    arrows = [arrow(40, 170, 430, 70, 190, 150), arrow(470, 380, 400, 50, 150, 120, angle=180)]
+    chev = [chevron(256, 150, 400, 180, 80), chevron(256, 330, 400, 180, 80)]
+    square = [(40, 40), (472, 40), (472, 472), (40, 472)]
+    return {
+        "star5": polygon_svg([("#f5c518", star5)]),
+        "star5-stroke": polygon_svg([("#f5c518", star5)], stroke=12),
+        "star8": polygon_svg([("#d62828", star8)]),
+        "star8-stroke": polygon_svg([("#d62828", star8)], stroke=10),
+        "arrows": polygon_svg([("#1d4ed8", arrows[0]), ("#16a34a", arrows[1])]),
+        "arrows-stroke": polygon_svg([("#1d4ed8", arrows[0]), ("#16a34a", arrows[1])], stroke=10),
+        "chevrons": polygon_svg([("#7c3aed", chev[0]), ("#f97316", chev[1])]),
+        "chevrons-stroke": polygon_svg([("#7c3aed", chev[0]), ("#f97316", chev[1])], stroke=12),
+        "star-on-square": polygon_svg([("#0f766e", square), ("#fb923c", star(256, 266, 200, 80, 5))]),
+    }
+
+
+def make_svgs(folder: Path = DATA) -> list[Path]:
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, text in svg_set().items():
+        path = folder / f"{name}.svg"
+        path.write_text(text)
+        paths.append(path)
+    return paths
+
+
+# --------------------------------------------------------------------------- true vertices
+
+def svg_vertices(text: str, scale: float) -> np.ndarray:
+    """(K, 2) x, y at the render scale: every polygon vertex, and each stroked polygon's outer miter corners."""
+    out = []
+    for m in re.finditer(r'<polygon points="([^"]+)"([^>]*)/>', text):
+        pts = np.array([[float(v) for v in p.split(",")] for p in m.group(1).split()])
+        out.extend(pts)
+        width = re.search(r'stroke-width="([0-9.]+)"', m.group(2))
+        if width:
+            half = float(width.group(1)) / 2
+            area = 0.5 * np.sum(pts[:, 0] * np.roll(pts[:, 1], -1) - np.roll(pts[:, 0], -1) * pts[:, 1])
+            for i in range(len(pts)):
+                a, b, c = pts[i - 1], pts[i], pts[(i + 1) % len(pts)]
+                n1 = _outward(b - a, area)
+                n2 = _outward(c - b, area)
+                # the offset lines' intersection: b + half (n1 + n2) / (1 + n1 . n2)
+                denom = 1.0 + float(n1 @ n2)
+                if denom > 1e-6:
+                    out.append(b + half * (n1 + n2) / denom)
+                    out.append(b - half * (n1 + n2) / denom)  # the inner corner
+    return np.array(out) * scale
+
+
+def _outward(edge, area):
+    n = np.array([edge[1], -edge[0]]) / np.hypot(*edge)
+    return n if area > 0 else -n
+
+
+def detected_vertices(truth: np.ndarray) -> np.ndarray:
+    """Corners of a truth raster (OpenMoji): OpenCV's Shi-Tomasi corners of its composite over grey."""
+    grey = cv2.cvtColor(composite(truth, (128, 128, 128)), cv2.COLOR_RGB2GRAY)
+    found = cv2.goodFeaturesToTrack(grey, maxCorners=400, qualityLevel=0.08, minDistance=2 * DISC, blockSize=7)
+    return np.zeros((0, 2)) if found is None else found.reshape(-1, 2)
+
+
+def disc_mask(shape, vertices: np.ndarray, radius: float) -> np.ndarray:
+    mask = np.zeros(shape, np.uint8)
+    for x, y in vertices:
+        cv2.circle(mask, (int(round(x * 16)), int(round(y * 16))), int(radius * 16), 1, -1, shift=4)
+    return mask.astype(bool)
+
+
+# --------------------------------------------------------------------------- measuring
+
+def composite(rgba: np.ndarray, bg) -> np.ndarray:
+    a = rgba[..., 3:4].astype(np.float32) / 255
+    return (rgba[..., :3].astype(np.float32) * a + np.float32(bg) * (1 - a) + 0.5).astype(np.uint8)
+
+
+def magnify(rgb: np.ndarray, size: int) -> np.ndarray:
+    return np.clip(cv2.resize(rgb.astype(np.float32), (size, size), interpolation=cv2.INTER_LINEAR) + 0.5,
+                   0, 255).astype(np.uint8)
+
+
+def psnr(a: np.ndarray, b: np.ndarray) -> float:
+    mse = float(np.mean((a.astype(np.float64) - b.astype(np.float64)) ** 2))
+    return float("inf") if mse == 0 else 10 * math.log10(255.0**2 / mse)
+
+
+def evaluate(svg: Path, crops: Path | None = None) -> dict:
+    import mcdf
+    from mcdf.plugins.corners import polygon_corners
+
+    source = mcdf.load_image(svg, input_size=INPUT_SIZE)
+    truths = {z: mcdf.load_image(svg, input_size=z * FIELD_SIZE) for z in (2, ZOOM)}
+    text = svg.read_text()
+    big = ZOOM * FIELD_SIZE
+    vertices = svg_vertices(text, big / 512.0) if "<polygon" in text else detected_vertices(truths[ZOOM])
+    discs = disc_mask((big, big), vertices, DISC)
+    row = {"image": svg.stem, "vertices": int(len(vertices)), "results": {}}
+    variants = {"today": {}, "corners": {"corners": polygon_corners}}
+    for name, options in variants.items():
+        start = time.perf_counter()
+        image = mcdf.encode(source, size=FIELD_SIZE, fit=False, **options)
+        row[f"encode {name}"] = time.perf_counter() - start
+        for zoom in (2, ZOOM):
+            size = zoom * FIELD_SIZE
+            start = time.perf_counter()
+            pixels = mcdf.render(image, width=size, height=size)
+            row[f"render {name} {zoom}x"] = time.perf_counter() - start
+            row.setdefault("pixels", {})[(name, zoom)] = pixels
+    for bg_name, bg in BACKGROUNDS.items():
+        for zoom in (2, ZOOM):
+            size = zoom * FIELD_SIZE
+            truth = composite(truths[zoom], bg)
+            tests = {name: composite(row["pixels"][(name, zoom)], bg) for name in variants}
+            tests["raster"] = magnify(composite(source, bg), size)
+            for name, test in tests.items():
+                err = np.abs(truth.astype(np.int16) - test.astype(np.int16))
+                cell = {"psnr": psnr(truth, test), "mae": float(err.mean())}
+                if zoom == ZOOM:
+                    cell["disc"] = float(err[discs].mean()) if discs.any() else 0.0
+                row["results"][f"{name} {zoom}x {bg_name}"] = cell
+    pixels = row.pop("pixels")
+    row["encoded corners"] = bool(image.corners is not None)
+    if crops is not None and len(vertices):
+        row["crop"] = str(crop_picture(svg.stem, truths[ZOOM], pixels, vertices, crops))
+    return row
+
+
+def crop_picture(stem: str, truth: np.ndarray, pixels: dict, vertices: np.ndarray, folder: Path,
+                 side: int = 256) -> Path:
+    """Truth | today | with corners, 8x over black, around the image's first vertex."""
+    x, y = (int(v) for v in vertices[0])
+    big = truth.shape[0]
+    x0, y0 = min(max(0, x - side // 2), big - side), min(max(0, y - side // 2), big - side)
+    parts = [composite(truth, (0, 0, 0))] + [composite(pixels[(n, ZOOM)], (0, 0, 0)) for n in ("today", "corners")]
+    strip = np.concatenate([p[y0:y0 + side, x0:x0 + side] for p in parts], axis=1)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"corners-{stem}-8x-black.png"
+    cv2.imwrite(str(path), strip[..., ::-1])
+    return path
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--data", type=Path, action="append", help="folders of SVGs (default: benchmarks/data/corners)")
+    parser.add_argument("--images", default="", help="comma-separated stems (default all)")
+    parser.add_argument("--jobs", type=int, default=1)
+    parser.add_argument("--make-svgs", action="store_true", help="(re)write the polygon SVGs first")
+    parser.add_argument("--crops", type=Path, help="write 8x crops over black (truth | today | corners) here")
+    args = parser.parse_args(argv)
+    if args.make_svgs:
+        make_svgs()
+    svgs = [p for folder in (args.data or [DATA]) for p in sorted(folder.glob("*.svg"))]
+    if args.images:
+        wanted = set(args.images.split(","))
+        svgs = [s for s in svgs if s.stem in wanted]
+    if not svgs:
+        print("no SVG files (run with --make-svgs)", file=sys.stderr)
+        return 2
+    start = time.perf_counter()
+    with ProcessPoolExecutor(args.jobs, initializer=pin_threads) as pool:
+        rows = list(pool.map(evaluate, svgs, [args.crops] * len(svgs)))
+    wall = time.perf_counter() - start
+    print(f"{len(rows)} images, fields {FIELD_SIZE} from {INPUT_SIZE}; corner discs of {DISC} px at {ZOOM}x "
+          f"({wall:.0f} s)\n")
+    print("| image | vertices | bg | disc today | disc corners | ratio | raster | 8x PSNR today | corners "
+          "| 2x PSNR today | corners |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        for bg in BACKGROUNDS:
+            res = r["results"]
+            t, c, s = (res[f"{n} {ZOOM}x {bg}"] for n in ("today", "corners", "raster"))
+            t2, c2 = res[f"today 2x {bg}"], res[f"corners 2x {bg}"]
+            ratio = c["disc"] / t["disc"] if t["disc"] else float("nan")
+            print(f"| {r['image']} | {r['vertices']} | {bg} | {t['disc']:.2f} | {c['disc']:.2f} | {ratio:.2f} | "
+                  f"{s['disc']:.2f} | {t['psnr']:.2f} | {c['psnr']:.2f} | {t2['psnr']:.2f} | {c2['psnr']:.2f} |")
+    for bg in BACKGROUNDS:
+        mean = {n: statistics.fmean(r["results"][f"{n} {ZOOM}x {bg}"]["disc"] for r in rows)
+                for n in ("today", "corners", "raster")}
+        print(f"\nmean corner-disc error over {bg}: today {mean['today']:.2f}, corners {mean['corners']:.2f} "
+              f"({mean['corners'] / mean['today']:.2f}x), raster {mean['raster']:.2f}")
+    enc = statistics.fmean(r["encode corners"] / r["encode today"] for r in rows)
+    ren = statistics.fmean(r[f"render corners {ZOOM}x"] / r[f"render today {ZOOM}x"] for r in rows)
+    print(f"encode time with corners / without: {enc:.2f}x; render at {ZOOM}x: {ren:.2f}x (mean of per-image ratios)")
+    for r in rows:
+        if "crop" in r:
+            print("wrote", r["crop"])
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,269 @@
+"""Corner channels (spec ``#chunk-crnr``): sharp corners of region boundaries, found from the raster.
+
+Region fields are signed distances, sampled bilinearly: near a vertex the distance is not
+linear in position, so a polygon's corner comes out rounded within about a texel of its tip.
+Here, as in msdfgen's multi-channel fields (Chlumsky 2015), two extra channels hold at texels
+near each corner the *pseudo-distances* to the two straight edges that meet there: signed
+distances to the edges' lines, which are linear and so reproduced exactly by bilinear
+filtering. A renderer takes the median of the two and the region difference ``S``: the median
+of the two lines' distances and the true distance is the distance to the sharp corner (the
+smaller one for a convex corner of the positive side, the larger for a concave one).
+
+Channel values, in the region fields' normalisation (``P = 2 q - 1`` is a distance in units of
+``region_spread`` texels, oriented positive inside the region of the lower of the two slots):
+
+- in a corner's **zone** (texel centre within :data:`ZONE` texels of the vertex): the two edges'
+  pseudo-distances ``p1``, ``p2``;
+- in its **ring** (the next :data:`RING` texels): both ``S`` itself (``f_low - f_high`` of the
+  texel), so that a pixel between zone and ring texels still takes the edges' value wherever
+  the fields agree with them;
+- elsewhere **neutral** ``(1, -1)`` (bytes 255, 0): ``median(1, -1, S) = S``, the file draws as
+  without the channels, also where neutral texels are filtered with ring ones.
+
+Zone and ring texels are written only where the corner's two slots are the two largest
+fields at the texel and at its eight neighbours (so every pixel whose bilinear taps reach the
+texel selects that pair); elsewhere the texels stay neutral: junctions of three regions keep
+today's drawing.
+
+Corners are found on each slot's region mask at input resolution: OpenCV traces its contours
+(``cv2.findContours``) and simplifies them (``cv2.approxPolyDP``); a vertex whose two sides turn
+by at least ``min_turn`` degrees and are straight (the contour's sub-pixel edge points, from the
+antialiased source, lie within ``straightness`` pixels of the fitted line) and long enough
+(``min_side`` texels) is a corner; its two lines are least-squares fits to the edge points of
+each side, away from the vertex, and the vertex is where they cross.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+#: Texels from a vertex within which the channels hold the edges' pseudo-distances.
+ZONE = 2.5
+#: Texels beyond the zone in which they hold S (the transition back to neutral).
+RING = 1.5
+
+
+def polygon_corners(
+    layer,
+    slot_map: np.ndarray,
+    fields: np.ndarray,
+    *,
+    spread: float,
+    min_turn: float = 28.0,
+    min_side: float = 2.0,
+    straightness: float = 0.3,
+) -> np.ndarray | None:
+    """Corner channels for region boundaries whose corners are vertices of straight edges.
+
+    Parameters
+    ----------
+    layer : mcdf.stages.FlatImage
+        The colour layer the regions came from; its ``signed_distance`` places edges with
+        sub-pixel accuracy.
+    slot_map : (H, W) ndarray of int
+        The slot (0-3: region ID - 1, after the encoder's slot order) of every input pixel.
+    fields : (4, h, w) ndarray of float32 in [0, 1]
+        The region fields as stored (quantised), slot order as ``slot_map``.
+    spread : float
+        ``region_spread`` in texels.
+    min_turn : float
+        Degrees the boundary must turn at a vertex for it to be a corner.
+    min_side : float
+        Texels each of the two sides must run straight from the vertex.
+    straightness : float
+        Largest RMS distance (input pixels) of a side's edge points from its line.
+
+    Returns
+    -------
+    (2, h, w) ndarray of float32 in [0, 1], or None
+        The two corner channels' normalised values; None when no corner was found.
+    """
+    _, h, w = fields.shape
+    height, width = slot_map.shape
+    sx, sy = width / w, height / h  # input pixels per texel
+    px = 0.5 * (sx + sy)
+    corners = []
+    for k in range(4):
+        mask = slot_map == k
+        if not mask.any() or mask.all():
+            continue
+        sd = layer.signed_distance(mask, limit=4.0)
+        gy, gx = np.gradient(np.where(np.abs(sd) < 8, sd, np.sign(sd) * 8).astype(np.float32))
+        contours, _ = cv2.findContours(mask.view(np.uint8), cv2.RETR_LIST, cv2.CHAIN_APPROX_NONE)
+        for contour in contours:
+            found = _contour_corners(contour[:, 0, :], sd, gx, gy, px, min_turn, min_side * px, straightness)
+            for vertex, lines in found:
+                other = _slot_outside(slot_map, vertex, lines, k)
+                if other is None:
+                    continue
+                if other < k:  # orient towards the lower slot: positive inside it
+                    lines = tuple((-n, -c) for n, c in lines)
+                corners.append((vertex, lines, min(k, other), max(k, other)))
+    if not corners:
+        return None
+    return _rasterise(_distinct(corners, px), fields, spread, (sx, sy))
+
+
+def _distinct(corners, px):
+    """Each corner once: both sides' contours find it (a sharp tip best from its own side,
+    whose contour follows the tip furthest); of two within a texel with the same pair of
+    slots, the first (lower slots' contours come first) is kept."""
+    kept = []
+    for corner in corners:
+        vertex, _, low, high = corner
+        if any(k[2] == low and k[3] == high and np.hypot(*(k[0] - vertex)) < px for k in kept):
+            continue
+        kept.append(corner)
+    return kept
+
+
+def _contour_corners(points, sd, gx, gy, px, min_turn, min_side, straightness):
+    """[(vertex (x, y), ((n1, c1), (n2, c2)))] of one closed contour, in input pixel coordinates.
+
+    Lines are ``n . x = c`` with ``n`` the outward unit normal: ``c - n . x`` is the signed
+    distance, positive inside.
+    """
+    n = len(points)
+    if n < 8:
+        return []
+    approx = cv2.approxPolyDP(points.reshape(-1, 1, 2), max(1.0, 0.25 * px), True)[:, 0, :]
+    if len(approx) < 3:
+        return []
+    # positions of the simplified vertices along the contour
+    lookup = {tuple(p): i for i, p in enumerate(points.tolist())}
+    at = [lookup.get(tuple(p)) for p in approx.tolist()]
+    if any(a is None for a in at):
+        return []
+    lines = []
+    m = len(approx)
+    for j in range(m):  # the side from vertex j to vertex j + 1
+        a, b = at[j], at[(j + 1) % m]
+        idx = np.arange(a, b + (n if b <= a else 0)) % n
+        lines.append(_fit_side(points[idx], sd, gx, gy, px))
+    out = []
+    for j in range(m):
+        before, after = lines[j - 1], lines[j]
+        if before is None or after is None:
+            continue
+        (n1, c1, len1, rms1), (n2, c2, len2, rms2) = before, after
+        if min(len1, len2) < min_side or max(rms1, rms2) > straightness:
+            continue
+        cross = n1[0] * n2[1] - n1[1] * n2[0]
+        turn = np.degrees(np.arccos(np.clip(float(n1 @ n2), -1.0, 1.0)))
+        if turn < min_turn or abs(cross) < 1e-6:
+            continue
+        vertex = np.linalg.solve(np.array([n1, n2]), np.array([c1, c2]))
+        approx_vertex = approx[j].astype(np.float64) + 0.5
+        if np.hypot(*(vertex - approx_vertex)) > 2.0 * px:
+            continue
+        out.append((vertex, ((n1, c1), (n2, c2))))
+    return out
+
+
+def _fit_side(chain, sd, gx, gy, px):
+    """The line of one side: (outward normal, offset, length, RMS residual), or None if too short.
+
+    ``chain`` are the contour's pixels (inside the mask) from one vertex to the next; those
+    within a texel and a half of either end are left out (the corner bends the edge there).
+    Each pixel's centre moved outward by its sub-pixel signed distance is a point of the edge.
+    """
+    ends = np.hypot(*(chain[-1] - chain[0]).astype(np.float64))
+    margin = 1.5 * px + 1.0
+    centres = chain.astype(np.float64) + 0.5
+    keep = (np.hypot(*(centres - centres[0]).T) > margin) & (np.hypot(*(centres - centres[-1]).T) > margin)
+    if keep.sum() < 3:
+        return None
+    c = centres[keep]
+    r, q = chain[keep, 1], chain[keep, 0]
+    direction = chain[-1] - chain[0]
+    normal = np.array([direction[1], -direction[0]], np.float64)
+    normal /= np.hypot(*normal)
+    if float(np.mean(gx[r, q] * normal[0] + gy[r, q] * normal[1])) > 0:  # sd grows inward: n points out
+        normal = -normal
+    # refine the direction by a least-squares fit of the edge points
+    d = sd[r, q].astype(np.float64)
+    d = np.clip(d, -2.0, 2.0)
+    edge = c + d[:, None] * normal[None, :]
+    vx, vy, _, _ = cv2.fitLine(edge.astype(np.float32), cv2.DIST_L2, 0, 0.01, 0.01).ravel()
+    fitted = np.array([vy, -vx], np.float64)
+    if fitted @ normal < 0:
+        fitted = -fitted
+    offsets = edge @ fitted
+    offset = float(offsets.mean())
+    return fitted, offset, ends, float(np.sqrt(np.mean((offsets - offset) ** 2)))
+
+
+def _slot_outside(slot_map, vertex, lines, k):
+    """The slot just outside the corner (along the outward bisector), or None off the image."""
+    (n1, _), (n2, _) = lines
+    bisector = n1 + n2
+    norm = np.hypot(*bisector)
+    if norm < 1e-6:
+        return None
+    x, y = vertex + 2.5 * bisector / norm
+    i, j = int(np.floor(y)), int(np.floor(x))
+    height, width = slot_map.shape
+    if not (0 <= i < height and 0 <= j < width):
+        return None
+    other = int(slot_map[i, j])
+    return None if other == k else other
+
+
+def _rasterise(corners, fields, spread, scale):
+    """The two channels from the corners: zone, ring and neutral texels (module docstring)."""
+    _, h, w = fields.shape
+    sx, sy = scale
+    # the pair of slots whose fields are the two largest at every texel (a tie for the third
+    # place makes the pair ambiguous: none)
+    order = np.argsort(-fields, axis=0, kind="stable")
+    top = np.sort(fields, axis=0)[::-1]
+    pair_code = np.where(top[1] > top[2], (1 << order[0]) | (1 << order[1]), 0)
+    out = np.empty((2, h, w), np.float32)
+    out[0], out[1] = 1.0, 0.0
+    best = np.full((h, w), np.inf)
+    owner = np.full((h, w), -1, np.int64)  # the corner each texel belongs to
+    ring = np.zeros((h, w), np.float32)  # its S, for texels demoted from zone to ring
+    reach = ZONE + RING
+    for number, (vertex, ((n1, c1), (n2, c2)), low, high) in enumerate(corners):
+        vx, vy = vertex[0] / sx, vertex[1] / sy  # texels
+        x0, x1 = max(0, int(np.floor(vx - reach))), min(w, int(np.ceil(vx + reach)) + 1)
+        y0, y1 = max(0, int(np.floor(vy - reach))), min(h, int(np.ceil(vy + reach)) + 1)
+        if x0 >= x1 or y0 >= y1:
+            continue
+        code = (1 << low) | (1 << high)
+        ok = pair_code[max(0, y0 - 1):y1 + 1, max(0, x0 - 1):x1 + 1] == code
+        ok = cv2.erode(ok.view(np.uint8), np.ones((3, 3), np.uint8), borderType=cv2.BORDER_REPLICATE).astype(bool)
+        ok = ok[y0 - max(0, y0 - 1):, x0 - max(0, x0 - 1):][: y1 - y0, : x1 - x0]
+        ty, tx = np.mgrid[y0:y1, x0:x1] + 0.5
+        dist = np.hypot(tx - vx, ty - vy)
+        take = ok & (dist <= reach) & (dist < best[y0:y1, x0:x1])
+        if not take.any():
+            continue
+        # pseudo-distances at the texel centres (input pixels), in units of spread texels
+        cx, cy = tx * sx, ty * sy
+        px = 0.5 * (sx + sy)
+        p1 = (c1 - (n1[0] * cx + n1[1] * cy)) / (px * spread)
+        p2 = (c2 - (n2[0] * cx + n2[1] * cy)) / (px * spread)
+        s = fields[low, y0:y1, x0:x1] - fields[high, y0:y1, x0:x1]
+        zone = dist <= ZONE
+        v1 = np.where(zone, np.clip(p1, -1.0, 1.0), s)
+        v2 = np.where(zone, np.clip(p2, -1.0, 1.0), s)
+        region = (slice(y0, y1), slice(x0, x1))
+        out[0][region] = np.where(take, 0.5 * (v1 + 1.0), out[0][region])
+        out[1][region] = np.where(take, 0.5 * (v2 + 1.0), out[1][region])
+        best[region] = np.where(take, dist, best[region])
+        owner[region] = np.where(take, number, owner[region])
+        ring[region] = np.where(take, 0.5 * (s + 1.0), ring[region])
+    if (owner < 0).all():
+        return None
+    # A zone texel beside a texel of no corner or of another corner would be filtered with
+    # values of other lines: it takes the ring's S instead (which meets neutral texels cleanly).
+    padded = np.pad(owner, 1, constant_values=-1)
+    alone = np.zeros((h, w), bool)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            alone |= padded[1 + dy:1 + dy + h, 1 + dx:1 + dx + w] != owner
+    demote = alone & (owner >= 0) & (best <= ZONE)
+    out[0][demote] = out[1][demote] = ring[demote]
+    return out

@@ -1,0 +1,144 @@
+"""Corner channels (spec #chunk-crnr): found from the raster, stored in cRNR, drawn by the median rule."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import mcdf
+from mcdf import layouts
+from mcdf.formats.mcdf_container import decode_bytes, encode_bytes
+from mcdf.plugins import corners
+
+ROOT = Path(__file__).resolve().parents[2]
+STAR = ROOT / "benchmarks" / "data" / "corners" / "star5.svg"
+
+
+def star_vertices(scale: float) -> np.ndarray:
+    """The star5 SVG's ten vertices (benchmarks/corners.py draws it: centre (256, 270), radii 230, 92)."""
+    k = np.arange(10)
+    r = np.where(k % 2 == 0, 230.0, 92.0)
+    a = np.radians(-90.0 + 36.0 * k)
+    return np.stack([256 + r * np.cos(a), 270 + r * np.sin(a)], -1) * scale
+
+
+@pytest.fixture(scope="module")
+def star():
+    source = mcdf.load_image(STAR, input_size=256)
+    found = []
+    original = corners._rasterise
+
+    def spy(found_corners, fields, spread, scale):
+        found.extend(found_corners)
+        return original(found_corners, fields, spread, scale)
+
+    corners._rasterise = spy
+    try:
+        image = mcdf.encode(source, size=128, fit=False, outline_metric="none", corners=corners.polygon_corners)
+    finally:
+        corners._rasterise = original
+    plain = mcdf.encode(source, size=128, fit=False, outline_metric="none")
+    return source, image, plain, found
+
+
+def test_every_vertex_of_a_star_is_found_to_a_fraction_of_a_pixel(star):
+    _, _, _, found = star
+    truth = star_vertices(0.5)  # the 256 input
+    assert len(found) == 10
+    errors = [np.hypot(*(truth - vertex).T).min() for vertex, _, _, _ in found]
+    # the lines' crossing amplifies their offset errors at sharp tips (1 / sin(18 deg) = 3.2x)
+    assert max(errors) < 0.75 and float(np.median(errors)) < 0.3, errors
+    assert all(low < high for _, _, low, high in found)
+
+
+def test_channels_are_neutral_away_from_corners(star):
+    _, image, _, _ = star
+    k = image.corners
+    assert k.shape == (2, 128, 128) and k.dtype == np.uint8
+    active = (k[0] != 255) | (k[1] != 0)
+    ty, tx = np.nonzero(active)
+    truth = star_vertices(128 / 512)
+    dist = np.hypot(tx[:, None] + 0.5 - truth[None, :, 0], ty[:, None] + 0.5 - truth[None, :, 1]).min(axis=1)
+    assert active.sum() > 10 * 10
+    assert dist.max() <= corners.ZONE + corners.RING + 0.01
+
+
+def test_neutral_channels_draw_exactly_as_none(star):
+    _, _, plain, _ = star
+    neutral = np.zeros((2, plain.height, plain.width), np.uint8)
+    neutral[0] = 255
+    with_neutral = mcdf.McdfImage(**{**plain.__dict__, "corners": neutral})
+    for size in (128, 300, 1024):
+        a = mcdf.render(plain, width=size, height=size, renderer="cpu").astype(int)
+        b = mcdf.render(with_neutral, width=size, height=size, renderer="cpu").astype(int)
+        assert np.abs(a - b).max() <= 1
+
+
+def test_corners_are_sharper_at_8x(star):
+    """The mean error within 8 px of the true vertices, rendered at 1024 from 128 fields, falls
+    to at most half of what the fields alone give."""
+    _, image, plain, _ = star
+    truth = mcdf.load_image(STAR, input_size=1024).astype(int)
+    y, x = np.mgrid[0:1024, 0:1024] + 0.5
+    v = star_vertices(2.0)
+    discs = np.hypot(x[..., None] - v[:, 0], y[..., None] - v[:, 1]).min(axis=-1) <= 8
+
+    def disc_error(im):
+        out = mcdf.render(im, width=1024, height=1024, renderer="cpu").astype(int)
+        return np.abs(out - truth)[discs].mean()
+
+    sharp, round_ = disc_error(image), disc_error(plain)
+    assert sharp <= 0.5 * round_, (sharp, round_)
+
+
+def test_cRNR_round_trip_and_version(star):
+    _, image, plain, _ = star
+    data = encode_bytes(image)
+    assert data[9 + 8: 9 + 10] == bytes([1, 5])  # HEAD: version 1.5
+    assert b"cRNR" in data
+    back = decode_bytes(data)
+    assert np.array_equal(back.corners, image.corners)
+    assert decode_bytes(encode_bytes(plain)).corners is None
+    assert encode_bytes(plain)[9 + 9] < 5
+
+
+def test_reader_rejects_a_second_or_malformed_cRNR(star):
+    from mcdf.formats.mcdf_container import _chunk
+
+    _, image, _, _ = star
+    data = encode_bytes(image)
+    at = data.index(b"cRNR") - 4
+    length = int.from_bytes(data[at:at + 4], "little")
+    chunk = data[at:at + 12 + length]
+    with pytest.raises(mcdf.McdfFormatError, match="more than one cRNR"):
+        decode_bytes(data[:at] + chunk + data[at:])
+    body = bytearray(chunk[8:8 + length])
+    body[0] = 4  # semantic 4 in cRNR
+    with pytest.raises(mcdf.McdfFormatError, match="cRNR must hold semantic 5"):
+        decode_bytes(data[:at] + _chunk(b"cRNR", bytes(body)) + data[at + 12 + length:])
+
+
+@pytest.mark.parametrize("layout", ["separate", "packed", "paper"])
+def test_layouts_carry_corners_except_paper(star, layout):
+    _, image, _, _ = star
+    textures = layouts.pack(image, layout)
+    back = layouts.unpack(textures)
+    if layout == "paper":
+        assert "mcdf_corners" not in textures.textures and back.corners is None
+    else:
+        assert textures.textures["mcdf_corners"].shape == (128, 128, 2)
+        assert np.array_equal(back.corners, image.corners)
+        # 2 bytes a texel more than the layout without corners
+        assert textures.nbytes() - layouts.pack(mcdf.McdfImage(**{**image.__dict__, "corners": None}),
+                                                layout).nbytes() == 2 * 128 * 128
+
+
+def test_no_corner_on_curves():
+    """A disc has no vertex: no corner channels."""
+    rgba = np.zeros((128, 128, 4), np.uint8)
+    y, x = np.mgrid[0:128, 0:128] + 0.5
+    inside = np.clip(40.5 - np.hypot(x - 64, y - 64), 0, 1)
+    rgba[..., 0] = 200
+    rgba[..., 3] = np.round(inside * 255).astype(np.uint8)
+    image = mcdf.encode(rgba, size=64, fit=False, outline_metric="none", corners=corners.polygon_corners)
+    assert image.corners is None
