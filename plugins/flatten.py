@@ -110,7 +110,8 @@ def flatten_colours(
     key = cv2.cvtColor(keyed, cv2.COLOR_RGBA2BGRA).view("<u4")[..., 0].astype(np.uint32, copy=False)
     colours, counts, colour_of_pixel = _by_frequency(key[flat])
     colours = _palette_keys(colours)
-    representatives, palette_id = _merge_colours(colours, counts, merge_threshold, min_area, max_colours)
+    peaks = PEAK_DISTANCE if chosen else None  # a lossy source: a second peak is a colour, however near
+    representatives, palette_id = _merge_colours(colours, counts, merge_threshold, min_area, max_colours, peaks)
     seeds = np.full(key.shape, -1, np.int32)
     seeds[flat] = palette_id[colour_of_pixel]
     palette_keys = colours[representatives]
@@ -135,6 +136,13 @@ def flatten_colours(
             seeds.ravel()[unexplained[match]] = len(palette_keys) + np.argmin(near[match], axis=1)
             palette_keys = np.concatenate([palette_keys, new])
             labels, _ = _label_blends(seeds, observed, _palette_rgba(palette_keys), unmix_tolerance)
+    if chosen:
+        # A lossy source: its edges are blurred and ring, so neither the blend labels nor the
+        # colours the sub-pixel distances read can be taken pixel by pixel (see _lossy_edges).
+        seeds, labels, palette_keys = _drop_codec_colours(seeds, labels, palette_keys, merge_threshold,
+                                                          2 * unmix_tolerance)
+        palette_keys = _median_colours(keyed, seeds, palette_keys)
+        labels, observed = _lossy_edges(labels if LOSSY_FROM_LABELS else seeds, observed, _palette_rgba(palette_keys))
     return FlatImage(labels=labels, palette=_palette_rgba(palette_keys), source=rgba, observed=observed,
                      noise=noise, settings=chosen)
 
@@ -189,6 +197,194 @@ def noise_settings(noise: float) -> dict:
         return {}
     return {"merge_threshold": 20.0, "flat_tolerance": QUIET_SPREAD, "min_area": 64,
             "unmix_tolerance": 2 * UNMIX_TOLERANCE, "min_region_area": 32}
+
+
+#: sRGB to YCbCr (BT.601), alpha kept: the space lossy codecs quantise in.
+_YCBCR = np.array([[0.299, 0.587, 0.114, 0.0], [-0.168736, -0.331264, 0.5, 0.0], [0.5, -0.418688, -0.081312, 0.0],
+                   [0.0, 0.0, 0.0, 1.0]], np.float32)
+#: Weight of the colour-difference channels against luma when a lossy source's edge pixels are
+#: unmixed: codecs subsample and quantise chroma hardest, so luma places an edge best.
+LOSSY_CHROMA_WEIGHT = 1.0
+#: How far (pixels) from a boundary between colours a lossy source's pixels count as blends.
+LOSSY_REACH = 4
+#: Smoothing (Gaussian sigma, pixels) of each colour's coverage before its edge is found.
+LOSSY_SMOOTHING = 0.6
+LOSSY_FROM_LABELS = True
+#: The 9x9 neighbourhood's offsets, nearest first.
+_OFFSETS = sorted(((dy, dx) for dy in range(-4, 5) for dx in range(-4, 5) if (dy, dx) != (0, 0)),
+                  key=lambda o: (o[0] ** 2 + o[1] ** 2, o))
+
+
+#: Largest inscribed radius (pixels) of a lossy source's colour that may be a codec's artefact.
+CODEC_ARTEFACT_RADIUS = 3.0
+#: Weight of chroma against luma in :func:`_codec_distance` (JPEG at q50 quantises chroma about
+#: twice as coarsely as luma).
+CODEC_CHROMA_WEIGHT = 0.5
+
+
+def _codec_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance (8-bit levels) of straight sRGB colours (..., 4) in YCbCr, chroma weighted :data:`CODEC_CHROMA_WEIGHT`."""
+    weights = np.diag(np.array([1.0, CODEC_CHROMA_WEIGHT, CODEC_CHROMA_WEIGHT, 1.0], np.float32)) @ _YCBCR
+    return np.linalg.norm((a.astype(np.float32) - b.astype(np.float32)) @ weights.T, axis=-1)
+
+
+def _drop_codec_colours(seeds: np.ndarray, labels: np.ndarray, palette_keys: np.ndarray, threshold: float,
+                        tolerance: float):
+    """A lossy source's palette without the colours its codec made: ``(seeds, labels, palette_keys)``.
+
+    Such a colour covers only a thin band (inscribed radius at most
+    :data:`CODEC_ARTEFACT_RADIUS`) and is either the colour of a more frequent entry shifted
+    mostly in chroma (ringing of a chroma edge, which codecs quantise hardest: a blue-black
+    inside a black stroke beside yellow; within ``threshold`` levels by
+    :func:`_codec_distance`), or a mix of two more frequent entries (within ``tolerance``,
+    premultiplied, of the segment between them: a blurred edge wide enough to have flat
+    pixels). A real colour differs from its neighbours in luma too, or covers more than a
+    band. Its pixels become unlabelled (-1) in ``seeds`` and ``labels``; the first (most
+    frequent) entry always stays.
+    """
+    palette = _palette_rgba(palette_keys)
+    pm = premultiplied(palette)
+    drop = np.zeros(len(palette_keys), bool)
+    for k in range(1, len(palette_keys)):
+        if palette_keys[k] < 0:
+            continue
+        before = np.flatnonzero(~drop[:k] & (palette_keys[:k] >= 0))
+        shifted = before.size and _codec_distance(palette[before], palette[k]).min() <= threshold
+        mixed = False
+        if not shifted and len(before) >= 2:
+            i, j = np.triu_indices(len(before), 1)
+            a, b = pm[before[i]], pm[before[j]]
+            axis = b - a
+            t = np.clip(np.einsum("ij,ij->i", pm[k] - a, axis) / np.maximum(np.einsum("ij,ij->i", axis, axis), 1e-12),
+                        0, 1)
+            mixed = bool((np.linalg.norm(pm[k] - a - t[:, None] * axis, axis=1) <= tolerance).any())
+        if not (shifted or mixed):
+            continue
+        mine = (seeds == k).view(np.uint8)
+        radius = cv2.distanceTransform(cv2.copyMakeBorder(mine, 1, 1, 1, 1, cv2.BORDER_CONSTANT, 0), cv2.DIST_L2, 5)
+        drop[k] = radius.max() <= CODEC_ARTEFACT_RADIUS
+    if not drop.any():
+        return seeds, labels, palette_keys
+    remap = np.append(np.where(drop, -1, np.cumsum(~drop) - 1), -1).astype(np.int32)  # [-1] stays -1
+    return remap[seeds], remap[labels], palette_keys[~drop]
+
+
+def _median_colours(keyed: np.ndarray, seeds: np.ndarray, palette_keys: np.ndarray) -> np.ndarray:
+    """Palette keys of a lossy source: each opaque or semi-transparent entry the per-channel median of its flat pixels.
+
+    A codec's noise makes no single value of a flat region its colour (the most frequent one
+    is off by a few levels, more in a small region whose flat pixels all lie near edges); the
+    median of the region's pixels is the colour it wobbles around.
+    """
+    keys = palette_keys.copy()
+    found = seeds >= 0
+    entry, pixels = seeds[found], keyed[found]
+    order = np.argsort(entry, kind="stable")
+    entry, pixels = entry[order], pixels[order]
+    starts = np.searchsorted(entry, np.arange(len(keys) + 1))
+    for k in range(len(keys)):
+        if keys[k] < 0 or starts[k + 1] == starts[k]:
+            continue
+        r, g, b, a = np.median(pixels[starts[k] : starts[k + 1]], axis=0).round().astype(np.int64)
+        keys[k] = a << 24 | r << 16 | g << 8 | b
+    return keys
+
+
+def _lossy_edges(known: np.ndarray, observed: np.ndarray, palette: np.ndarray):
+    """Labels and edge colours of a lossy source, from its flat pixels' colours and the edges' position.
+
+    A codec blurs each edge over 2-4 pixels (chroma more, subsampled), rings beside it and
+    shifts flat colours by a few levels. Pixel by pixel, an edge pixel's coverage is then
+    wrong (a blurred ramp is read as several partly covered pixels, ringing as a third
+    colour), and the sub-pixel edge, which reads the coverage of each edge pixel as a sharp
+    edge's, moves. So, for pixels within :data:`LOSSY_REACH` of a boundary between the flat pixels'
+    nearest-colour cells:
+
+    1. each is unmixed as ``a A + (1 - a) B``: A its cell's colour, B the one of the colours
+       of the cells within that reach whose line explains it best (only colours that are
+       there: ringing is never a third colour), in YCbCr with chroma weighted
+       :data:`LOSSY_CHROMA_WEIGHT`;
+    2. each colour's edge is where its coverage, smoothed by :data:`LOSSY_SMOOTHING` (symmetric, so a
+       straight edge stays where it is), crosses one half: the edge a low-pass filter keeps
+       in place. Each pixel's coverage is then that of a sharp edge there (the box filter
+       of the pixel), as clean antialiasing has it, and its label the side it is more than
+       half of.
+
+    Every other pixel is its cell's colour, exactly. Returns the labels and the premultiplied
+    colours (``observed``'s layout) the sub-pixel distances then read.
+    """
+    chroma_weight, reach, smoothing = LOSSY_CHROMA_WEIGHT, LOSSY_REACH, LOSSY_SMOOTHING
+    h, w = known.shape
+    cells = known if known.min() >= 0 else known.ravel()[nearest_source(known >= 0)].reshape(h, w)
+    straight = premultiplied(palette)
+    weights = np.diag(np.array([1.0, chroma_weight, chroma_weight, 1.0], np.float32)) @ _YCBCR
+    colours = straight @ weights.T
+    cleaned = straight[cells.ravel()]
+    k = np.ones((2 * reach + 1, 2 * reach + 1), np.uint8)
+    cells16 = cells.astype(np.uint16)
+    near = cv2.dilate(cells16, k) != cv2.erode(cells16, k)
+    ys, xs = np.nonzero(near)
+    if not ys.size:
+        return cells.astype(np.int32), cleaned
+    band = ys * w + xs
+    own = cells.ravel()[band]
+    seen = observed[band] @ weights.T
+    a_colour = colours[own]
+    best = np.full(len(band), np.inf, np.float32)
+    cover = np.ones(len(band), np.float32)
+    other = own.copy()
+    for dy, dx in (o for o in _OFFSETS if max(abs(o[0]), abs(o[1])) <= reach):
+        there = cells[np.clip(ys + dy, 0, h - 1), np.clip(xs + dx, 0, w - 1)]
+        axis = a_colour - colours[there]
+        offset = seen - colours[there]
+        a = np.clip(np.einsum("ij,ij->i", offset, axis) / np.maximum(np.einsum("ij,ij->i", axis, axis), 1e-12), 0, 1)
+        residual = np.einsum("ij,ij->i", d := offset - a[:, None] * axis, d)
+        better = (there != own) & (residual < best)
+        best = np.where(better, residual, best)
+        cover = np.where(better, a, cover)
+        other = np.where(better, there, other)
+    # Each colour's coverage field, smoothed; the edge where it crosses one half.
+    sharp = cover.copy()
+    for colour in np.unique(own[other != own]):
+        mine = own == colour
+        coverage = (cells == colour).astype(np.float32)
+        coverage.ravel()[band] = np.where(mine, cover, np.where(other == colour, 1 - cover, 0))
+        if smoothing:
+            coverage = cv2.GaussianBlur(coverage, (0, 0), smoothing)
+        at = band[mine]
+        sx = cv2.Sobel(coverage, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8)
+        sy = cv2.Sobel(coverage, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8)
+        gx, gy, f = sx.ravel()[at], sy.ravel()[at], coverage.ravel()[at]
+        slope = np.hypot(gx, gy)
+        inside = (f - 0.5) / np.maximum(slope, 0.05)  # > 0: the centre is inside
+        steep = slope > 1e-6
+        ux = np.where(steep, gx / np.where(steep, slope, 1), 1.0)
+        uy = np.where(steep, gy / np.where(steep, slope, 1), 0.0)
+        sharp[mine] = _box_coverage(inside, ux, uy)
+    sharp = np.where(other == own, 1.0, sharp).astype(np.float32)
+    cleaned[band] = straight[other] + sharp[:, None] * (straight[own] - straight[other])
+    labels = cells.astype(np.int32)
+    labels.ravel()[band] = np.where(sharp >= 0.5, own, other)
+    return labels, cleaned
+
+
+def _box_coverage(inside: np.ndarray, ux: np.ndarray, uy: np.ndarray) -> np.ndarray:
+    """How much of a pixel a straight edge of unit normal (ux, uy) covers, its centre ``inside`` pixels inside.
+
+    The inverse of :func:`mcdf.distance._edge_offset` (Gustavson and Strand 2011, eq. 4):
+    linear in the middle, quadratic where the edge clips a corner.
+    """
+    gx, gy = np.abs(ux), np.abs(uy)
+    hi, lo = np.maximum(gx, gy), np.minimum(gx, gy)
+    hi = np.where(hi < 1e-6, 1.0, hi)
+    corner = 0.5 * (hi + lo)
+    twice_area = np.maximum(2 * hi * lo, 1e-12)
+    linear = 0.5 + inside / hi
+    outside_corner = np.square(np.maximum(corner + inside, 0)) / twice_area
+    inside_corner = 1 - np.square(np.maximum(corner - inside, 0)) / twice_area
+    half = 0.5 * (hi - lo)
+    a = np.where(inside < -half, outside_corner, np.where(inside > half, inside_corner, linear))
+    return np.clip(a, 0.0, 1.0)
 
 
 def _three_colour_fit(observed: np.ndarray, nearest: np.ndarray, palette: np.ndarray, *,
@@ -370,14 +566,29 @@ def _residual(offset: np.ndarray, alpha: np.ndarray, towards: np.ndarray) -> np.
     return np.sqrt(total, out=total)
 
 
-def _merge_colours(colours, counts, threshold, min_area, max_colours):
+#: For a lossy source's wide merge threshold: a colour is a peak of the colour histogram if
+#: at least ``min_area`` flat pixels have exactly that colour and no more frequent colour lies
+#: within this distance (delta E) of it. A representative takes no peak beyond this distance:
+#: noise spreads a colour's pixels over many nearby values, each rarer than the colour itself,
+#: while a second flat colour near it (light grey beside white, 17 delta E) is a peak of its own.
+PEAK_DISTANCE = MERGE_THRESHOLD
+
+
+def _merge_colours(colours, counts, threshold, min_area, max_colours, peaks=None):
     """Group colours (sorted by decreasing count) around representatives.
 
     Returns the representatives' indices into ``colours`` (in palette order) and, per
     colour, its palette entry (-1 for colours dropped for covering too few pixels).
+    ``peaks`` (see :data:`PEAK_DISTANCE`): no colour that is a peak of the histogram joins a
+    representative farther than this.
     """
     lab = _to_lab(colours)
     palette_id = np.full(len(colours), -1, np.int32)
+    peak = np.zeros(len(colours), bool)
+    if peaks is not None:
+        frequent = np.flatnonzero(counts[: 4 * max_colours] >= max(min_area, 1))
+        near = np.linalg.norm(lab[frequent][:, None, :] - lab[frequent][None, :, :], axis=2) <= peaks
+        peak[frequent[~np.tril(near, -1).any(axis=1)]] = True  # no more frequent colour near it
     representatives: list[int] = []
     # One vectorised pass per palette entry; bounded so that noisy photos stay fast.
     for i in range(min(len(colours), 4 * max_colours)):
@@ -385,7 +596,10 @@ def _merge_colours(colours, counts, threshold, min_area, max_colours):
             continue
         if len(representatives) >= max_colours:
             break
-        members = (palette_id < 0) & (np.linalg.norm(lab - lab[i], axis=1) <= threshold)
+        distance = np.linalg.norm(lab - lab[i], axis=1)
+        members = (palette_id < 0) & (distance <= threshold)
+        if peaks is not None:
+            members &= (distance <= peaks) | ~peak
         members[:i] = False
         members[i] = True
         if counts[members].sum() < min_area and representatives:

@@ -69,3 +69,80 @@ def test_an_explicit_merge_threshold_is_used_as_it_is(variants):
     assert flatten_colours(rgba).settings["merge_threshold"] == 20.0
     image = mcdf.encode_file(variants["jpeg"], size=128, merge_threshold=8.0)
     assert not any("lossy" in w for w in image.info["warnings"])
+
+
+def _jpeg(rgba, quality, folder, name):
+    path = folder / f"{name}.jpg"
+    Image.fromarray(_over_white(rgba)).save(path, quality=quality)
+    return path
+
+
+def test_a_light_colour_beside_white_stays_a_colour(tmp_path):
+    # Light grey is 17 delta E from white, inside the lossy merge threshold, but it is a peak of
+    # the colour histogram of its own: noise spreads white's pixels, it does not make a second
+    # flat colour of thousands of pixels.
+    rgba = np.full((256, 256, 4), 255, np.uint8)
+    yy, xx = np.mgrid[:256, :256]
+    rgba[(yy - 128) ** 2 + (xx - 128) ** 2 < 90 ** 2] = (0, 0, 0, 255)
+    rgba[(yy - 128) ** 2 + (xx - 128) ** 2 < 80 ** 2] = (208, 207, 206, 255)
+    rgba[60:100, 100:156] = (155, 155, 154, 255)
+    flat = flatten_colours(np.array(Image.open(_jpeg(rgba, 50, tmp_path, "grey")).convert("RGBA")))
+    assert flat.settings  # judged lossy
+    assert len(flat.palette) == 4
+    assert np.abs(flat.palette.astype(int) - (208, 207, 206, 255)).max(axis=1).min() <= 3
+
+
+@pytest.mark.parametrize("name", ["1F604", "1F409"])
+def test_colours_the_codec_made_are_not_palette_colours(tmp_path, name):
+    # Chroma ringing inside black strokes beside yellow or red (blue-black, dark red): thin bands
+    # near another colour in luma, which the PNG of the same art does not have.
+    rgba = mcdf.load_image(EXAMPLES / f"{name}.svg", input_size=512)
+    png = flatten_colours(np.dstack([_over_white(rgba), np.full(rgba.shape[:2], 255, np.uint8)]))
+    lossy = flatten_colours(np.array(Image.open(_jpeg(rgba, 50, tmp_path, name)).convert("RGBA")))
+    assert lossy.settings and len(lossy.palette) == len(png.palette)
+    assert np.abs(lossy.palette.astype(int)[:, None] - png.palette.astype(int)[None]).max(axis=2).min(axis=1).max() <= 8
+
+
+def test_the_edges_of_a_lossy_source_are_placed_from_its_flat_colours(tmp_path):
+    # The colours the sub-pixel distances read are two-colour mixes of palette colours (no
+    # ringing, no chroma smear), nearer to the clean source's than the JPEG's own pixels are.
+    from mcdf.distance import premultiplied
+
+    rgba = mcdf.load_image(EXAMPLES / "1F6D1.svg", input_size=256)
+    clean = premultiplied(np.dstack([_over_white(rgba), np.full(rgba.shape[:2], 255, np.uint8)])).reshape(-1, 4)
+    jpeg = np.array(Image.open(_jpeg(rgba, 50, tmp_path, "stop")).convert("RGBA"))
+    flat = flatten_colours(jpeg)
+    raw_error = np.square(premultiplied(jpeg).reshape(-1, 4) - clean).mean()
+    assert np.square(flat.observed - clean).mean() < raw_error / 3
+    # and the JPEG's render is near the PNG's (128 fields from 256 pixels, 8x8 JPEG blocks large
+    # against the art: -2.0 dB; -3.7 when the edges were unmixed pixel by pixel)
+    png_path = tmp_path / "stop.png"
+    Image.fromarray(_over_white(rgba)).save(png_path)
+    truth = _over_white(mcdf.load_image(EXAMPLES / "1F6D1.svg", input_size=512))
+    from mcdf.plugins.quality_metrics import psnr
+
+    scores = [psnr(truth, mcdf.render(mcdf.encode_file(p, size=128), width=512, background=(255, 255, 255, 255))[..., :3])
+              for p in (png_path, tmp_path / "stop.jpg")]
+    assert scores[1] > scores[0] - 3.0
+
+
+def test_clean_art_is_flattened_as_it_always_was():
+    # No lossy step for clean art: the colours the distances read are the source's own.
+    from mcdf.distance import premultiplied
+
+    rgba = mcdf.load_image(EXAMPLES / "1F604.svg", input_size=256)
+    flat = flatten_colours(rgba)
+    assert flat.settings == {}
+    assert np.array_equal(flat.observed, premultiplied(rgba).reshape(-1, 4))
+
+
+def test_box_coverage_inverts_the_edge_offset():
+    from mcdf.distance import _edge_offset
+    from mcdf.plugins.flatten import _box_coverage
+
+    rng = np.random.default_rng(3)
+    angle = rng.uniform(0, 2 * np.pi, 2000)
+    ux, uy = np.cos(angle), np.sin(angle)
+    a = rng.uniform(0.01, 0.99, 2000)
+    inside = -_edge_offset(ux, uy, a)
+    assert np.abs(_box_coverage(inside, ux, uy) - a).max() < 1e-4
