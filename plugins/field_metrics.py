@@ -6,10 +6,11 @@ renderer's cutoff (default 0.5) selects the drawn line.
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from mcdf import hookimpl
-from mcdf.distance import distance_to
+from mcdf.distance import distance_to, nearest_source
 from mcdf.model import RELSDF2_RANGE
 from mcdf.stages import Outline
 
@@ -34,6 +35,14 @@ def df_field(outline: Outline, *, spread: float, **_) -> np.ndarray:
     return np.clip(1.0 - f / (2.0 * spread), 0.0, 1.0).astype(np.float32)
 
 
+def _ridge_half_widths(outline: Outline) -> np.ndarray:
+    """RelSDF's (metric 3) half widths: the largest signed distance in the 3x3 neighbourhood of each
+    pixel's nearest skeleton pixel (at least 0.5), as ``Outline.half_width`` was before it became
+    sub-pixel and smoothed for RelSDF 2 (``mcdf.plugins.outline.line_half_widths``)."""
+    ridge = np.maximum(cv2.dilate(outline.signed_distance, np.ones((3, 3), np.uint8)), 0.5)
+    return ridge.ravel()[nearest_source(outline.skeleton)].reshape(outline.mask.shape)
+
+
 def relsdf_field(outline: Outline, *, base: float = 2.0, rate: float = 10.0, **_) -> np.ndarray:
     """Relative signed distance field (RelSDF, eq. 1-2).
 
@@ -56,11 +65,13 @@ def relsdf_field(outline: Outline, *, base: float = 2.0, rate: float = 10.0, **_
     >>> pal = np.array([[255, 255, 255, 255], [0, 0, 0, 255]], np.uint8)
     >>> field = relsdf_field(extract_outline(FlatImage(labels, pal)))
     >>> [round(float(v), 3) for v in field[4, 7:15]]
-    [1.0, 0.632, 0.5, 0.423, 0.368, 0.326, 0.291, 0.262]
+    [1.0, 0.632, 0.532, 0.474, 0.432, 0.358, 0.326, 0.3]
     """
     if not outline.skeleton.any():
         return np.zeros(outline.mask.shape, np.float32)
-    w = outline.half_width
+    # The paper's widths (3x3 ridge at the nearest skeleton pixel), not Outline.half_width:
+    # RelSDF's files stay as they were when RelSDF 2 got sub-pixel, smoothed widths.
+    w = _ridge_half_widths(outline)
     # f = w - d: the distance to the line centre, from the sub-pixel edge distance d
     # (exact for straight lines and round caps, and free of the skeleton's pixel jitter).
     f = np.maximum(w - outline.signed_distance, 0.0)
@@ -69,8 +80,13 @@ def relsdf_field(outline: Outline, *, base: float = 2.0, rate: float = 10.0, **_
     return np.clip(n, 0.0, 1.0).astype(np.float32)
 
 
+#: RelSDF 2 values above 1 that the field keeps for the averaging over texels: ``(f / w)^2 / R^2``
+#: up to ``f / w`` = 1.5 R (see :func:`relsdf2_field`).
+RELSDF2_AVERAGED_UP_TO = 2.25
+
+
 def relsdf2_field(outline: Outline, **_) -> np.ndarray:
-    """RelSDF 2 (spec metric 4): the squared relative distance ``(f / w)^2 / R^2``, clamped to [0, 1].
+    """RelSDF 2 (spec metric 4): the squared relative distance ``(f / w)^2 / R^2``, up to 2.25.
 
     ``f`` and ``w`` as for :func:`relsdf_field` (``f = w - d``). Eq. 2 is applied after sampling:
     a renderer recovers ``f / w = R sqrt(n)`` and draws ``f / w <= b^(r (0.5 - c))``, so a cutoff
@@ -81,9 +97,17 @@ def relsdf2_field(outline: Outline, **_) -> np.ndarray:
     edges are free of RelSDF's bilinear waves. 0.5 is no longer the edge (``n = 1 / R^2``, 0.111
     with R = 3).
 
-    The writer stores texel-centre values: an area average of ``(f / w)^2`` over a texel's
-    square exceeds the centre value by the variance of the distance over the square, which
-    the encoder subtracts (``mcdf.encode``).
+    The file stores texel-centre values, clamped to [0, 1]: the encoder averages this field
+    over each texel's square and subtracts the variance of the distance over the square
+    (``mcdf.encode``), which gives the centre value where the field is quadratic over the
+    square. The field is therefore **not** clamped at 1 here but only at
+    ``RELSDF2_AVERAGED_UP_TO`` (``f / w`` = 4.5 with R = 3): a texel whose square reaches past
+    ``f / w`` = R would otherwise average the clamp, not the quadratic, and come out low.
+    Lines about one texel wide (``w`` = half a texel, ``f / w`` = R at 1.5 texels from the
+    centre) have such texels right beside them: with the clamp before averaging they were
+    drawn 21 % too thick at cutoff 0.35 and at 57 % of eq. 2's width at 0.65, without it at
+    111 % and 87 % (exact centre values give 112 % and 86 %: the rest is the bicubic of a clamped
+    quadratic, `docs/outline.md`); lines wider than about three texels do not change.
 
     Examples
     --------
@@ -93,14 +117,14 @@ def relsdf2_field(outline: Outline, **_) -> np.ndarray:
     >>> pal = np.array([[255, 255, 255, 255], [0, 0, 0, 255]], np.uint8)
     >>> field = relsdf2_field(extract_outline(FlatImage(labels, pal)))
     >>> [round(float(v), 3) for v in field[4, 7:15]]
-    [0.0, 0.018, 0.071, 0.16, 0.284, 0.79, 1.0, 1.0]
+    [0.0, 0.018, 0.071, 0.16, 0.285, 0.464, 0.674, 0.922]
     """
     if not outline.skeleton.any():
         return np.ones(outline.mask.shape, np.float32)
     w = outline.half_width.astype(np.float32)
     f = np.maximum(w - outline.signed_distance, 0.0)
     ratio = f / (w * np.float32(RELSDF2_RANGE))
-    return np.clip(ratio * ratio, 0.0, 1.0).astype(np.float32)
+    return np.minimum(ratio * ratio, np.float32(RELSDF2_AVERAGED_UP_TO)).astype(np.float32)
 
 
 @hookimpl

@@ -280,6 +280,135 @@ def thin_strokes(flat: FlatImage, colours: np.ndarray, *, max_half_width: float,
     return strokes
 
 
+#: Smoothing of half widths along the skeleton: a Gaussian of this many times the median half
+#: width (at least ``MIN_WIDTH_SMOOTHING`` pixels), see :func:`line_half_widths`.
+WIDTH_SMOOTHING = 0.55
+MIN_WIDTH_SMOOTHING = 1.5
+#: A skeleton pixel whose disc reaches at most this many pixels past the disc of a line at
+#: least twice as wide is a bump on that line's edge (:func:`line_half_widths`).
+BUMP_REACH = 3.0
+
+_NEIGHBOURS_8 = tuple((dy, dx, float(np.hypot(dy, dx))) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if dy or dx)
+
+
+def relaxed_distance(sd: np.ndarray, *, passes: int = 2) -> np.ndarray:
+    """``sd`` with each magnitude lowered to a neighbour's on the same side plus the step to it.
+
+    :func:`mcdf.distance.subpixel_signed_distance` measures each pixel's distance to the edge
+    point of its *nearest edge pixel*, which near the middle of a thin line can be the edge
+    pixel on the far side (a 4.1 px line: 2.5 px where the near edge is 1.6 px away). A
+    neighbour's distance plus the step to it is the length of a path to a true edge point,
+    so the smaller of the two is still a distance to the edge, only closer to the least
+    one (a chamfer pass of the edge points already found).
+    """
+    inside = sd > 0
+    mag = np.abs(sd).astype(np.float32)
+    h, w = mag.shape
+    far = np.float32(np.inf)
+    for _ in range(passes):
+        framed = np.pad(mag, 1, constant_values=far)
+        side = np.pad(inside, 1, constant_values=False)
+        other = np.pad(~inside, 1, constant_values=False)
+        best = mag.copy()
+        for dy, dx, step in _NEIGHBOURS_8:
+            window = np.s_[1 + dy : 1 + dy + h, 1 + dx : 1 + dx + w]
+            same = np.where(inside, side[window], other[window])
+            np.minimum(best, np.where(same, framed[window] + np.float32(step), far), out=best)
+        mag = best
+    return np.where(inside, mag, -mag).astype(np.float32)
+
+
+def line_half_widths(sd: np.ndarray, skeleton: np.ndarray, *, smoothing: float = WIDTH_SMOOTHING,
+                     bump_reach: float = BUMP_REACH) -> np.ndarray:
+    """Half thickness *w* of the line at the skeleton pixel nearest to each pixel, sub-pixel and smoothed.
+
+    - **Sub-pixel.** Across a straight line the distance to the edge is a tent
+      ``w - |u|`` of the offset ``u`` from the centre line; at the skeleton pixel nearest the
+      ridge, half the difference of the two neighbours along either axis is ``u`` exactly
+      (along the axis that crosses the line more steeply), so ``w = sd + max(|sd(x+1) -
+      sd(x-1)|, |sd(y+1) - sd(y-1)|) / 2`` (on :func:`relaxed_distance`). The 3x3 maximum
+      that RelSDF used is up to half a pixel short, 25 % of a one-texel line at 128 fields.
+    - **Bumps.** An antialiasing pixel taken as outline on a thick stroke's edge gets a
+      skeleton pixel of its own with ``w`` near 1, whose nearest-pixel cell reaches far out
+      of the stroke. A skeleton pixel whose disc reaches at most ``bump_reach`` pixels past
+      the disc of the nearest skeleton pixel of a line at least twice as wide hands out that
+      line's width instead.
+    - **Smooth along the lines.** Widths jitter from pixel to pixel along a line, and every
+      pixel takes its *w* from one skeleton pixel, so jumps of *w* are jumps of ``f / w``
+      that bicubic sampling (RelSDF 2) sees two texels away as waves on the edge. The widths
+      are averaged over the skeleton pixels around each one: a Gaussian of ``smoothing``
+      times the median half width, normalised over skeleton pixels only.
+
+    Parameters
+    ----------
+    sd : (H, W) ndarray of float32
+        Signed distance to the outline's edge, positive inside.
+    skeleton : (H, W) ndarray of bool
+        Line centres; at least one pixel.
+    smoothing : float
+        Gaussian sigma in median half widths; 0 keeps each pixel's own width.
+    bump_reach : float
+        Pixels; 0 keeps bumps' own widths.
+
+    Returns
+    -------
+    (H, W) ndarray of float32, at least 0.5.
+
+    Examples
+    --------
+    A bar 4 pixels wide whose skeleton lies on the left one of its two middle columns:
+
+    >>> m = np.zeros((9, 15), bool); m[:, 5:9] = True
+    >>> x = np.arange(15)
+    >>> sd = np.where(m, np.minimum(x - 4.5, 8.5 - x), np.maximum(x - 8.5, 4.5 - x) * -1).astype(np.float32)
+    >>> sk = np.zeros_like(m); sk[:, 6] = True
+    >>> float(line_half_widths(sd, sk)[4, 6])
+    2.0
+    """
+    sd_near = relaxed_distance(sd)
+    framed = np.pad(sd_near, 1, mode="edge")
+    ys, xs = np.nonzero(skeleton)
+    across = np.maximum(np.abs(framed[ys + 1, xs + 2] - framed[ys + 1, xs]),
+                        np.abs(framed[ys + 2, xs + 1] - framed[ys, xs + 1]))
+    widths = np.maximum(framed[ys + 1, xs + 1] + np.minimum(0.5 * across, 0.75), 0.5).astype(np.float32)
+    h, w = skeleton.shape
+    owner = np.arange(len(ys))  # whose width each skeleton pixel hands out
+    if bump_reach > 0 and len(widths) > 1:
+        index = np.full(h * w, -1, np.int64)
+        index[ys * w + xs] = np.arange(len(ys))
+        level = 0.5  # the least width
+        while level * 2 <= widths.max():
+            wide = widths >= 2 * level  # lines at least twice as wide as the narrow ones below
+            narrow = np.flatnonzero((widths >= level) & (widths < 2 * level))
+            level *= 2
+            if not wide.any() or not len(narrow):
+                continue
+            wide_mask = np.zeros(skeleton.shape, bool)
+            wide_mask[ys[wide], xs[wide]] = True
+            near = index[nearest_source(wide_mask).ravel()[ys[narrow] * w + xs[narrow]]]
+            gap = np.hypot(ys[narrow] - ys[near], xs[narrow] - xs[near])
+            bump = widths[narrow] + gap <= widths[near] + bump_reach
+            owner[narrow[bump]] = near[bump]
+    sigma = max(smoothing * float(np.median(widths)), MIN_WIDTH_SMOOTHING) if smoothing > 0 else 0.0
+    if sigma > 0 and len(widths) > 1:
+        y0, y1, x0, x1 = ys.min(), ys.max() + 1, xs.min(), xs.max() + 1
+        weight = np.zeros((y1 - y0, x1 - x0), np.float32)
+        value = np.zeros_like(weight)
+        keep = owner == np.arange(len(ys))  # bumps take part in no average
+        weight[ys[keep] - y0, xs[keep] - x0] = 1.0
+        value[ys[keep] - y0, xs[keep] - x0] = widths[keep]
+        size = 2 * int(np.ceil(3 * sigma)) + 1
+        total = cv2.GaussianBlur(weight, (size, size), sigma, borderType=cv2.BORDER_CONSTANT)
+        summed = cv2.GaussianBlur(value, (size, size), sigma, borderType=cv2.BORDER_CONSTANT)
+        at = (ys[owner] - y0, xs[owner] - x0)
+        widths = np.maximum(summed[at] / np.maximum(total[at], 1e-12), 0.5).astype(np.float32)
+    else:
+        widths = widths[owner]
+    at_skeleton = np.zeros(skeleton.shape, np.float32)
+    at_skeleton[ys, xs] = widths
+    return at_skeleton.ravel()[nearest_source(skeleton)].reshape(skeleton.shape)
+
+
 def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02, line_colours: str = "dark",
                     max_line_half_width: float | None = None, min_line_elongation: float = 4.0,
                     max_line_contact: float = 0.25) -> Outline:
@@ -340,8 +469,7 @@ def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02, line_colour
     sd = flat.signed_distance(mask)
     half_width = np.full(mask.shape, 0.5, np.float32)
     if skeleton.any():
-        ridge = np.maximum(cv2.dilate(sd, np.ones((3, 3), np.uint8)), 0.5)
-        half_width = ridge.ravel()[nearest_source(skeleton)].reshape(mask.shape)
+        half_width = line_half_widths(sd, skeleton)
 
     colour = (0, 0, 0, 255)
     regions = flat
