@@ -14,10 +14,10 @@ import numpy as np
 
 from mcdf import __version__
 from mcdf.errors import InputImageError, StageError
-from mcdf.geometry import field_shape, texel_centres
+from mcdf.geometry import field_shape, per_pixel, texel_centres
 from mcdf.limits import MAX_FIELD_SIZE
 from mcdf.options import ENCODE, ENCODE_OUTLINE_METRICS, STORED_OUTLINE_METRIC, renamed
-from mcdf.model import N_REGION_IDS, OUTLINE_METRICS, McdfImage, RenderParameters
+from mcdf.model import N_REGION_IDS, McdfImage, RenderParameters
 from mcdf.pluginmanager import default_registry
 from mcdf.stages import Colouring, FlatImage, Outline, StageRegistry
 
@@ -311,7 +311,7 @@ def encode(
         outline_labels, ordered = outline_colours
         lut, lut_of_label = _lut_with_outline_colours(lut, layer.palette, ordered)
         rows, cols = texel_centres(h, out_h), texel_centres(w, out_w)
-        nearest = nearest_source(found.mask)[np.ix_(rows, cols)]
+        nearest = nearest_source(found.mask, at=(rows, cols))
         outline_indices = lut_of_label[outline_labels.ravel()[nearest]].astype(np.uint8)
 
     step("colouring")
@@ -448,25 +448,34 @@ def _lut_with_outline_colours(lut: np.ndarray, palette: np.ndarray, ordered: np.
 
 def touching_conflicts(regions: np.ndarray, ids: np.ndarray, colours: np.ndarray) -> set[tuple[int, int]]:
     """Pairs of 8-neighbouring regions of different colours that share an ID (a colouring's errors)."""
-    # Each region has one colour, so such pixels lie where regions meet: collect the distinct
-    # pairs of touching regions (a few thousand pixel pairs), then judge each pair once.
+    # Each region has one ID and one colour: per pixel, the two maps (one byte each where
+    # they fit), compared with each 8-neighbour. A valid colouring has no such pixel pair, so
+    # the regions are looked up only where one is found.
     h, w = regions.shape
     ids, colours = np.asarray(ids), np.asarray(colours)
-    n = len(ids)
+    if ids.size == 0:
+        return set()
+    id_map = per_pixel(_small_codes(ids), regions)
+    colour_map = per_pixel(_small_codes(colours), regions)
     pairs = []
     for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):
-        a = regions[0 : h - dy, max(0, -dx) : w - max(0, dx)]
-        b = regions[dy:h, max(0, dx) : w - max(0, -dx)]
-        meet = a != b
-        if meet.any():
-            pa, pb = a[meet].astype(np.int64), b[meet].astype(np.int64)
-            pairs.append(np.unique(np.minimum(pa, pb) * n + np.maximum(pa, pb)))
+        a = (slice(0, h - dy), slice(max(0, -dx), w - max(0, dx)))
+        b = (slice(dy, h), slice(max(0, dx), w - max(0, -dx)))
+        bad = (id_map[a] == id_map[b]) & (colour_map[a] != colour_map[b])
+        if bad.any():
+            pa, pb = regions[a][bad].astype(np.int64), regions[b][bad].astype(np.int64)
+            pairs.append(np.stack([np.minimum(pa, pb), np.maximum(pa, pb)], axis=1))
     if not pairs:
         return set()
-    pairs = np.unique(np.concatenate(pairs))
-    lo, hi = pairs // n, pairs % n
-    bad = (ids[lo] == ids[hi]) & (colours[lo] != colours[hi])
-    return set(zip(lo[bad].tolist(), hi[bad].tolist()))
+    return set(map(tuple, np.unique(np.concatenate(pairs), axis=0).tolist()))
+
+
+def _small_codes(values: np.ndarray) -> np.ndarray:
+    """``values`` as dense codes that compare as they do (equal stays equal): uint8 when few, else int64."""
+    if values.dtype.kind in "iu" and values.size and 0 <= values.min() and values.max() < 256:
+        return values.astype(np.uint8)
+    _, codes = np.unique(values, return_inverse=True)
+    return codes.reshape(values.shape).astype(np.uint8 if codes.max(initial=0) < 256 else np.int64)
 
 
 def _relsdf2_centre_values(small: np.ndarray, found: Outline, px_per_texel: float, size) -> np.ndarray:
@@ -514,35 +523,50 @@ def connected_regions(labels: np.ndarray, *, min_area: int = 4) -> tuple[np.ndar
 
     regions = np.zeros(labels.shape, np.int32)
     next_label = 0
-    # Palette labels are small non-negative ints: counting them beats np.unique's sort.
-    colours = np.flatnonzero(np.bincount(labels.ravel())) if labels.size and labels.min() >= 0 else np.unique(labels)
+    # Palette labels are small non-negative ints: as bytes when they fit (one histogram finds
+    # the colours present, one byte comparison each colour's pixels), else counted or sorted.
+    # (Not for tiny maps: OpenCV may read an (n, 1) array with n <= 4 as a scalar.)
+    small_labels = labels.size > 64 and labels.dtype.kind in "iu" and labels.min() >= 0 and labels.max() < 256
+    labels8 = labels.astype(np.uint8) if small_labels else None
+    if labels8 is not None:
+        colours = np.flatnonzero(cv2.calcHist([labels8], [0], None, [256], [0, 256]).ravel())
+    else:
+        colours = np.flatnonzero(np.bincount(labels.ravel())) if labels.size and labels.min() >= 0 else np.unique(labels)
     colour_of_region = []
     for colour in colours:
         # On the colour's bounding box only, from even coordinates: OpenCV scans 2x2 blocks
         # and numbers components in that scan's order, which the box then keeps.
-        mask = (labels == colour).view(np.uint8)
+        mask = cv2.compare(labels8, int(colour), cv2.CMP_EQ) if labels8 is not None else (labels == colour).view(np.uint8)
         x, y, bw, bh = cv2.boundingRect(mask)
         box = (slice(y & ~1, y + bh), slice(x & ~1, x + bw))
         count, comp = cv2.connectedComponents(mask[box], connectivity=8, ltype=cv2.CV_32S)
-        np.copyto(regions[box], comp + (next_label - 1), where=comp > 0)
+        # This colour's pixels of the box get their component's number from next_label on
+        # (OpenCV writes into the view, where the mask is set; tiny boxes go to numpy).
+        target = regions[box]
+        written = cv2.add(comp, next_label - 1, dst=target, mask=mask[box]) if comp.size > 64 else None
+        if written is not target:
+            np.copyto(target, comp + (next_label - 1), where=comp > 0)
         next_label += count - 1
         colour_of_region += [colour] * (count - 1)
     colour_of_region = np.array(colour_of_region, labels.dtype)
     areas = np.bincount(regions.ravel(), minlength=next_label)
     present = np.ones(next_label, bool)
-    if (areas < min_area).any():
-        small = (areas < min_area)[regions]
+    too_small = areas < min_area
+    if too_small.any():
+        small = per_pixel(too_small, regions)
         if not small.all():
-            nearest = nearest_source(~small)
-            regions = regions.ravel()[nearest].reshape(regions.shape)
-            labels = np.where(small, labels.ravel()[nearest].reshape(labels.shape), labels)
-            present = np.bincount(regions.ravel(), minlength=next_label) > 0
+            # Each pixel of a small region takes the region of its nearest pixel in a large
+            # one (so whole small regions go, and no large one loses a pixel).
+            moved = np.flatnonzero(small)
+            flat = regions.ravel()
+            flat[moved] = flat[nearest_source(~small).ravel()[moved]]
+            present = ~too_small
     # Close the gaps left by absorbed regions; the order (by colour, then raster order
     # within a colour, as connectedComponents numbers them) is deterministic. An absorbed
     # pixel takes its region and colour from the same pixel, so each region keeps its colour.
     if not present.all():
         renumber = (np.cumsum(present) - 1).astype(np.int32)
-        regions = renumber[regions]
+        regions = per_pixel(renumber, regions)
     return regions, colour_of_region[present]
 
 

@@ -20,6 +20,7 @@ import cv2
 import numpy as np
 
 from mcdf import hookimpl
+from mcdf.geometry import per_pixel
 from mcdf.model import N_REGION_IDS
 from mcdf.stages import Colouring
 
@@ -87,7 +88,7 @@ def near_pairs(regions: np.ndarray, region_colours: np.ndarray, *, reach: float)
     n_codes = int(colour_code.max()) + 1
     code_type = np.uint8 if n_codes < 255 else np.int32
     pad_code = 255 if code_type is np.uint8 else -1
-    colour = colour_code.astype(code_type)[regions]
+    colour = per_pixel(colour_code.astype(code_type), regions)
     kernel = np.ones((2 * ry + 1, 2 * rx + 1), np.uint8)
     probe = colour if code_type is np.uint8 else colour.astype(np.float32)  # exact below 2**24
     near = np.flatnonzero((cv2.dilate(probe, kernel) != cv2.erode(probe, kernel)).ravel())

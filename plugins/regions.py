@@ -14,7 +14,7 @@ import numpy as np
 
 from mcdf import hookimpl
 from mcdf.distance import nearest_source
-from mcdf.geometry import texel_centres
+from mcdf.geometry import per_pixel, texel_centres
 from mcdf.model import N_REGION_IDS
 from mcdf.stages import FlatImage
 
@@ -54,7 +54,7 @@ def region_channels(
     """
     width, height = size
     h, w = regions.shape
-    id_map = region_ids[regions]
+    id_map = per_pixel(region_ids, regions)
     rows, cols = texel_centres(h, height), texel_centres(w, width)
     fields = np.zeros((N_REGION_IDS, height, width), np.float32)
     indices = np.zeros((N_REGION_IDS, height, width), np.uint8)

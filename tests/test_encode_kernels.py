@@ -256,3 +256,91 @@ def test_nearest_source_at_some_pixels_is_the_whole_lookup(seed):
         assert np.array_equal(nearest_source(mask), expected)
         found = nearest_source(mask, at=(rows, cols))
         assert found.dtype == np.int64 and np.array_equal(found, expected[np.ix_(rows, cols)])
+
+
+def test_per_pixel_is_numpy_indexing():
+    from mcdf.geometry import per_pixel
+
+    rng = np.random.default_rng(4)
+    shapes = [(1, 1), (4, 1), (1, 4), (2, 3), (9, 8), (37, 53)]
+    for label_type in (np.uint8, np.int16, np.uint16, np.int32, np.int64):
+        for table_type in (np.uint8, np.int32, np.int64, np.bool_, np.float32):
+            for n in (1, 7, 256, 300):
+                for shape in shapes:
+                    labels = rng.integers(0, n, shape).astype(label_type)
+                    table = rng.integers(0, 1000, n).astype(table_type)
+                    found = per_pixel(table, labels)
+                    assert found.dtype == table.dtype and np.array_equal(found, table[labels])
+    with pytest.raises(IndexError):
+        per_pixel(np.arange(7, dtype=np.uint8), np.full((20, 20), 9, np.int32))
+
+
+def reference_touching_conflicts(regions, ids, colours):
+    """touching_conflicts as first written: every touching pair of regions, then the judgement."""
+    h, w = regions.shape
+    n = len(ids)
+    pairs = []
+    for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        a = regions[0 : h - dy, max(0, -dx) : w - max(0, dx)]
+        b = regions[dy:h, max(0, dx) : w - max(0, -dx)]
+        meet = a != b
+        if meet.any():
+            pa, pb = a[meet].astype(np.int64), b[meet].astype(np.int64)
+            pairs.append(np.unique(np.minimum(pa, pb) * n + np.maximum(pa, pb)))
+    if not pairs:
+        return set()
+    pairs = np.unique(np.concatenate(pairs))
+    lo, hi = pairs // n, pairs % n
+    bad = (ids[lo] == ids[hi]) & (colours[lo] != colours[hi])
+    return set(zip(lo[bad].tolist(), hi[bad].tolist()))
+
+
+def reference_connected_regions(labels, min_area=4):
+    """connected_regions as first written (np.unique, a scatter for the region colours)."""
+    from mcdf.distance import nearest_source
+
+    regions = np.zeros(labels.shape, np.int32)
+    next_label = 0
+    for colour in np.unique(labels):
+        count, comp = cv2.connectedComponents((labels == colour).view(np.uint8), connectivity=8, ltype=cv2.CV_32S)
+        inside = comp > 0
+        regions[inside] = comp[inside] + (next_label - 1)
+        next_label += count - 1
+    areas = np.bincount(regions.ravel(), minlength=next_label)
+    small = areas[regions] < min_area
+    if small.any() and not small.all():
+        regions = regions.ravel()[nearest_source(~small)].reshape(regions.shape)
+        labels = np.where(small, labels.ravel()[nearest_source(~small)].reshape(labels.shape), labels)
+    present = np.bincount(regions.ravel(), minlength=next_label) > 0
+    renumber = (np.cumsum(present) - 1).astype(np.int32)
+    regions = renumber[regions]
+    region_colour = np.empty(int(present.sum()), labels.dtype)
+    region_colour[regions.ravel()] = labels.ravel()
+    return regions, region_colour
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_connected_regions_and_touching_conflicts_are_the_reference(seed):
+    from mcdf.api import connected_regions, touching_conflicts
+
+    rng = np.random.default_rng(seed)
+    shapes = [(1, 1), (4, 1), (1, 4), (2, 3), (8, 9)]
+    for i in range(120):
+        shape = shapes[i] if i < len(shapes) else tuple(int(v) for v in rng.integers(1, 60, 2))
+        labels = rng.integers(0, int(rng.integers(1, 8)), shape).astype(np.int32)
+        if i % 2 and i >= len(shapes):  # blocky maps: large regions with small ones between
+            labels = cv2.resize(labels.astype(np.uint8), (shape[1] * 3, shape[0] * 3),
+                                interpolation=cv2.INTER_NEAREST).astype(np.int32)
+        if i % 7 == 3:
+            labels = labels * 97  # labels past a byte
+        if i % 11 == 5:
+            labels = labels.astype(np.int64)
+        for min_area in (1, 4, 30):
+            ours, expected = connected_regions(labels, min_area=min_area), reference_connected_regions(labels, min_area)
+            for a, b in zip(ours, expected):
+                assert a.dtype == b.dtype and np.array_equal(a, b)
+        regions, colours = ours
+        ids = rng.integers(1, 5, len(colours)).astype(np.uint8)
+        for region_colours in (colours, colours * 1000 - 7):
+            assert touching_conflicts(regions, ids, region_colours) == reference_touching_conflicts(
+                regions, ids, region_colours)
