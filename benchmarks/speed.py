@@ -1,13 +1,15 @@
 """Speed and memory: encode 512 -> 256 and render 1024, against OpenCV building blocks in the same run.
 
-    python benchmarks/speed.py [--data ../shared/data/openmoji/color] [--images 8] [--repeats 15] [--check]
+    python benchmarks/speed.py [--data ../shared/data/openmoji/color] [--images 8] [--repeats 15] [--check] [--stages]
 
 Prints medians in milliseconds, and each step's time as a multiple of one OpenCV exact EDT
 (``cv2.distanceTransform(mask, DIST_L2, DIST_MASK_PRECISE)``) and one Zhang-Suen thinning
 of the same 512x512 outline mask, so the numbers carry over between machines; then the
 medians over images against the targets (:data:`TARGETS`, in EDTs) with peak memory
 (tracemalloc: numpy arrays, OpenCV's own scratch not counted). ``--check`` exits 1 when
-a target is missed.
+a target is missed. ``--stages`` adds where the encode's time goes, per stage, from separate
+timed runs (the stages through a timing view of the registry, the encoder's own work between
+them from its progress steps), in ms and in EDTs.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import cv2
 import numpy as np
 
 import mcdf
+from mcdf.pluginmanager import default_registry
 from mcdf.plugins.flatten import flatten_colours
 from mcdf.plugins.outline import extract_outline
 
@@ -48,12 +51,70 @@ def peak_mib(function) -> float:
     return peak / 2**20
 
 
+class TimingRegistry:
+    """A view of a registry whose stages add their run time (seconds) to ``times[kind]``."""
+
+    def __init__(self, registry):
+        self._registry = registry
+        self.times: dict[str, float] = {}
+
+    def get(self, kind: str, name: str):
+        import dataclasses
+
+        stage = self._registry.get(kind, name)
+
+        def timed(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return stage.function(*args, **kwargs)
+            finally:
+                self.times[kind] = self.times.get(kind, 0.0) + time.perf_counter() - start
+
+        return dataclasses.replace(stage, function=timed)
+
+    def names(self, kind: str):
+        return self._registry.names(kind)
+
+
+#: Progress steps of mcdf.encode and the stages that run inside each; the rest of a step is the encoder's own work.
+STEP_STAGES = {"flatten": ("flatten",), "outline": ("outline", "field_metric"), "colouring": ("colouring",),
+               "regions": ("regions",), "fit": ("renderer",)}
+#: What the encoder does itself in each step (mcdf/api.py).
+OWN_WORK = {"flatten": "checks", "outline": "outline resize, cutoff, region map (connected_regions)",
+            "colouring": "colouring check (touching_conflicts)", "regions": "slot order, quantise, image",
+            "fit": "fit comparison, class warnings"}
+
+
+def stage_times(rgba: np.ndarray, repeats: int) -> dict[str, float]:
+    """Median ms of each stage and of the encoder's own work in each step, over ``repeats`` encodes."""
+    registry = TimingRegistry(default_registry())
+    samples: dict[str, list[float]] = {}
+    for run in range(repeats + 1):
+        registry.times.clear()
+        marks = []
+        start = time.perf_counter()
+        mcdf.encode(rgba, size=256, registry=registry, progress=lambda step: marks.append((step, time.perf_counter())))
+        end = time.perf_counter()
+        if run == 0:
+            continue  # warm up
+        row = {f"stage {kind}": t for kind, t in registry.times.items()}
+        steps = [("setup", start)] + marks + [("end", end)]
+        for (step, t0), (_, t1) in zip(steps, steps[1:]):
+            inside = sum(registry.times.get(kind, 0.0) for kind in STEP_STAGES.get(step, ()))
+            row[f"encoder: {OWN_WORK.get(step, step)}"] = t1 - t0 - inside
+        row["total"] = end - start
+        for key, value in row.items():
+            samples.setdefault(key, []).append(1000 * value)
+    return {key: statistics.median(values) for key, values in samples.items()}
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data" / "openmoji" / "color")
     parser.add_argument("--images", type=int, default=8)
     parser.add_argument("--repeats", type=int, default=15)
     parser.add_argument("--check", action="store_true", help="exit 1 when encode or render misses its target")
+    parser.add_argument("--stages", action="store_true", help="also time each stage of the encode")
     args = parser.parse_args(argv)
     svgs = sorted(args.data.glob("*.svg"))[: args.images] or sorted((ROOT / "examples" / "openmoji").glob("*.svg"))
     cv2.setNumThreads(1)  # comparable numbers: one core for everything
@@ -73,6 +134,7 @@ def main(argv=None) -> int:
             "render": median_ms(lambda: mcdf.render(image, width=1024), args.repeats),
             "encode_mib": peak_mib(lambda: mcdf.encode(rgba, size=256)),
             "render_mib": peak_mib(lambda: mcdf.render(image, width=1024)),
+            "stages": stage_times(rgba, args.repeats) if args.stages else {},
         })
     print(f"{len(rows)} images, 512x512 input, 256x256 fields, 1024x1024 render, 1 thread, "
           f"median of {args.repeats} runs (ms)\n")
@@ -93,6 +155,15 @@ def main(argv=None) -> int:
         missed += [] if met else [step]
         print(f"{step}: {med[step]:.1f} ms = {edts:.1f} EDTs (target {TARGETS[step]:.0f}: "
               f"{'met' if met else 'MISSED'}), peak {med[step + '_mib']:.0f} MiB")
+    if args.stages:
+        keys = list(dict.fromkeys(k for r in rows for k in r["stages"]))
+        print(f"\nwhere the encode's time goes (separate runs, median over images of the median of {args.repeats})\n")
+        print("| part | ms | EDTs | share |")
+        print("|---|---|---|---|")
+        total = statistics.median(r["stages"]["total"] for r in rows)
+        for key in sorted(keys, key=lambda k: (k == "total", -statistics.median(r["stages"].get(k, 0.0) for r in rows))):
+            ms = statistics.median(r["stages"].get(key, 0.0) for r in rows)
+            print(f"| {key} | {ms:.1f} | {ms / med['edt']:.1f} | {100 * ms / total:.0f} % |")
     return 1 if args.check and missed else 0
 
 
