@@ -210,9 +210,6 @@ LOSSY_REACH = 4
 #: Smoothing (Gaussian sigma, pixels) of each colour's coverage before its edge is found.
 LOSSY_SMOOTHING = 0.6
 LOSSY_FROM_LABELS = True
-#: The 9x9 neighbourhood's offsets, nearest first.
-_OFFSETS = sorted(((dy, dx) for dy in range(-4, 5) for dx in range(-4, 5) if (dy, dx) != (0, 0)),
-                  key=lambda o: (o[0] ** 2 + o[1] ** 2, o))
 
 
 #: Largest inscribed radius (pixels) of a lossy source's colour that may be a codec's artefact.
@@ -278,15 +275,16 @@ def _median_colours(keyed: np.ndarray, seeds: np.ndarray, palette_keys: np.ndarr
     """
     keys = palette_keys.copy()
     found = seeds >= 0
-    entry, pixels = seeds[found], keyed[found]
-    order = np.argsort(entry, kind="stable")
-    entry, pixels = entry[order], pixels[order]
-    starts = np.searchsorted(entry, np.arange(len(keys) + 1))
-    for k in range(len(keys)):
-        if keys[k] < 0 or starts[k + 1] == starts[k]:
-            continue
-        r, g, b, a = np.median(pixels[starts[k] : starts[k + 1]], axis=0).round().astype(np.int64)
-        keys[k] = a << 24 | r << 16 | g << 8 | b
+    entry, pixels = seeds[found].astype(np.int64), keyed[found]
+    n = np.bincount(entry, minlength=len(keys))
+    lower, upper = (n + 1) // 2, n // 2 + 1  # the ranks (from 1) of the middle pixel(s)
+    median = np.zeros((len(keys), 4))
+    for c in range(4):  # per channel, from the histogram of each entry's values
+        cumulative = np.bincount(entry * 256 + pixels[:, c], minlength=256 * len(keys)).reshape(-1, 256).cumsum(axis=1)
+        median[:, c] = 0.5 * (np.argmax(cumulative >= lower[:, None], axis=1) + np.argmax(cumulative >= upper[:, None], axis=1))
+    r, g, b, a = np.round(median).astype(np.int64).T
+    take = (keys >= 0) & (n > 0)
+    keys[take] = (a << 24 | r << 16 | g << 8 | b)[take]
     return keys
 
 
@@ -319,42 +317,47 @@ def _lossy_edges(known: np.ndarray, observed: np.ndarray, palette: np.ndarray):
     straight = premultiplied(palette)
     weights = np.diag(np.array([1.0, chroma_weight, chroma_weight, 1.0], np.float32)) @ _YCBCR
     colours = straight @ weights.T
-    cleaned = straight[cells.ravel()]
+    cleaned = np.take(straight, cells.ravel(), axis=0)
     k = np.ones((2 * reach + 1, 2 * reach + 1), np.uint8)
     cells16 = cells.astype(np.uint16)
-    near = cv2.dilate(cells16, k) != cv2.erode(cells16, k)
-    ys, xs = np.nonzero(near)
-    if not ys.size:
+    band = np.flatnonzero(cv2.dilate(cells16, k) != cv2.erode(cells16, k))
+    if not band.size:
         return cells.astype(np.int32), cleaned
-    band = ys * w + xs
     own = cells.ravel()[band]
-    seen = observed[band] @ weights.T
-    a_colour = colours[own]
+    seen = cv2.transform(np.take(observed, band, axis=0)[:, None, :], weights)[:, 0, :]
+    a_colour = np.take(colours, own, axis=0)
     best = np.full(len(band), np.inf, np.float32)
     cover = np.ones(len(band), np.float32)
     other = own.copy()
-    for dy, dx in (o for o in _OFFSETS if max(abs(o[0]), abs(o[1])) <= reach):
-        there = cells[np.clip(ys + dy, 0, h - 1), np.clip(xs + dx, 0, w - 1)]
-        axis = a_colour - colours[there]
-        offset = seen - colours[there]
+    for colour in np.unique(own):  # the pixels that have this colour within reach, and are not of it
+        there = np.flatnonzero(cv2.dilate((cells == colour).view(np.uint8), k).ravel()[band] & (own != colour))
+        if not there.size:
+            continue
+        axis = a_colour[there] - colours[colour]
+        offset = seen[there] - colours[colour]
         a = np.clip(np.einsum("ij,ij->i", offset, axis) / np.maximum(np.einsum("ij,ij->i", axis, axis), 1e-12), 0, 1)
         residual = np.einsum("ij,ij->i", d := offset - a[:, None] * axis, d)
-        better = (there != own) & (residual < best)
-        best = np.where(better, residual, best)
-        cover = np.where(better, a, cover)
-        other = np.where(better, there, other)
+        better = residual < best[there]
+        there = there[better]
+        best[there], cover[there], other[there] = residual[better], a[better], colour
     # Each colour's coverage field, smoothed; the edge where it crosses one half.
     sharp = cover.copy()
+    by, bx = np.divmod(band, w)
+    margin = int(np.ceil(4 * smoothing)) + 3  # more than the smoothing and the gradient at a pixel read
     for colour in np.unique(own[other != own]):
         mine = own == colour
-        coverage = (cells == colour).astype(np.float32)
-        coverage.ravel()[band] = np.where(mine, cover, np.where(other == colour, 1 - cover, 0))
+        involved = mine | (other == colour)
+        # On the box around the pixels it is involved in (beyond them its coverage is 0 or 1).
+        y0, y1 = max(int(by[involved].min()) - margin, 0), min(int(by[involved].max()) + margin + 1, h)
+        x0, x1 = max(int(bx[involved].min()) - margin, 0), min(int(bx[involved].max()) + margin + 1, w)
+        coverage = (cells[y0:y1, x0:x1] == colour).astype(np.float32)
+        coverage[by[involved] - y0, bx[involved] - x0] = np.where(mine, cover, 1 - cover)[involved]
         if smoothing:
             coverage = cv2.GaussianBlur(coverage, (0, 0), smoothing)
-        at = band[mine]
+        ay, ax = by[mine] - y0, bx[mine] - x0
         sx = cv2.Sobel(coverage, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8)
         sy = cv2.Sobel(coverage, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8)
-        gx, gy, f = sx.ravel()[at], sy.ravel()[at], coverage.ravel()[at]
+        gx, gy, f = sx[ay, ax], sy[ay, ax], coverage[ay, ax]
         slope = np.hypot(gx, gy)
         inside = (f - 0.5) / np.maximum(slope, 0.05)  # > 0: the centre is inside
         steep = slope > 1e-6
