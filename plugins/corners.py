@@ -30,7 +30,10 @@ Corners are found on each slot's region mask at input resolution: OpenCV traces 
 by at least ``min_turn`` degrees and are straight (the contour's sub-pixel edge points, from the
 antialiased source, lie within ``straightness`` pixels of the fitted line) and long enough
 (``min_side`` texels) is a corner; its two lines are least-squares fits to the edge points of
-each side, away from the vertex, and the vertex is where they cross.
+each side, away from the vertex, and the vertex is where they cross. A blunt tip that the
+simplification cut with one short side is one corner. The edge points around the vertex must
+follow the two lines to their crossing (:func:`_on_wedge`): a corner rounded in the art, or a
+bevel, is left as the fields draw it (sharpening it would be an error, not a gain).
 """
 
 from __future__ import annotations
@@ -50,7 +53,7 @@ def polygon_corners(
     fields: np.ndarray,
     *,
     spread: float,
-    min_turn: float = 28.0,
+    min_turn: float = 50.0,
     min_side: float = 2.0,
     straightness: float = 0.3,
 ) -> np.ndarray | None:
@@ -68,7 +71,9 @@ def polygon_corners(
     spread : float
         ``region_spread`` in texels.
     min_turn : float
-        Degrees the boundary must turn at a vertex for it to be a corner.
+        Degrees the boundary must turn at a vertex for it to be a corner. Obtuse corners (an
+        octagon's 45 degrees) are hardly rounded by the fields, and a vertex placed a fraction
+        of a pixel off costs more there than sharpening gains (OpenMoji 1F6D1).
     min_side : float
         Texels each of the two sides must run straight from the vertex.
     straightness : float
@@ -141,24 +146,51 @@ def _contour_corners(points, sd, gx, gy, px, min_turn, min_side, straightness):
         a, b = at[j], at[(j + 1) % m]
         idx = np.arange(a, b + (n if b <= a else 0)) % n
         lines.append(_fit_side(points[idx], sd, gx, gy, px))
+    chord = [float(np.hypot(*(approx[(j + 1) % m] - approx[j]).astype(np.float64))) for j in range(m)]
+    good = [j for j in range(m) if lines[j] is not None and lines[j][2] >= min_side and lines[j][3] <= straightness]
     out = []
-    for j in range(m):
-        before, after = lines[j - 1], lines[j]
-        if before is None or after is None:
+    for i, j in enumerate(good):
+        k = good[(i + 1) % len(good)]
+        between = (k - j) % m - 1  # sides skipped between the two straight ones
+        # a blunt tip: the simplification may cut it with one short side, which belongs to the corner
+        if len(good) < 2 or between > 1 or (between == 1 and chord[(j + 1) % m] > 2 * min_side):
             continue
-        (n1, c1, len1, rms1), (n2, c2, len2, rms2) = before, after
-        if min(len1, len2) < min_side or max(rms1, rms2) > straightness:
-            continue
+        (n1, c1, _, _), (n2, c2, _, _) = lines[j], lines[k]
         cross = n1[0] * n2[1] - n1[1] * n2[0]
         turn = np.degrees(np.arccos(np.clip(float(n1 @ n2), -1.0, 1.0)))
         if turn < min_turn or abs(cross) < 1e-6:
             continue
         vertex = np.linalg.solve(np.array([n1, n2]), np.array([c1, c2]))
-        approx_vertex = approx[j].astype(np.float64) + 0.5
-        if np.hypot(*(vertex - approx_vertex)) > 2.0 * px:
+        near = [approx[(j + 1 + q) % m].astype(np.float64) + 0.5 for q in range(between + 1)]
+        if min(np.hypot(*(vertex - v)) for v in near) > 2.0 * px + (chord[(j + 1) % m] if between else 0.0):
+            continue
+        # the edge around the vertex must follow the two lines to their crossing: a short side of
+        # its own (a bevel) or a rounded corner is left as the fields draw it
+        first, last = at[(j + 1) % m], at[(j + 1 + between) % m]
+        reach = int(round(1.5 * px)) + 1
+        if not _on_wedge(points, (first - reach) % n, (last + reach) % n, sd, gx, gy, (n1, c1), (n2, c2),
+                         tolerance=(0.25, 0.75)):
             continue
         out.append((vertex, ((n1, c1), (n2, c2))))
     return out
+
+
+def _on_wedge(points, a, b, sd, gx, gy, line1, line2, *, tolerance: tuple[float, float]) -> bool:
+    """Whether the sub-pixel edge points of the contour from index ``a`` to ``b`` lie on the
+    corner the two lines make: their median and largest distance from it under ``tolerance``
+    pixels. (Sharp polygon corners rasterised by resvg: median 0.2, largest 0.55; the rounded
+    corners of OpenMoji's stop sign, radius about a texel: 0.25-0.5 and 0.9-2.4.)"""
+    n = len(points)
+    chain = points[np.arange(a, b + (n if b < a else 0) + 1) % n]
+    r, q = chain[:, 1], chain[:, 0]
+    g = np.stack([gx[r, q], gy[r, q]], -1).astype(np.float64)
+    norm = np.hypot(g[:, 0], g[:, 1])[:, None]
+    edge = chain + 0.5 - np.clip(sd[r, q], -2.0, 2.0)[:, None] * g / np.maximum(norm, 1e-6)
+    (n1, c1), (n2, c2) = line1, line2
+    p1, p2 = c1 - edge @ n1, c2 - edge @ n2
+    # on the corner's boundary: min(p1, p2) = 0 for a convex corner, max(p1, p2) = 0 for a concave one
+    off = np.minimum(np.abs(np.minimum(p1, p2)), np.abs(np.maximum(p1, p2)))
+    return bool(np.median(off) < tolerance[0] and off.max() < tolerance[1])
 
 
 def _fit_side(chain, sd, gx, gy, px):
