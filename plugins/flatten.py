@@ -100,6 +100,11 @@ def flatten_colours(
     if merge_threshold is None:
         merge_threshold = MERGE_THRESHOLD
     unmix_tolerance = chosen.get("unmix_tolerance", UNMIX_TOLERANCE)
+    if chosen and LOSSY_FLAT_WINDOW > 3:
+        # A codec's ringing is smooth a few pixels from an edge (a 3x3 window there is flat):
+        # flat pixels of a lossy source are those whose wider window is.
+        window = np.ones((LOSSY_FLAT_WINDOW, LOSSY_FLAT_WINDOW), np.uint8)
+        spread = cv2.morphologyEx(keyed, cv2.MORPH_GRADIENT, window)
     flat = cv2.threshold(spread, flat_tolerance, 255, cv2.THRESH_BINARY)[1].view(np.uint32)[..., 0] == 0
     if not flat.any():  # e.g. noise or a 1x1 image: fall back to every pixel
         flat = np.ones_like(flat)
@@ -142,7 +147,8 @@ def flatten_colours(
         seeds, labels, palette_keys = _drop_codec_colours(seeds, labels, palette_keys, merge_threshold,
                                                           2 * unmix_tolerance)
         palette_keys = _median_colours(keyed, seeds, palette_keys)
-        labels, observed = _lossy_edges(labels if LOSSY_FROM_LABELS else seeds, observed, _palette_rgba(palette_keys))
+        labels = _shape_parts(labels, _palette_rgba(palette_keys), 2 * unmix_tolerance)
+        labels, observed = _lossy_edges(labels, observed, _palette_rgba(palette_keys))
     return FlatImage(labels=labels, palette=_palette_rgba(palette_keys), source=rgba, observed=observed,
                      noise=noise, settings=chosen)
 
@@ -209,11 +215,14 @@ LOSSY_CHROMA_WEIGHT = 1.0
 LOSSY_REACH = 4
 #: Smoothing (Gaussian sigma, pixels) of each colour's coverage before its edge is found.
 LOSSY_SMOOTHING = 0.6
-LOSSY_FROM_LABELS = True
+#: Side of the window whose spread makes a lossy source's pixel flat.
+LOSSY_FLAT_WINDOW = 3
 
 
 #: Largest inscribed radius (pixels) of a lossy source's colour that may be a codec's artefact.
 CODEC_ARTEFACT_RADIUS = 3.0
+#: Largest inscribed radius (pixels) of a part of a lossy source's colour that may be ringing.
+RINGING_RADIUS = 2.0
 #: Weight of chroma against luma in :func:`_codec_distance` (JPEG at q50 quantises chroma about
 #: twice as coarsely as luma).
 CODEC_CHROMA_WEIGHT = 0.5
@@ -286,6 +295,51 @@ def _median_colours(keyed: np.ndarray, seeds: np.ndarray, palette_keys: np.ndarr
     take = (keys >= 0) & (n > 0)
     keys[take] = (a << 24 | r << 16 | g << 8 | b)[take]
     return keys
+
+
+def _shape_parts(labels: np.ndarray, palette: np.ndarray, tolerance: float) -> np.ndarray:
+    """``labels`` with -1 on the 8-connected parts of one colour that a codec's ringing made rather than the art.
+
+    Such a part is thin (no pixel more than :data:`RINGING_RADIUS` from its edge) and of a
+    colour that continues the line between the two colours around it (within ``tolerance``,
+    premultiplied, up to half the step beyond either: the overshoot beside a black stroke's
+    edge on a grey fill is white, a blend between them is a mix). A thin shape of the art
+    differs from what surrounds it. (Parts without any flat pixel are kept: at small sizes
+    whole letters of a JPEG have none.)
+    """
+    known = labels.copy()
+    h, w = labels.shape
+    pm = premultiplied(palette)
+    ring = np.ones((5, 5), np.uint8)
+    for colour in np.unique(labels):
+        if colour < 0:
+            continue
+        mask = (labels == colour).view(np.uint8)
+        count, parts, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        if count <= 2:
+            continue
+        inside = cv2.distanceTransform(cv2.copyMakeBorder(mask, 1, 1, 1, 1, cv2.BORDER_CONSTANT, 0), cv2.DIST_L2, 3)
+        thick = np.zeros(count, bool)
+        thick[parts[inside[1:-1, 1:-1] > RINGING_RADIUS]] = True
+        drop = np.zeros(count, bool)
+        for part in np.flatnonzero(~thick):
+            if part == 0:  # the other colours
+                continue
+            x, y, bw, bh = stats[part, :4]
+            y0, y1, x0, x1 = max(y - 2, 0), min(y + bh + 2, h), max(x - 2, 0), min(x + bw + 2, w)
+            mine = (parts[y0:y1, x0:x1] == part).view(np.uint8)
+            around = labels[y0:y1, x0:x1][(cv2.dilate(mine, ring) > mine) & (labels[y0:y1, x0:x1] >= 0)]
+            tally = np.bincount(around, minlength=len(palette))
+            neighbours = tally.argsort()[::-1][:2]
+            if tally[neighbours[-1]] == 0 or (neighbours == colour).any():  # not between two other colours
+                continue
+            a, b = pm[neighbours[0]], pm[neighbours[1]]
+            axis = b - a
+            t = float(np.dot(pm[colour] - a, axis) / max(float(np.dot(axis, axis)), 1e-12))
+            drop[part] = -0.5 <= t <= 1.5 and np.linalg.norm(pm[colour] - a - t * axis) <= tolerance
+        drop[0] = False  # the other colours
+        known[drop[parts]] = -1
+    return known
 
 
 def _lossy_edges(known: np.ndarray, observed: np.ndarray, palette: np.ndarray):
@@ -368,6 +422,15 @@ def _lossy_edges(known: np.ndarray, observed: np.ndarray, palette: np.ndarray):
     cleaned[band] = straight[other] + sharp[:, None] * (straight[own] - straight[other])
     labels = cells.astype(np.int32)
     labels.ravel()[band] = np.where(sharp >= 0.5, own, other)
+    # A pixel that changed sides without touching the side it joined is noise: it stays.
+    for colour in np.unique(other[sharp < 0.5]):
+        count, parts = cv2.connectedComponents((labels == colour).view(np.uint8), connectivity=8)
+        anchored = np.zeros(count, bool)
+        anchored[parts[cells == colour]] = True
+        anchored[0] = True  # the other colours
+        stray = np.flatnonzero(~anchored[parts].ravel())
+        labels.ravel()[stray] = cells.ravel()[stray]
+        cleaned[stray] = straight[cells.ravel()[stray]]
     return labels, cleaned
 
 
