@@ -100,11 +100,6 @@ def flatten_colours(
     if merge_threshold is None:
         merge_threshold = MERGE_THRESHOLD
     unmix_tolerance = chosen.get("unmix_tolerance", UNMIX_TOLERANCE)
-    if chosen and LOSSY_FLAT_WINDOW > 3:
-        # A codec's ringing is smooth a few pixels from an edge (a 3x3 window there is flat):
-        # flat pixels of a lossy source are those whose wider window is.
-        window = np.ones((LOSSY_FLAT_WINDOW, LOSSY_FLAT_WINDOW), np.uint8)
-        spread = cv2.morphologyEx(keyed, cv2.MORPH_GRADIENT, window)
     flat = cv2.threshold(spread, flat_tolerance, 255, cv2.THRESH_BINARY)[1].view(np.uint32)[..., 0] == 0
     if not flat.any():  # e.g. noise or a 1x1 image: fall back to every pixel
         flat = np.ones_like(flat)
@@ -215,8 +210,6 @@ LOSSY_CHROMA_WEIGHT = 1.0
 LOSSY_REACH = 4
 #: Smoothing (Gaussian sigma, pixels) of each colour's coverage before its edge is found.
 LOSSY_SMOOTHING = 0.6
-#: Side of the window whose spread makes a lossy source's pixel flat.
-LOSSY_FLAT_WINDOW = 3
 
 
 #: Largest inscribed radius (pixels) of a lossy source's colour that may be a codec's artefact.
