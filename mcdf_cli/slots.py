@@ -94,17 +94,22 @@ def _keys(f) -> tuple[np.ndarray, np.ndarray]:
     the two values by a sorting network, the key from which classes hold each (a table).
     """
     a, b, c, d = f
-    # OpenCV's min/max/compare: the same values as numpy's, without its NaN handling (fields have none).
+    # OpenCV's min/max/compare (the same values as numpy's, without its NaN handling: fields
+    # have none), into few buffers: the planes are large and fresh ones cost page faults.
     hi_ab, hi_cd = cv2.max(a, b), cv2.max(c, d)
     top = cv2.max(hi_ab, hi_cd)
-    second = cv2.max(cv2.min(hi_ab, hi_cd), cv2.max(cv2.min(a, b), cv2.min(c, d)))
+    second = cv2.min(hi_ab, hi_cd, dst=hi_ab)
+    low = cv2.min(a, b, dst=hi_cd)
+    cv2.max(second, low, dst=second)
+    cv2.max(second, cv2.min(c, d, dst=low), dst=second)
     code = np.zeros(top.shape, np.uint8)
+    held = np.empty(top.shape, np.uint8)
     for value, shift in ((top, 4), (second, 0)):
         for cls, plane in enumerate(f):
-            held = cv2.compare(plane, value, cv2.CMP_EQ)  # 255 where equal
+            cv2.compare(plane, value, cv2.CMP_EQ, dst=held)  # 255 where equal
             held &= np.uint8(1 << (shift + cls))
             code |= held
-    return cv2.LUT(code, _KEY_TABLE), cv2.subtract(top, second)
+    return cv2.LUT(code, _KEY_TABLE, dst=held), cv2.subtract(top, second, dst=top)
 
 
 def _key_table() -> np.ndarray:
