@@ -149,6 +149,20 @@ def test_gl_meets_the_conformance_bounds_on_every_vector(gl, path):
     assert (d <= 1).mean() >= 0.99 and d.max() <= 8  # spec #conformance-renderer
 
 
+@pytest.mark.parametrize("layout", ["separate", "packed"])
+@pytest.mark.parametrize("size", [(256, 256), (77, 100), (64, 64)])
+def test_gl_draws_corner_channels_as_the_cpu(gl, layout, size):
+    """spec #chunk-crnr: the shader's median of the corner samples and S matches the CPU renderer
+    in both layouts that carry mcdf_corners; without them the corners would differ visibly."""
+    image = mcdf.read_mcdf(VECTORS / "corners.mcdf")
+    assert image.corners is not None
+    width, height = size
+    cpu = render_cpu(image, width=width, height=height)
+    assert_parity(cpu, draw_gl(image, width=width, height=height, layout=layout), f"corners {layout} {size}")
+    rounded = render_cpu(mcdf.McdfImage(**{**image.__dict__, "corners": None}), width=width, height=height)
+    assert (np.abs(cpu.astype(int) - rounded.astype(int)).max(axis=2) > 32).sum() > 10
+
+
 @pytest.mark.parametrize("width,height", [(1, 1), (7, 3), (513, 257), (64, 1)])
 def test_any_output_size(gl, images, width, height):
     image = images["smiley@64"]
