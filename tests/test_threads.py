@@ -28,3 +28,17 @@ def test_pool_workers_come_from_a_fork_server_with_the_encoder_loaded():
         assert pool.submit(os.getppid).result(timeout=60) != os.getpid()
         loaded = "__import__('sys').modules.keys() & {'mcdf.plugins.render_cpu', 'cv2', 'networkx'}"
         assert pool.submit(eval, loaded).result(timeout=60) == {"mcdf.plugins.render_cpu", "cv2"}  # no networkx
+
+
+def test_pool_workers_see_the_environment_of_the_run(monkeypatch):
+    """A fork server keeps the environment it started with; workers get the run's (MCDF_MAX_MEMORY, say)."""
+    context = pool_context()
+    with ProcessPoolExecutor(max_workers=1, mp_context=context, initializer=_worker_init) as pool:
+        pool.submit(os.getpid).result(timeout=60)  # the fork server is up, with this environment
+    monkeypatch.setenv("MCDF_TEST_PROBE", "run")
+    environment = dict(os.environ)
+    with ProcessPoolExecutor(max_workers=1, mp_context=context, initializer=_worker_init,
+                             initargs=(None, environment)) as pool:
+        assert pool.submit(os.getenv, "MCDF_TEST_PROBE").result(timeout=60) == "run"
+    with ProcessPoolExecutor(max_workers=1, mp_context=context, initializer=_worker_init) as pool:
+        assert pool.submit(os.getenv, "MCDF_TEST_PROBE").result(timeout=60) is None  # the server's own

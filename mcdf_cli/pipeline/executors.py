@@ -10,15 +10,20 @@ from mcdf.pipeline.planning import WorkItem
 from mcdf.pipeline.schema import ConfigError, PipelineConfig
 
 
-def _worker_init(parent_pid: int | None = None) -> None:
+def _worker_init(parent_pid: int | None = None, environment: dict[str, str] | None = None) -> None:
     """Pool and cluster workers: one OpenCV and one BLAS thread each, so N workers use N cores, not N squared.
 
     Not in the parent process itself (a Dask cluster of threads runs there). Pool workers
     (``parent_pid`` None) also exit when the process that started them dies, killed say,
-    instead of waiting for work as orphans for ever.
+    instead of waiting for work as orphans for ever. ``environment``, when given, replaces
+    the worker's: a fork server keeps the environment it started with, and the pool's
+    workers must see the run's (``MCDF_MAX_MEMORY``, say), as spawned ones would.
     """
     from mcdf.threads import pin_threads
 
+    if environment is not None:
+        os.environ.clear()
+        os.environ.update(environment)
     if os.getpid() != parent_pid:
         pin_threads(1)
     if parent_pid is None:
@@ -100,7 +105,10 @@ def run_pool(todo: list[WorkItem], config: PipelineConfig, workers: int, finishe
     from concurrent.futures.process import BrokenProcessPool
 
     n = min(workers or cpu_count(), len(todo))
-    pool = ProcessPoolExecutor(max_workers=n, mp_context=pool_context(), initializer=_worker_init)
+    with _worker_environment():
+        environment = dict(os.environ)
+    pool = ProcessPoolExecutor(max_workers=n, mp_context=pool_context(), initializer=_worker_init,
+                               initargs=(None, environment))
     try:
         with _worker_environment():  # the fork server and workers start as the first items are submitted
             futures = {pool.submit(process_item, item, config): item for item in todo}
