@@ -397,7 +397,9 @@ def line_half_widths(sd: np.ndarray, skeleton: np.ndarray, *, smoothing: float =
         keep = owner == np.arange(len(ys))  # bumps take part in no average
         weight[ys[keep] - y0, xs[keep] - x0] = 1.0
         value[ys[keep] - y0, xs[keep] - x0] = widths[keep]
-        size = 2 * int(np.ceil(3 * sigma)) + 1
+        # A kernel wider than the line's box adds nothing but work (and on a 1-px strip the
+        # half widths, and sigma, can be huge: a 3.3M-tap kernel ran out of memory).
+        size = 2 * int(np.ceil(min(3 * sigma, max(y1 - y0, x1 - x0)))) + 1
         total = cv2.GaussianBlur(weight, (size, size), sigma, borderType=cv2.BORDER_CONSTANT)
         summed = cv2.GaussianBlur(value, (size, size), sigma, borderType=cv2.BORDER_CONSTANT)
         at = (ys[owner] - y0, xs[owner] - x0)
