@@ -141,3 +141,41 @@ def test_default_flatten_keeps_an_antialiased_thin_diagonal(lines):
     reg = default_registry()
     mask = reg.get("outline", "dark")(reg.get("flatten", "default")(rgba)).mask
     assert mask[centre].mean() > 0.9
+
+
+def _antialiased_vertical(width_px, x_centre, size=512, ss=8):
+    """A vertical black line ``width_px`` wide centred at ``x_centre`` (rows 64-448), antialiased."""
+    from PIL import Image, ImageDraw
+
+    big = Image.new("L", (size * ss, size * ss), 255)
+    x0, x1 = (x_centre - width_px / 2) * ss, (x_centre + width_px / 2) * ss
+    ImageDraw.Draw(big).rectangle([x0, 64 * ss, x1 - 1, 448 * ss - 1], fill=0)
+    grey = np.asarray(big.resize((size, size), Image.BOX))
+    return np.dstack([grey, grey, grey, np.full_like(grey, 255)])
+
+
+def _relative_thickness(rgba, cutoff):
+    """Ink of a RelSDF 2 render (128 fields, 512 view) over the input's, rows 128-384, over eq. 2's factor."""
+    image = mcdf.encode(rgba, size=128, outline_metric="relsdf2")
+    render = mcdf.render(image, width=512, cutoff=cutoff, background=(255, 255, 255, 255))
+    ink = lambda x: (255.0 - x[128:384, :, :3].astype(np.float64).mean(axis=2)).sum()  # noqa: E731
+    return ink(render) / ink(rgba) / 2 ** (10 * (0.5 - cutoff))
+
+
+@pytest.mark.parametrize("x_centre", [256.0, 257.5])
+def test_relsdf2_scales_a_thick_line_by_eq2(x_centre):
+    # 16 px = 4 texels: within 10 % of eq. 2 at 0.35 and 0.65 (measured 1.00-1.01 and 0.97-1.01
+    # over 12 angles and offsets; before sub-pixel, smoothed widths 0.89 at 0.65)
+    rgba = _antialiased_vertical(16.0, x_centre)
+    for cutoff in (0.35, 0.65):
+        assert _relative_thickness(rgba, cutoff) == pytest.approx(1.0, abs=0.1)
+
+
+@pytest.mark.parametrize("x_centre", [256.0, 258.0])
+def test_relsdf2_keeps_a_one_texel_line_at_a_higher_cutoff(x_centre):
+    # 4 px = 1 texel, centred between two texels (256) and on one (258). At 0.65 the line
+    # vanished when the field was clamped before the texel averaging (ink 0.000 of eq. 2 at
+    # 256); now 0.70-1.04 (docs/outline.md: the rule itself limits it to about 0.86 on average)
+    rgba = _antialiased_vertical(4.0, x_centre)
+    assert _relative_thickness(rgba, 0.65) > 0.6
+    assert _relative_thickness(rgba, 0.5) == pytest.approx(1.0, abs=0.2)
