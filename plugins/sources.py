@@ -6,10 +6,13 @@ Every reader returns (H, W, 4) uint8 sRGB with straight alpha, and refuses image
 
 from __future__ import annotations
 
+import contextlib
 import io
 import math
+import os
 import re
 import struct
+import sys
 import warnings
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
@@ -130,6 +133,24 @@ def _decodes_directly(img: Image.Image) -> bool:
             and "transparency" not in img.info)
 
 
+#: The last 12 bytes of every complete PNG: the empty IEND chunk and its CRC.
+_PNG_END = b"\x00\x00\x00\x00IEND\xaeB`\x82"
+
+
+@contextlib.contextmanager
+def _quiet_stderr():
+    """File descriptor 2 to /dev/null for the block: libpng writes its errors there directly."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
 def _decode_reduced(source, img: Image.Image, longest: int) -> np.ndarray | None:
     """A large PNG decoded by OpenCV straight into an array and reduced (:func:`reduce_rgba`); None to fall back.
 
@@ -138,9 +159,13 @@ def _decode_reduced(source, img: Image.Image, longest: int) -> np.ndarray | None
     same: a PNG is lossless and the file's 8-bit samples are what both return.
     """
     source.seek(0)
-    raw = np.frombuffer(source.read(), np.uint8)
-    decoded = cv2.imdecode(raw, cv2.IMREAD_UNCHANGED)
-    del raw
+    data = source.read()
+    if not data.endswith(_PNG_END):  # truncated: Pillow says so in one line; libpng would print to stderr
+        return None
+    raw = np.frombuffer(data, np.uint8)
+    with _quiet_stderr():  # a damaged file is Pillow's to report (the fallback), not libpng's
+        decoded = cv2.imdecode(raw, cv2.IMREAD_UNCHANGED)
+    del raw, data
     channels = 4 if img.mode == "RGBA" else 3
     if (decoded is None or decoded.dtype != np.uint8 or decoded.shape[:2] != (img.height, img.width)
             or (decoded.shape[2] if decoded.ndim == 3 else 1) != channels):
