@@ -72,6 +72,8 @@ def fwidth(v: np.ndarray) -> np.ndarray:
     Works on the last two axes of ``v``.
     """
     if v.ndim == 2 and min(v.shape) >= 2:
+        if v.dtype == np.float32 and v.shape[0] % 2 == 0 and v.shape[1] % 2 == 0 and v.flags.c_contiguous:
+            return _fwidth_even(v)
         return _fwidth_2d(v)
     return _quad_difference(v, axis=-1) + _quad_difference(v, axis=-2)
 
@@ -92,6 +94,29 @@ def _fwidth_2d(v: np.ndarray) -> np.ndarray:
     out[1:even:2] += d
     if h % 2:
         out[-1] += np.abs(v[-1] - v[-2])
+    return out
+
+
+#: Each column pair (a, b) of a 2-channel view to (a - b, a - b): the horizontal quad difference in one pass.
+_PAIR_DIFFERENCE = np.float32([[1, -1], [1, -1]])
+
+
+def _fwidth_even(v: np.ndarray) -> np.ndarray:
+    """:func:`fwidth` of a float32 (H, W) array with H and W even, with OpenCV (the same values, exact).
+
+    Column pairs are the two channels of a 2-channel view, so one ``cv2.transform`` writes
+    each pair's difference to both of its pixels; row pairs are the two halves of a
+    (H / 2, 2 W) view.
+    """
+    h, w = v.shape
+    out = cv2.transform(v.reshape(h, w // 2, 2), _PAIR_DIFFERENCE).reshape(h, w)
+    cv2.absdiff(out, 0.0, dst=out)
+    pairs = v.reshape(h // 2, 2 * w)
+    d = cv2.absdiff(pairs[:, w:], pairs[:, :w])
+    both = out.reshape(h // 2, 2 * w)
+    for half in (both[:, :w], both[:, w:]):
+        if cv2.add(half, d, dst=half) is not half:  # OpenCV wrote elsewhere: do it with numpy
+            half += d
     return out
 
 
@@ -316,11 +341,16 @@ def _ramp_width(fields: np.ndarray, slot1: np.ndarray, slot2: np.ndarray) -> np.
     the two it chose (an exact integer for u8 fields; u16 ones in int64, then float32).
     """
     total = np.zeros(slot1.shape, np.float32)
-    for k in range(len(fields)):
-        numerators = fields[k] if fields.dtype == np.float32 else fields[k].astype(np.int64)
-        width = fwidth(numerators).astype(np.float32, copy=False)
+    n, rows, w = fields.shape
+    if fields.dtype == np.float32 and rows % 2 == 0 and w % 2 == 0 and rows * w > 1:
+        # the four fields stacked as one image: its row pairs and column pairs are each field's
+        widths = _fwidth_even(fields.reshape(n * rows, w)).reshape(n, rows, w)
+    else:
+        widths = [fwidth(f if fields.dtype == np.float32 else f.astype(np.int64)).astype(np.float32, copy=False)
+                  for f in fields]
+    for k in range(n):
         chosen = ((slot1 == 3 - k) | (slot2 == 3 - k)).view(np.uint8)
-        cv2.add(total, width, dst=total, mask=chosen)
+        cv2.add(total, widths[k], dst=total, mask=chosen)
     return total
 
 
