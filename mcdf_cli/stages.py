@@ -72,6 +72,24 @@ class FlatImage:
         return subpixel_signed_distance(mask, self.observed, self.labels, premultiplied(self.palette), limit=limit)
 
 
+class _ComputedOnFirstRead:
+    """A dataclass field that may be set to a function of no arguments: called on the first read, its value kept."""
+
+    def __set_name__(self, owner, name):
+        self.slot = "_" + name
+
+    def __get__(self, instance, owner=None):
+        if instance is None:  # the dataclass asks for a default: there is none
+            raise AttributeError(self.slot[1:])
+        value = instance.__dict__[self.slot]
+        if callable(value):
+            value = instance.__dict__[self.slot] = value()
+        return value
+
+    def __set__(self, instance, value):
+        instance.__dict__[self.slot] = value
+
+
 @dataclass
 class Outline:
     """Output of an ``outline`` stage.
@@ -86,7 +104,9 @@ class Outline:
         Signed distance to the outline's edge, positive inside, sub-pixel accurate.
     half_width : (H, W) ndarray of float32
         Half thickness of the line at the skeleton pixel nearest to each pixel (w in
-        eq. 1-2), at least half a pixel.
+        eq. 1-2), at least half a pixel. A stage may give a function of no arguments
+        instead: it is called on the first read (once), so that an encode whose field
+        metric never reads the widths does not pay for them.
     colour : tuple of 4 ints
         Outline colour, sRGB with straight alpha: the main one (the most common outline
         colour) when the outline has several. Readers of format 1.0, which store a single
@@ -105,7 +125,7 @@ class Outline:
     mask: np.ndarray
     skeleton: np.ndarray
     signed_distance: np.ndarray
-    half_width: np.ndarray
+    half_width: np.ndarray = _ComputedOnFirstRead()
     colour: tuple[int, int, int, int]
     regions: FlatImage
     colour_labels: np.ndarray | None = None

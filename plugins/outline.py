@@ -469,9 +469,8 @@ def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02, line_colour
     nearest_outside = nearest_source(~mask) if mask.any() and not mask.all() else None
     skeleton = zhang_suen_skeleton(mask, nearest_outside=nearest_outside)
     sd = flat.signed_distance(mask)
-    half_width = np.full(mask.shape, 0.5, np.float32)
-    if skeleton.any():
-        half_width = line_half_widths(sd, skeleton)
+    def half_width():  # only RelSDF 2 reads the smoothed sub-pixel widths: computed when it does
+        return line_half_widths(sd, skeleton) if skeleton.any() else np.full(mask.shape, 0.5, np.float32)
 
     colour = (0, 0, 0, 255)
     regions = flat

@@ -62,3 +62,18 @@ def test_relsdf2_draws_no_bump_far_from_a_bump_pixel():
     differ = np.argwhere(dark[0] != dark[1]) / 2.0  # in input pixels
     if len(differ):
         assert np.hypot(differ[:, 0] - 128, differ[:, 1] - 226).max() < 4.0
+
+
+def test_the_smoothed_widths_are_computed_only_when_a_metric_reads_them(monkeypatch):
+    """RelSDF 2 alone reads Outline.half_width: other metrics' encodes never pay for line_half_widths."""
+    import mcdf.plugins.outline as outline_module
+
+    calls = []
+    original = outline_module.line_half_widths
+    monkeypatch.setattr(outline_module, "line_half_widths", lambda *a, **k: calls.append(1) or original(*a, **k))
+    rgba = _stroke()
+    for metric in ("relsdf", "sdf", "df"):
+        mcdf.encode(rgba, size=64, outline_metric=metric)
+    assert calls == []
+    mcdf.encode(rgba, size=64, outline_metric="relsdf2")
+    assert calls == [1]
