@@ -130,18 +130,23 @@ def frames_chunk_data(frames, padding: int) -> bytes:
     return b"".join(parts)
 
 
+def minor_version(image: McdfImage) -> int:
+    """HEAD.version_minor of ``image``: the lowest version whose features it uses (spec #versioning-rules)."""
+    minor = VERSION_MINOR_FRMS if image.frames else VERSION_MINOR if image.outline_indices is None else VERSION_MINOR_OIDX
+    if image.params.outline_metric == "relsdf2":
+        minor = max(minor, VERSION_MINOR_RELSDF2)
+    if image.corners is not None:
+        minor = max(minor, VERSION_MINOR_CRNR)
+    return minor
+
+
 def encode_bytes(image: McdfImage, *, compress: bool = True) -> bytes:
     """Serialise ``image`` to ``.mcdf`` bytes. Deterministic: same image, same bytes."""
     image.validate()
     p = image.params
     parts = [SIGNATURE]
     sw, sh = image.source_size
-    # spec: #versioning-rules, the lowest version whose features the file uses
-    minor = VERSION_MINOR_FRMS if image.frames else VERSION_MINOR if image.outline_indices is None else VERSION_MINOR_OIDX
-    if image.params.outline_metric == "relsdf2":
-        minor = max(minor, VERSION_MINOR_RELSDF2)
-    if image.corners is not None:
-        minor = max(minor, VERSION_MINOR_CRNR)
+    minor = minor_version(image)
     parts.append(_chunk(b"HEAD", _HEAD.pack(VERSION_MAJOR, minor, 0, image.width, image.height, sw, sh)))
     parts.append(
         _chunk(

@@ -170,7 +170,7 @@ def encode(
     key_colour: str | tuple | None = ENCODE.key_colour.default,
     progress=None,
     registry: StageRegistry | None = None,
-    corners=None,
+    corners=ENCODE.corners.default,
     **deprecated,
 ) -> McdfImage:
     """Encode an RGBA image into multi-colour distance fields.
@@ -215,10 +215,10 @@ def encode(
     progress : callable, optional
         Called with the name of each step as it starts (``'flatten'``, ``'outline'``,
         ``'colouring'``, ``'regions'``, ``'fit'``), for progress displays.
-    corners : callable, optional
-        Corner channels (spec ``#chunk-crnr``; opt-in): ``corners(layer, slot_map, fields, *,
-        spread) -> (2, h, w) float32 in [0, 1] or None``, such as
-        ``mcdf.plugins.corners.polygon_corners``; None writes none.
+    corners : str or callable, optional
+        Corner channels for sharp region corners (spec ``#chunk-crnr``; opt-in, 2 bytes a
+        texel): the name of a ``corners`` stage (``'polygon'``, the built-in), or a function
+        of that stage's call; None (or ``'none'``) writes none.
 
     Returns
     -------
@@ -350,10 +350,11 @@ def encode(
     fields, indices = np.ascontiguousarray(fields[order]), np.ascontiguousarray(indices[order])
     region_fields = _quantise(fields, bits)
     corner_channels = None
-    if corners is not None:
+    if corners is not None and corners != "none":
         step("corners")
+        corner_stage = corners if callable(corners) else registry.get("corners", corners)
         new_slot = np.argsort(order)[np.asarray(result.ids, np.int64) - 1]  # each region's slot, 0-3
-        found = corners(layer, new_slot[region_map], region_fields / np.float32(2**bits - 1), spread=spread)
+        found = corner_stage(layer, new_slot[region_map], region_fields / np.float32(2**bits - 1), spread=spread)
         if found is not None:
             corner_channels = _quantise(np.asarray(found, np.float32), 8)
 

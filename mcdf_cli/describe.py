@@ -6,6 +6,7 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from mcdf import layouts
+from mcdf.formats.mcdf_container import minor_version
 from mcdf.model import McdfImage
 
 #: False colours of region IDs 1-4 in the ID map (paper, Fig. 5).
@@ -83,11 +84,14 @@ def describe(image: McdfImage, *, file_bytes: int | None = None, path: str | Non
     if image.outline_indices is not None:
         channels.append({"name": "outline index (oIDX)", "sample_type": "u8",
                          "lut_entries": image.outline_colours().tolist()})
+    if image.corners is not None:
+        for k in range(len(image.corners)):
+            channels.append({"name": f"corner {k + 1} (cRNR)", **_stats(image.corners[k])})
     ids = region_id_map(image)
     sw, sh = image.source_size
     return {
         "file": path,
-        "version": "1.2" if image.frames else "1.1" if image.outline_indices is not None else "1.0",
+        "version": f"1.{minor_version(image)}",
         "file_bytes": file_bytes,
         "memory_bytes": image.nbytes(),
         "source_raster_bytes": 4 * sw * sh if sw and sh else None,
@@ -113,9 +117,10 @@ def describe_layouts(image: McdfImage) -> list[dict]:
     described = []
     for name in layouts.LAYOUTS:
         reason = layouts.unsupported_reason(image, name)
-        specs = layouts.texture_specs(name, has_outline=image.outline is not None, field_bits=field_bits)
-        size = layouts.layout_bytes(name, image.width, image.height, len(image.lut),
-                                    has_outline=image.outline is not None, field_bits=field_bits)
+        shape = {"has_outline": image.outline is not None, "field_bits": field_bits,
+                 "has_corners": image.corners is not None}
+        specs = layouts.texture_specs(name, **shape)
+        size = layouts.layout_bytes(name, image.width, image.height, len(image.lut), **shape)
         described.append({
             "name": name,
             "code": layouts.LAYOUT_CODES[name],

@@ -37,6 +37,10 @@ its call signature; the built-in implementation of each kind is a worked example
     ``build(layer, regions, region_ids, region_lut_index, *, spread, size) -> (fields, indices)``:
     the RegSDF channels at field resolution, ``fields`` float32 (4, h, w) in [0, 1] and
     ``indices`` uint8 (4, h, w).
+``corners``
+    ``find(layer, slot_map, fields, *, spread) -> (2, h, w) float32 or None``: corner channels
+    for sharp region corners (spec ``#chunk-crnr``), in [0, 1] at field resolution, or None
+    for an image without corners. Opt-in: ``encode(corners=NAME)``, ``--corners NAME``.
 ``renderer``
     ``render(image, *, width, height, cutoff, background) -> (height, width, 4) uint8``.
     Renderers that draw the effects of ``spec/mcdf-v1.md#effects`` also take

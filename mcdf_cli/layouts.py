@@ -98,8 +98,10 @@ class TextureSet:
         return sum(t.nbytes for t in self.textures.values())
 
 
-def texture_specs(layout: str, *, has_outline: bool = True, field_bits: int = 8) -> tuple[TextureSpec, ...]:
-    """The textures of ``layout`` (a file without an outline has no outline texture in ``separate``)."""
+def texture_specs(layout: str, *, has_outline: bool = True, field_bits: int = 8,
+                  has_corners: bool = False) -> tuple[TextureSpec, ...]:
+    """The textures of ``layout`` (a file without an outline has no outline texture in ``separate``;
+    one with corner channels has ``mcdf_corners`` too, except in ``paper``, which draws without them)."""
     if layout == "separate":
         specs = [TextureSpec("mcdf_fields", ("F1", "F2", "F3", "F4"), "linear", field_bits)]
         if has_outline:
@@ -116,14 +118,16 @@ def texture_specs(layout: str, *, has_outline: bool = True, field_bits: int = 8)
                  TextureSpec("mcdf_lut", ("R", "G", "B", "A"), "nearest")]
     else:
         raise ValueError(f"unknown texture layout {layout!r} (known: {', '.join(LAYOUTS)})")
+    if has_corners and layout != "paper":
+        specs.append(TextureSpec("mcdf_corners", ("P1", "P2"), "linear"))
     return tuple(specs)
 
 
 def layout_bytes(layout: str, width: int, height: int, lut_size: int, *, has_outline: bool = True,
-                 field_bits: int = 8) -> int:
+                 field_bits: int = 8, has_corners: bool = False) -> int:
     """GPU bytes of ``layout`` for fields of ``width`` x ``height`` and a CLUT of ``lut_size``."""
     total = 0
-    for spec in texture_specs(layout, has_outline=has_outline, field_bits=field_bits):
+    for spec in texture_specs(layout, has_outline=has_outline, field_bits=field_bits, has_corners=has_corners):
         texels = lut_size if spec.name == "mcdf_lut" else width * height
         total += texels * spec.bytes_per_texel()
     return total

@@ -224,6 +224,9 @@ ENCODE = Settings(
             "measured compression noise"),
     Setting("line_colours", str, "dark", "Outline strokes: dark ones, or also thin, long strokes of any colour "
             "(each line keeps its colour, from the LUT).", choices=LINE_COLOURS, stage="outline"),
+    Setting("corners", str, None, "Keep sharp corners where straight region edges meet: the name of a corners "
+            "stage ('polygon'), stored as two corner channels (spec 1.5 cRNR, 2 bytes a texel more).",
+            default_help="none", metavar="NAME"),
     Setting("max_pixels", int, MAX_INPUT_PIXELS, "Refuse inputs (and SVG renders) of more pixels than this, "
             "before decoding them.", 1, None, metavar="N"),
     Setting("strict", bool, False, "Fail, instead of warning, on an input that is not flat-colour art "

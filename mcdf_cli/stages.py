@@ -25,6 +25,7 @@ STAGE_KINDS = (  # the keys of PROTOCOLS, in pipeline order
     "field_metric",
     "colouring",
     "regions",
+    "corners",
     "renderer",
     "quality_metric",
     "exporter",
@@ -186,6 +187,10 @@ class RegionsStage(Protocol):
                  region_lut_index: np.ndarray, *, spread: float, size: tuple[int, int]) -> tuple: ...
 
 
+class CornersStage(Protocol):
+    def __call__(self, layer: FlatImage, slot_map: np.ndarray, fields: np.ndarray, *, spread: float) -> np.ndarray | None: ...
+
+
 class RendererStage(Protocol):
     def __call__(self, image: McdfImage, *, width: int, height: int, cutoff: float | None,
                  background: tuple | None, outline_colour=..., shadow=..., palette=..., layout=...) -> np.ndarray: ...
@@ -207,6 +212,7 @@ PROTOCOLS: dict[str, type] = {
     "field_metric": FieldMetricStage,
     "colouring": ColouringStage,
     "regions": RegionsStage,
+    "corners": CornersStage,
     "renderer": RendererStage,
     "quality_metric": QualityMetricStage,
     "exporter": ExporterStage,

@@ -41,6 +41,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from mcdf import hookimpl
+
 #: Texels from a vertex within which the channels hold the edges' pseudo-distances.
 ZONE = 2.5
 #: Texels beyond the zone in which they hold S (the transition back to neutral).
@@ -299,3 +301,9 @@ def _rasterise(corners, fields, spread, scale):
     demote = alone & (owner >= 0) & (best <= ZONE)
     out[0][demote] = out[1][demote] = ring[demote]
     return out
+
+
+@hookimpl
+def mcdf_register_stages(register):
+    register("corners", "polygon", polygon_corners,
+             description="Sharp corners where straight edges of the regions meet (cRNR channels)")

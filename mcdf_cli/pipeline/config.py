@@ -289,6 +289,8 @@ def _encode_value(ck: Checker, name: str, table: dict, old_keys: list, registry:
     value = ck.setting(where, key, setting, EncodeConfig.__dataclass_fields__[name].default)
     if name == "outline_metric" and value != "none":
         ck.stage_name("field_metric", value, key, registry)
+    if name == "corners" and value not in (None, "none"):
+        ck.stage_name("corners", value, key, registry)
     return value
 
 

@@ -160,7 +160,7 @@ def process_item(item: WorkItem, config: PipelineConfig, registry: StageRegistry
             flatten=stages.flatten.name, flatten_options=stages.flatten.params,
             outline=stages.outline.name, outline_options=stages.outline.params,
             colouring=stages.colouring.name, regions=stages.regions.name, strict=enc.strict,
-            key_colour=enc.key_colour, registry=registry,
+            key_colour=enc.key_colour, corners=enc.corners, registry=registry,
         )
         name = Path(item.source).name  # not UTF-8: U+FFFD, not lone surrogates, which iNFO cannot hold
         image.info["source"] = name.encode("utf-8", "surrogateescape").decode("utf-8", "replace")

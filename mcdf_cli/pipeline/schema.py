@@ -107,6 +107,7 @@ class EncodeConfig:
     relsdf_rate: float = ENCODE.relsdf_rate.default
     bits: int = ENCODE.bits.default
     min_region_area: int = ENCODE.min_region_area.default
+    corners: str | None = ENCODE.corners.default  # a corners stage's name; None: no corner channels
     max_pixels: int = ENCODE.max_pixels.default
     strict: bool = ENCODE.strict.default
     key_colour: str | None = ENCODE.key_colour.default

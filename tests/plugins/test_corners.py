@@ -142,3 +142,47 @@ def test_no_corner_on_curves():
     rgba[..., 3] = np.round(inside * 255).astype(np.uint8)
     image = mcdf.encode(rgba, size=64, fit=False, outline_metric="none", corners=corners.polygon_corners)
     assert image.corners is None
+
+
+def test_polygon_is_a_registered_corners_stage_and_encode_takes_its_name():
+    from mcdf.pluginmanager import default_registry
+
+    assert default_registry().get("corners", "polygon").function is corners.polygon_corners
+    source = mcdf.load_image(STAR, input_size=128)
+    by_name = mcdf.encode(source, size=64, fit=False, corners="polygon")
+    by_function = mcdf.encode(source, size=64, fit=False, corners=corners.polygon_corners)
+    assert by_name.corners is not None and np.array_equal(by_name.corners, by_function.corners)
+    assert mcdf.encode(source, size=64, fit=False, corners="none").corners is None
+    with pytest.raises(Exception, match="no corners stage named 'nosuch'"):
+        mcdf.encode(source, size=64, fit=False, corners="nosuch")
+
+
+def test_cli_and_pipeline_write_corners_and_inspect_counts_their_bytes(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    def cli(*args):
+        return subprocess.run([sys.executable, "-m", "mcdf.cli", *map(str, args)], capture_output=True, text=True)
+
+    out = tmp_path / "star.mcdf"
+    done = cli("encode", STAR, "-o", out, "--size", 64, "--corners", "polygon")
+    assert done.returncode == 0, done.stderr
+    described = json.loads(cli("inspect", out, "--json").stdout)
+    assert described["version"] == "1.5"
+    assert any(c["name"].startswith("corner 1") for c in described["channels"])
+    per_texel = {d["name"]: d["gpu_bytes"] / (64 * 64) for d in described["layouts"]}
+    assert per_texel["paper"] == 12 and 12 <= per_texel["separate"] < 12.1 and 10 <= per_texel["packed"] < 10.1
+
+    bad = cli("encode", STAR, "-o", tmp_path / "bad.mcdf", "--corners", "nosuch")
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "no corners stage named 'nosuch'" in bad.stderr
+
+    config = tmp_path / "run.toml"
+    config.write_text(f'[input]\npaths = ["{STAR}"]\n[encode]\nsize = 64\ncorners = "polygon"\n'
+                      f'[output]\ndir = "{tmp_path / "out"}"\n')
+    done = cli("pipeline", "run", config)
+    assert done.returncode == 0, done.stderr
+    assert mcdf.read_mcdf(tmp_path / "out" / "star5.mcdf").corners is not None
+    config.write_text(config.read_text().replace('"polygon"', '"nosuch"'))
+    checked = cli("pipeline", "check", config)
+    assert checked.returncode != 0 and "encode.corners: no corners stage named 'nosuch'" in checked.stderr
