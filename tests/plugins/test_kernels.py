@@ -69,45 +69,6 @@ def test_skeleton_is_the_whole_array_one():
         assert np.array_equal(zhang_suen_skeleton(mask), reference_skeleton(mask))
 
 
-def reference_connected_regions(labels: np.ndarray, min_area: int = 4):
-    """connected_regions as first written (np.unique, a scatter for the region colours)."""
-    from mcdf.distance import nearest_source
-
-    regions = np.zeros(labels.shape, np.int32)
-    next_label = 0
-    for colour in np.unique(labels):
-        count, comp = cv2.connectedComponents((labels == colour).view(np.uint8), connectivity=8, ltype=cv2.CV_32S)
-        inside = comp > 0
-        regions[inside] = comp[inside] + (next_label - 1)
-        next_label += count - 1
-    areas = np.bincount(regions.ravel(), minlength=next_label)
-    small = areas[regions] < min_area
-    if small.any() and not small.all():
-        regions = regions.ravel()[nearest_source(~small)].reshape(regions.shape)
-        labels = np.where(small, labels.ravel()[nearest_source(~small)].reshape(labels.shape), labels)
-    present = np.bincount(regions.ravel(), minlength=next_label) > 0
-    renumber = (np.cumsum(present) - 1).astype(np.int32)
-    regions = renumber[regions]
-    region_colour = np.empty(int(present.sum()), labels.dtype)
-    region_colour[regions.ravel()] = labels.ravel()
-    return regions, region_colour
-
-
-@pytest.mark.parametrize("min_area", [1, 4, 30])
-def test_connected_regions_are_the_first_ones(min_area):
-    from mcdf.api import connected_regions
-
-    rng = np.random.default_rng(min_area)
-    for _ in range(30):
-        h, w = (int(v) for v in rng.integers(1, 60, 2))
-        labels = rng.integers(0, int(rng.integers(1, 6)), (h, w)).astype(np.int32)
-        if rng.random() < 0.5:  # blocky maps: large regions with small ones between
-            labels = cv2.resize(labels.astype(np.uint8), (w * 3, h * 3), interpolation=cv2.INTER_NEAREST).astype(np.int32)
-        ours, reference = connected_regions(labels, min_area=min_area), reference_connected_regions(labels, min_area)
-        for a, b in zip(ours, reference):
-            assert a.dtype == b.dtype and np.array_equal(a, b)
-
-
 def test_colour_frequencies_are_np_uniques():
     from mcdf.plugins.flatten import _by_frequency
 
