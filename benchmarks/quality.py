@@ -83,8 +83,8 @@ def main(argv=None) -> int:
             cells = "  ".join(f"{row[m]['psnr']:6.2f} {row[m]['ssim']:.4f} {row[m]['flip']:.4f}" for m in methods)
             print(f"{row['image']:<8} {cells}")
     print(f"\n{len(rows)} images, fields {args.field_size}, render 1024 over white, vs SVG at 1024 ({wall:.0f} s)\n")
-    print(f"| method | PSNR (dB) ↑ | SSIM ↑ | FLIP ↓ |")
-    print(f"|---|---|---|---|")
+    print("| method | PSNR (dB) ↑ | SSIM ↑ | FLIP ↓ |")
+    print("|---|---|---|---|")
     for m in methods:
         mean = {k: statistics.fmean(r[m][k] for r in rows) for k in ("psnr", "ssim", "flip")}
         print(f"| {m} | {mean['psnr']:.2f} | {mean['ssim']:.4f} | {mean['flip']:.4f} |")

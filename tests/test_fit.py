@@ -1,7 +1,6 @@
 """Fit score and honest warnings (issue 11, item 4): inputs that are not flat-colour art say so."""
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest

@@ -169,5 +169,5 @@ def test_inspect_shows_every_layout_with_its_memory(tmp_path):
 
     text = CliRunner().invoke(cli, ["inspect", str(tmp_path / "many.mcdf")]).output
     assert "mcdf 1.1" in text and "outline index (oIDX)" in text
-    assert f"packed    does not fit: the packed layout holds region indices 0-15" in text
+    assert "packed    does not fit: the packed layout holds region indices 0-15" in text
     assert f"paper     {layouts.layout_bytes('paper', 16, 12, 40):>9} bytes (12.0 per texel" in text

@@ -195,7 +195,7 @@ def _line_blocks(result: EvalResult) -> list[tuple[str, str, list[tuple[str, str
 
 
 def _lines_html(item: dict, result: EvalResult) -> str:
-    tiles, w, img = item["tiles"], result.config.thumb, item["image"]
+    tiles, img = item["tiles"], item["image"]
     parts = [f"<div class=item><h3>{html.escape(img)}</h3><div class=blocks>",
              "<div class=block><h4>input</h4><div class=grid style='flex-direction:column'>",
              _figure(tiles.get("input"), "input"), _figure(tiles.get("input-crop"), "input, crop", zoom=True),

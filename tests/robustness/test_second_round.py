@@ -15,7 +15,6 @@ import signal
 import struct
 import subprocess
 import sys
-import textwrap
 import zlib
 from contextlib import contextmanager
 from pathlib import Path
