@@ -38,8 +38,10 @@ from mcdf.formats.sidecar import (
     check_layout,
     fail,
     image_from_textures,
+    pack,
     parse_sidecar,
     sniff_format,
+    specs_of,
     stat_mode_is_dir,
     texturepacker_json,
     write_folder,
@@ -109,9 +111,9 @@ def write_ktx2(image: McdfImage, path, *, layout: str | None = None) -> None:
     """
     layout = layout or DEFAULT_LAYOUT
     check_layout(image, layout)
-    textures = layouts.pack(image, layout)
+    textures = pack(image, layout)
     files = {}
-    for spec in textures.specs:
+    for spec in specs_of(textures):
         files[spec.name + SUFFIX] = ktx2_bytes(
             textures.textures[spec.name],
             metadata=texture_metadata(spec.name, spec.filter, spec.channels))

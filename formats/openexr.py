@@ -4,7 +4,8 @@
 format plugins: :func:`write_exr`, :func:`read_exr` (the exact inverse) and :func:`accept`.
 
 Channels use layer names that Nuke, Blender and other tools group into layers:
-``fields.R/G/B/A`` (region fields 1-4) and ``outline.Y`` as FLOAT samples ``q / (2^bits - 1)``
+``fields.R/G/B/A`` (region fields 1-4), ``outline.Y`` and, for a file with corner channels
+(``cRNR``), ``corners.R/G`` (K1, K2) as FLOAT samples ``q / (2^bits - 1)``
 (binary32 holds every 8- and 16-bit level exactly, and ``round(v * (2^bits - 1))`` gives ``q``
 back), ``indices.R/G/B/A`` (region indices 1-4) and ``outline_index.Y`` as UINT samples. The
 CLUT, parameters, sample precision, source size and ``info`` are one JSON string attribute,
@@ -36,7 +37,7 @@ from mcdf.fileio import NotRegularFile, open_regular
 from mcdf.errors import McdfError
 from mcdf.formats.mcdf_container import MAX_FILE_BYTES
 from mcdf.formats.sidecar import (
-    FORMAT_VERSION,
+    CORNERS_FORMAT_VERSION,
     WRITER,
     check_dimensions,
     check_format_version,
@@ -63,6 +64,10 @@ FIELD_CHANNELS = tuple(f"fields.{c}" for c in "RGBA")  # region fields 1-4
 INDEX_CHANNELS = tuple(f"indices.{c}" for c in "RGBA")  # region indices 1-4
 OUTLINE_CHANNEL = "outline.Y"
 OUTLINE_INDEX_CHANNEL = "outline_index.Y"
+CORNER_CHANNELS = ("corners.R", "corners.G")  # corner channels K1, K2 (spec/exports.md#corners)
+#: Peak bytes an import takes per texel for the two corner channels, beyond budget.EXR_BYTES_PER_TEXEL:
+#: 4 bytes each as decoded, and the image's own 2 bytes.
+CORNER_EXR_BYTES_PER_TEXEL = 10
 _META_KEYS = ("format", "format_version", "writer", "params", "lut", "sample_bits", "source_size", "info")
 
 
@@ -104,9 +109,11 @@ def write_exr(image: McdfImage, path, *, layout: str | None = None) -> None:
         bits["outline"] = 8 * image.outline.dtype.itemsize
     if image.outline_indices is not None:
         channels[OUTLINE_INDEX_CHANNEL] = image.outline_indices.astype(np.uint32)
+    if image.corners is not None:
+        channels.update({name: _unorm_to_float(image.corners[k], 255) for k, name in enumerate(CORNER_CHANNELS)})
     meta = {
         "format": FORMAT,
-        "format_version": FORMAT_VERSION,
+        "format_version": CORNERS_FORMAT_VERSION if image.corners is not None else 1,
         "writer": WRITER,
         "params": image.params.to_dict(),
         "lut": image.lut.tolist(),
@@ -276,6 +283,12 @@ def _read_exr(path: Path) -> McdfImage:
         expected[OUTLINE_CHANNEL] = np.float32
     optional = {OUTLINE_INDEX_CHANNEL: np.uint32} if params.outline_metric != "none" else {}
     names = [c.name for c in header.get("channels", [])]
+    has_corners = any(n in names for n in CORNER_CHANNELS)
+    if has_corners:  # both or neither (spec/exports.md#corners)
+        expected.update({n: np.float32 for n in CORNER_CHANNELS})
+        if meta["format_version"] < CORNERS_FORMAT_VERSION:
+            raise fail(path, f"corner channels need format_version {CORNERS_FORMAT_VERSION}, "
+                             f"got {meta['format_version']}")
     missing = sorted(set(expected) - set(names))
     extra = sorted(set(names) - set(expected) - set(optional))
     if missing:
@@ -287,7 +300,8 @@ def _read_exr(path: Path) -> McdfImage:
 
     # The samples are decoded whole (9 channels of 4 bytes a texel, then converted): a 1.2 MB
     # ZIP-compressed file of constant channels can declare 2 GB of them.
-    budget.check(path, budget.EXR_BYTES_PER_TEXEL * width * height, f"importing {width}x{height} texels")
+    per_texel = budget.EXR_BYTES_PER_TEXEL + (CORNER_EXR_BYTES_PER_TEXEL if has_corners else 0)
+    budget.check(path, per_texel * width * height, f"importing {width}x{height} texels")
     _, _, channels = _open(path, OpenEXR, separate_channels=True)
     expected.update({n: t for n, t in optional.items() if n in names})
     pixels = {}
@@ -310,8 +324,10 @@ def _read_exr(path: Path) -> McdfImage:
                                   np.uint8 if bits["outline"] == 8 else np.uint16)
         if OUTLINE_INDEX_CHANNEL in pixels:
             outline_indices = _index_channel(path, OUTLINE_INDEX_CHANNEL, pixels[OUTLINE_INDEX_CHANNEL], len(lut))
+    corners = (np.stack([_float_to_unorm(path, n, pixels[n], np.uint8) for n in CORNER_CHANNELS])
+               if has_corners else None)
     image = McdfImage(region_fields=fields, region_indices=indices, lut=lut, params=params, outline=outline,
-                      outline_indices=outline_indices, source_size=source_size, info=info)
+                      outline_indices=outline_indices, source_size=source_size, info=info, corners=corners)
     try:
         image.validate()
     except ValueError as exc:

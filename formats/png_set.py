@@ -5,7 +5,8 @@ format plugins: :func:`write_png_set`, :func:`read_png_set` (the exact inverse) 
 :func:`accept`, a cheap test of whether a path is a PNG set.
 
 Each texture of the layout (:mod:`mcdf.layouts`; default ``paper``, the paper's three RGBA8
-textures) is ``<sampler>.png``. A texture of C channels is a PNG of colour type greyscale
+textures, or for a file with corner channels ``packed``) is ``<sampler>.png``; the corner
+channels, when the file has them, are ``mcdf_corners.png`` (grey K1, alpha K2) in every layout. A texture of C channels is a PNG of colour type greyscale
 (C = 1), greyscale + alpha (C = 2: the first channel is the grey sample, the second the
 alpha sample), RGB (C = 3) or RGBA (C = 4), bit depth 8 or 16 as the texture's format says,
 with no palette, no ``tRNS`` and no colour-space chunk: the samples are the texture's values.
@@ -41,7 +42,9 @@ from mcdf.formats.sidecar import (
     check_layout,
     fail,
     image_from_textures,
+    pack,
     parse_sidecar,
+    specs_of,
     texturepacker_json,
     read_limited,
     sniff_format,
@@ -65,16 +68,25 @@ def accept(path) -> bool:
     return Path(path).is_dir() and sniff_format(path) == FORMAT
 
 
+def default_layout(image: McdfImage) -> str:
+    """The layout written when none is asked for (spec/exports.md#png-set): ``paper``; for a file
+    with corner channels ``packed`` if it holds the file (10 bytes a texel), else ``separate`` (12),
+    since ``paper`` with the corners texture takes 14."""
+    if image.corners is None:
+        return DEFAULT_LAYOUT
+    return "packed" if layouts.unsupported_reason(image, "packed") is None else "separate"
+
+
 def write_png_set(image: McdfImage, path, *, layout: str | None = None) -> None:
-    """Write ``image`` as the PNGs of ``layout`` (default ``paper``) and ``mcdf.json`` in folder ``path``.
+    """Write ``image`` as the PNGs of ``layout`` (default :func:`default_layout`) and ``mcdf.json`` in ``path``.
 
     Atomic: the folder appears complete or not at all. McdfError with the one-line reason when
     the image does not fit the layout, or when ``path`` exists and is not an export folder.
     """
-    layout = layout or DEFAULT_LAYOUT
+    layout = layout or default_layout(image)
     check_layout(image, layout)
-    textures = layouts.pack(image, layout)
-    files = {spec.name + SUFFIX: png_bytes(textures.textures[spec.name]) for spec in textures.specs}
+    textures = pack(image, layout)
+    files = {spec.name + SUFFIX: png_bytes(textures.textures[spec.name]) for spec in specs_of(textures)}
     if image.frames:  # a sprite sheet: its frames for Phaser, PixiJS and other TexturePacker readers
         files[FRAMES_FILE] = texturepacker_json(image, "mcdf_fields" + SUFFIX)
     write_folder(path, files, build_sidecar(FORMAT, textures, image, SUFFIX))

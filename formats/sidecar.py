@@ -8,6 +8,12 @@ then a re-pack that proves the textures were in the layout's canonical form, so 
 is exact), and writes a folder atomically. The OpenEXR format shares the checks of the
 parameters, source size and ``info`` it keeps in its header.
 
+A file's corner channels (``cRNR``, spec/mcdf-v1.md#chunk-crnr) travel in one more texture,
+``mcdf_corners`` (RG8: K1, K2; linear), last in every layout, the paper layout included
+(spec/exports.md#corners): :func:`pack` and :func:`export_specs` add it to what
+:func:`mcdf.layouts.pack` gives. An export with corner channels has ``format_version`` 2 and
+the uniform ``mcdf_has_corners``; one without is byte for byte a version 1 export.
+
 Every problem in what is read raises :class:`~mcdf.errors.McdfFormatError` naming the file.
 """
 
@@ -40,8 +46,11 @@ from mcdf.formats.mcdf_container import (
 from mcdf.model import OUTLINE_METRICS, RELSDF2_RANGE, McdfImage, RenderParameters
 
 SIDECAR_NAME = "mcdf.json"
-#: Version of the exports' own metadata (sidecar, EXR header attribute); spec/exports.md.
-FORMAT_VERSION = 1
+#: Version of the exports' own metadata (sidecar, EXR header attribute); spec/exports.md. A writer
+#: writes 2 exactly when the export carries corner channels, and 1 otherwise.
+FORMAT_VERSION = 2
+#: The first version with corner channels (spec/exports.md#corners).
+CORNERS_FORMAT_VERSION = 2
 #: The sidecar's ``colour_space`` value: how every texture must be sampled.
 COLOUR_SPACE = "linear data, never sRGB, no mipmaps, no compression"
 #: Largest sidecar read: the limit on ``info`` (as in the container) plus room for indentation and the rest.
@@ -69,6 +78,36 @@ def parse_format(name: str) -> tuple[int, int]:
     if not m:
         raise ValueError(f"unknown texture format {name!r}")
     return len(m.group(1)), int(m.group(2))
+
+
+#: The texture of a file's corner channels K1, K2 (spec/exports.md#corners), the same in every layout.
+CORNERS_SPEC = layouts.TextureSpec("mcdf_corners", ("K1", "K2"), "linear")
+CORNERS = CORNERS_SPEC.name
+
+
+def export_specs(layout: str, *, has_outline: bool = True, field_bits: int = 8,
+                 has_corners: bool = False) -> tuple[layouts.TextureSpec, ...]:
+    """The textures of ``layout`` as the folder exports hold them: the layout's, then ``mcdf_corners``."""
+    specs = tuple(s for s in layouts.texture_specs(layout, has_outline=has_outline, field_bits=field_bits)
+                  if s.name != CORNERS)
+    return specs + ((CORNERS_SPEC,) if has_corners else ())
+
+
+def pack(image: McdfImage, layout: str) -> layouts.TextureSet:
+    """:func:`mcdf.layouts.pack`, with the corner channels (if any) as ``mcdf_corners`` in every layout."""
+    textures = layouts.pack(image, layout)
+    if image.corners is not None:
+        textures.textures[CORNERS] = np.ascontiguousarray(np.moveaxis(image.corners, 0, -1))
+    else:
+        textures.textures.pop(CORNERS, None)
+    return textures
+
+
+def specs_of(textures: layouts.TextureSet) -> tuple[layouts.TextureSpec, ...]:
+    """The export's textures of a :func:`pack` result, in the sidecar's order."""
+    field_bits = 8 * textures.textures["mcdf_fields"].dtype.itemsize
+    return export_specs(textures.layout, has_outline=textures.has_outline, field_bits=field_bits,
+                        has_corners=CORNERS in textures.textures)
 
 
 def texture_size(name: str, width: int, height: int, lut_size: int) -> tuple[int, int]:
@@ -207,8 +246,12 @@ def check_info(where, info) -> dict:
     return info
 
 
-def shader_uniforms(params: RenderParameters, outline_from_lut: bool) -> dict:
-    """The reference shader's uniforms that come from the file (spec/mcdf-v1.md#reference-shader)."""
+def shader_uniforms(params: RenderParameters, outline_from_lut: bool, has_corners: bool = False) -> dict:
+    """The reference shader's uniforms that come from the file (spec/mcdf-v1.md#reference-shader).
+
+    ``mcdf_has_corners`` is there only for an export with corner channels (and then true), so
+    that an export without them is a version 1 export.
+    """
     relsdf = [params.relsdf_base, params.relsdf_rate] if params.outline_metric in ("relsdf", "relsdf2") else [0.0, 0.0]
     extra = {"mcdf_relsdf2_range": RELSDF2_RANGE} if params.outline_metric == "relsdf2" else {}
     return {
@@ -220,6 +263,7 @@ def shader_uniforms(params: RenderParameters, outline_from_lut: bool) -> dict:
         "mcdf_outline_spread": params.outline_spread,
         "mcdf_relsdf": relsdf,
         **extra,
+        **({"mcdf_has_corners": True} if has_corners else {}),
     }
 
 
@@ -231,9 +275,10 @@ def _same_value(a, b) -> bool:
     return is_number(a) and abs(a - b) <= 1e-6 * max(1.0, abs(b))
 
 
-def check_uniforms(where, obj, params: RenderParameters) -> bool:
-    """Check the sidecar's uniforms against its params; return ``mcdf_outline_from_lut``."""
-    expected = shader_uniforms(params, False)
+def check_uniforms(where, obj, params: RenderParameters, has_corners: bool = False) -> bool:
+    """Check the sidecar's uniforms against its params (and whether the export has corner
+    channels); return ``mcdf_outline_from_lut``."""
+    expected = shader_uniforms(params, False, has_corners)
     check_keys(where, obj, tuple(expected), what="uniforms")
     from_lut = obj["mcdf_outline_from_lut"]
     if not isinstance(from_lut, bool):
@@ -301,7 +346,8 @@ def build_sidecar(fmt: str, textures: layouts.TextureSet, image: McdfImage, suff
     """The sidecar of ``textures`` (packed from ``image``) in files ``<sampler><suffix>``."""
     check_info(fmt, image.info)  # what a reader would refuse is not written
     entries = []
-    for spec in textures.specs:
+    has_corners = CORNERS in textures.textures
+    for spec in specs_of(textures):
         array = textures.textures[spec.name]
         entries.append({
             "sampler": spec.name,
@@ -314,7 +360,7 @@ def build_sidecar(fmt: str, textures: layouts.TextureSet, image: McdfImage, suff
         })
     return {
         "format": fmt,
-        "format_version": FORMAT_VERSION,
+        "format_version": CORNERS_FORMAT_VERSION if has_corners else 1,
         "writer": WRITER,
         "layout": textures.layout,
         "layout_code": layouts.LAYOUT_CODES[textures.layout],
@@ -322,7 +368,7 @@ def build_sidecar(fmt: str, textures: layouts.TextureSet, image: McdfImage, suff
         "height": image.height,
         "colour_space": COLOUR_SPACE,
         "textures": entries,
-        "uniforms": shader_uniforms(textures.params, textures.outline_from_lut),
+        "uniforms": shader_uniforms(textures.params, textures.outline_from_lut, has_corners),
         "params": textures.params.to_dict(),
         "lut_size": textures.lut_size,
         "source_size": [int(v) for v in image.source_size],
@@ -430,11 +476,15 @@ def parse_sidecar(folder, fmt: str, suffix: str) -> Sidecar:
     if obj["colour_space"] != COLOUR_SPACE:
         raise fail(where, f"colour_space must be {COLOUR_SPACE!r}, got {obj['colour_space']!r}")
     params = params_from_dict(where, obj["params"])
-    outline_from_lut = check_uniforms(where, obj["uniforms"], params)
+    has_corners = _declares_corners(obj["textures"])
+    if has_corners and obj["format_version"] < CORNERS_FORMAT_VERSION:
+        raise fail(where, f"{CORNERS} needs format_version {CORNERS_FORMAT_VERSION} "
+                          f"(spec/exports.md#corners), got {obj['format_version']}")
+    outline_from_lut = check_uniforms(where, obj["uniforms"], params, has_corners)
     lut_size = check_int(where, obj["lut_size"], "lut_size", 1, 256)
     source_size = source_size_from(where, obj["source_size"])
     info = check_info(where, obj["info"])
-    textures = _parse_textures(where, obj["textures"], layout, params, width, height, lut_size, suffix)
+    textures = _parse_textures(where, obj["textures"], layout, params, width, height, lut_size, suffix, has_corners)
     frames, padding = [], 0
     if "frames" in obj or "frame_padding" in obj:
         if "frames" not in obj or "frame_padding" not in obj:
@@ -444,12 +494,18 @@ def parse_sidecar(folder, fmt: str, suffix: str) -> Sidecar:
                    frames, padding)
 
 
-def _parse_textures(where, value, layout, params, width, height, lut_size, suffix) -> list[TextureEntry]:
+def _declares_corners(value) -> bool:
+    """Does a sidecar's ``textures`` value name the corner channels' texture (anywhere: its place is checked later)?"""
+    return isinstance(value, list) and any(isinstance(t, dict) and t.get("sampler") == CORNERS for t in value)
+
+
+def _parse_textures(where, value, layout, params, width, height, lut_size, suffix,
+                    has_corners=False) -> list[TextureEntry]:
     has_outline = params.outline_metric != "none"
-    specs = layouts.texture_specs(layout, has_outline=has_outline)
+    specs = export_specs(layout, has_outline=has_outline, has_corners=has_corners)
     # the formats a texture may have: what the layout gives it for 8- and for 16-bit fields
-    allowed = [{layouts.texture_specs(layout, has_outline=has_outline, field_bits=b)[i].format for b in (8, 16)}
-               for i in range(len(specs))]
+    allowed = [{export_specs(layout, has_outline=has_outline, field_bits=b, has_corners=has_corners)[i].format
+                for b in (8, 16)} for i in range(len(specs))]
     if not isinstance(value, list):
         raise fail(where, f"textures must be a list, got {type(value).__name__}")
     names = [t.get("sampler") if isinstance(t, dict) else None for t in value]
@@ -488,7 +544,7 @@ def image_from_textures(folder, sidecar: Sidecar, arrays: dict[str, np.ndarray])
                                      sidecar.outline_from_lut)
     try:
         image = layouts.unpack(texture_set, source_size=sidecar.source_size, info=sidecar.info)
-        again = layouts.pack(image, sidecar.layout)
+        again = pack(image, sidecar.layout)
         image.frames, image.frame_padding = list(sidecar.frames), sidecar.frame_padding
     except ValueError as exc:
         raise fail(folder, f"textures do not form an image: {exc}") from None

@@ -15,9 +15,10 @@ from mcdf.formats import ktx2, openexr, png_set
 @hookimpl
 def mcdf_register_stages(register):
     register("exporter", png_set.FORMAT, png_set.write_png_set,
-             description="folder of PNG textures of a layout + mcdf.json (default layout: paper)",
+             description="folder of PNG textures of a layout + mcdf.json (default layout: paper; packed "
+                         "for a file with corner channels)",
              load=png_set.read_png_set, accept=png_set.accept, layouts=png_set.LAYOUTS,
-             default_layout=png_set.DEFAULT_LAYOUT, suffix="")
+             default_layout=png_set.DEFAULT_LAYOUT, default_layout_for=png_set.default_layout, suffix="")
     register("exporter", openexr.FORMAT, openexr.write_exr,
              description="one OpenEXR file: FLOAT fields, UINT indices, metadata in its header",
              load=openexr.read_exr, accept=openexr.accept, layouts=openexr.LAYOUTS,

@@ -52,7 +52,8 @@ def _is_export_folder(folder: Path) -> bool:
                    "KTX 2.0 textures + mcdf.json (and any format a plugin adds).")
 @click.option("--layout", metavar="LAYOUT",
               help="Texture layout (spec/mcdf-v1.md#layouts): separate, paper or packed "
-                   "[default: paper for png-set, separate for ktx2; exr has none].")
+                   "[default: paper for png-set (packed, or separate, for a file with corner channels), "
+                   "separate for ktx2; exr has none].")
 @click.option("-o", "--output", required=True, type=click.Path(path_type=Path),
               help="Output folder (png-set, ktx2) or .exr file; with several inputs, a folder that gets "
                    "one STEM folder or STEM.exr per input.")
@@ -75,11 +76,14 @@ def export_command(inputs, fmt, layout, output):
         check_layout_option(stage, layout)
     except McdfError as exc:
         raise UserError(f"--layout: {exc}" if layout is not None else str(exc)) from None
-    shown = layout or stage.attributes.get("default_layout")
+    default_for = stage.attributes.get("default_layout_for")  # a default that depends on the file
 
     def work(path: Path, target: Path) -> str:
-        export_image(mcdf.read_mcdf(path), target, format=fmt, layout=layout)
-        return f"({fmt}{', layout ' + shown if shown else ''})"
+        image = mcdf.read_mcdf(path)
+        chosen = layout or (default_for(image) if default_for else stage.attributes.get("default_layout"))
+        export_image(image, target, format=fmt, layout=chosen)
+        corners = ", corner channels" if image.corners is not None else ""
+        return f"({fmt}{', layout ' + chosen if chosen else ''}{corners})"
 
     run_batch(inputs, output, stage.attributes.get("suffix", ""), work, is_target=_is_export_folder)
 

@@ -19,11 +19,13 @@ from PIL import Image
 
 import mcdf
 from mcdf import layouts, testing
+from mcdf.formats import sidecar
 from mcdf.model import RenderParameters
 from mcdf.plugins import render_gl
 from mcdf.plugins.render_cpu import render_cpu
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples" / "openmoji"
+CORNER_ART = Path(__file__).resolve().parents[2] / "benchmarks" / "data" / "corners"
 
 
 def with_two_outline_colours(image):
@@ -41,6 +43,7 @@ def files():
         "smiley-brown-and-black": with_two_outline_colours(smiley),
         "no-outline": mcdf.encode(testing.smiley(128), size=64, outline_metric="none"),
         "u16": mcdf.encode(testing.smiley(128), size=64, bits=16),
+        "corners": mcdf.encode_file(CORNER_ART / "star-on-square.svg", size=64, corners="polygon"),
     }
 
 
@@ -69,6 +72,7 @@ def load_as_engine(folder: Path) -> layouts.TextureSet:
 
 CASES = [(name, layout) for name in ("1F604", "smiley-brown-and-black", "no-outline") for layout in layouts.LAYOUTS]
 CASES.append(("u16", "separate"))
+CASES += [("corners", layout) for layout in layouts.LAYOUTS]  # mcdf_corners, bound as the sidecar names it
 
 
 @pytest.mark.parametrize("name, layout", CASES)
@@ -80,19 +84,23 @@ def test_the_shipped_shader_draws_an_exported_png_set_as_the_file(gl, files, tmp
     for view in (dict(width=512, height=512), dict(width=300, height=170, cutoff=0.6, background=(255, 255, 255, 255)),
                  dict(width=64, height=64)):
         from_pngs = render_gl.render_texture_set(textures, **view)
-        np.testing.assert_array_equal(from_pngs, render_gl.render_gl(image, **view), err_msg=f"{name} {layout}")
+        # the GL renderer's paper layout leaves corners out (spec 9.7); the export carries them (exports.md 2.5)
+        gl_layout = "separate" if image.corners is not None and layout == "paper" else layout
+        np.testing.assert_array_equal(from_pngs, render_gl.render_gl(image, layout=gl_layout, **view),
+                                      err_msg=f"{name} {layout}")
         cpu = render_cpu(image, **view)
         difference = np.abs(from_pngs.astype(int) - cpu.astype(int)).max(axis=-1)
         assert (difference <= 1).mean() > 0.999 and difference.max() <= 8, (name, layout, view)
 
 
-def test_engine_loaded_textures_are_the_layout_exactly(files, tmp_path):
-    image = files["smiley-brown-and-black"]
+@pytest.mark.parametrize("name", ["smiley-brown-and-black", "corners"])
+def test_engine_loaded_textures_are_the_layout_exactly(files, tmp_path, name):
+    image = files[name]
     for layout in layouts.LAYOUTS:
         folder = tmp_path / layout
         mcdf.export_image(image, folder, format="png-set", layout=layout)
         loaded = load_as_engine(folder).textures
-        packed = layouts.pack(image, layout).textures
+        packed = sidecar.pack(image, layout).textures
         assert loaded.keys() == packed.keys()
         for sampler, texture in packed.items():
             np.testing.assert_array_equal(loaded[sampler], texture, err_msg=f"{layout} {sampler}")
