@@ -2,7 +2,8 @@
 
     python benchmarks/speed.py [--data ../shared/data/openmoji/color] [--images 8] [--repeats 15] [--check] [--stages]
 
-Prints medians in milliseconds, and each step's time as a multiple of one OpenCV exact EDT
+Prints medians in milliseconds of CPU time (``time.process_time``: on a shared machine the
+wall clock counts the other processes' turns too; everything runs on one thread), and each step's time as a multiple of one OpenCV exact EDT
 (``cv2.distanceTransform(mask, DIST_L2, DIST_MASK_PRECISE)``) and one Zhang-Suen thinning
 of the same 512x512 outline mask, so the numbers carry over between machines; then the
 medians over images against the targets (:data:`TARGETS`, in EDTs) with peak memory
@@ -15,10 +16,14 @@ them from its progress steps), in ms and in EDTs.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 import tracemalloc
 from pathlib import Path
+
+for _name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):  # one thread: CPU time is the work
+    os.environ.setdefault(_name, "1")
 
 import cv2
 import numpy as np
@@ -33,13 +38,17 @@ ROOT = Path(__file__).resolve().parent.parent
 TARGETS = {"encode": 15.0, "render": 10.0}
 
 
+#: The clock of every measurement: this process's CPU time (one thread), not the wall clock.
+clock = time.process_time
+
+
 def median_ms(function, repeats: int) -> float:
     function()  # warm up (caches, lazy imports)
     times = []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start = clock()
         function()
-        times.append(time.perf_counter() - start)
+        times.append(clock() - start)
     return 1000 * statistics.median(times)
 
 
@@ -64,11 +73,11 @@ class TimingRegistry:
         stage = self._registry.get(kind, name)
 
         def timed(*args, **kwargs):
-            start = time.perf_counter()
+            start = clock()
             try:
                 return stage.function(*args, **kwargs)
             finally:
-                self.times[kind] = self.times.get(kind, 0.0) + time.perf_counter() - start
+                self.times[kind] = self.times.get(kind, 0.0) + clock() - start
 
         return dataclasses.replace(stage, function=timed)
 
@@ -92,9 +101,9 @@ def stage_times(rgba: np.ndarray, repeats: int) -> dict[str, float]:
     for run in range(repeats + 1):
         registry.times.clear()
         marks = []
-        start = time.perf_counter()
-        mcdf.encode(rgba, size=256, registry=registry, progress=lambda step: marks.append((step, time.perf_counter())))
-        end = time.perf_counter()
+        start = clock()
+        mcdf.encode(rgba, size=256, registry=registry, progress=lambda step: marks.append((step, clock())))
+        end = clock()
         if run == 0:
             continue  # warm up
         row = {f"stage {kind}": t for kind, t in registry.times.items()}
@@ -118,6 +127,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     svgs = sorted(args.data.glob("*.svg"))[: args.images] or sorted((ROOT / "examples" / "openmoji").glob("*.svg"))
     cv2.setNumThreads(1)  # comparable numbers: one core for everything
+    load = os.getloadavg()[0]
 
     rows = []
     for svg in svgs:
@@ -137,7 +147,8 @@ def main(argv=None) -> int:
             "stages": stage_times(rgba, args.repeats) if args.stages else {},
         })
     print(f"{len(rows)} images, 512x512 input, 256x256 fields, 1024x1024 render, 1 thread, "
-          f"median of {args.repeats} runs (ms)\n")
+          f"median of {args.repeats} runs (ms of CPU time); load average {load:.1f} at the start, "
+          f"{os.getloadavg()[0]:.1f} at the end\n")
     print(f"| image | encode | render | exact EDT | Zhang-Suen | encode / EDT (target {TARGETS['encode']:.0f}) | "
           f"encode / thinning | render / EDT (target {TARGETS['render']:.0f}) | peak MiB encode | peak MiB render |")
     print("|---|---|---|---|---|---|---|---|---|---|")
