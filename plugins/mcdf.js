@@ -12,6 +12,11 @@
 //                 outlineColour: [1, 0, 0, 1], shadow: [2, 2, 1.5, [0, 0, 0, 0.5]] });
 //   sprite.setPalette({ 2: [40, 80, 220, 255] });                 // palette swap (LUT entry 2)
 //
+// A file with corner channels (cRNR, spec section 8.9) exports them as mcdf_corners.png; the
+// loader binds it to unit 4 and sets mcdf_has_corners, so corners draw sharp in every layout
+// (2 bytes a texel: spec/exports.md section 2.5). `load(..., { corners: false })` leaves it out
+// (the paper layout then stays at 12 bytes a texel), `draw({ corners: false })` draws without it.
+//
 // PNGs are decoded here (DecompressionStream, no <img>): browsers premultiply or colour-manage
 // images, which would change the data the textures hold. Draws use their own program and
 // leave blending off; an engine (PixiJS, three.js) that owns the context should call draw()
@@ -29,7 +34,7 @@ export function shaders(layout = 0) {
   return { vertex: VERTEX_SHADER, fragment };
 }
 
-const UNITS = { mcdf_fields: 0, mcdf_outline: 1, mcdf_indices: 2, mcdf_lut: 3 };
+const UNITS = { mcdf_fields: 0, mcdf_outline: 1, mcdf_indices: 2, mcdf_lut: 3, mcdf_corners: 4 };
 
 /** Decode a PNG (colour types 0, 2, 4, 6; 8 or 16 bits; not interlaced) to {width, height, channels, bits, data}. */
 export async function decodePng(bytes) {
@@ -119,13 +124,16 @@ function compile(gl, layout) {
 
 /**
  * Load a png-set export into `gl`: `sidecar` is its parsed mcdf.json, `readFile(name)` returns
- * (a promise of) a file's bytes as a Uint8Array. Returns a Sprite.
+ * (a promise of) a file's bytes as a Uint8Array. Returns a Sprite. Options: `corners` (default
+ * true): load the corner channels' texture mcdf_corners when the export has one.
  */
-export async function load(gl, sidecar, readFile) {
+export async function load(gl, sidecar, readFile, { corners = true } = {}) {
   if (sidecar.format !== "png-set") throw new Error(`mcdf.js reads png-set exports, not ${sidecar.format}`);
+  if (sidecar.format_version > 2) throw new Error(`mcdf.json format_version ${sidecar.format_version} is newer than mcdf.js (2)`);
   const norm16 = gl.getExtension("EXT_texture_norm16");
   const textures = {}, images = {};
   for (const entry of sidecar.textures) {
+    if (entry.sampler === "mcdf_corners" && !corners) continue;
     const png = await decodePng(await readFile(entry.file));
     if (png.width !== entry.width || png.height !== entry.height) throw new Error(`${entry.file}: wrong size`);
     images[entry.sampler] = png;
@@ -134,11 +142,11 @@ export async function load(gl, sidecar, readFile) {
   return new Sprite(gl, sidecar, textures, images);
 }
 
-/** Load the png-set export in the folder at `url` (ending in "/"), with fetch. */
-export async function loadUrl(gl, url) {
+/** Load the png-set export in the folder at `url` (ending in "/"), with fetch; `options` as for load(). */
+export async function loadUrl(gl, url, options = {}) {
   const base = url.endsWith("/") ? url : url + "/";
   const sidecar = await (await fetch(base + "mcdf.json")).json();
-  return load(gl, sidecar, async (name) => new Uint8Array(await (await fetch(base + name)).arrayBuffer()));
+  return load(gl, sidecar, async (name) => new Uint8Array(await (await fetch(base + name)).arrayBuffer()), options);
 }
 
 export class Sprite {
@@ -152,6 +160,11 @@ export class Sprite {
     this.vao = gl.createVertexArray();
     this.lut = this.#readLut();
     this.palette = {};
+  }
+
+  /** Whether the corner channels (mcdf_corners) are loaded: corners are drawn sharp. */
+  get hasCorners() {
+    return Boolean(this.textures.mcdf_corners);
   }
 
   /** The CLUT as [r, g, b, a] byte arrays. */
@@ -193,10 +206,11 @@ export class Sprite {
    * Draw into the viewport rectangle (x, y from the canvas's bottom-left, as gl.viewport).
    * Options: frame (name), cutoff, outlineColour ([r, g, b, a] 0-1, or null for the file's),
    * background ([r, g, b, a] 0-1; default none), shadow ([dx, dy, softness, [r, g, b, a]]),
-   * uvRect ([u0, v0, du, dv] of the sprite or frame the viewport shows; default all of it).
+   * uvRect ([u0, v0, du, dv] of the sprite or frame the viewport shows; default all of it),
+   * corners (default true: the corner channels, when loaded; false draws the corners rounded).
    */
   draw({ x = 0, y = 0, width, height, frame = null, cutoff = null, outlineColour = null, background = null,
-         shadow = null, uvRect = [0, 0, 1, 1] } = {}) {
+         shadow = null, uvRect = [0, 0, 1, 1], corners = true } = {}) {
     const gl = this.gl, s = this.sidecar, u = s.uniforms;
     const f = frame ? this.frame(frame) : null;
     if (frame && !f) throw new Error(`no frame named ${frame}`);
@@ -215,6 +229,7 @@ export class Sprite {
       if (location !== null) gl[kind](location, ...values);
     };
     set("mcdf_has_outline", "uniform1i", u.mcdf_has_outline ? 1 : 0);
+    set("mcdf_has_corners", "uniform1i", corners && this.hasCorners ? 1 : 0);
     set("mcdf_cutoff", "uniform1f", cutoff ?? (f ? f.cutoff : u.mcdf_cutoff));
     set("mcdf_outline_from_lut", "uniform1i", u.mcdf_outline_from_lut && !outlineColour ? 1 : 0);
     set("mcdf_outline_colour", "uniform4fv", outlineColour || u.mcdf_outline_colour);

@@ -20,7 +20,7 @@ const rgba = (h, a = 255) => [1, 3, 5].map((i) => parseInt(h.slice(i, i + 2), 16
 const unit = (c) => c.map((v) => v / 255);
 
 const state = {
-  frame: null, cutoff: null, outline: null, shadow: null,
+  frame: null, cutoff: null, outline: null, shadow: null, corners: config.corners !== false,
   background: config.background, view: null,
 };
 
@@ -42,7 +42,7 @@ function draw(sprite) {
   const v = state.view;
   sprite.draw({
     x: 0, y: 0, width: cw, height: ch, frame: state.frame, cutoff: state.cutoff,
-    outlineColour: state.outline, shadow: state.shadow,
+    outlineColour: state.outline, shadow: state.shadow, corners: state.corners,
     background: state.background ? unit(state.background) : null,
     uvRect: [-v.left / v.w, -v.top / v.h, cw / v.w, ch / v.h],
   });
@@ -58,6 +58,7 @@ function controls(sprite) {
       sprite.frames.map((f) => `<option>${f.name.replace(/[<&"]/g, (c) => `&#${c.charCodeAt(0)};`)}</option>`).join("")}</select></label>`);
   }
   add(`<label>cutoff <input id="v-cutoff" type="range" min="0" max="1" step="0.005" value="${cut}"> <span id="v-cutoff-text">${cut.toFixed(3)}</span></label>
+${sprite.hasCorners ? `<label title="the file's corner channels (cRNR): corners drawn sharp"><input id="v-corners" type="checkbox"${state.corners ? " checked" : ""}> sharp corners</label>` : ""}
 <label><input id="v-outline-on" type="checkbox"> outline colour <input id="v-outline" type="color" value="#c00000"></label>
 <label><input id="v-shadow-on" type="checkbox"> shadow / glow dx <input id="v-dx" type="number" value="2" step="0.5">
 dy <input id="v-dy" type="number" value="2" step="0.5"> softness <input id="v-soft" type="number" value="1.5" step="0.5" min="0">
@@ -73,6 +74,7 @@ dy <input id="v-dy" type="number" value="2" step="0.5"> softness <input id="v-so
   if (frame) frame.oninput = () => { state.frame = frame.value || null; state.cutoff = null; fit(sprite);
     $("v-cutoff").value = state.frame ? sprite.frame(state.frame).cutoff : cut; $("v-cutoff-text").textContent = (+$("v-cutoff").value).toFixed(3); redraw(); };
   $("v-cutoff").oninput = (e) => { state.cutoff = +e.target.value; $("v-cutoff-text").textContent = state.cutoff.toFixed(3); redraw(); };
+  if ($("v-corners")) $("v-corners").oninput = (e) => { state.corners = e.target.checked; redraw(); };
   const outline = () => { state.outline = $("v-outline-on").checked ? unit(rgba($("v-outline").value)) : null; redraw(); };
   $("v-outline-on").oninput = outline; $("v-outline").oninput = outline;
   const shadow = () => {
@@ -129,7 +131,7 @@ function interact(sprite) {
   const sprite = await load(gl, config.sidecar, (name) => bytesOf(config.files[name]));
   fit(sprite);
   draw(sprite);
-  document.title += " (drawn)";
+  document.title += sprite.hasCorners && state.corners ? " (drawn, corners)" : " (drawn)";
   window.addEventListener("resize", () => {
     if (config.width && config.height) return;
     const [oldW, oldH] = [cw, ch];

@@ -137,3 +137,87 @@ def test_mcdf_js_draws_a_frame_of_a_png_set_export(tmp_path, layout):
         server.shutdown()
     want = mcdf.render(sheet, frame="1F34D", width=w, height=h, background=(0, 0, 0, 255))[..., :3]
     assert_close(shot, want)
+
+
+# --------------------------------------------------------------------------- corner channels (spec 8.9)
+
+CORNER_ART = Path(__file__).resolve().parents[2] / "benchmarks" / "data" / "corners"
+
+
+@pytest.fixture(scope="module")
+def star():
+    """A polygon with sharp tips, its corner channels (cRNR), and the same file without them."""
+    import dataclasses
+
+    image = mcdf.encode_file(CORNER_ART / "star-on-square.svg", size=64, corners="polygon")
+    assert image.corners is not None
+    return image, dataclasses.replace(image, corners=None)
+
+
+def corner_error(shot: np.ndarray, want: np.ndarray) -> float:
+    """Mean difference (levels) over the pixels where the render with corners and without them differ."""
+    return float(np.abs(shot.astype(np.int16) - want.astype(np.int16)).mean())
+
+
+def test_view_page_draws_the_corner_channels_as_mcdf_render(tmp_path, star):
+    image, rounded = star
+    source, page = tmp_path / "star.mcdf", tmp_path / "page.html"
+    mcdf.write_mcdf(image, source)
+    result = CliRunner().invoke(cli, ["view", str(source), "-o", str(page), "--background", "white",
+                                      "--width", "512", "--height", "512"])
+    assert result.exit_code == 0, result.output
+    assert '"mcdf_corners.png"' in page.read_text()  # the corners texture travels in the page
+    shot = screenshot(page.resolve().as_uri(), tmp_path / "shot.png", tmp_path)
+    want = mcdf.render(image, width=512, height=512, background=(255, 255, 255, 255))[..., :3]
+    assert_close(shot, want)
+    without = mcdf.render(rounded, width=512, height=512, background=(255, 255, 255, 255))[..., :3]
+    changed = np.abs(want.astype(int) - without).max(axis=2) > 16  # the corners: where they change the picture
+    assert changed.sum() > 200
+    # at the corners the page is the render with corner channels, not the one without them
+    near, far = corner_error(shot[changed], want[changed]), corner_error(shot[changed], without[changed])
+    assert near < 2.0 and far > 5 * near, (near, far)
+
+
+CORNERS_PAGE = """<!DOCTYPE html><html><body style="margin:0;background:#000">
+<canvas id="c" width="{w2}" height="{h}" style="display:block"></canvas>
+<script type="module">
+import {{ loadUrl }} from "./mcdf.js";
+const gl = document.getElementById("c").getContext("webgl2", {{ premultipliedAlpha: false, antialias: false }});
+const sharp = await loadUrl(gl, "export/");
+const rounded = await loadUrl(gl, "export/", {{ corners: false }});
+if (!sharp.hasCorners || rounded.hasCorners) throw new Error("corners not loaded as asked");
+sharp.draw({{ x: 0, y: 0, width: {w}, height: {h}, background: [0, 0, 0, 1] }});
+rounded.draw({{ x: {w}, y: 0, width: {w}, height: {h}, background: [0, 0, 0, 1] }});
+</script></body></html>
+"""
+
+
+def serve_and_shoot(site: Path, tmp_path: Path, size) -> np.ndarray:
+    handler = functools.partial(http.server.SimpleHTTPRequestHandler, directory=str(site))
+    handler.log_message = lambda *args: None
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    try:
+        return screenshot(f"http://127.0.0.1:{server.server_address[1]}/index.html", tmp_path / "shot.png", tmp_path,
+                          size=size)
+    finally:
+        server.shutdown()
+
+
+@pytest.mark.parametrize("layout", ["packed", "paper"])
+def test_mcdf_js_binds_the_corner_texture_of_a_png_set_export(tmp_path, star, layout):
+    image, rounded = star
+    site = tmp_path / "site"
+    site.mkdir()
+    mcdf.export_image(image, site / "export", format="png-set", layout=layout)
+    assert (site / "export" / "mcdf_corners.png").is_file()
+    shutil.copy(runtime_path(), site / "mcdf.js")
+    w = h = 384  # 6x
+    (site / "index.html").write_text(CORNERS_PAGE.format(w=w, w2=2 * w, h=h))
+    shot = serve_and_shoot(site, tmp_path, (2 * w, h))
+    black = (0, 0, 0, 255)
+    want = mcdf.render(image, width=w, height=h, background=black)[..., :3]
+    without = mcdf.render(rounded, width=w, height=h, background=black)[..., :3]
+    assert_close(shot[:, :w], want)  # loaded with corners: the CPU renderer's corners
+    assert_close(shot[:, w:], without)  # corners: false: the file drawn as without cRNR
+    assert np.abs(want.astype(int) - without).max() > 64
