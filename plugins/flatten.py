@@ -210,6 +210,9 @@ LOSSY_CHROMA_WEIGHT = 1.0
 LOSSY_REACH = 4
 #: Smoothing (Gaussian sigma, pixels) of each colour's coverage before its edge is found.
 LOSSY_SMOOTHING = 0.6
+#: Smoothed coverage is clipped to [this, 1 - this] before its logit (noise far from the edge
+#: would give logits without bound).
+LOGIT_CLIP = 0.02
 
 
 #: Largest inscribed radius (pixels) of a lossy source's colour that may be a codec's artefact.
@@ -402,11 +405,17 @@ def _lossy_edges(known: np.ndarray, observed: np.ndarray, palette: np.ndarray):
         if smoothing:
             coverage = cv2.GaussianBlur(coverage, (0, 0), smoothing)
         ay, ax = by[mine] - y0, bx[mine] - x0
-        sx = cv2.Sobel(coverage, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8)
-        sy = cv2.Sobel(coverage, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8)
-        gx, gy, f = sx[ay, ax], sy[ay, ax], coverage[ay, ax]
+        # A blurred straight edge's coverage is a sigmoid across it; its logit is linear in the
+        # distance, whatever the blur, so the distance is the logit over its gradient. (The
+        # coverage's own gradient, flattest away from the crossing, read a pixel a quarter
+        # inside as one a tenth inside: every edge drawn towards the pixel grid.)
+        clipped = np.clip(coverage, LOGIT_CLIP, 1 - LOGIT_CLIP)
+        logit = cv2.log(clipped / (1 - clipped))
+        sx = cv2.Sobel(logit, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8)
+        sy = cv2.Sobel(logit, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8)
+        gx, gy, f = sx[ay, ax], sy[ay, ax], logit[ay, ax]
         slope = np.hypot(gx, gy)
-        inside = (f - 0.5) / np.maximum(slope, 0.05)  # > 0: the centre is inside
+        inside = f / np.maximum(slope, 1e-3)  # > 0: the centre is inside
         steep = slope > 1e-6
         ux = np.where(steep, gx / np.where(steep, slope, 1), 1.0)
         uy = np.where(steep, gy / np.where(steep, slope, 1), 0.0)
@@ -666,6 +675,16 @@ def _merge_colours(colours, counts, threshold, min_area, max_colours, peaks=None
             continue
         palette_id[members] = len(representatives)
         representatives.append(i)
+    if peaks is not None and len(representatives) > 1:
+        # Each member joins its nearest representative, not the first (most frequent) one within
+        # reach: the ringing of a light grey beside black (225, 20 delta E from white but 7 from the
+        # grey) is the grey's.
+        member = np.flatnonzero(palette_id >= 0)
+        reps = np.array(representatives)
+        d = np.linalg.norm(lab[member][:, None, :] - lab[reps][None, :, :], axis=2)
+        allowed = (d <= threshold) & ((d <= peaks) | ~peak[member][:, None])
+        allowed[np.arange(len(member)), palette_id[member]] = True
+        palette_id[member] = np.argmin(np.where(allowed, d, np.inf), axis=1)
     # Past the palette cap, the remaining colours join their nearest representative.
     rest = (palette_id < 0) & (counts > 0)
     if rest.any():
