@@ -8,7 +8,9 @@ derivatives and shadow offsets up to ``padding`` included, reads exactly what it
 the sprite alone. The frames keep their own region IDs: their padded rectangles never touch,
 so IDs need to be consistent only within a frame, where the encoder made them so. Their LUT
 indices are remapped into one merged LUT (region colours first, as the encoder orders them);
-texels outside every padded frame are transparent.
+texels outside every padded frame are transparent. A sheet has corner channels (``cRNR``,
+``spec/mcdf-v1.md#chunk-crnr``) when any frame has them: each such frame's are copied (and
+padded) as its fields are, and every other texel is neutral (255, 0), which draws as without.
 
 The frame table (name, rectangle, source size and the frame's own calibrated cutoff) is the
 ``fRMS`` chunk (``spec/mcdf-v1.md#chunk-frms``); :func:`frame_image` cuts one frame back out
@@ -30,6 +32,8 @@ from mcdf.model import MAX_FRAMES, Frame, McdfImage, RenderParameters
 #: Default sheet side limit (texels): what every WebGL2 implementation must support is 2048,
 #: desktop GPUs 16384; 4096 is what nearly all do.
 DEFAULT_MAX_SIZE = 4096
+#: The corner channels' neutral texel (K1, K2): median(1, -1, S) = S (spec #chunk-crnr).
+NEUTRAL_CORNER = (255, 0)
 #: Suffixes whose files may hold several frames (animated GIF, APNG, animated WebP).
 ANIMATED_SUFFIXES = (".gif", ".png", ".apng", ".webp")
 
@@ -370,6 +374,10 @@ def make_atlas(images_or_paths, *, size: int = 256, padding: int | None = None,
     indices = np.full((4, sheet_h, sheet_w), clear, np.uint8)
     outline = np.zeros((sheet_h, sheet_w), images[0].outline.dtype) if has_outline else None
     outline_indices = np.zeros((sheet_h, sheet_w), np.uint8) if need_oidx else None
+    corners = None
+    if any(im.corners is not None for im in images):  # neutral (255, 0) where no frame has corners
+        corners = np.empty((2, sheet_h, sheet_w), np.uint8)
+        corners[0], corners[1] = NEUTRAL_CORNER
     pad3, pad2 = ((0, 0), (padding, padding), (padding, padding)), ((padding, padding), (padding, padding))
     frames, ink_use = [], {}
     for name, image, remap, (px, py), ink in zip(names, images, maps, positions, inks):
@@ -379,6 +387,8 @@ def make_atlas(images_or_paths, *, size: int = 256, padding: int | None = None,
         indices[:, rows, cols] = np.pad(remap[image.region_indices], pad3, mode="edge")
         if has_outline:
             outline[rows, cols] = np.pad(image.outline, pad2, mode="edge")
+        if image.corners is not None:
+            corners[:, rows, cols] = np.pad(image.corners, pad3, mode="edge")
         if need_oidx:
             if image.outline_indices is not None:
                 outline_indices[rows, cols] = np.pad(remap[image.outline_indices], pad2, mode="edge")
@@ -404,6 +414,7 @@ def make_atlas(images_or_paths, *, size: int = 256, padding: int | None = None,
         params=params,
         outline=outline,
         outline_indices=outline_indices,
+        corners=corners,
         source_size=(max(1, round(sheet_w * ratio)), max(1, round(sheet_h * ratio))),
         info={"encoder": f"mcdf {__version__}", "atlas": {"frames": len(frames), "padding": padding,
                                                          "frame_texels": int(sum(f.width * f.height for f in frames))},
@@ -427,7 +438,8 @@ def frame_image(image: McdfImage, name: str) -> McdfImage:
     The rectangle holds exactly the texels the sprite was encoded to (the padding outside it
     only repeats them), so the result renders as the sprite encoded alone: at the frame's
     source size, with its own cutoff, and the same colours (the sheet's LUT, which holds the
-    frame's). Raises ValueError naming the frames when there is no such frame.
+    frame's), and its corner channels (None when every texel of the frame is neutral, as for
+    a sprite without them). Raises ValueError naming the frames when there is no such frame.
     """
     f = image.frame(name)
     rows, cols = slice(f.y, f.y + f.height), slice(f.x, f.x + f.width)
@@ -436,6 +448,9 @@ def frame_image(image: McdfImage, name: str) -> McdfImage:
         return None if a is None else np.ascontiguousarray(a[..., rows, cols])
 
     params = RenderParameters(**{**image.params.__dict__, "cutoff": f.cutoff})
+    corners = cut(image.corners)
+    if corners is not None and (corners[0] == NEUTRAL_CORNER[0]).all() and (corners[1] == NEUTRAL_CORNER[1]).all():
+        corners = None
     return McdfImage(
         region_fields=cut(image.region_fields),
         region_indices=cut(image.region_indices),
@@ -443,6 +458,7 @@ def frame_image(image: McdfImage, name: str) -> McdfImage:
         params=params,
         outline=cut(image.outline),
         outline_indices=cut(image.outline_indices),
+        corners=corners,
         source_size=(f.source_width, f.source_height),
         info={"frame": f.name},
     )

@@ -112,10 +112,12 @@ def render_region(image, width: int, height: int, box: tuple[int, int, int, int]
     fields: 8), only the texels under the box (and a margin of 4, clamping aside) are rendered:
     the renderer samples at pixel centres and takes derivatives over 2x2 quads, so the pixels
     are the same as the full render's (the tests check it). Otherwise the whole image is
-    rendered and cropped.
+    rendered and cropped. Every channel of the file is cut to the window, its corner channels
+    (``cRNR``) too.
     """
+    import dataclasses
+
     import mcdf
-    from mcdf.model import McdfImage
 
     x, y, bw, bh = box
     k = width // image.width
@@ -124,14 +126,14 @@ def render_region(image, width: int, height: int, box: tuple[int, int, int, int]
     margin = 4
     tx0, ty0 = max(0, x // k - margin) & ~1, max(0, y // k - margin) & ~1
     tx1, ty1 = min(image.width, -(-(x + bw) // k) + margin), min(image.height, -(-(y + bh) // k) + margin)
-    sub = McdfImage(
-        region_fields=np.ascontiguousarray(image.region_fields[:, ty0:ty1, tx0:tx1]),
-        region_indices=np.ascontiguousarray(image.region_indices[:, ty0:ty1, tx0:tx1]),
-        lut=image.lut, params=image.params,
-        outline=None if image.outline is None else np.ascontiguousarray(image.outline[ty0:ty1, tx0:tx1]),
-        outline_indices=(None if image.outline_indices is None
-                         else np.ascontiguousarray(image.outline_indices[ty0:ty1, tx0:tx1])),
-        source_size=((tx1 - tx0) * k, (ty1 - ty0) * k), info={})
+
+    def cut(channel):  # every per-texel channel, the corner channels (cRNR) included
+        return None if channel is None else np.ascontiguousarray(channel[..., ty0:ty1, tx0:tx1])
+
+    sub = dataclasses.replace(
+        image, region_fields=cut(image.region_fields), region_indices=cut(image.region_indices),
+        outline=cut(image.outline), outline_indices=cut(image.outline_indices), corners=cut(image.corners),
+        source_size=((tx1 - tx0) * k, (ty1 - ty0) * k), info={}, frames=[], frame_padding=0)
     pixels = mcdf.render(sub, width=(tx1 - tx0) * k, height=(ty1 - ty0) * k, **options)
     ox, oy = x - tx0 * k, y - ty0 * k
     return pixels[oy : oy + bh, ox : ox + bw]

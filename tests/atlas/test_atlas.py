@@ -270,3 +270,67 @@ def test_a_bad_frame_table_in_the_sidecar_is_refused(sheet_and_alone, tmp_path):
     (out / "mcdf.json").write_text(json.dumps(sidecar))
     with pytest.raises(mcdf.McdfFormatError, match="come together"):
         mcdf.import_image(out)
+
+
+# --------------------------------------------------------------------------- corner channels (spec 8.9)
+
+CORNER_ART = Path(__file__).resolve().parents[2] / "benchmarks" / "data" / "corners"
+
+
+@pytest.fixture(scope="module")
+def corner_sheet():
+    """A sheet of two polygon sprites with corner channels and one sprite without them."""
+    alone = {name: mcdf.encode_file(CORNER_ART / f"{name}.svg", size=40, corners="polygon")
+             for name in ("star5", "arrows")}
+    alone["smiley"] = mcdf.encode(testing.smiley(64), size=32)
+    assert alone["star5"].corners is not None and alone["smiley"].corners is None
+    sheet = make_atlas(list(alone.items()), padding=4)
+    return sheet, alone
+
+
+def test_a_sheet_keeps_each_frames_corner_channels_and_is_neutral_elsewhere(corner_sheet):
+    sheet, alone = corner_sheet
+    assert sheet.corners is not None and sheet.corners.shape == (2, sheet.height, sheet.width)
+    p = sheet.frame_padding
+    carried = np.zeros((sheet.height, sheet.width), bool)
+    for f in sheet.frames:
+        image = alone[f.name]
+        crop = frame_image(sheet, f.name)
+        if image.corners is None:
+            assert crop.corners is None  # all neutral: the sprite as it was
+            continue
+        np.testing.assert_array_equal(crop.corners, image.corners)
+        grown = sheet.corners[:, f.y - p:f.y + f.height + p, f.x - p:f.x + f.width + p]
+        np.testing.assert_array_equal(grown, np.pad(image.corners, ((0, 0), (p, p), (p, p)), mode="edge"))
+        carried[f.y - p:f.y + f.height + p, f.x - p:f.x + f.width + p] = True
+    assert (sheet.corners[0][~carried] == 255).all() and (sheet.corners[1][~carried] == 0).all()
+
+
+def test_frames_of_a_corner_sheet_render_as_the_sprites_alone(corner_sheet, tmp_path):
+    sheet, alone = corner_sheet
+    mcdf.write_mcdf(sheet, tmp_path / "sheet.mcdf")
+    again = mcdf.read_mcdf(tmp_path / "sheet.mcdf")
+    assert np.array_equal(again.corners, sheet.corners)
+    for name, image in alone.items():
+        want = mcdf.render(image, width=8 * image.width, background=BLACK)  # 8x: the corners show
+        np.testing.assert_array_equal(mcdf.render(again, frame=name, width=8 * image.width, background=BLACK), want)
+    star = alone["star5"]
+    rounded = mcdf.render(McdfImage(**{**star.__dict__, "corners": None}), width=320, background=BLACK)
+    assert np.abs(rounded.astype(int) - mcdf.render(again, frame="star5", width=320, background=BLACK)).max() > 64
+
+
+def test_a_sheet_without_corner_frames_has_none(sheet_and_alone):
+    sheet, _ = sheet_and_alone
+    assert sheet.corners is None
+
+
+def test_atlas_cli_corners_option(tmp_path):
+    out = tmp_path / "sheet.mcdf"
+    result = run("atlas", CORNER_ART / "star5.svg", CORNER_ART / "chevrons.svg", "-o", out, "--size", 32,
+                 "--corners", "polygon")
+    assert result.exit_code == 0, result.output
+    sheet = mcdf.read_mcdf(out)
+    assert sheet.corners is not None
+    for f in sheet.frames:
+        alone = mcdf.encode_file(CORNER_ART / f"{f.name}.svg", size=32, corners="polygon")
+        np.testing.assert_array_equal(frame_image(sheet, f.name).corners, alone.corners)
