@@ -117,7 +117,10 @@ def flatten_colours(
     palette_keys = colours[representatives]
     observed = premultiplied(rgba).reshape(-1, 4)
 
-    labels, unexplained = _label_blends(seeds, observed, _palette_rgba(palette_keys), unmix_tolerance)
+    # A lossy source's blend is first explained by the colours whose flat pixels are near it
+    # (ringing is never a third colour), then by any.
+    reach = LOSSY_REACH if chosen else None
+    labels, unexplained = _label_blends(seeds, observed, _palette_rgba(palette_keys), unmix_tolerance, reach)
     if unexplained.size and len(palette_keys) < max_colours:
         # Colours that only occur in non-flat pixels (strokes too thin to have a flat
         # pixel): the most frequent of the pixels that no blend of two or three
@@ -135,7 +138,7 @@ def flatten_colours(
             match = near.min(axis=1) <= merge_threshold
             seeds.ravel()[unexplained[match]] = len(palette_keys) + np.argmin(near[match], axis=1)
             palette_keys = np.concatenate([palette_keys, new])
-            labels, _ = _label_blends(seeds, observed, _palette_rgba(palette_keys), unmix_tolerance)
+            labels, _ = _label_blends(seeds, observed, _palette_rgba(palette_keys), unmix_tolerance, reach)
     if chosen:
         # A lossy source: its edges are blurred and ring, so neither the blend labels nor the
         # colours the sub-pixel distances read can be taken pixel by pixel (see _lossy_edges).
@@ -545,10 +548,14 @@ def _perfect_hash(unique: np.ndarray):
     return None
 
 
-def _label_blends(seeds: np.ndarray, observed: np.ndarray, palette: np.ndarray, tolerance: float = UNMIX_TOLERANCE):
+def _label_blends(seeds: np.ndarray, observed: np.ndarray, palette: np.ndarray, tolerance: float = UNMIX_TOLERANCE,
+                  reach: int | None = None):
     """Give every unlabelled pixel of ``seeds`` a label (see module notes).
 
-    Returns the labels and the flat indices of pixels no blend of two or three palette
+    ``reach`` (pixels, for a lossy source): a blend that a colour with flat pixels within this
+    distance explains (within ``tolerance``) takes the best such colour, not the best of all
+    (a grey's ringing beside black, a mix of black and white as well as the grey itself, stays
+    grey). Returns the labels and the flat indices of pixels no blend of two or three palette
     colours explains.
     """
     assigned = seeds >= 0
@@ -558,7 +565,12 @@ def _label_blends(seeds: np.ndarray, observed: np.ndarray, palette: np.ndarray, 
     blends = np.flatnonzero(~assigned.ravel())
     nearest = labels.ravel()[blends]
     pm = premultiplied(palette)
-    labels.ravel()[blends], explained = _unmix(observed[blends], nearest, pm, tolerance=tolerance)
+    present = None
+    if reach is not None:
+        k = np.ones((2 * reach + 1, 2 * reach + 1), np.uint8)
+        present = np.stack([cv2.dilate((seeds == p).view(np.uint8), k).ravel()[blends] for p in range(len(palette))],
+                           axis=1).astype(bool)
+    labels.ravel()[blends], explained = _unmix(observed[blends], nearest, pm, tolerance=tolerance, present=present)
     # Three colours meet where a stroke's edge crosses a fill's: such a pixel takes the
     # colour with the largest share, and is no sign of a colour missing from the palette.
     rest, rest_nearest = blends[~explained], nearest[~explained]
@@ -590,12 +602,13 @@ def _palette_rgba(keys: np.ndarray) -> np.ndarray:
 
 
 def _unmix(observed: np.ndarray, nearest: np.ndarray, palette: np.ndarray, *, tolerance: float = UNMIX_TOLERANCE,
-           chunk: int = 8192) -> np.ndarray:
+           chunk: int = 8192, present: np.ndarray | None = None) -> np.ndarray:
     """Label blend pixels: B if the pixel is best explained as a mix of A (its nearest flat colour) and B, over half B.
 
     ``observed`` and ``palette`` are premultiplied RGBA in [0, 1]; ``tolerance`` is the
-    largest distance from the A-B mixing line for B to count. Returns the labels and
-    whether any blend (or A alone) explains each pixel.
+    largest distance from the A-B mixing line for B to count. ``present`` (n, P) bool, optional:
+    the colours near each pixel, whose best fit is taken where it is within ``tolerance``.
+    Returns the labels and whether any blend (or A alone) explains each pixel.
     """
     out = nearest.copy()
     explained = np.zeros(len(observed), bool)
@@ -610,6 +623,10 @@ def _unmix(observed: np.ndarray, nearest: np.ndarray, palette: np.ndarray, *, to
         np.copyto(residual, np.linalg.norm(offset, axis=1)[:, None], where=norm2 < 1e-6)
         best = np.argmin(residual, axis=1)
         rows = np.arange(len(c))
+        if present is not None:  # the best of the colours near it where one of them explains it
+            near = np.where(present[start : start + chunk], residual, np.inf)
+            best_near = np.argmin(near, axis=1)
+            best = np.where(near[rows, best_near] <= tolerance, best_near, best)
         fits = residual[rows, best] <= tolerance
         # Even a pixel no two-colour mix fits well (a stroke's edge over a fill's edge)
         # goes to the side its best fit says it is more than half of.
