@@ -303,19 +303,41 @@ def relaxed_distance(sd: np.ndarray, *, passes: int = 2) -> np.ndarray:
     """
     inside = sd > 0
     mag = np.abs(sd).astype(np.float32)
-    h, w = mag.shape
-    far = np.float32(np.inf)
+    far = float(np.inf)
+    # The least of (neighbour + step) over the 4-neighbours is (their least) + 1, and over the
+    # diagonals (their least) + sqrt 2 (a float32 sum rounds monotonically): two 3x3 erosions
+    # per side, of the magnitudes plus a penalty that is 0 on that side and infinite on the
+    # other (the image's outside is infinite too: OpenCV's erosion border). The centre in each
+    # kernel is harmless: a pixel's own value plus a step never beats its own value.
+    # (OpenCV's whole-array steps: np.where with a mask takes 5x as long as all of them.)
+    side = inside.view(np.uint8)
+    penalty_in = cv2.LUT(side, _PENALTY[0])  # 0 inside, inf outside
+    penalty_out = cv2.LUT(side, _PENALTY[1])  # inf inside, 0 outside
+    (cross, one), (diagonal, root2) = _RELAX_STEPS
     for _ in range(passes):
-        framed = np.pad(mag, 1, constant_values=far)
-        side = np.pad(inside, 1, constant_values=False)
-        other = np.pad(~inside, 1, constant_values=False)
-        best = mag.copy()
-        for dy, dx, step in _NEIGHBOURS_8:
-            window = np.s_[1 + dy : 1 + dy + h, 1 + dx : 1 + dx + w]
-            same = np.where(inside, side[window], other[window])
-            np.minimum(best, np.where(same, framed[window] + np.float32(step), far), out=best)
-        mag = best
-    return np.where(inside, mag, -mag).astype(np.float32)
+        reach = None
+        for penalty in (penalty_in, penalty_out):
+            own = cv2.add(mag, penalty)
+            near = cv2.erode(own, cross, borderType=cv2.BORDER_CONSTANT, borderValue=far)
+            near += one
+            near_diagonal = cv2.erode(own, diagonal, borderType=cv2.BORDER_CONSTANT, borderValue=far)
+            near_diagonal += root2
+            cv2.min(near, near_diagonal, dst=near)
+            near += penalty  # only this side's pixels take it
+            reach = near if reach is None else cv2.min(reach, near, dst=reach)
+        mag = cv2.min(mag, reach, dst=reach)
+    sign = inside.astype(np.float32)
+    sign *= np.float32(2.0)
+    sign -= np.float32(1.0)
+    return cv2.multiply(mag, sign)  # -mag outside (-0.0 at 0, as np.where(inside, mag, -mag))
+
+
+#: Per side (inside, outside), by whether a pixel is inside (0, 1): 0 on that side, infinity on the other.
+_PENALTY = np.full((2, 256), np.inf, np.float32)
+_PENALTY[0, 1] = _PENALTY[1, 0] = 0.0
+#: The 4-neighbours (with the centre) and the diagonals (with the centre), each with its step.
+_RELAX_STEPS = ((cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3)), np.float32(1.0)),
+                (np.eye(3, dtype=np.uint8) | np.eye(3, dtype=np.uint8)[::-1], np.float32(np.hypot(1, 1))))
 
 
 def line_half_widths(sd: np.ndarray, skeleton: np.ndarray, *, smoothing: float = WIDTH_SMOOTHING,
