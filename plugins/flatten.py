@@ -93,7 +93,9 @@ def flatten_colours(
     noise = compression_noise(spread)
     chosen = {}
     if merge_threshold is None and rgba.shape[0] * rgba.shape[1] >= MIN_NOISE_PIXELS:
-        chosen = noise_settings(noise)
+        near_edges = (compression_noise(spread, within=EDGE_NOISE_REACH, wobble=QUIET_SPREAD)
+                      if noise <= NOISE_LEVEL else 0.0)
+        chosen = noise_settings(noise, near_edges)
         merge_threshold = chosen.get("merge_threshold", MERGE_THRESHOLD)
         flat_tolerance = max(flat_tolerance, chosen.get("flat_tolerance", flat_tolerance))
         min_area = max(min_area, chosen.get("min_area", min_area))
@@ -170,7 +172,7 @@ QUIET_SPREAD = 24
 WOBBLE = 4
 
 
-def compression_noise(spread: np.ndarray) -> float:
+def compression_noise(spread: np.ndarray, within: int | None = None, wobble: int = WOBBLE) -> float:
     """The share (per cent) of the pixels that are no edge whose 3x3 neighbourhood wobbles.
 
     ``spread`` is the (H, W, 4) uint8 morphological gradient (3x3 max - min, per channel)
@@ -178,18 +180,39 @@ def compression_noise(spread: np.ndarray) -> float:
     spreads over many levels; a lossy codec's quantisation leaves flat regions and the
     pixels near every edge wobbling by 1 to :data:`WOBBLE` levels. Pixels whose spread
     exceeds :data:`QUIET_SPREAD` (edges), and those within 2 pixels of them (antialiasing),
-    are left out of the count.
+    are left out of the count. ``within`` (pixels): count only the pixels this near an edge,
+    where a codec's blocks carry the edge's error (a JPEG of large flat areas is exact in
+    most of them: the share of all quiet pixels can be as low as clean art's); ``wobble``:
+    the largest spread counted (ringing beside an edge is larger than a flat area's wobble).
     """
     widest = cv2.max(cv2.max(spread[..., 0], spread[..., 1]), cv2.max(spread[..., 2], spread[..., 3]))
+    edges = (widest > QUIET_SPREAD).view(np.uint8)
     # Antialiasing beside an edge spreads over a few levels too: only pixels 3 or more away count.
-    away = cv2.dilate((widest > QUIET_SPREAD).view(np.uint8), np.ones((5, 5), np.uint8)) == 0
+    away = cv2.dilate(edges, np.ones((5, 5), np.uint8)) == 0
+    if within is not None:
+        away &= cv2.dilate(edges, np.ones((2 * within + 1, 2 * within + 1), np.uint8)) > 0
     quiet = int(np.count_nonzero(away))
-    wobbling = int(np.count_nonzero(away & (widest >= 1) & (widest <= WOBBLE)))
+    wobbling = int(np.count_nonzero(away & (widest >= 1) & (widest <= wobble)))
     return 100.0 * wobbling / quiet if quiet else 0.0
 
 
-def noise_settings(noise: float) -> dict:
+#: :func:`compression_noise` within :data:`EDGE_NOISE_REACH` pixels of an edge, of spreads up to
+#: :data:`QUIET_SPREAD` (per cent), above which a source counts as lossy however flat the rest:
+#: the 48 shared OpenMoji at 512 px measure 0.00-0.17 as PNGs (over white or not), 24-64 as q50
+#: JPEGs (one of which measures 0.30 over all quiet pixels, under :data:`NOISE_LEVEL`), 15-75 at
+#: q90-q95; a q50 JPEG of a few flat shapes on 256 px, 0.33 over all quiet pixels, 6.7.
+EDGE_NOISE_LEVEL = 2.0
+#: Pixels from an edge within which :func:`compression_noise` counts for :data:`EDGE_NOISE_LEVEL`
+#: (one JPEG block beyond the antialiasing).
+EDGE_NOISE_REACH = 8
+
+
+def noise_settings(noise: float, near_edges: float = 0.0) -> dict:
     """The flatten settings for a source of :func:`compression_noise` ``noise`` ({} for clean art or shading).
+
+    Lossy: ``noise`` over :data:`NOISE_LEVEL`, or the share ``near_edges`` (within
+    :data:`EDGE_NOISE_REACH`) over :data:`EDGE_NOISE_LEVEL`; shading (``noise`` over
+    :data:`SHADING_LEVEL`) is not.
 
     For a lossy source: ``merge_threshold`` 20 delta E (ringing beside edges is 10-15
     delta E off the true colour), ``flat_tolerance`` 24 (a flat region wobbles), colours
@@ -197,7 +220,7 @@ def noise_settings(noise: float) -> dict:
     and ``min_region_area`` 32 pixels (islands of ringing join their neighbours; the encoder
     reads it from :attr:`FlatImage.settings`).
     """
-    if not NOISE_LEVEL < noise <= SHADING_LEVEL:
+    if noise > SHADING_LEVEL or (noise <= NOISE_LEVEL and near_edges <= EDGE_NOISE_LEVEL):
         return {}
     return {"merge_threshold": 20.0, "flat_tolerance": QUIET_SPREAD, "min_area": 64,
             "unmix_tolerance": 2 * UNMIX_TOLERANCE, "min_region_area": 32}

@@ -146,3 +146,74 @@ def test_box_coverage_inverts_the_edge_offset():
     a = rng.uniform(0.01, 0.99, 2000)
     inside = -_edge_offset(ux, uy, a)
     assert np.abs(_box_coverage(inside, ux, uy) - a).max() < 1e-4
+
+
+def _shapes_jpeg(rgb, quality=50):
+    """A JPEG (decoded, RGBA) of ``rgb``: large flat areas, which a codec keeps nearly exact."""
+    import io
+
+    buf = io.BytesIO()
+    Image.fromarray(rgb).save(buf, "JPEG", quality=quality)
+    buf.seek(0)
+    return np.array(Image.open(buf).convert("RGBA"))
+
+
+def _antialiased(inside, shape, supersample=8):
+    yy, xx = np.mgrid[: shape[0] * supersample, : shape[1] * supersample]
+    mask = inside((yy + 0.5) / supersample, (xx + 0.5) / supersample)
+    return mask.reshape(shape[0], supersample, shape[1], supersample).mean(axis=(1, 3))
+
+
+def test_a_jpeg_of_a_few_flat_shapes_is_judged_lossy_by_the_noise_near_its_edges():
+    # Over all its flat pixels a q50 JPEG of large flat shapes wobbles as little as clean art
+    # (0.3 %, under NOISE_LEVEL); near its edges it rings. The grey disc's ringing beside black
+    # (20 delta E from white, 7 from the grey) stays grey, and a blend beside black on grey is
+    # no mix of black and white.
+    yy, xx = np.mgrid[:256, :256]
+    r = np.hypot(yy - 128, xx - 128)
+    rgb = np.full((256, 256, 3), 255, np.uint8)
+    rgb[r < 60] = 0
+    rgb[r < 45] = (208, 207, 206)
+    flat = flatten_colours(_shapes_jpeg(rgb))
+    assert flat.noise < NOISE_LEVEL and flat.settings
+    grey = np.abs(flat.palette[:, :3].astype(int) - (208, 207, 206)).sum(axis=1).argmin()
+    assert np.count_nonzero(flat.labels[r < 43] != grey) == 0
+
+    rgb = np.full((256, 256, 3), 255, np.uint8)
+    rgb[40:216, 40:216] = (155, 155, 154)
+    disc = _antialiased(lambda y, x: np.hypot(y - 128, x - 128) < 50.3, (256, 256))
+    rgb = (rgb * (1 - disc[..., None]) + 0.5).astype(np.uint8)
+    flat = flatten_colours(_shapes_jpeg(rgb))
+    assert flat.settings
+    white = np.abs(flat.palette[:, :3].astype(int) - 255).sum(axis=1).argmin()
+    assert np.count_nonzero(flat.labels[46:210, 46:210] == white) == 0
+
+
+def test_clean_art_measures_no_noise_near_its_edges():
+    import cv2
+
+    from mcdf.plugins.flatten import EDGE_NOISE_LEVEL, EDGE_NOISE_REACH, QUIET_SPREAD
+
+    for name in ("1F6D1", "1F604", "1F409"):
+        rgba = mcdf.load_image(EXAMPLES / f"{name}.svg", input_size=512)
+        for image in (rgba, np.dstack([_over_white(rgba), np.full(rgba.shape[:2], 255, np.uint8)])):
+            spread = cv2.morphologyEx(image, cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8))
+            assert compression_noise(spread, within=EDGE_NOISE_REACH, wobble=QUIET_SPREAD) < EDGE_NOISE_LEVEL / 5
+            assert flatten_colours(image).settings == {}
+
+
+@pytest.mark.parametrize("quality", [50, 75])
+def test_a_lossy_straight_edge_keeps_its_sub_pixel_position(quality):
+    # A tilted black edge at x = 100.3 + 0.05 (y - 128): the sum of each row's edge colours
+    # (black's coverage) is where the edge crosses the row. Reading the distance off the smoothed
+    # coverage itself drew edges towards the pixel grid (0.09 px off on average at q75).
+    coverage = _antialiased(lambda y, x: x < 100.3 + 0.05 * (y - 128), (256, 256))
+    rgb = np.repeat((255 * (1 - coverage) + 0.5).astype(np.uint8)[..., None], 3, axis=2)
+    rgb[:, 200:] = 255
+    rgb[:, :20] = 0
+    flat = flatten_colours(_shapes_jpeg(rgb, quality))
+    assert flat.settings
+    black = 1 - flat.observed.reshape(256, 256, 4)[..., 1]
+    found = black[20:236, 20:180].sum(axis=1) + 20
+    truth = 100.3 + 0.05 * (np.arange(20, 236) + 0.5 - 128)
+    assert np.abs(found - truth).mean() < 0.05
