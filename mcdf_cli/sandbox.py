@@ -20,6 +20,7 @@ import sys
 _PRELUDE = r"""
 import resource, sys
 _limit, _cpu = int(sys.argv[1]), int(sys.argv[2])
+sys.path[:0] = sys.argv[3:]  # the folders of the modules the program imports (run_child's modules)
 resource.setrlimit(resource.RLIMIT_CORE, (0, 0))  # a crash leaves no core file behind
 if _limit > 0:
     resource.setrlimit(resource.RLIMIT_AS, (_limit, _limit))
@@ -56,11 +57,14 @@ def signal_name(number: int) -> str:
         return f"signal {number}"
 
 
-def run_child(program: str, data: bytes, *, max_memory: int, max_seconds: float) -> bytes:
+def run_child(program: str, data: bytes, *, max_memory: int, max_seconds: float, modules: tuple[str, ...] = ()) -> bytes:
     """Run ``program`` (Python source) in a limited child; return what it wrote to stdout.
 
     The child reads ``data`` from stdin. It reports an error of its own by writing one line
-    to stderr and exiting with :data:`ERROR_STATUS`.
+    to stderr and exiting with :data:`ERROR_STATUS`. It starts without the ``site`` module
+    (``python -I -S``): the standard library is there, installed packages only as named in
+    ``modules``. Processing the environment's ``.pth`` files was 40 of the 50 ms of CPU an
+    interpreter took to start, paid once per SVG.
 
     Parameters
     ----------
@@ -73,6 +77,9 @@ def run_child(program: str, data: bytes, *, max_memory: int, max_seconds: float)
         (about 100 MiB of address space before anything is imported).
     max_seconds : float
         Wall-clock limit; the CPU-time limit is the same, rounded up.
+    modules : tuple of str
+        Top-level modules outside the standard library that ``program`` imports: the folders
+        they are installed in go first on the child's ``sys.path``.
 
     Raises
     ------
@@ -80,7 +87,8 @@ def run_child(program: str, data: bytes, *, max_memory: int, max_seconds: float)
         The program failed, crashed, ran out of memory or of time.
     """
     cpu = max(1, int(max_seconds + 0.999))
-    args = [sys.executable, "-I", "-c", _PRELUDE + program, str(int(max_memory)), str(cpu)]
+    args = [sys.executable, "-I", "-S", "-c", _PRELUDE + program, str(int(max_memory)), str(cpu),
+            *_module_folders(modules)]
     try:
         done = subprocess.run(args, input=data, capture_output=True, timeout=max_seconds,
                               env={"PATH": os.environ.get("PATH", "/usr/bin:/bin"), "LC_ALL": "C.UTF-8"})
@@ -108,6 +116,22 @@ def run_child(program: str, data: bytes, *, max_memory: int, max_seconds: float)
     if "MemoryError" in message:
         raise ChildFailed("memory", f"ran out of its memory limit of {max_memory >> 20} MiB")
     raise ChildFailed("error", f"exited with status {done.returncode}" + (f" ({message})" if message else ""))
+
+
+def _module_folders(modules: tuple[str, ...]) -> list[str]:
+    """The distinct folders that hold ``modules`` (found, not imported); ChildFailed for one not installed."""
+    import importlib.util
+
+    folders = []
+    for name in modules:
+        spec = importlib.util.find_spec(name)
+        if spec is None or spec.origin is None:
+            raise ChildFailed("error", f"cannot start a child process (module {name!r} is not installed)")
+        origin = os.path.dirname(os.path.abspath(spec.origin))
+        folder = os.path.dirname(origin) if spec.submodule_search_locations else origin
+        if folder not in folders:
+            folders.append(folder)
+    return folders
 
 
 def _last_line(stderr: bytes) -> str:

@@ -399,7 +399,8 @@ def _render_isolated(path: Path, text: str, folder: Path, width: int, height: in
                "width": int(width), "height": int(height), "stack": stack}           # default 0 fails on mm
     payload = json.dumps(options).encode() + b"\n" + text.encode("utf-8")
     try:
-        return run_child(_RESVG_CHILD, payload, max_memory=limit, max_seconds=budget.MAX_SVG_SECONDS)
+        return run_child(_RESVG_CHILD, payload, max_memory=limit, max_seconds=budget.MAX_SVG_SECONDS,
+                         modules=("resvg_py",))
     except ChildFailed as exc:
         if exc.kind == "error":
             raise InputImageError(f"{path}: invalid SVG ({exc.detail})") from None

@@ -208,3 +208,17 @@ def test_svgs_whose_bytes_contradict_their_encoding_are_one_line(tmp_path, data,
     with pytest.raises(mcdf.InputImageError) as info:
         mcdf.load_image(path, input_size=10)
     assert message in one_line_error(info.value, path)
+
+
+def test_the_child_starts_without_site_and_finds_the_modules_it_names():
+    """Children start with ``-S`` (no .pth processing); the packages a program names are on its path."""
+    from mcdf import sandbox
+
+    no_site = sandbox.run_child("sys.stdout.write(str('site' in sys.modules))\n", b"", max_memory=1 << 30,
+                                max_seconds=10)
+    assert no_site == b"False"
+    found = sandbox.run_child("import resvg_py\nsys.stdout.write('ok')\n", b"", max_memory=1 << 30, max_seconds=10,
+                              modules=("resvg_py",))
+    assert found == b"ok"
+    with pytest.raises(sandbox.ChildFailed, match="not installed"):
+        sandbox.run_child("pass\n", b"", max_memory=1 << 30, max_seconds=10, modules=("no_such_module_mcdf",))
