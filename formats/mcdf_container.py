@@ -46,6 +46,8 @@ VERSION_MINOR_FRMS = 2
 VERSION_MINOR_RELSDF2 = 4
 #: HEAD.version_minor of a file with the ancillary cRNR chunk (corner channels, spec 1.5).
 VERSION_MINOR_CRNR = 5
+#: HEAD.version_minor of a file whose outline metric is RelSDF 3 (code 5, spec 1.6).
+VERSION_MINOR_RELSDF3 = 6
 
 # spec: #limits
 MAX_DIMENSION = 16384
@@ -137,6 +139,8 @@ def minor_version(image: McdfImage) -> int:
         minor = max(minor, VERSION_MINOR_RELSDF2)
     if image.corners is not None:
         minor = max(minor, VERSION_MINOR_CRNR)
+    if image.params.outline_metric == "relsdf3":
+        minor = max(minor, VERSION_MINOR_RELSDF3)
     return minor
 
 

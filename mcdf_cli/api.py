@@ -289,12 +289,17 @@ def encode(
         small = cv2.resize(field, (out_w, out_h), interpolation=cv2.INTER_AREA)
         if outline_metric == "relsdf2":
             small = _relsdf2_centre_values(small, found, px_per_texel, (out_w, out_h))
+        elif outline_metric == "relsdf3":  # the texel-centre f / (w R), linear (spec metric 5)
+            from mcdf.model import RELSDF3_RANGE
+
+            small = np.sqrt(np.maximum(_relsdf2_centre_values(small, found, px_per_texel, (out_w, out_h),
+                                                              RELSDF3_RANGE), 0.0))
         outline_samples = _quantise(small, bits)
         changes = {"outline_colour": found.colour}
         outline_colours = outline_colour_labels(outline_stage, found, (h, w))
         if outline_colours is not None:
             changes["outline_colour"] = tuple(int(c) for c in found.regions.palette[outline_colours[1][0]])
-        if cutoff is None and outline_metric != "relsdf2":  # RelSDF 2 draws the edge at 0.5 as it is
+        if cutoff is None and outline_metric not in ("relsdf2", "relsdf3"):  # they draw the edge at 0.5 as it is
             changes["cutoff"] = calibrated_cutoff(outline_samples, found.mask)
         params = RenderParameters(**{**params.__dict__, **changes})
         layer = found.regions
@@ -479,8 +484,10 @@ def _small_codes(values: np.ndarray) -> np.ndarray:
     return codes.reshape(values.shape).astype(np.uint8 if codes.max(initial=0) < 256 else np.int64)
 
 
-def _relsdf2_centre_values(small: np.ndarray, found: Outline, px_per_texel: float, size) -> np.ndarray:
-    """RelSDF 2's texel-centre values from its area averages (spec #field-values, metric 4).
+def _relsdf2_centre_values(small: np.ndarray, found: Outline, px_per_texel: float, size,
+                           scale: float | None = None) -> np.ndarray:
+    """RelSDF 2's (and 3's) texel-centre values of ``(f / w)^2 / R^2`` from their area averages
+    (spec #field-values, metrics 4 and 5; ``scale`` is R, RelSDF 2's by default).
 
     ``(f / w)^2`` is quadratic in the distance across a line, so its mean over a texel's k x k
     source pixels exceeds the centre value by the distance's variance over them,
@@ -489,10 +496,11 @@ def _relsdf2_centre_values(small: np.ndarray, found: Outline, px_per_texel: floa
     """
     from mcdf.model import RELSDF2_RANGE
 
+    scale = RELSDF2_RANGE if scale is None else scale
     variance = max(px_per_texel * px_per_texel - 1.0, 0.0) / 12.0
     if variance == 0.0 or not found.skeleton.any():
         return small
-    inverse = 1.0 / (found.half_width.astype(np.float32) ** 2 * np.float32(RELSDF2_RANGE ** 2))
+    inverse = 1.0 / (found.half_width.astype(np.float32) ** 2 * np.float32(scale ** 2))
     bias = cv2.resize(inverse, size, interpolation=cv2.INTER_AREA) * np.float32(variance)
     saturated = small >= 1.0  # clamped far from lines: no quadratic to correct
     return np.where(saturated, small, np.maximum(small - bias, 0.0)).astype(np.float32)

@@ -133,6 +133,11 @@ def describe_layouts(image: McdfImage) -> list[dict]:
     return described
 
 
+#: What inspect adds to a metric's PARM name: which RelSDF it is (spec #chunk-parm).
+_METRIC_NAMES = {"relsdf": " (RelSDF, paper, metric 3)", "relsdf2": " (RelSDF 2, metric 4)",
+                 "relsdf3": " (RelSDF 3, metric 5)"}
+
+
 def format_description(d: dict) -> str:
     """Human-readable text of :func:`describe`'s result."""
     p = d["parameters"]
@@ -140,7 +145,8 @@ def format_description(d: dict) -> str:
         f"{d['file'] or '<image>'}: mcdf {d['version']}, {d['width']}x{d['height']} texels from a "
         f"{d['source_size'][0]}x{d['source_size'][1]} source",
         f"  size: {d['file_bytes']} bytes on disk, {d['memory_bytes']} bytes uncompressed in memory",
-        f"  outline: {p['outline_metric']} (b={p['relsdf_base']:g}, r={p['relsdf_rate']:g}, "
+        f"  outline: {p['outline_metric']}{_METRIC_NAMES.get(p['outline_metric'], '')} (b={p['relsdf_base']:g}, "
+        f"r={p['relsdf_rate']:g}, "
         f"spread {p['outline_spread']:g} texels), cutoff {p['cutoff']:g}, colour {p['outline_colour']}",
         f"  regions: spread {p['region_spread']:g} texels; ID coverage "
         + ", ".join(f"{k}: {v:.1%}" for k, v in d["region_id_coverage"].items()),

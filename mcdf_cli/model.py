@@ -14,12 +14,17 @@ import numpy as np
 
 from mcdf.options import OUTLINE_METRICS as _OUTLINE_METRICS
 
-OutlineMetric = Literal["none", "df", "sdf", "relsdf", "relsdf2"]
+OutlineMetric = Literal["none", "df", "sdf", "relsdf", "relsdf2", "relsdf3"]
 OUTLINE_METRICS: tuple[OutlineMetric, ...] = _OUTLINE_METRICS
 
 #: RelSDF 2 (outline metric 4) stores (f / w)^2 / R^2 with this R: f / w up to 4, so every cutoff
 #: down to 0.5 - log_b(4) / r (0.3 with b = 2, r = 10) draws its line (spec #field-values).
 RELSDF2_RANGE = 3.0
+
+#: RelSDF 3 (outline metric 5) stores f / w linearly, clamp(f / (w R)), with this R: the renderer
+#: squares each tap before the bicubic weights, so straight lines are still exact, and taps two
+#: texels from a line one texel wide (f / w = 5) are not clamped (spec #field-values).
+RELSDF3_RANGE = 5.0
 
 #: Number of region IDs (and so RegSDF field channels and index channels).
 N_REGION_IDS = 4

@@ -19,12 +19,12 @@ from mcdf.limits import MAX_FIELD_SIZE, MAX_INPUT_PIXELS, MAX_INPUT_SIZE, MAX_RE
 
 #: Outline channel metrics a file can store ('none': dark strokes stay colour regions), in the
 #: order of their codes in the container's PARM chunk.
-OUTLINE_METRICS = ("none", "df", "sdf", "relsdf", "relsdf2")
-#: What ``encode(outline_metric=...)`` takes, and the metric each stores: 'relsdf2' is RelSDF 2
-#: (metric code 4, spec 1.4), 'relsdf1' another name of the paper's logarithmic field (code 3).
-#: 'relsdf' still stores code 3: RelSDF 2 misses the thin-line targets of issue 12 so far
-#: (docs/outline.md); map 'relsdf' to 'relsdf2' here once it meets them.
-ENCODE_OUTLINE_METRICS = ("relsdf", "sdf", "df", "none", "relsdf1", "relsdf2")
+OUTLINE_METRICS = ("none", "df", "sdf", "relsdf", "relsdf2", "relsdf3")
+#: What ``encode(outline_metric=...)`` takes, and the metric each stores: 'relsdf3' stores RelSDF 3
+#: (metric code 5, spec 1.6: f / w linear, squared per tap, bicubic, eq. 2 after sampling;
+#: docs/outline.md), 'relsdf2' RelSDF 2 (code 4, spec 1.4), 'relsdf' and 'relsdf1' the paper's
+#: logarithmic field (code 3).
+ENCODE_OUTLINE_METRICS = ("relsdf", "sdf", "df", "none", "relsdf1", "relsdf2", "relsdf3")
 STORED_OUTLINE_METRIC = {"relsdf1": "relsdf"}
 #: Texture layouts (spec section 9.7), in the order of the shader's ``MCDF_LAYOUT`` codes.
 LAYOUTS = ("separate", "paper", "packed")
@@ -208,8 +208,9 @@ ENCODE = Settings(
     Setting("input_size", int, None, "Longest side inputs are worked at: SVGs are rasterised at it.",
             1, MAX_INPUT_SIZE, aliases=("svg_size", "target_size"), default_help="2 x --size"),
     Setting("outline_metric", str, "relsdf", "Metric of the outline channel; 'none' keeps dark strokes as "
-            "colour regions; 'relsdf2' stores RelSDF 2 (squared relative distance, bicubic), 'relsdf' and "
-            "'relsdf1' the paper's logarithmic RelSDF.", choices=ENCODE_OUTLINE_METRICS),
+            "colour regions; 'relsdf3' stores RelSDF 3 (relative distance, bicubic of its squares, "
+            "format 1.6), 'relsdf2' RelSDF 2, 'relsdf' and 'relsdf1' the paper's logarithmic RelSDF.",
+            choices=ENCODE_OUTLINE_METRICS),
     Setting("cutoff", float, None, "Default outline cutoff stored in the file.", 0, 1,
             default_help="calibrated to the input's line area"),
     Setting("spread", float, 4.0, "Texels over which DF/SDF and region fields ramp.", 0.5, 64),

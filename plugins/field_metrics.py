@@ -1,7 +1,9 @@
-"""Outline field metrics: DF and SDF (paper 3.1, after Green 2007) and RelSDF (paper 3.2).
+"""Outline field metrics: DF and SDF (paper 3.1, after Green 2007), RelSDF (paper 3.2) and
+its successors RelSDF 2 and RelSDF 3 (spec outline metrics 4 and 5, docs/outline.md).
 
-All three are computed at input resolution and return values in [0, 1], where the
-renderer's cutoff (default 0.5) selects the drawn line.
+All are computed at input resolution. DF, SDF and RelSDF return values in [0, 1], where the
+renderer's cutoff (default 0.5) selects the drawn line; RelSDF 2 and 3 return squared
+relative distances, which the encoder turns into texel-centre values (``mcdf.encode``).
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ import numpy as np
 
 from mcdf import hookimpl
 from mcdf.distance import distance_to, nearest_source
-from mcdf.model import RELSDF2_RANGE
+from mcdf.model import RELSDF2_RANGE, RELSDF3_RANGE
 from mcdf.stages import Outline
 
 
@@ -127,6 +129,41 @@ def relsdf2_field(outline: Outline, **_) -> np.ndarray:
     return np.minimum(ratio * ratio, np.float32(RELSDF2_AVERAGED_UP_TO)).astype(np.float32)
 
 
+def relsdf3_field(outline: Outline, **_) -> np.ndarray:
+    """RelSDF 3 (spec metric 5, the default ``relsdf``): ``(f / w)^2 / R^2`` with ``R = 5``, up to 2.25.
+
+    The same squared relative distance as :func:`relsdf2_field`, with RelSDF 3's range: the
+    encoder averages it over each texel's square, subtracts the distance's variance and stores
+    the **square root** of the texel-centre value, ``clamp(f / (w R))``, linear in ``f / w``
+    (``mcdf.encode``). A renderer squares each tap before the bicubic weights, so across a
+    straight line it still interpolates the quadratic ``(f / w)^2`` exactly, while the linear
+    store keeps 8-bit steps of ``R / 255`` in ``f / w`` at every distance (RelSDF 2's squared
+    store has none near the line centre, where cutoffs above 0.5 draw) and ``R = 5`` keeps
+    the taps two texels from a line one texel wide unclamped (RelSDF 2's ``R = 3`` clamps them,
+    which drew such lines 11 % too thick at cutoff 0.35 and 13 % too thin at 0.65).
+
+    Examples
+    --------
+    >>> from mcdf.stages import FlatImage
+    >>> from mcdf.plugins.outline import extract_outline
+    >>> labels = np.zeros((9, 15), np.int32); labels[:, 5:10] = 1
+    >>> pal = np.array([[255, 255, 255, 255], [0, 0, 0, 255]], np.uint8)
+    >>> field = relsdf3_field(extract_outline(FlatImage(labels, pal)))
+    >>> [round(float(np.sqrt(v)), 3) for v in field[4, 7:15]]
+    [0.0, 0.08, 0.16, 0.24, 0.32, 0.409, 0.492, 0.576]
+    """
+    if not outline.skeleton.any():
+        return np.full(outline.mask.shape, RELSDF_AVERAGED_UP_TO, np.float32)
+    w = outline.half_width.astype(np.float32)
+    f = np.maximum(w - outline.signed_distance, 0.0)
+    ratio = f / (w * np.float32(RELSDF3_RANGE))
+    return np.minimum(ratio * ratio, np.float32(RELSDF_AVERAGED_UP_TO)).astype(np.float32)
+
+
+#: Squared RelSDF 3 values above 1 kept for the averaging over texels (``f / w`` up to 1.5 R).
+RELSDF_AVERAGED_UP_TO = RELSDF2_AVERAGED_UP_TO
+
+
 @hookimpl
 def mcdf_register_stages(register):
     register("field_metric", "df", df_field, description="Distance from line centres (no thickness)")
@@ -134,3 +171,5 @@ def mcdf_register_stages(register):
     register("field_metric", "relsdf", relsdf_field, description="Relative SDF: log distance over line thickness")
     register("field_metric", "relsdf2", relsdf2_field,
              description="RelSDF 2: squared distance over line thickness, eq. 2 after bicubic sampling")
+    register("field_metric", "relsdf3", relsdf3_field,
+             description="RelSDF 3: distance over line thickness, squared per tap, eq. 2 after bicubic sampling")

@@ -31,8 +31,9 @@ uniform vec2 mcdf_shadow_offset;   // texels, x right, y down
 uniform float mcdf_shadow_softness; // texels
 uniform float mcdf_region_spread;  // PARM.region_spread, texels (used by the shadow)
 uniform float mcdf_outline_spread; // PARM.outline_spread, texels (used by the shadow)
-uniform vec2 mcdf_relsdf;          // (b, r) for RelSDF and RelSDF 2, (0, 0) for DF and SDF
+uniform vec2 mcdf_relsdf;          // (b, r) for RelSDF, RelSDF 2 and 3, (0, 0) for DF and SDF
 uniform float mcdf_relsdf2_range;  // R of RelSDF 2 (metric 4); 0 for every other metric
+uniform float mcdf_relsdf3_range;  // R of RelSDF 3 (metric 5); 0 for every other metric (it wins over the line above)
 
 in vec2 v_uv;
 out vec4 mcdf_frag_colour;
@@ -183,10 +184,59 @@ ivec2 mcdf_top_two_exact(uvec4 n) {
     return ivec2(s1, s2);
 }
 
+// RelSDF 3 (metric 5, section 8.4.6): at the texel-space point p, the bicubic (Catmull-Rom)
+// sample N of the squared taps q = (R t)^2 and the gradient (N_u, N_v): the bilinear sample of
+// the taps' central differences (q[i + 1] - q[i - 1]) / 2, whose weights over the same 4 x 4
+// taps are cu along the axis and (0, 1 - a, a, 0) across it. vec3(N, N_u, N_v).
+vec3 mcdf_relsdf3_at(vec2 p) {
+    ivec2 last = textureSize(mcdf_outline, 0) - ivec2(1);
+    vec2 u = p - vec2(0.5);
+    vec2 i0 = floor(u);
+    vec2 a = u - i0;
+    vec2 a2 = a * a;
+    vec2 a3 = a2 * a;
+    vec4 wx = 0.5 * vec4(-a3.x + 2.0 * a2.x - a.x, 3.0 * a3.x - 5.0 * a2.x + 2.0, -3.0 * a3.x + 4.0 * a2.x + a.x, a3.x - a2.x);
+    vec4 wy = 0.5 * vec4(-a3.y + 2.0 * a2.y - a.y, 3.0 * a3.y - 5.0 * a2.y + 2.0, -3.0 * a3.y + 4.0 * a2.y + a.y, a3.y - a2.y);
+    vec4 cx = 0.5 * vec4(a.x - 1.0, -a.x, 1.0 - a.x, a.x);
+    vec4 cy = 0.5 * vec4(a.y - 1.0, -a.y, 1.0 - a.y, a.y);
+    vec4 lx = vec4(0.0, 1.0 - a.x, a.x, 0.0);
+    vec4 ly = vec4(0.0, 1.0 - a.y, a.y, 0.0);
+    vec3 n = vec3(0.0);
+    for (int j = 0; j < 4; j++) {
+        float row = 0.0;
+        float row_u = 0.0;
+        float row_v = 0.0;
+        for (int i = 0; i < 4; i++) {
+            ivec2 t = clamp(ivec2(i0) + ivec2(i - 1, j - 1), ivec2(0), last);
+            float x = mcdf_relsdf3_range * texelFetch(mcdf_outline, t, 0).r;
+            row += x * x * mcdf_pick(wx, i);
+            row_u += x * x * mcdf_pick(cx, i);
+            row_v += x * x * mcdf_pick(lx, i);
+        }
+        n += vec3(row * mcdf_pick(wy, j), row_u * mcdf_pick(ly, j), row_v * mcdf_pick(cy, j));
+    }
+    return n;
+}
+
+// RelSDF 3's outline coverage at the texel-space point p, k = the largest f / w drawn: the
+// distance in pixels from the edge, 2 (k - x) max(x, k / 4) / G, ramped over one pixel, with
+// x = sqrt(max(N, 0)) = f / w and G = |N_u| fwidth(p.x) + |N_v| fwidth(p.y) the change of N
+// over a pixel (quad differences of x would miss a thin line's cusp).
+float mcdf_relsdf3_coverage(vec2 p, float k) {
+    vec3 n = mcdf_relsdf3_at(p);
+    float g = max(abs(n.y) * mcdf_fwidth(p.x) + abs(n.z) * mcdf_fwidth(p.y), 0.000001);
+    float x = sqrt(max(n.x, 0.0));
+    return clamp(0.5 + 2.0 * (k - x) * max(x, 0.25 * k) / g, 0.0, 1.0);
+}
+
 // RelSDF 2 (metric 4, section 9.2): the outline at the texel-space point p: -f / w from a
 // bicubic (Catmull-Rom) sample n of the squared relative distance, -R sqrt(max(n, 0)); for
-// the other metrics the bilinear sample.
+// RelSDF 3 (metric 5) -sqrt(max(n, 0)) of mcdf_relsdf3_at; for the other metrics the
+// bilinear sample.
 float mcdf_outline_at(vec2 p, vec2 size) {
+    if (mcdf_relsdf3_range > 0.0) {
+        return -sqrt(max(mcdf_relsdf3_at(p).x, 0.0));
+    }
     if (mcdf_relsdf2_range <= 0.0) {
         return texture(mcdf_outline, p / size).r;
     }
@@ -210,21 +260,22 @@ float mcdf_outline_at(vec2 p, vec2 size) {
     return -mcdf_relsdf2_range * sqrt(max(n, 0.0));
 }
 
-// Where mcdf_outline_at draws the outline's edge: the cutoff, or for RelSDF 2 -k, with
+// Where mcdf_outline_at draws the outline's edge: the cutoff, or for RelSDF 2 and 3 -k, with
 // k = min(b^(r (0.5 - c)), 0.96875 R) the largest f / w drawn (eq. 2 after sampling).
 float mcdf_outline_level() {
-    if (mcdf_relsdf2_range <= 0.0) {
+    float range = mcdf_relsdf3_range > 0.0 ? mcdf_relsdf3_range : mcdf_relsdf2_range;
+    if (range <= 0.0) {
         return mcdf_cutoff;
     }
-    return -min(pow(mcdf_relsdf.x, mcdf_relsdf.y * (0.5 - mcdf_cutoff)), 0.96875 * mcdf_relsdf2_range);
+    return -min(pow(mcdf_relsdf.x, mcdf_relsdf.y * (0.5 - mcdf_cutoff)), 0.96875 * range);
 }
 
 // Effect (section 9.6): signed distance in texels (positive inside) from the outline's drawn
 // edge: exact for DF and SDF; for RelSDF f / w - f_c / w, from its inverse b^(r (0.5 - o)),
 // that is the distance of a line of half thickness 1 texel.
 float mcdf_outline_distance(float o) {
-    if (mcdf_relsdf2_range > 0.0) {
-        return o - mcdf_outline_level();  // RelSDF 2: k - f / w, as RelSDF's
+    if (mcdf_relsdf2_range > 0.0 || mcdf_relsdf3_range > 0.0) {
+        return o - mcdf_outline_level();  // RelSDF 2 and 3: k - f / w, as RelSDF's
     }
     if (mcdf_relsdf.y > 0.0) {
         return pow(mcdf_relsdf.x, mcdf_relsdf.y * (0.5 - mcdf_cutoff)) - pow(mcdf_relsdf.x, mcdf_relsdf.y * (0.5 - o));
@@ -285,8 +336,13 @@ vec4 mcdf_shade(vec2 uv) {
 
     // the outline over the colour
     if (mcdf_has_outline) {
-        float o = mcdf_outline_at(uv * size, size);
-        float coverage = clamp(0.5 + (o - mcdf_outline_level()) / max(mcdf_fwidth(o), 0.000001), 0.0, 1.0);
+        float coverage = 0.0;
+        if (mcdf_relsdf3_range > 0.0) {
+            coverage = mcdf_relsdf3_coverage(uv * size, -mcdf_outline_level());
+        } else {
+            float o = mcdf_outline_at(uv * size, size);
+            coverage = clamp(0.5 + (o - mcdf_outline_level()) / max(mcdf_fwidth(o), 0.000001), 0.0, 1.0);
+        }
         colour = colour + (mcdf_ink_at(uv * size) - colour) * coverage;
     }
 

@@ -23,20 +23,28 @@ both renderers.
 from __future__ import annotations
 
 
+import math
+
 import cv2
 import numpy as np
 
 from mcdf import hookimpl, layouts
-from mcdf.model import RELSDF2_RANGE, McdfImage
+from mcdf.model import RELSDF2_RANGE, RELSDF3_RANGE, McdfImage
 
-#: RelSDF 2 draws at most f / w = 0.875 R (cutoffs below 0.5 - log_b(3.5) / r draw that):
+#: RelSDF 2 draws at most f / w = 0.96875 R (cutoffs below 0.5 - log_b(2.9) / r draw that):
 #: the saturated far field (f / w = R) must stay outside the line.
 RELSDF2_K_MAX = 0.96875 * RELSDF2_RANGE
+#: RelSDF 3's largest drawn f / w (R = 5: 4.84, every cutoff from 0.27 up draws its own k).
+RELSDF3_K_MAX = 0.96875 * RELSDF3_RANGE
+#: RelSDF 3's stand-in for f / w near a centre line, as a share of k (spec #field-values, metric 5).
+_RELSDF3_INSIDE = 0.25
+#: Metrics whose outline is sampled bicubically with eq. 2 after sampling (spec #field-values).
+_BICUBIC_METRICS = ("relsdf2", "relsdf3")
 
 
 def _sample_linear(channel: np.ndarray, width: int, height: int, scale: float, out: np.ndarray | None = None) -> np.ndarray:
     """Bilinear samples at output pixel centres, clamp-to-edge, as float32 in [0, 1] (into ``out``, if given)."""
-    data = channel.astype(np.float32) * np.float32(1.0 / scale)
+    data = channel if scale == 1.0 and channel.dtype == np.float32 else channel.astype(np.float32) * np.float32(1.0 / scale)
     # cv2.resize maps pixel centres ((x + 0.5) * src / dst - 0.5) and replicates borders,
     # which is GPU bilinear filtering with clamp-to-edge; float input keeps weights exact.
     if out is None:
@@ -199,9 +207,12 @@ def render_cpu(
         ink = np.array(p.outline_colour if effects is None else effects.outline_colour, np.float32) / 255.0
         ink[:3] *= ink[3]
     o = None
-    if image.outline is not None:
-        o = outline_samples(image.outline, p, width, height)
     level = outline_level(p, cutoff)  # where o is drawn: the cutoff, or -k for RelSDF 2
+    if image.outline is not None and p.outline_metric == "relsdf3":
+        # RelSDF 3: o is already the distance from the drawn edge in pixels (from the gradient)
+        o, level = relsdf3_pixel_distance(image.outline, width, height, -level), None
+    elif image.outline is not None:
+        o = outline_samples(image.outline, p, width, height)
     corners = None
     if image.corners is not None:  # spec #chunk-crnr: P = 2 bilinear(K) - 1, in numerator units
         corners = np.stack([_sample_linear(k, width, height, 255.0) for k in image.corners])
@@ -228,8 +239,9 @@ def render_cpu(
     if shadow is not None:
         dx, dy, softness, shadow_rgba = shadow
         ink_alpha = None if from_lut else ink[3]  # None: the CLUT alpha of each texel's outline colour
-        if glow:  # a glow: the sprite's own samples
-            alpha = _sprite_alpha(image, lut[:, 3], ink_alpha, cutoff, width, height, 0.0, 0.0, softness, kept, o)
+        if glow:  # a glow: the sprite's own samples (RelSDF 3's o is a pixel distance: sampled again)
+            alpha = _sprite_alpha(image, lut[:, 3], ink_alpha, cutoff, width, height, 0.0, 0.0, softness, kept,
+                                  None if level is None else o)
         else:
             alpha = _sprite_alpha(image, lut[:, 3], ink_alpha, cutoff, width, height, dx, dy, softness)
         sc = np.array(shadow_rgba, np.float32) / 255.0
@@ -302,14 +314,21 @@ def _shade(out, fields, packed, tables, ink, o, cutoff, kept=None, field_unit=No
 
 
 def _shade_outline(out, o, cutoff, ink, scratch=None) -> None:
-    """The outline over a strip's colours ``out`` (4, rows, W), in place (spec #render-shading)."""
+    """The outline over a strip's colours ``out`` (4, rows, W), in place (spec #render-shading).
+
+    ``cutoff`` None: ``o`` is the signed distance in pixels from the drawn edge (RelSDF 3), and
+    the coverage is ``clamp(0.5 + o)``; else ``clamp(0.5 + (o - cutoff) / fwidth(o))``.
+    """
     if o is None:
         return
     c1 = np.empty_like(o) if scratch is None else scratch
-    coverage = fwidth(o)
-    cv2.max(coverage, 1e-6, dst=coverage)
-    cv2.divide(cv2.subtract(o, float(cutoff), dst=c1), coverage, dst=coverage)
-    _clamp_unit(cv2.add(coverage, 0.5, dst=coverage))
+    if cutoff is None:
+        coverage = _clamp_unit(cv2.add(o, 0.5))
+    else:
+        coverage = fwidth(o)
+        cv2.max(coverage, 1e-6, dst=coverage)
+        cv2.divide(cv2.subtract(o, float(cutoff), dst=c1), coverage, dst=coverage)
+        _clamp_unit(cv2.add(coverage, 0.5, dst=coverage))
     for c in range(4):  # out + (ink - out) coverage
         cv2.subtract(ink[c] if np.ndim(ink[c]) else float(ink[c]), out[c], dst=c1)
         cv2.add(out[c], cv2.multiply(c1, coverage, dst=c1), dst=out[c])
@@ -625,7 +644,7 @@ def outline_distance(o: np.ndarray, params, cutoff: float) -> np.ndarray:
     ``(f_c - f) / w``, the distance of a line with ``w`` = 1 texel (thicker lines' shadows
     soften in proportion to their thickness).
     """
-    if params.outline_metric == "relsdf2":  # o = -f / w (outline_samples): D = k - f / w, as RelSDF's
+    if params.outline_metric in _BICUBIC_METRICS:  # o = -f / w (outline_samples): D = k - f / w, as RelSDF's
         return o - np.float32(outline_level(params, cutoff))
     if params.outline_metric == "relsdf":
         b, r = np.float32(params.relsdf_base), np.float32(params.relsdf_rate)
@@ -635,11 +654,11 @@ def outline_distance(o: np.ndarray, params, cutoff: float) -> np.ndarray:
 
 def outline_level(params, cutoff: float) -> float:
     """The value at which :func:`outline_samples` draws the outline's edge: the cutoff, or for
-    RelSDF 2 ``-k`` with ``k = min(b^(r (0.5 - c)), K_MAX)`` (spec #render-shading)."""
-    if params.outline_metric != "relsdf2":
+    RelSDF 2 and 3 ``-k`` with ``k = min(b^(r (0.5 - c)), K_MAX)`` (spec #render-shading)."""
+    if params.outline_metric not in _BICUBIC_METRICS:
         return cutoff
     k = float(np.float32(params.relsdf_base) ** (np.float32(params.relsdf_rate) * np.float32(0.5 - cutoff)))
-    return -min(k, RELSDF2_K_MAX)
+    return -min(k, RELSDF3_K_MAX if params.outline_metric == "relsdf3" else RELSDF2_K_MAX)
 
 
 def outline_samples(channel: np.ndarray, params, width: int, height: int, *, shift=None) -> np.ndarray:
@@ -647,6 +666,12 @@ def outline_samples(channel: np.ndarray, params, width: int, height: int, *, shi
     the shadow, as :func:`_shifted_axis`), float32: bilinear samples in [0, 1], or for RelSDF 2 ``-f / w`` from
     bicubic (Catmull-Rom) samples ``n``: ``-R sqrt(max(n, 0))`` (spec #render-sampling)."""
     scale = float(np.iinfo(channel.dtype).max)
+    if params.outline_metric == "relsdf3":
+        n = _relsdf3_bicubic(channel, width, height, shift)
+        np.maximum(n, 0.0, out=n)
+        np.sqrt(n, out=n)
+        n *= np.float32(-1.0)
+        return n
     if params.outline_metric != "relsdf2":
         if shift is None:
             return _sample_linear(channel, width, height, scale)
@@ -666,6 +691,117 @@ def outline_samples(channel: np.ndarray, params, width: int, height: int, *, shi
     np.maximum(n, 0.0, out=n)
     np.sqrt(n, out=n)
     n *= np.float32(-RELSDF2_RANGE)
+    return n
+
+
+def relsdf3_pixel_distance(channel: np.ndarray, width: int, height: int, k: float) -> np.ndarray:
+    """RelSDF 3 (metric 5, spec #field-values): the signed distance in output pixels (positive
+    inside) from the drawn edge ``f / w = k``, float32 (H, W).
+
+    ``N`` is the bicubic (Catmull-Rom) sample of the squared taps ``q = (R t)^2`` and
+    ``x = sqrt(max(N, 0))`` (``f / w``). The gradient ``(N_u, N_v)`` is the bilinear sample of
+    the taps' central differences ``(q[i + 1] - q[i - 1]) / 2``: exact for straight lines, where
+    ``q`` is quadratic and its derivative linear, and two cheap ``cv2.resize`` calls instead of
+    two more bicubic passes. ``G = |N_u| w / W + |N_v| h / H`` is the change of ``N`` over a
+    pixel, and the distance ``2 (k - x) max(x, k / 4) / max(G, 1e-6)``: ``(k - x) / |grad x|``
+    (``grad x = grad N / (2 x)``) wherever ``x >= k / 4``, more near a centre line, where ``x``
+    and ``G`` both go to 0 and quantised samples leave their ratio undefined. Unlike quad
+    differences of ``x``, whose pairs straddling a thin line's centre see almost no change
+    (``x`` has a cusp there), this ramps one pixel wide at every width.
+    """
+    n = _relsdf3_bicubic(channel, width, height)
+    h, w = channel.shape
+    k = np.float32(k)
+    q = _relsdf3_squares(channel)
+    du = np.empty_like(q)
+    dv = np.empty_like(q)
+    if w > 1:
+        du[:, 1:-1] = q[:, 2:] - q[:, :-2]
+        du[:, 0] = q[:, 1] - q[:, 0]
+        du[:, -1] = q[:, -1] - q[:, -2]
+    else:
+        du[...] = 0.0
+    if h > 1:
+        dv[1:-1] = q[2:] - q[:-2]
+        dv[0] = q[1] - q[0]
+        dv[-1] = q[-1] - q[-2]
+    else:
+        dv[...] = 0.0
+    # G = |N_u| (w / W) + |N_v| (h / H): the halves of the central differences and the scales
+    # applied on the texels (a bilinear sample of c D is c times the sample of D)
+    du *= np.float32(0.5 * w / width)
+    dv *= np.float32(0.5 * h / height)
+    g = _sample_linear(du, width, height, 1.0)
+    g_v = _sample_linear(dv, width, height, 1.0)
+    np.abs(g, out=g)
+    np.abs(g_v, out=g_v)
+    g += g_v
+    np.maximum(g, np.float32(1e-6), out=g)
+    x = np.maximum(n, np.float32(0.0), out=n)
+    np.sqrt(x, out=x)
+    reach = np.maximum(x, k * np.float32(_RELSDF3_INSIDE), out=g_v)  # max(x, k / 4)
+    np.subtract(k, x, out=x)
+    x *= reach
+    x += x  # 2 (k - x) max(x, k / 4)
+    x /= g
+    return x
+
+
+def _relsdf3_squares(channel: np.ndarray) -> np.ndarray:
+    """RelSDF 3's squared taps ``(R t)^2`` of the stored samples ``t`` (float32)."""
+    scale = float(np.iinfo(channel.dtype).max)
+    taps = channel.astype(np.float32)
+    taps *= np.float32(RELSDF3_RANGE / scale)
+    taps *= taps
+    return taps
+
+
+def _relsdf3_bicubic(channel: np.ndarray, width: int, height: int, shift=None) -> np.ndarray:
+    """RelSDF 3's bicubic (Catmull-Rom) sample ``N`` of the squared taps ``(R t)^2`` at output
+    pixel centres (shifted by ``-shift`` texels): separable passes, float32 (H, W)."""
+    taps = _relsdf3_squares(channel)
+    h, w = channel.shape
+    dx, dy = (0.0, 0.0) if shift is None else shift
+    xt, xw = _cubic_taps(width, w, dx)
+    yt, yw = _cubic_taps(height, h, dy)
+    # along x on the small (h, W) array
+    across = taps[:, xt[0]] * xw[0]
+    for i in (1, 2, 3):
+        across += taps[:, xt[i]] * xw[i]
+    period = height // math.gcd(height, h)  # output rows after which the y taps' weights repeat
+    if shift is None and height // period >= 8 and width > 1:
+        return _y_phases(across, height, yw, period)
+    # along y: rows of the (h, W) array times per-row weights
+    n = across[yt[0]]
+    n *= yw[0][:, None]
+    for j in (1, 2, 3):
+        rows = across[yt[j]]
+        rows *= yw[j][:, None]
+        n += rows
+    return n
+
+
+def _y_phases(across: np.ndarray, height: int, yw, period: int) -> np.ndarray:
+    """The y pass of :func:`_relsdf3_bicubic` by phases: output rows ``p, p + period, ...`` share
+    their four weights, and their taps step by ``q = h * period / height`` texel rows, so each
+    tap is one scalar times a row-strided view of ``across`` (rows past the edges clamped by two
+    rows of edge padding), multiplied and added in place (``cv2.scaleAdd``): the sums of the
+    per-row gathers without their (H, W) copies."""
+    h, width = across.shape
+    q = h * period // height
+    count = height // period
+    # the unclamped first tap (texel i0 - 1) of each output row of the first period, as _cubic_taps
+    u = ((np.arange(period, dtype=np.float64) + 0.5) * (h / height) - 0.5).astype(np.float32)
+    first = np.floor(u).astype(np.int64) - 1 + 2  # + 2: the padding
+    bottom = max(0, int(first.max()) + 3 + q * (count - 1) - (h + 2) + 1)
+    pad = np.pad(across, ((2, bottom), (0, 0)), mode="edge")
+    n = np.empty((height, width), np.float32)
+    for p in range(period):
+        f = int(first[p])
+        view = n[p::period]
+        np.multiply(pad[f : f + q * count : q], yw[0][p], out=view)
+        for j in (1, 2, 3):
+            cv2.scaleAdd(pad[f + j : f + j + q * count : q], float(yw[j][p]), view, dst=view)
     return n
 
 

@@ -40,7 +40,7 @@ import numpy as np
 
 from mcdf import hookimpl, layouts
 from mcdf.errors import StageError
-from mcdf.model import RELSDF2_RANGE, McdfImage
+from mcdf.model import RELSDF2_RANGE, RELSDF3_RANGE, McdfImage
 from mcdf.effects import Effects, resolve_effects
 
 VERTEX_SHADER = "mcdf.vert.glsl"
@@ -293,8 +293,10 @@ class GLContext:
         GL.glUniform4f(u["mcdf_outline_colour"], *colour(effects.outline_colour))
         GL.glUniform4f(u["mcdf_background"], *colour(background))
         relsdf2 = params.outline_metric == "relsdf2"  # RelSDF 2: bicubic samples, eq. 2 after sampling
+        relsdf3 = params.outline_metric == "relsdf3"  # RelSDF 3: bicubic of squared taps, analytic ramp
         GL.glUniform1f(u["mcdf_relsdf2_range"], RELSDF2_RANGE if relsdf2 else 0.0)
-        if relsdf2:
+        GL.glUniform1f(u["mcdf_relsdf3_range"], RELSDF3_RANGE if relsdf3 else 0.0)
+        if relsdf2 or relsdf3:
             GL.glUniform2f(u["mcdf_relsdf"], params.relsdf_base, params.relsdf_rate)
         if effects.shadow is not None:
             dx, dy, softness, rgba = effects.shadow
@@ -302,7 +304,7 @@ class GLContext:
             GL.glUniform2f(u["mcdf_shadow_offset"], dx, dy)
             GL.glUniform1f(u["mcdf_shadow_softness"], softness)
             GL.glUniform1f(u["mcdf_region_spread"], params.region_spread)
-            relsdf = params.outline_metric in ("relsdf", "relsdf2")
+            relsdf = params.outline_metric in ("relsdf", "relsdf2", "relsdf3")
             GL.glUniform1f(u["mcdf_outline_spread"], params.outline_spread)
             GL.glUniform2f(u["mcdf_relsdf"], *((params.relsdf_base, params.relsdf_rate) if relsdf else (0, 0)))
         else:

@@ -154,9 +154,9 @@ def _antialiased_vertical(width_px, x_centre, size=512, ss=8):
     return np.dstack([grey, grey, grey, np.full_like(grey, 255)])
 
 
-def _relative_thickness(rgba, cutoff):
-    """Ink of a RelSDF 2 render (128 fields, 512 view) over the input's, rows 128-384, over eq. 2's factor."""
-    image = mcdf.encode(rgba, size=128, outline_metric="relsdf2")
+def _relative_thickness(rgba, cutoff, metric="relsdf2"):
+    """Ink of a RelSDF 2 (or 3) render (128 fields, 512 view) over the input's, rows 128-384, over eq. 2's factor."""
+    image = mcdf.encode(rgba, size=128, outline_metric=metric)
     render = mcdf.render(image, width=512, cutoff=cutoff, background=(255, 255, 255, 255))
     ink = lambda x: (255.0 - x[128:384, :, :3].astype(np.float64).mean(axis=2)).sum()  # noqa: E731
     return ink(render) / ink(rgba) / 2 ** (10 * (0.5 - cutoff))
@@ -179,3 +179,22 @@ def test_relsdf2_keeps_a_one_texel_line_at_a_higher_cutoff(x_centre):
     rgba = _antialiased_vertical(4.0, x_centre)
     assert _relative_thickness(rgba, 0.65) > 0.6
     assert _relative_thickness(rgba, 0.5) == pytest.approx(1.0, abs=0.2)
+
+
+@pytest.mark.parametrize("x_centre", [256.0, 257.5])
+def test_relsdf3_scales_a_thick_line_by_eq2(x_centre):
+    # 16 px = 4 texels (measured 1.00 / 1.01 of eq. 2 at 0.35 / 0.65 over 16 angles and offsets)
+    rgba = _antialiased_vertical(16.0, x_centre)
+    for cutoff in (0.35, 0.5, 0.65):
+        assert _relative_thickness(rgba, cutoff, "relsdf3") == pytest.approx(1.0, abs=0.05)
+
+
+@pytest.mark.parametrize("x_centre", [256.0, 257.0, 258.0])
+def test_relsdf3_scales_a_one_texel_line_by_eq2(x_centre):
+    # 4 px = 1 texel, between two texel centres (256), a quarter texel off (257) and on one
+    # (258): within 10 % of eq. 2 at 0.35 and 0.65, where RelSDF 2 draws 0.96-1.21 and 0.70-1.04
+    # (its R = 3 clamps the taps two texels out; its squared store has no steps near the centre)
+    rgba = _antialiased_vertical(4.0, x_centre)
+    for cutoff in (0.35, 0.5, 0.65):
+        assert _relative_thickness(rgba, cutoff, "relsdf3") == pytest.approx(1.0, abs=0.1), cutoff
+

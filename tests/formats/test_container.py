@@ -495,7 +495,20 @@ def test_parm_values_apply_whatever_the_metric(good):
 
 
 def test_unknown_outline_metric(good):
-    rejects(join(replace(split(good), b"PARM", parm(metric=5))), "unknown outline metric code 5")
+    # codes 0-5 are defined (5, RelSDF 3, since 1.6); 6 is the first unknown one
+    rejects(join(replace(split(good), b"PARM", parm(metric=6))), "unknown outline metric code 6")
+
+
+def test_relsdf3_files_are_version_1_6_and_read_back():
+    from mcdf import testing
+
+    for metric, minor in (("relsdf3", 6), ("relsdf2", 4), ("relsdf1", 0)):
+        image = mcdf.encode(testing.smiley(64), size=32, outline_metric=metric)
+        data = encode_bytes(image)
+        assert split(data)[0][1][:2] == bytes([1, minor]), metric
+        back = decode_bytes(data)
+        assert back.params.outline_metric == image.params.outline_metric
+        assert np.array_equal(back.outline, image.outline)
 
 
 @pytest.mark.parametrize("length", [0, 27, 29])

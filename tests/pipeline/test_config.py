@@ -142,9 +142,9 @@ BAD = {
                              r"config.toml:6: run.address: only the dask executor takes an address"),
     "field metric not storable": ('[encode]\noutline_metric = "log"\n',
                                   r'config.toml:6: encode.outline_metric: must be one of relsdf, sdf, df, none, relsdf1, relsdf2, '
-                                  r'got "log"'),
+                                  r'relsdf3, got "log"'),
     "old field metric not storable": ('[stages.field_metric]\nname = "log"\n',
-                                      r"config.toml:6: stages.field_metric.name: must be one of relsdf, sdf, df, none, relsdf1, relsdf2"),
+                                      r"config.toml:6: stages.field_metric.name: must be one of relsdf, sdf, df, none, relsdf1, relsdf2, relsdf3"),
     "relsdf base range": ("[encode]\nrelsdf_base = 1\n", r"config.toml:6: encode.relsdf_base: must be > 1 and <= 1e\+06"),
     "max_pixels range": ("[encode]\nmax_pixels = 0\n", r"config.toml:6: encode.max_pixels: must be >= 1, got 0"),
     "stage parameter in encode": ("[encode]\nmerge_threshold = 3\n",
