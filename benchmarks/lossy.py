@@ -1,12 +1,17 @@
-"""Lossy sources: q50 JPEGs and lossy WebPs of the bundled OpenMoji against their PNGs.
+"""Lossy sources: q50 JPEGs and lossy WebPs of OpenMoji against their PNGs, per image.
 
-Each SVG is rasterised at 512 and saved as a PNG (with alpha), a PNG and a q50 JPEG over white
-(a JPEG has no alpha), and a lossy WebP (``--webp-quality``, alpha kept); each file is encoded
-as ``mcdf encode`` does (``mcdf.encode_file``, 256 fields), rendered at 1024 over white and
-compared with the SVG rasterised at 1024 over white. The JPEG is judged against the white
-PNG, the WebP against the transparent one: colours, regions and PSNR, and the difference.
+Each SVG is rasterised at 512 and saved as a PNG (with alpha), a PNG and a JPEG over white
+(a JPEG has no alpha; ``--jpeg-quality``, 4:2:0 chroma unless ``--jpeg-444``), and a lossy WebP
+(``--webp-quality``, alpha kept); each file is encoded as ``mcdf encode`` does
+(``mcdf.encode_file``, 256 fields), rendered at 1024 over white and compared with the SVG
+rasterised at 1024 over white. The JPEG is judged against the white PNG, the WebP against the
+transparent one. Per image: colours, regions and PSNR of each, and the lossy file's dB against
+its PNG; then per format the mean and worst (named) loss, on how many images it is within 1 dB,
+gives the PNG's colour count and at most twice its regions, and the encode time (CPU,
+``time.process_time``) against the PNG's in the same run.
 
-    python benchmarks/lossy.py [--data examples/openmoji] [--jpeg-quality 50] [--webp-quality 60]
+    python benchmarks/lossy.py [--data examples/openmoji] [--every N] [--jpeg-quality 50] [--jpeg-444]
+                               [--webp-quality 60]
 """
 
 from __future__ import annotations
@@ -30,7 +35,8 @@ def over_white(rgba: np.ndarray) -> np.ndarray:
     return (rgba[..., :3].astype(np.float32) * a + 255 * (1 - a) + 0.5).astype(np.uint8)
 
 
-def evaluate(svg: Path, folder: Path, jpeg_quality: int, webp_quality: int, **settings) -> dict:
+def evaluate(svg: Path, folder: Path, jpeg_quality: int, webp_quality: int, jpeg_444: bool = False,
+             warm_up: bool = False, **settings) -> dict:
     import mcdf
     from mcdf.plugins.quality_metrics import psnr
 
@@ -41,13 +47,16 @@ def evaluate(svg: Path, folder: Path, jpeg_quality: int, webp_quality: int, **se
              "jpeg": folder / f"{svg.stem}.jpg", "webp": folder / f"{svg.stem}.webp"}
     Image.fromarray(rgba).save(files["png"])
     Image.fromarray(white).save(files["png white"])
-    Image.fromarray(white).save(files["jpeg"], quality=jpeg_quality)
+    Image.fromarray(white).save(files["jpeg"], quality=jpeg_quality, subsampling=0 if jpeg_444 else 2)
     Image.fromarray(rgba).save(files["webp"], quality=webp_quality, method=4)
     row = {"image": svg.stem}
+    if warm_up:  # the first encode of a process also pays for imports and the plugin registry
+        mcdf.encode_file(files["jpeg"], **settings)
+        mcdf.encode_file(files["png"], **settings)
     for name, path in files.items():
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         image = mcdf.encode_file(path, **settings)
-        seconds = time.perf_counter() - t0
+        seconds = time.process_time() - t0
         test = mcdf.render(image, width=1024, background=WHITE)[..., :3]
         row[name] = {"colours": len(image.lut), "regions": image.info["regions"], "psnr": psnr(truth, test),
                      "seconds": seconds, "warnings": image.info.get("warnings", [])}
@@ -56,19 +65,26 @@ def evaluate(svg: Path, folder: Path, jpeg_quality: int, webp_quality: int, **se
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--data", type=Path, default=ROOT / "examples" / "openmoji")
+    parser.add_argument("--data", type=Path, default=ROOT / "examples" / "openmoji", help="a folder of SVGs")
     parser.add_argument("--limit", type=int, default=0)
+    parser.add_argument("--every", type=int, default=1, help="every Nth SVG of the folder (a spread subset)")
     parser.add_argument("--jpeg-quality", type=int, default=50)
+    parser.add_argument("--jpeg-444", action="store_true", help="JPEG without chroma subsampling (default 4:2:0)")
     parser.add_argument("--webp-quality", type=int, default=60)
     parser.add_argument("--merge-threshold", type=float, default=None, help="as mcdf encode's (default: automatic)")
     parser.add_argument("--warnings", action="store_true", help="print the encoder's warnings")
     args = parser.parse_args(argv)
-    svgs = sorted(args.data.glob("*.svg"))[: args.limit or None]
+    svgs = sorted(args.data.glob("*.svg"))[:: max(args.every, 1)][: args.limit or None]
+    if not svgs:
+        parser.error(f"no SVGs in {args.data}")
     settings = {} if args.merge_threshold is None else {"merge_threshold": args.merge_threshold}
     with tempfile.TemporaryDirectory() as folder:
-        rows = [evaluate(svg, Path(folder), args.jpeg_quality, args.webp_quality, **settings) for svg in svgs]
+        rows = [evaluate(svg, Path(folder), args.jpeg_quality, args.webp_quality, args.jpeg_444, warm_up=i == 0,
+                         **settings) for i, svg in enumerate(svgs)]
+    chroma = "4:4:4" if args.jpeg_444 else "4:2:0"
     print(f"256 fields from 512 rasters, rendered at 1024 over white, PSNR (dB) against the SVG at 1024; "
-          f"JPEG q{args.jpeg_quality} against the PNG over white, WebP q{args.webp_quality} against the PNG\n")
+          f"JPEG q{args.jpeg_quality} ({chroma}) against the PNG over white, WebP q{args.webp_quality} against "
+          f"the PNG\n")
     print("| image | PNG white: colours, regions, dB | JPEG | dB vs PNG | PNG: colours, regions, dB | WebP | dB vs PNG |")
     print("|---|---|---|---|---|---|---|")
 
@@ -83,12 +99,18 @@ def main(argv=None) -> int:
             for name in ("jpeg", "webp"):
                 for w in row[name]["warnings"]:
                     print(f"    {name}: {w}")
+    print()
     for name, reference in (("jpeg", "png white"), ("webp", "png")):
         gaps = [r[name]["psnr"] - r[reference]["psnr"] for r in rows]
+        worst = min(range(len(rows)), key=gaps.__getitem__)
         same = sum(r[name]["colours"] == r[reference]["colours"] for r in rows)
-        slower = statistics.fmean(r[name]["seconds"] / r[reference]["seconds"] for r in rows)
-        print(f"{name}: dB vs PNG worst {min(gaps):+.2f}, mean {statistics.fmean(gaps):+.2f}; PNG's colour count on "
-              f"{same}/{len(rows)}; encode time {slower:.2f}x the PNG's")
+        regions = sum(r[name]["regions"] <= 2 * r[reference]["regions"] for r in rows)
+        within = sum(g >= -1.0 for g in gaps)
+        slower = sum(r[name]["seconds"] for r in rows) / sum(r[reference]["seconds"] for r in rows)
+        print(f"{name}: dB vs PNG mean {statistics.fmean(gaps):+.2f}, median {statistics.median(gaps):+.2f}, "
+              f"worst {gaps[worst]:+.2f} ({rows[worst]['image']}); within 1 dB on {within}/{len(rows)}; "
+              f"PNG's colour count on {same}/{len(rows)}; at most 2x its regions on {regions}/{len(rows)}; "
+              f"encode time {slower:.2f}x the PNG's (CPU, all images)")
     return 0
 
 
