@@ -380,7 +380,9 @@ def _lossy_edges(known: np.ndarray, observed: np.ndarray, palette: np.ndarray):
        :data:`LOSSY_CHROMA_WEIGHT`;
     2. each colour's edge is where its coverage, smoothed by :data:`LOSSY_SMOOTHING` (symmetric, so a
        straight edge stays where it is), crosses one half: the edge a low-pass filter keeps
-       in place. Each pixel's coverage is then that of a sharp edge there (the box filter
+       in place. A pixel's distance to it is the logit of the smoothed coverage over the
+       logit's gradient (a blurred edge's coverage is a sigmoid across it, its logit linear,
+       whatever the blur); its coverage is then that of a sharp edge there (the box filter
        of the pixel), as clean antialiasing has it, and its label the side it is more than
        half of.
 
@@ -687,8 +689,10 @@ def _merge_colours(colours, counts, threshold, min_area, max_colours, peaks=None
 
     Returns the representatives' indices into ``colours`` (in palette order) and, per
     colour, its palette entry (-1 for colours dropped for covering too few pixels).
-    ``peaks`` (see :data:`PEAK_DISTANCE`): no colour that is a peak of the histogram joins a
-    representative farther than this.
+    ``peaks`` (see :data:`PEAK_DISTANCE`, a lossy source): no colour that is a peak of the
+    histogram joins a representative farther than this, and each member then joins the
+    nearest representative that may take it (not the first, most frequent, within the
+    threshold).
     """
     lab = _to_lab(colours)
     palette_id = np.full(len(colours), -1, np.int32)
