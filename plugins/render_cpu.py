@@ -68,6 +68,14 @@ def _sample_nearest(channels: np.ndarray, width: int, height: int) -> np.ndarray
     return channels.take(rows, axis=-2).take(cols, axis=-1)
 
 
+def _nearest_strips(channel: np.ndarray, width: int, height: int):
+    """A function of a strip's row slice giving ``_sample_nearest(channel, width, height)[rows]`` of an (h, w) channel."""
+    h, w = channel.shape
+    rows = np.minimum(_grid_position(height, h) // WEIGHT_ONE, h - 1)
+    cols = np.minimum(_grid_position(width, w) // WEIGHT_ONE, w - 1)
+    return lambda strip: channel.take(rows[strip], axis=0).take(cols, axis=1)
+
+
 def _grid_position(n_out: int, n_in: int) -> np.ndarray:
     """Each output pixel centre's texel-space position in whole 1/256ths, rounded half up, exactly."""
     x = np.arange(n_out, dtype=np.int64)
@@ -190,18 +198,19 @@ def render_cpu(
     effects = None
     if outline_colour is not None or shadow is not None or palette is not None:
         effects = resolve_effects(image, outline_colour=outline_colour, shadow=shadow, palette=palette)
+    rows_per_strip = strip_rows(width)
     fields = field_numerators(image.region_fields, width, height)
     # a numerator's value as a field sample in [0, 1] (spec #render-sampling)
     field_unit = np.float32((2.0**24 if fields.dtype == np.float32 else 1.0)
                             / (WEIGHT_ONE * WEIGHT_ONE * np.iinfo(image.region_fields.dtype).max))
-    packed = _sample_nearest(_packed(image.region_indices), width, height)
+    packed = _nearest_strips(_packed(image.region_indices), width, height)  # rows -> their samples
     lut = (image.lut if effects is None else effects.lut).astype(np.float32) / 255.0
     lut[:, :3] *= lut[:, 3:4]  # premultiplied
     tables = _channel_tables(lut)
     from_lut = image.outline_indices is not None and (effects is None or effects.outline_from_lut)
     ink_index = None
     if from_lut:  # each texel's outline colour from the CLUT (spec #chunk-oidx), nearest texel
-        ink_index = _sample_nearest(image.outline_indices, width, height)
+        ink_index = _nearest_strips(image.outline_indices, width, height)
         ink = None
     else:
         ink = np.array(p.outline_colour if effects is None else effects.outline_colour, np.float32) / 255.0
@@ -225,16 +234,34 @@ def render_cpu(
     # The glow reuses the sprite's own samples: keep them whole.
     kept = (np.empty((height, width), np.float32), np.empty((height, width), np.uint8),
             np.empty((height, width), np.uint8)) if glow else None
-    colour = np.empty((4, height, width), np.float32)
+    bg = None
+    if background is not None:
+        bg = np.array(background, np.float32) / 255.0
+        bg[:3] *= bg[3]
+    # Without a shadow each strip is finished where it is shaded (over the background, to
+    # 8 bits) in one reused buffer: no (4, H, W) float image. A shadow needs the whole image.
+    whole = shadow is not None
+    colour = np.empty((4, height if whole else min(height, rows_per_strip + 1), width), np.float32)
+    result = None if whole else np.empty((height, width, 4), np.uint8)
     # Shading is planar (one (H, W) array per channel, each step the float32 operation the
     # spec writes, so the same pixels as on (H, W, 4) arrays, where numpy runs a slow
     # 4-wide broadcast per pixel) and goes by strips of rows whose temporaries stay in cache.
-    for rows in _strips(height):
-        ink_rows = ink if ink_index is None else [cv2.LUT(ink_index[rows], tables[c]) for c in range(4)]
-        _shade(colour[:, rows], fields[:, rows], packed[rows], tables, ink_rows, None if o is None else o[rows],
+    for rows in _strips(height, rows_per_strip):
+        ink_rows = ink
+        if ink_index is not None:
+            ink_texels = ink_index(rows)
+            ink_rows = [cv2.LUT(ink_texels, tables[c]) for c in range(4)]
+        strip = colour[:, rows] if whole else colour[:, : rows.stop - rows.start]
+        _shade(strip, fields[:, rows], packed(rows), tables, ink_rows, None if o is None else o[rows],
                level, None if kept is None else tuple(a[rows] for a in kept), field_unit,
                None if corners is None else corners[:, rows])
+        if not whole:
+            if bg is not None:
+                _over(strip, bg)
+            _straight_rgba8_strip(strip, result[rows])
     del fields, packed, corners
+    if not whole:
+        return result
 
     if shadow is not None:
         dx, dy, softness, shadow_rgba = shadow
@@ -250,25 +277,36 @@ def render_cpu(
         for c in range(4):
             colour[c] += (sc[c] * alpha) * under
 
-    if background is not None:
-        bg = np.array(background, np.float32) / 255.0
-        bg[:3] *= bg[3]
-        under = 1.0 - colour[3]
-        for c in range(4):
-            colour[c] += bg[c] * under
+    if bg is not None:
+        _over(colour, bg)
     return _straight_rgba8_planar(colour)
 
 
-#: Output rows shaded at a time: a strip's temporaries (1024 px wide) fit in a core's cache.
+def _over(colour: np.ndarray, bg: np.ndarray) -> None:
+    """Premultiplied (4, rows, W) ``colour`` over the premultiplied colour ``bg``, in place."""
+    under = 1.0 - colour[3]
+    for c in range(4):
+        colour[c] += bg[c] * under
+
+
+#: Output rows shaded at a time at 1024 px wide: a strip's temporaries fit in a core's cache.
 STRIP_ROWS = 32
+#: Pixels a strip holds at any width (:func:`strip_rows`): narrower images take more rows, so
+#: that a 256-pixel-wide render (the encoder's fit) does not pay Python's overhead 4 times over.
+STRIP_PIXELS = STRIP_ROWS * 1024
 
 
-def _strips(height: int):
-    """Row slices of at most STRIP_ROWS rows, starting on even rows (fwidth pairs rows 2k, 2k + 1).
+def strip_rows(width: int) -> int:
+    """Rows of a strip for images ``width`` pixels wide: :data:`STRIP_PIXELS` pixels, an even number, at least 2."""
+    return max(2, STRIP_PIXELS // max(width, 1) // 2 * 2)
+
+
+def _strips(height: int, rows: int = STRIP_ROWS):
+    """Row slices of at most ``rows`` rows (even), starting on even rows (fwidth pairs rows 2k, 2k + 1).
 
     A lone last row pairs with the one above it, so it joins the strip before.
     """
-    starts = list(range(0, height, STRIP_ROWS))
+    starts = list(range(0, height, rows))
     if len(starts) > 1 and height - starts[-1] == 1:
         starts.pop()
     for i, start in enumerate(starts):
@@ -367,10 +405,16 @@ def _ramp_width(fields: np.ndarray, slot1: np.ndarray, slot2: np.ndarray) -> np.
     else:
         widths = [fwidth(f if fields.dtype == np.float32 else f.astype(np.int64)).astype(np.float32, copy=False)
                   for f in fields]
+    # bit 3 - k set where field k is one of the two chosen (the two codes differ): one byte a
+    # pixel, and an AND per field for OpenCV's mask, which takes any nonzero byte
+    chosen = (np.left_shift(_ONE, slot1) | np.left_shift(_ONE, slot2)).astype(np.uint8)
+    mask = np.empty_like(chosen)
     for k in range(n):
-        chosen = ((slot1 == 3 - k) | (slot2 == 3 - k)).view(np.uint8)
-        cv2.add(total, widths[k], dst=total, mask=chosen)
+        cv2.add(total, widths[k], dst=total, mask=np.bitwise_and(chosen, np.uint8(1 << (3 - k)), out=mask))
     return total
+
+
+_ONE = np.uint32(1)
 
 
 def _shade_lone_pixel(out, fields, packed, tables, ink, o, cutoff, kept, field_unit, corners=None) -> None:
@@ -488,10 +532,9 @@ def _first_two(numerators: np.ndarray, packed: np.ndarray, *, slots: bool = Fals
         Only with ``slots``: ``3 - s`` of the largest and second largest slot (0-based ``s``).
     """
     floating = numerators.dtype == np.float32
-    keys = numerators.view(np.uint32) << np.uint32(2) if floating else numerators << np.uint64(2)
-    kind = keys.dtype.type
-    for k in range(4):
-        keys[k] |= kind(3 - k)
+    kind = np.uint32 if floating else np.uint64
+    keys = np.left_shift(numerators.view(np.uint32) if floating else numerators, kind(2))
+    keys |= _SLOT_CODES.astype(kind, copy=False)  # 3 - k into plane k, in one pass
     hi1, lo1 = np.maximum(keys[0], keys[1]), np.minimum(keys[0], keys[1])
     hi2, lo2 = np.maximum(keys[2], keys[3]), np.minimum(keys[2], keys[3])
     first = np.maximum(hi1, hi2)
@@ -500,11 +543,13 @@ def _first_two(numerators: np.ndarray, packed: np.ndarray, *, slots: bool = Fals
     slot1 = (first & kind(3)).astype(np.uint32, copy=False)
     slot2 = (second & kind(3)).astype(np.uint32, copy=False)
 
-    def index(slot):
-        return ((packed >> (slot << np.uint32(3))) & np.uint32(255)).astype(np.uint8)
+    def index(slot):  # byte `slot` of packed: the cast to uint8 keeps the low byte (modulo 256)
+        return (packed >> (slot << np.uint32(3))).astype(np.uint8)
 
     if floating:  # multiples of 2^-24 below 1: their difference is exact
-        gap = (first >> kind(2)).view(np.float32) - (second >> kind(2)).view(np.float32)
+        first >>= kind(2)
+        second >>= kind(2)
+        gap = np.subtract(first.view(np.float32), second.view(np.float32))
         unit = np.float32(2.0**-24)
     else:
         gap = ((first >> kind(2)) - (second >> kind(2))).astype(np.float32)
@@ -512,6 +557,10 @@ def _first_two(numerators: np.ndarray, packed: np.ndarray, *, slots: bool = Fals
     if slots:
         return gap, index(slot1), index(slot2), slot1 > slot2, unit, slot1, slot2
     return gap, index(slot1), index(slot2), slot1 > slot2, unit
+
+
+#: Plane k of the keys of :func:`_first_two` carries 3 - k in its two low bits.
+_SLOT_CODES = np.array([3, 2, 1, 0], np.uint32)[:, None, None]
 
 
 def _channel_tables(lut: np.ndarray) -> np.ndarray:
@@ -528,26 +577,43 @@ def _straight_rgba8_planar(colour: np.ndarray) -> np.ndarray:
         return _straight_rgba8_planar(np.repeat(colour, 2, axis=-1))[:, :1]
     opaque = colour[3].min() >= 1.0  # over a background: nothing to divide
     out = np.empty((height, width, 4), np.uint8)
-    for rows in _strips(height):
-        alpha = colour[3, rows]
-        if not opaque:
-            # Alpha below 2^-20 rounds to 0, and such pixels become (0, 0, 0, 0) below: the
-            # floor only keeps x / 0 out of the division.
-            divisor = cv2.max(alpha, 2.0**-20)
-        planes = []
-        for c in range(4):  # alpha last: the colour channels divide by it first
-            value = colour[c, rows]
-            if c < 3 and not opaque:
-                value = cv2.divide(value, divisor)
-            cv2.add(cv2.multiply(value, 255.0, dst=value), 0.5, dst=value)
-            # premultiplied colours lie in [0, alpha], so value > 0 and the cast after the
-            # upper clamp is floor(clamp(value)) (np.clip into uint8 runs 3x slower)
-            planes.append(cv2.min(value, 255.0, dst=value).astype(np.uint8))
-        if not opaque:  # a pixel whose alpha rounds to 0 is (0, 0, 0, 0) (spec #render-shading)
-            seen = cv2.compare(planes[3], 0, cv2.CMP_NE)  # 255 where alpha > 0
-            planes[:3] = [cv2.bitwise_and(plane, seen) for plane in planes[:3]]
-        out[rows] = cv2.merge(planes)
+    for rows in _strips(height, strip_rows(width)):
+        _straight_rgba8_strip(colour[:, rows], out[rows], opaque)
     return out
+
+
+def _straight_rgba8_strip(colour: np.ndarray, out: np.ndarray, opaque: bool | None = None) -> None:
+    """:func:`_straight_rgba8_planar` of a (4, rows, W) strip (overwritten) into ``out`` (rows, W, 4).
+
+    ``opaque`` None: whether the strip's alpha is all 1. Where it is, the division by alpha
+    changes nothing, so a strip may decide alone as long as no alpha exceeds 1 (true of
+    :func:`_shade`'s blends, ``a + (b - a) t`` of values in [0, 1] with t in [0, 1], and of
+    compositing over a background: rounded to nearest, neither passes 1).
+    """
+    if colour.shape[1:] == (1, 1):  # OpenCV takes a (1, 1) array for a scalar
+        out[...] = _straight_rgba8_planar(colour.copy())
+        return
+    if opaque is None:
+        opaque = colour[3].min() >= 1.0
+    alpha = colour[3]
+    if not opaque:
+        # Alpha below 2^-20 rounds to 0, and such pixels become (0, 0, 0, 0) below: the
+        # floor only keeps x / 0 out of the division.
+        divisor = cv2.max(alpha, 2.0**-20)
+    planes = []
+    for c in range(4):  # alpha last: the colour channels divide by it first
+        value = colour[c]
+        if c < 3 and not opaque:
+            cv2.divide(value, divisor, dst=value)
+        cv2.add(cv2.multiply(value, 255.0, dst=value), 0.5, dst=value)
+        # premultiplied colours lie in [0, alpha], so value > 0 and the cast after the
+        # upper clamp is floor(clamp(value)) (np.clip into uint8 runs 3x slower)
+        planes.append(cv2.min(value, 255.0, dst=value).astype(np.uint8))
+    if not opaque:  # a pixel whose alpha rounds to 0 is (0, 0, 0, 0) (spec #render-shading)
+        seen = cv2.compare(planes[3], 0, cv2.CMP_NE)  # 255 where alpha > 0
+        planes[:3] = [cv2.bitwise_and(plane, seen) for plane in planes[:3]]
+    if cv2.merge(planes, dst=out) is not out:  # OpenCV wrote elsewhere
+        out[...] = cv2.merge(planes)
 
 
 def top_two(fields, *payloads):

@@ -1,0 +1,51 @@
+"""CPU renderer: strips finished alone (compositing, 8-bit conversion, any strip height) are the whole image."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import mcdf
+from mcdf import testing
+from mcdf.plugins import render_cpu
+from mcdf.plugins.render_cpu import _strips, field_numerators
+
+
+def whole_image_render(image, width, height, background=None):
+    """The renderer's steps on whole (4, H, W) arrays, as before strips were finished alone."""
+    p = image.params
+    fields = field_numerators(image.region_fields, width, height)
+    field_unit = np.float32((2.0**24 if fields.dtype == np.float32 else 1.0)
+                            / (render_cpu.WEIGHT_ONE ** 2 * np.iinfo(image.region_fields.dtype).max))
+    packed = render_cpu._sample_nearest(render_cpu._packed(image.region_indices), width, height)
+    lut = image.lut.astype(np.float32) / 255.0
+    lut[:, :3] *= lut[:, 3:4]
+    tables = render_cpu._channel_tables(lut)
+    ink = np.array(p.outline_colour, np.float32) / 255.0
+    ink[:3] *= ink[3]
+    level = render_cpu.outline_level(p, p.cutoff)
+    o = None
+    if image.outline is not None and p.outline_metric == "relsdf3":
+        o, level = render_cpu.relsdf3_pixel_distance(image.outline, width, height, -level), None
+    elif image.outline is not None:
+        o = render_cpu.outline_samples(image.outline, p, width, height)
+    colour = np.empty((4, height, width), np.float32)
+    for rows in _strips(height):
+        render_cpu._shade(colour[:, rows], fields[:, rows], packed[rows], tables, ink,
+                          None if o is None else o[rows], level, None, field_unit, None)
+    if background is not None:
+        bg = np.array(background, np.float32) / 255.0
+        bg[:3] *= bg[3]
+        render_cpu._over(colour, bg)
+    return render_cpu._straight_rgba8_planar(colour)
+
+
+@pytest.mark.parametrize("metric", ["relsdf", "relsdf1", "sdf", "none"])
+@pytest.mark.parametrize("size", [(512, 512), (1024, 1024), (300, 200), (512, 97), (128, 128), (64, 301)])
+@pytest.mark.parametrize("background", [None, (255, 255, 255, 255), (10, 20, 30, 128)])
+def test_strips_finished_alone_are_the_whole_render(metric, size, background):
+    rgba = testing.smiley(128)
+    rgba[:20, :20] = (200, 40, 40, 90)  # a translucent corner: strips of both kinds
+    image = mcdf.encode(rgba, size=128, outline_metric=metric)
+    ours = mcdf.render(image, width=size[0], height=size[1], background=background)
+    assert np.array_equal(ours, whole_image_render(image, *size, background))
