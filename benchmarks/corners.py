@@ -12,8 +12,10 @@ that size. Per image:
 - the same for the 512 input raster magnified bilinearly (at 2x it is the truth itself);
 - encode and render times (seconds; noisy on a shared machine: ratios in the same run).
 
-The polygon SVGs (stars, arrows, chevrons, with and without black strokes) are written by
-``--make-svgs`` to ``benchmarks/data/corners/`` (deterministic; committed). OpenMoji images
+The polygon SVGs (stars, arrows, chevrons, with and without black strokes) and the curved ones
+(a leaf, a crescent, a flame, a pie slice, a leaf over a square: tips where curved sides meet,
+or a curved side meets a straight one; their tips listed in a ``data-vertices`` attribute) are
+written by ``--make-svgs`` to ``benchmarks/data/corners/`` (deterministic; committed). OpenMoji images
 (``--data``) have no polygon vertices in their SVGs: their corner discs are found on the truth
 at 2048 by OpenCV (``cv2.goodFeaturesToTrack``, corners of the alpha and colour edges).
 
@@ -77,6 +79,53 @@ def polygon_svg(shapes, stroke: float = 0.0) -> str:
             + "\n".join(body) + "\n</svg>\n")
 
 
+def _arc_end(cx, cy, r, degrees):
+    a = math.radians(degrees)
+    return cx + r * math.cos(a), cy + r * math.sin(a)
+
+
+def curved_svg(shapes) -> str:
+    """An SVG of 512 x 512 user units with ``shapes`` = [(colour, path data, tips)], drawn in order."""
+    body = []
+    for colour, d, tips in shapes:
+        listed = " ".join(f"{x:.3f},{y:.3f}" for x, y in tips)
+        body.append(f'<path d="{d}" fill="{colour}" data-vertices="{listed}"/>')
+    return ('<svg xmlns="http://www.w3.org/2000/svg" width="512" height="512" viewBox="0 0 512 512">\n'
+            + "\n".join(body) + "\n</svg>\n")
+
+
+def curved_set() -> dict[str, str]:
+    """Tips of curved sides: what polygon corners do not cover (issue 14's leaf tips, flames, moons)."""
+    def leaf(x1, y1, x2, y2, r):  # two circular arcs of radius r through both tips
+        return f"M {x1:.3f} {y1:.3f} A {r} {r} 0 0 1 {x2:.3f} {y2:.3f} A {r} {r} 0 0 1 {x1:.3f} {y1:.3f} Z", \
+            [(x1, y1), (x2, y2)]
+
+    # crescent: the outer circle (256, 256, 220) less the inner one (330, 220, 185); tips where they cross
+    (cx, cy, big), (ix, iy, small) = (256.0, 256.0, 220.0), (330.0, 220.0, 185.0)
+    dx, dy = ix - cx, iy - cy
+    dist = math.hypot(dx, dy)
+    along = (dist**2 + big**2 - small**2) / (2 * dist)
+    half = math.sqrt(big**2 - along**2)
+    mx, my = cx + along * dx / dist, cy + along * dy / dist
+    t1 = (mx - half * dy / dist, my + half * dx / dist)
+    t2 = (mx + half * dy / dist, my - half * dx / dist)
+    crescent = (f"M {t1[0]:.3f} {t1[1]:.3f} A {big} {big} 0 1 1 {t2[0]:.3f} {t2[1]:.3f} "
+                f"A {small} {small} 0 1 0 {t1[0]:.3f} {t1[1]:.3f} Z")
+    flame = "M 256 36 C 300 150 430 250 370 390 C 330 470 182 470 142 390 C 82 250 212 150 256 36 Z"
+    # a pie slice of radius 230 from -20 to 80 degrees around (150, 150): two straight-curved corners
+    p0, p1 = _arc_end(150, 150, 230, -20), _arc_end(150, 150, 230, 80)
+    pie = f"M 150 150 L {p0[0]:.3f} {p0[1]:.3f} A 230 230 0 0 1 {p1[0]:.3f} {p1[1]:.3f} Z"
+    return {
+        "curved-leaf": curved_svg([("#15803d", *leaf(70, 420, 440, 80, 300))]),
+        "curved-crescent": curved_svg([("#eab308", crescent, [t1, t2])]),
+        "curved-flame": curved_svg([("#ea580c", flame, [(256, 36)])]),
+        "curved-pie": curved_svg([("#db2777", pie, [(150, 150), p0, p1])]),
+        "curved-leaf-on-square": curved_svg([("#1e3a8a", "M 40 40 L 472 40 L 472 472 L 40 472 Z",
+                                              [(40, 40), (472, 40), (472, 472), (40, 472)]),
+                                             ("#a3e635", *leaf(110, 110, 400, 400, 230))]),
+    }
+
+
 def svg_set() -> dict[str, str]:
     star5 = star(256, 270, 230, 92, 5)
     star8 = star(256, 256, 235, 85, 8, turn=-90 + 11.25)
@@ -99,7 +148,7 @@ def svg_set() -> dict[str, str]:
 def make_svgs(folder: Path = DATA) -> list[Path]:
     folder.mkdir(parents=True, exist_ok=True)
     paths = []
-    for name, text in svg_set().items():
+    for name, text in {**svg_set(), **curved_set()}.items():
         path = folder / f"{name}.svg"
         path.write_text(text)
         paths.append(path)
@@ -109,8 +158,11 @@ def make_svgs(folder: Path = DATA) -> list[Path]:
 # --------------------------------------------------------------------------- true vertices
 
 def svg_vertices(text: str, scale: float) -> np.ndarray:
-    """(K, 2) x, y at the render scale: every polygon vertex, and each stroked polygon's outer miter corners."""
+    """(K, 2) x, y at the render scale: every polygon vertex, each stroked polygon's outer miter corners,
+    and the tips a path lists in ``data-vertices``."""
     out = []
+    for m in re.finditer(r'data-vertices="([^"]*)"', text):
+        out.extend(np.array([float(v) for v in p.split(",")]) for p in m.group(1).split())
     for m in re.finditer(r'<polygon points="([^"]+)"([^>]*)/>', text):
         pts = np.array([[float(v) for v in p.split(",")] for p in m.group(1).split()])
         out.extend(pts)
@@ -166,7 +218,9 @@ def psnr(a: np.ndarray, b: np.ndarray) -> float:
     return float("inf") if mse == 0 else 10 * math.log10(255.0**2 / mse)
 
 
-def evaluate(svg: Path, crops: Path | None = None) -> dict:
+def evaluate(svg: Path, crops: Path | None = None, curved: bool = True) -> dict:
+    import functools
+
     import mcdf
     from mcdf.plugins.corners import polygon_corners
 
@@ -174,10 +228,11 @@ def evaluate(svg: Path, crops: Path | None = None) -> dict:
     truths = {z: mcdf.load_image(svg, input_size=z * FIELD_SIZE) for z in (2, ZOOM)}
     text = svg.read_text()
     big = ZOOM * FIELD_SIZE
-    vertices = svg_vertices(text, big / 512.0) if "<polygon" in text else detected_vertices(truths[ZOOM])
+    listed = "<polygon" in text or "data-vertices" in text
+    vertices = svg_vertices(text, big / 512.0) if listed else detected_vertices(truths[ZOOM])
     discs = disc_mask((big, big), vertices, DISC)
     row = {"image": svg.stem, "vertices": int(len(vertices)), "results": {}}
-    variants = {"today": {}, "corners": {"corners": polygon_corners}}
+    variants = {"today": {}, "corners": {"corners": functools.partial(polygon_corners, curved=curved)}}
     for name, options in variants.items():
         start = time.perf_counter()
         image = mcdf.encode(source, size=FIELD_SIZE, fit=False, **options)
@@ -228,6 +283,8 @@ def main(argv=None) -> int:
     parser.add_argument("--jobs", type=int, default=1)
     parser.add_argument("--make-svgs", action="store_true", help="(re)write the polygon SVGs first")
     parser.add_argument("--crops", type=Path, help="write 8x crops over black (truth | today | corners) here")
+    parser.add_argument("--no-curved", action="store_true",
+                        help="corners of straight sides only (polygon_corners(curved=False)), to compare")
     args = parser.parse_args(argv)
     if args.make_svgs:
         make_svgs()
@@ -240,7 +297,7 @@ def main(argv=None) -> int:
         return 2
     start = time.perf_counter()
     with ProcessPoolExecutor(args.jobs, initializer=pin_threads) as pool:
-        rows = list(pool.map(evaluate, svgs, [args.crops] * len(svgs)))
+        rows = list(pool.map(evaluate, svgs, [args.crops] * len(svgs), [not args.no_curved] * len(svgs)))
     wall = time.perf_counter() - start
     print(f"{len(rows)} images, fields {FIELD_SIZE} from {INPUT_SIZE}; corner discs of {DISC} px at {ZOOM}x "
           f"({wall:.0f} s)\n")

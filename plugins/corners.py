@@ -34,6 +34,16 @@ each side, away from the vertex, and the vertex is where they cross. A blunt tip
 simplification cut with one short side is one corner. The edge points around the vertex must
 follow the two lines to their crossing (:func:`_on_wedge`): a corner rounded in the art, or a
 bevel, is left as the fields draw it (sharpening it would be an error, not a gain).
+
+**Curved tips** (a leaf's, a flame's, a crescent's; ``curved=True``): where a simplified vertex
+that is no such corner turns by ``min_turn`` or more, each of its two sides' sub-pixel edge
+points up to :data:`CURVED_REACH` texels from the tip is fitted by a parabola in the side's own
+frame (RMS ``straightness``). The two curves' tangents cross at the vertex; each side is then
+the curve ``v = a u^2`` off its tangent (``u`` along the tangent into the side, ``v`` inward),
+and its pseudo-distance is the distance to that curve where ``u > 0``, to the tangent beyond
+the tip (msdfgen's pseudo-distance of a curved edge, extended along its end tangent). The edge
+points around the tip must follow the two curves to the crossing, as for straight corners.
+Straight corners have ``a = 0`` and keep the lines' exact pseudo-distances.
 """
 
 from __future__ import annotations
@@ -47,6 +57,14 @@ from mcdf import hookimpl
 ZONE = 2.5
 #: Texels beyond the zone in which they hold S (the transition back to neutral).
 RING = 1.5
+#: Texels along each side of a curved tip whose edge points the side's parabola is fitted to.
+CURVED_REACH = 6.0
+#: Smallest radius of curvature (texels) of a curved tip's side near the tip: three times the
+#: fitting reach, so that the side turns by at most some 20 degrees where its parabola is
+#: fitted. Tighter curves (lettering, small rounded parts at 256 texels: OpenMoji 1F6D1's "STOP",
+#: radii of 8-18 texels) were modelled badly and lost 0.9 dB at 2x; tips of the curved
+#: benchmark art fit radii of 24-1200 texels.
+MIN_RADIUS = 3.0 * CURVED_REACH
 
 
 def polygon_corners(
@@ -58,6 +76,7 @@ def polygon_corners(
     min_turn: float = 50.0,
     min_side: float = 2.0,
     straightness: float = 0.3,
+    curved: bool = True,
 ) -> np.ndarray | None:
     """Corner channels for region boundaries whose corners are vertices of straight edges.
 
@@ -79,7 +98,10 @@ def polygon_corners(
     min_side : float
         Texels each of the two sides must run straight from the vertex.
     straightness : float
-        Largest RMS distance (input pixels) of a side's edge points from its line.
+        Largest RMS distance (input pixels) of a side's edge points from its line (or, for a
+        curved tip, its parabola).
+    curved : bool
+        Also sharpen tips where curved sides meet (module docstring).
 
     Returns
     -------
@@ -99,17 +121,26 @@ def polygon_corners(
         gy, gx = np.gradient(np.where(np.abs(sd) < 8, sd, np.sign(sd) * 8).astype(np.float32))
         contours, _ = cv2.findContours(mask.view(np.uint8), cv2.RETR_LIST, cv2.CHAIN_APPROX_NONE)
         for contour in contours:
-            found = _contour_corners(contour[:, 0, :], sd, gx, gy, px, min_turn, min_side * px, straightness)
+            found = _contour_corners(contour[:, 0, :], sd, gx, gy, px, min_turn, min_side * px, straightness,
+                                     curved)
             for vertex, lines in found:
                 other = _slot_outside(slot_map, vertex, lines, k)
                 if other is None:
                     continue
                 if other < k:  # orient towards the lower slot: positive inside it
-                    lines = tuple((-n, -c) for n, c in lines)
+                    lines = tuple(_flipped(edge) for edge in lines)
                 corners.append((vertex, lines, min(k, other), max(k, other)))
     if not corners:
         return None
     return _rasterise(_distinct(corners, px), fields, spread, (sx, sy))
+
+
+def _flipped(edge):
+    """The edge with its pseudo-distance negated: (n, c) lines, and (n, c, t, a, V) curves (v -> -v)."""
+    if len(edge) == 2:
+        return -edge[0], -edge[1]
+    n, c, t, a, vertex = edge
+    return -n, -c, t, -a, vertex
 
 
 def _distinct(corners, px):
@@ -125,11 +156,13 @@ def _distinct(corners, px):
     return kept
 
 
-def _contour_corners(points, sd, gx, gy, px, min_turn, min_side, straightness):
-    """[(vertex (x, y), ((n1, c1), (n2, c2)))] of one closed contour, in input pixel coordinates.
+def _contour_corners(points, sd, gx, gy, px, min_turn, min_side, straightness, curved=False):
+    """[(vertex (x, y), (edge1, edge2))] of one closed contour, in input pixel coordinates.
 
-    Lines are ``n . x = c`` with ``n`` the outward unit normal: ``c - n . x`` is the signed
-    distance, positive inside.
+    Edges are lines ``(n, c)``, ``n . x = c`` with ``n`` the outward unit normal (``c - n . x``
+    is the signed distance, positive inside), or for curved tips ``(n, c, t, a, V)``: the
+    tangent line at the vertex ``V``, the unit direction ``t`` along it into the side, and the
+    curve's inward offset ``a u^2`` from it (:func:`_pseudo_distance`).
     """
     n = len(points)
     if n < 8:
@@ -174,7 +207,139 @@ def _contour_corners(points, sd, gx, gy, px, min_turn, min_side, straightness):
                          tolerance=(0.25, 0.75)):
             continue
         out.append((vertex, ((n1, c1), (n2, c2))))
+    if curved:
+        out = _curved_tips(points, approx, at, sd, gx, gy, px, min_turn, straightness, out)
     return out
+
+
+def _edge_points(points, sd, gx, gy):
+    """Each contour pixel's centre moved across the edge by its sub-pixel signed distance: points of the edge."""
+    r, q = points[:, 1], points[:, 0]
+    g = np.stack([gx[r, q], gy[r, q]], -1).astype(np.float64)
+    norm = np.maximum(np.hypot(g[:, 0], g[:, 1]), 1e-6)[:, None]
+    return points + 0.5 - np.clip(sd[r, q], -2.0, 2.0)[:, None] * g / norm, g / norm
+
+
+def _wedge_offsets(chain, edges):
+    """Distances (pixels) of edge points from the corner two edges make (0 on its boundary)."""
+    q1, q2 = (_pseudo_distance(e, chain[:, 0], chain[:, 1]) for e in edges)
+    return np.minimum(np.abs(np.minimum(q1, q2)), np.abs(np.maximum(q1, q2)))
+
+
+def _curved_tips(points, approx, at, sd, gx, gy, px, min_turn, straightness, straight):
+    """``straight`` (the contour's straight corners) and the tips of curved sides at the simplified
+    vertices that are none of them (module docstring). (Putting curves in place of straight
+    corners whose edge points follow the curves better was tried: on the polygons of
+    benchmarks/corners.py it took the noise at acute tips for curvature and moved star8's tips.)"""
+    n, m = len(points), len(approx)
+    reach = int(round(CURVED_REACH * px))
+    if n < 4 * reach or m < 3:
+        return straight
+    edge, inward = _edge_points(points, sd, gx, gy)
+    skip = int(round(0.5 * px)) + 1  # next to the tip the sub-pixel distance sees both sides
+    out = list(straight)
+    taken = [v for v, _ in straight]
+    for j in range(m):
+        tip = approx[j].astype(np.float64) + 0.5
+        if any(np.hypot(*(tip - v)) < 2.0 * px for v in taken):
+            continue
+        a, b = approx[j - 1].astype(np.float64), approx[(j + 1) % m].astype(np.float64)
+        d1, d2 = tip - 0.5 - a, b - tip + 0.5
+        chord_turn = np.degrees(np.arccos(np.clip(d1 @ d2 / max(np.hypot(*d1) * np.hypot(*d2), 1e-9), -1, 1)))
+        if chord_turn < 0.6 * min_turn:
+            continue
+        t0 = at[j]
+        sides = []
+        for step in (1, -1):
+            idx = (t0 + step * np.arange(skip, reach + 1)) % n
+            sides.append(_fit_curve(edge[idx], inward[idx], edge[t0], straightness, px))
+        if sides[0] is None or sides[1] is None:
+            continue
+        vertex = _curves_cross(sides, edge[t0])
+        if vertex is None or np.hypot(*(vertex - edge[t0])) > px + 1.0:
+            continue
+        lines = tuple(_tangent_edge(side, vertex) for side in sides)
+        n1, n2 = lines[0][0], lines[1][0]
+        if np.degrees(np.arccos(np.clip(float(n1 @ n2), -1.0, 1.0))) < min_turn:
+            continue
+        if any(abs(e[3]) * 2.0 * MIN_RADIUS * px > 1.0 for e in lines):
+            continue
+        near = int(round(1.5 * px)) + 1
+        off = _wedge_offsets(edge[(t0 + np.arange(-near, near + 1)) % n], lines)
+        if not (np.median(off) < 0.25 and off.max() < 0.75):
+            continue
+        out.append((vertex, lines))
+        taken.append(vertex)
+    return out
+
+
+def _fit_curve(pts, inward, origin, straightness, px):
+    """One side of a curved tip: a parabola ``v = c0 + c1 u + c2 u^2`` in the frame of its chord
+    (origin the tip's edge point, ``d`` along the side, ``w`` inward), or None when its edge points
+    are not one smooth curve within ``straightness`` pixels (RMS)."""
+    chord = pts[-1] - pts[0]
+    length = np.hypot(*chord)
+    if length < 2.0 * px or len(pts) < 5:
+        return None
+    d = chord / length
+    w = np.array([-d[1], d[0]])
+    if float(np.mean(inward @ w)) < 0:
+        w = -w
+    u, v = (pts - origin) @ d, (pts - origin) @ w
+    if np.any(np.diff(u) <= 0):  # the side doubles back: not a curve of u
+        return None
+    coeffs = np.polyfit(u, v, 2)
+    if float(np.sqrt(np.mean((np.polyval(coeffs, u) - v) ** 2))) > straightness:
+        return None
+    return origin, d, w, coeffs[::-1]  # c0, c1, c2
+
+
+def _curve_tangent(side, u):
+    """Point and unit direction (into the side) of a fitted side's curve at chord coordinate ``u``."""
+    origin, d, w, (c0, c1, c2) = side
+    point = origin + u * d + (c0 + c1 * u + c2 * u * u) * w
+    direction = d + (c1 + 2 * c2 * u) * w
+    return point, direction / np.hypot(*direction)
+
+
+def _curves_cross(sides, start, rounds: int = 4):
+    """Where the two fitted curves meet near ``start``: their tangents' crossing, refined a few times."""
+    vertex = np.asarray(start, np.float64)
+    for _ in range(rounds):
+        (p1, t1), (p2, t2) = (_curve_tangent(s, float((vertex - s[0]) @ s[1])) for s in sides)
+        matrix = np.array([t1, -t2]).T
+        if abs(np.linalg.det(matrix)) < 1e-6:
+            return None
+        s1, _ = np.linalg.solve(matrix, p2 - p1)
+        vertex = p1 + s1 * t1
+    return vertex
+
+
+def _tangent_edge(side, vertex):
+    """(n, c, t, a, V) of a fitted side at the vertex V: outward normal and offset of its tangent line,
+    the tangent's direction into the side and the curve's inward offset ``a u^2`` from it."""
+    origin, d, w, (c0, c1, c2) = side
+    u = float((vertex - origin) @ d)
+    _, t = _curve_tangent(side, u)
+    normal = np.array([t[1], -t[0]])
+    if normal @ w > 0:  # outward: against the inward axis
+        normal = -normal
+    slope = c1 + 2 * c2 * u
+    a = c2 / (1.0 + slope * slope) ** 1.5  # half the curvature, inward positive
+    return normal, float(normal @ vertex), t, float(a), np.asarray(vertex, np.float64)
+
+
+def _pseudo_distance(edge, x, y):
+    """Signed distance (input pixels, positive inside) to an edge at points ``x``, ``y``: to the
+    line ``(n, c)``, or to the curve of ``(n, c, t, a, V)`` where it runs (``u > 0`` from ``V``
+    along ``t``) and to its tangent beyond the tip."""
+    n, c = edge[0], edge[1]
+    v = c - (n[0] * x + n[1] * y)
+    if len(edge) == 2 or edge[3] == 0.0:
+        return v
+    _, _, t, a, vertex = edge
+    u = t[0] * (x - vertex[0]) + t[1] * (y - vertex[1])
+    return np.where(u > 0, (v - a * u * u) / np.sqrt(1.0 + (2.0 * a * u) ** 2), v)
 
 
 def _on_wedge(points, a, b, sd, gx, gy, line1, line2, *, tolerance: tuple[float, float]) -> bool:
@@ -230,8 +395,7 @@ def _fit_side(chain, sd, gx, gy, px):
 
 def _slot_outside(slot_map, vertex, lines, k):
     """The slot just outside the corner (along the outward bisector), or None off the image."""
-    (n1, _), (n2, _) = lines
-    bisector = n1 + n2
+    bisector = lines[0][0] + lines[1][0]
     norm = np.hypot(*bisector)
     if norm < 1e-6:
         return None
@@ -259,7 +423,7 @@ def _rasterise(corners, fields, spread, scale):
     owner = np.full((h, w), -1, np.int64)  # the corner each texel belongs to
     ring = np.zeros((h, w), np.float32)  # its S, for texels demoted from zone to ring
     reach = ZONE + RING
-    for number, (vertex, ((n1, c1), (n2, c2)), low, high) in enumerate(corners):
+    for number, (vertex, (edge1, edge2), low, high) in enumerate(corners):
         vx, vy = vertex[0] / sx, vertex[1] / sy  # texels
         x0, x1 = max(0, int(np.floor(vx - reach))), min(w, int(np.ceil(vx + reach)) + 1)
         y0, y1 = max(0, int(np.floor(vy - reach))), min(h, int(np.ceil(vy + reach)) + 1)
@@ -277,8 +441,8 @@ def _rasterise(corners, fields, spread, scale):
         # pseudo-distances at the texel centres (input pixels), in units of spread texels
         cx, cy = tx * sx, ty * sy
         px = 0.5 * (sx + sy)
-        p1 = (c1 - (n1[0] * cx + n1[1] * cy)) / (px * spread)
-        p2 = (c2 - (n2[0] * cx + n2[1] * cy)) / (px * spread)
+        p1 = _pseudo_distance(edge1, cx, cy) / (px * spread)
+        p2 = _pseudo_distance(edge2, cx, cy) / (px * spread)
         s = fields[low, y0:y1, x0:x1] - fields[high, y0:y1, x0:x1]
         zone = dist <= ZONE
         v1 = np.where(zone, np.clip(p1, -1.0, 1.0), s)

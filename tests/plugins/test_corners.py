@@ -186,3 +186,84 @@ def test_cli_and_pipeline_write_corners_and_inspect_counts_their_bytes(tmp_path)
     config.write_text(config.read_text().replace('"polygon"', '"nosuch"'))
     checked = cli("pipeline", "check", config)
     assert checked.returncode != 0 and "encode.corners: no corners stage named 'nosuch'" in checked.stderr
+
+
+# --------------------------------------------------------------------------- curved tips
+
+CURVED = ROOT / "benchmarks" / "data" / "corners"
+
+
+def listed_tips(path: Path, scale: float) -> np.ndarray:
+    """The tips a benchmark SVG lists in its data-vertices attributes, at ``scale`` of its 512 units."""
+    import re
+
+    text = path.read_text()
+    pts = [[float(v) for v in p.split(",")] for m in re.finditer(r'data-vertices="([^"]*)"', text) for p in m.group(1).split()]
+    return np.array(pts) * scale
+
+
+def found_corners(source, size, **options):
+    found = []
+    original = corners._rasterise
+
+    def spy(found_corners, fields, spread, scale):
+        found.extend(found_corners)
+        return original(found_corners, fields, spread, scale)
+
+    corners._rasterise = spy
+    try:
+        image = mcdf.encode(source, size=size, fit=False, outline_metric="none",
+                            corners=lambda *a, **k: corners.polygon_corners(*a, **k, **options))
+    finally:
+        corners._rasterise = original
+    return image, found
+
+
+@pytest.mark.parametrize("name", ["curved-flame", "curved-crescent", "curved-pie"])
+def test_tips_of_curved_sides_are_found_to_a_pixel(name):
+    path = CURVED / f"{name}.svg"
+    source = mcdf.load_image(path, input_size=512)
+    _, found = found_corners(source, 256)
+    truth = listed_tips(path, 1.0)
+    errors = [np.hypot(*(vertex - truth).T).min() for vertex, _, _, _ in found]
+    assert len(found) == len(truth) and max(errors) < 1.5, errors
+    curves = [edge for _, lines, _, _ in found for edge in lines if len(edge) == 5]
+    assert curves and all(edge[3] != 0 for edge in curves)
+    _, straight_only = found_corners(source, 256, curved=False)
+    assert len(straight_only) < len(found)  # what the straight-sided detection misses
+
+
+def test_a_curved_tip_is_sharp_at_8x():
+    path = CURVED / "curved-flame.svg"
+    source = mcdf.load_image(path, input_size=256)
+    image, _ = found_corners(source, 128)
+    assert image.corners is not None
+    plain = mcdf.encode(source, size=128, fit=False, outline_metric="none")
+    truth = mcdf.load_image(path, input_size=1024)[..., 3].astype(int)
+    tip = listed_tips(path, 2.0)[0]
+    y, x = np.mgrid[0:1024, 0:1024] + 0.5
+    disc = np.hypot(x - tip[0], y - tip[1]) < 12
+    sharp = np.abs(mcdf.render(image, width=1024)[..., 3].astype(int) - truth)[disc].mean()
+    rounded = np.abs(mcdf.render(plain, width=1024)[..., 3].astype(int) - truth)[disc].mean()
+    assert sharp < 0.5 * rounded, (sharp, rounded)
+
+
+def test_curved_tips_leave_polygons_alone():
+    source = mcdf.load_image(STAR, input_size=256)
+    with_curves, _ = found_corners(source, 128)
+    without, _ = found_corners(source, 128, curved=False)
+    assert np.array_equal(with_curves.corners, without.corners)
+
+
+def test_a_curved_edges_pseudo_distance_is_the_curves_and_the_tangents_beyond_the_tip():
+    # the parabola v = a u^2 off the x axis, inside below it (y > 0 is "inward" for n = (0, -1))
+    a = 0.02
+    edge = (np.array([0.0, -1.0]), 0.0, np.array([1.0, 0.0]), a, np.array([0.0, 0.0]))
+    u = np.linspace(-5, 10, 31)
+    on_curve = corners._pseudo_distance(edge, u, np.where(u > 0, a * u * u, 0.0))
+    assert np.abs(on_curve).max() < 1e-9  # zero on the curve, and on the tangent beyond the tip
+    normal = np.array([-2 * a * 4, 1.0]) / np.hypot(2 * a * 4, 1.0)  # the curve's inward normal at u = 4
+    inside = corners._pseudo_distance(edge, np.array([4.0 + normal[0]]), np.array([a * 16 + normal[1]]))
+    assert inside[0] == pytest.approx(1.0, abs=0.01)  # a pixel inside the curve, measured across it
+    flipped = corners._pseudo_distance(corners._flipped(edge), u, np.full_like(u, 0.7))
+    assert np.allclose(flipped, -corners._pseudo_distance(edge, u, np.full_like(u, 0.7)))
