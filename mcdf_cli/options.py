@@ -20,12 +20,12 @@ from mcdf.limits import MAX_FIELD_SIZE, MAX_INPUT_PIXELS, MAX_INPUT_SIZE, MAX_RE
 #: Outline channel metrics a file can store ('none': dark strokes stay colour regions), in the
 #: order of their codes in the container's PARM chunk.
 OUTLINE_METRICS = ("none", "df", "sdf", "relsdf", "relsdf2", "relsdf3")
-#: What ``encode(outline_metric=...)`` takes, and the metric each stores: 'relsdf3' stores RelSDF 3
-#: (metric code 5, spec 1.6: f / w linear, squared per tap, bicubic, eq. 2 after sampling;
-#: docs/outline.md), 'relsdf2' RelSDF 2 (code 4, spec 1.4), 'relsdf' and 'relsdf1' the paper's
-#: logarithmic field (code 3).
+#: What ``encode(outline_metric=...)`` takes, and the metric each stores: 'relsdf' (the default)
+#: and 'relsdf3' store RelSDF 3 (metric code 5, spec 1.6: f / w linear, squared per tap, bicubic,
+#: eq. 2 after sampling; docs/outline.md), 'relsdf2' RelSDF 2 (code 4, spec 1.4), 'relsdf1' the
+#: paper's logarithmic field (code 3, which a file's PARM names 'relsdf').
 ENCODE_OUTLINE_METRICS = ("relsdf", "sdf", "df", "none", "relsdf1", "relsdf2", "relsdf3")
-STORED_OUTLINE_METRIC = {"relsdf1": "relsdf"}
+STORED_OUTLINE_METRIC = {"relsdf": "relsdf3", "relsdf1": "relsdf"}
 #: Texture layouts (spec section 9.7), in the order of the shader's ``MCDF_LAYOUT`` codes.
 LAYOUTS = ("separate", "paper", "packed")
 #: What the default outline stage takes as outline: dark strokes, or thin long strokes of any colour too.
@@ -208,8 +208,8 @@ ENCODE = Settings(
     Setting("input_size", int, None, "Longest side inputs are worked at: SVGs are rasterised at it.",
             1, MAX_INPUT_SIZE, aliases=("svg_size", "target_size"), default_help="2 x --size"),
     Setting("outline_metric", str, "relsdf", "Metric of the outline channel; 'none' keeps dark strokes as "
-            "colour regions; 'relsdf3' stores RelSDF 3 (relative distance, bicubic of its squares, "
-            "format 1.6), 'relsdf2' RelSDF 2, 'relsdf' and 'relsdf1' the paper's logarithmic RelSDF.",
+            "colour regions; 'relsdf' (= 'relsdf3') stores RelSDF 3 (relative distance, bicubic of its "
+            "squares, format 1.6), 'relsdf2' RelSDF 2, 'relsdf1' the paper's logarithmic RelSDF.",
             choices=ENCODE_OUTLINE_METRICS),
     Setting("cutoff", float, None, "Default outline cutoff stored in the file.", 0, 1,
             default_help="calibrated to the input's line area"),

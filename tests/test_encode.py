@@ -105,7 +105,7 @@ def _legacy_outline(flat):
     return found
 
 
-@pytest.mark.parametrize("metric", ["relsdf", "sdf"])
+@pytest.mark.parametrize("metric", ["relsdf1", "sdf"])  # metric 3 and 2: format 1.0 (the default, 5, is 1.6)
 def test_one_outline_colour_encodes_format_1_0_exactly_as_an_outline_stage_without_colours(smiley, metric):
     from mcdf.pluginmanager import build_registry, make_plugin_manager
 
@@ -127,10 +127,11 @@ def test_several_outline_colours_encode_format_1_1():
         testing.disc(48, 48, 36, testing.YELLOW), testing.disc(48, 48, 36, testing.BLACK, thickness=5),
         testing.line((30, 60), (66, 60), 4, brown),
     ])
-    image = mcdf.encode(rgba, size=48)
+    image = mcdf.encode(rgba, size=48, outline_metric="relsdf1")  # metric 3: oIDX alone makes it 1.1
     assert image.info["outline_colours"] == 2 and image.params.outline_colour == testing.BLACK
     data = encode_bytes(image)
     assert _format_version(data) == (1, 1)
+    assert _format_version(encode_bytes(mcdf.encode(rgba, size=48))) == (1, 6)  # the default, RelSDF 3
     again = decode_bytes(data)
     assert np.array_equal(again.outline_indices, image.outline_indices) and np.array_equal(again.lut, image.lut)
 

@@ -86,7 +86,7 @@ def _render(rgba, metric, cutoff):
 def test_relsdf_keeps_a_one_texel_line_at_cutoff_half(x0):
     rgba = _line_image(x0)
     ink_in = _dark(rgba).sum()
-    rel = _dark(_render(rgba, "relsdf", 0.5))
+    rel = _dark(_render(rgba, "relsdf1", 0.5))  # the paper's RelSDF (metric 3)
     sdf = _dark(_render(rgba, "sdf", 0.5))
     # RelSDF keeps the whole line (every row of it inked, nothing far from it) ...
     assert rel[72:440].any(axis=1).all()
@@ -109,7 +109,7 @@ def test_sdf_loses_a_one_texel_line_at_a_higher_cutoff(x0):
 def test_relsdf_keeps_a_texel_aligned_line_at_a_higher_cutoff():
     # Centred on a texel, the line's RelSDF texels stay near 0.78 (> 0.65) after
     # downsampling, so the line survives thinner; off centre (x0 = 254) it does not.
-    rel = _dark(_render(_line_image(256), "relsdf", 0.65))
+    rel = _dark(_render(_line_image(256), "relsdf1", 0.65))
     assert rel[72:440].any(axis=1).all()
     assert rel.sum() < _dark(_line_image(256)).sum()
 
@@ -198,3 +198,13 @@ def test_relsdf3_scales_a_one_texel_line_by_eq2(x_centre):
     for cutoff in (0.35, 0.5, 0.65):
         assert _relative_thickness(rgba, cutoff, "relsdf3") == pytest.approx(1.0, abs=0.1), cutoff
 
+
+def test_relsdf3_is_the_default_and_keeps_a_one_texel_line_whole():
+    # the default 'relsdf' stores metric 5; every centre pixel of a 1-texel line stays inked at 0.5
+    from mcdf.plugins.render_cpu import render_cpu
+
+    rgba = _antialiased_vertical(4.0, 257.0)
+    image = mcdf.encode(rgba, size=128)
+    assert image.params.outline_metric == "relsdf3"
+    render = render_cpu(image, width=512, height=512, background=(255, 255, 255, 255))
+    assert (render[128:384, 256, 0] < 128).all()

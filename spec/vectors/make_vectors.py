@@ -267,7 +267,8 @@ def sprite_sheet() -> bytes:
     """Two sprites packed by ``mcdf.make_atlas`` into one sheet with a frame table (fRMS, version 1.2)."""
     from mcdf.atlas import make_atlas
 
-    sheet = make_atlas([("disc", two_colour_disc()), ("square", rounded_square())], size=32, padding=2, cutoff=0.5)
+    sheet = make_atlas([("disc", two_colour_disc()), ("square", rounded_square())], size=32, padding=2, cutoff=0.5,
+                       outline_metric="relsdf1")
     sheet.info = {"generator": "spec/vectors/make_vectors.py", "vector": "frames"}
     return encode_bytes(sheet)
 
@@ -319,7 +320,7 @@ VALID = [
     (
         "disc",
         "Two-colour disc with a black RelSDF outline, 8-bit, zlib; rendered at 2x.",
-        lambda: encoded("disc", two_colour_disc(), size=64),
+        lambda: encoded("disc", two_colour_disc(), size=64, outline_metric="relsdf1"),
         {"width": 128, "height": 128, "cutoff": None, "background": None},
     ),
     (
@@ -332,7 +333,7 @@ VALID = [
     (
         "transparent",
         "Sprite on a transparent background (LUT entry with alpha 0) with outline; kept transparent; 4x.",
-        lambda: encoded("transparent", transparent_sprite(), size=48),
+        lambda: encoded("transparent", transparent_sprite(), size=48, outline_metric="relsdf1"),
         {"width": 192, "height": 192, "cutoff": None, "background": None},
     ),
     (
@@ -351,7 +352,7 @@ VALID = [
         "outline-colours",
         "Outlines of two colours from the CLUT, black and dark brown (an oIDX chunk, version 1.1); "
         "rendered at 2x over white.",
-        lambda: encoded("outline-colours", two_inks(), size=64),
+        lambda: encoded("outline-colours", two_inks(), size=64, outline_metric="relsdf1"),
         {"width": 128, "height": 128, "cutoff": None, "background": [255, 255, 255, 255]},
     ),
     (
@@ -384,7 +385,7 @@ VALID = [
         "The transparent sprite with version 1.3, iNFO first, CLUT before PARM, unknown public "
         "and private ancillary chunks, CHAN chunks reversed, a sub-filtered raw index channel; "
         "composited over a translucent blue at 2x, cutoff 0.6.",
-        lambda: tolerant_reader_file(encoded("transparent", transparent_sprite(), size=48)),
+        lambda: tolerant_reader_file(encoded("transparent", transparent_sprite(), size=48, outline_metric="relsdf1")),
         {"width": 96, "height": 96, "cutoff": 0.6, "background": [40, 60, 200, 128]},
     ),
     (
@@ -554,7 +555,7 @@ def main(out_dir: Path) -> list[Path]:
         }
         write(f"{name}.json", (json.dumps(record, indent=2) + "\n").encode())
 
-    base = encoded("tiny", tiny_sprite(), size=8)
+    base = encoded("tiny", tiny_sprite(), size=8, outline_metric="relsdf1")
     decode_bytes(base)  # the base itself is valid
     for name, reason, data in invalid_files(base):
         write(f"invalid-{name}.mcdf", data)

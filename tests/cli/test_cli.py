@@ -44,7 +44,9 @@ def test_encode_render_inspect_round_trip(runner, sprite, tmp_path):
     assert result.exit_code == 0, result.output
     image = mcdf.read_mcdf(out)
     assert (image.width, image.height) == (48, 48)
-    assert image.params.outline_metric == "relsdf"
+    assert image.params.outline_metric == "relsdf3"  # the default 'relsdf' stores RelSDF 3 (metric 5, 1.6)
+    head = out.read_bytes().index(b"HEAD") + 4
+    assert out.read_bytes()[head : head + 2] == bytes([1, 6])  # HEAD.version 1.6
 
     png = tmp_path / "big.png"
     result = run(runner, "render", out, "-o", png, "--scale", 2.5, "--background", "white")
@@ -64,13 +66,14 @@ def test_encode_render_inspect_round_trip(runner, sprite, tmp_path):
     assert facts["width"] == 48 and len(facts["channels"]) == 9 and facts["problems"] == []
 
 
-@pytest.mark.parametrize("metric", ["df", "sdf", "none"])
-def test_encode_outline_metrics(runner, sprite, tmp_path, metric):
+@pytest.mark.parametrize("metric, stored", [("df", "df"), ("sdf", "sdf"), ("none", "none"), ("relsdf1", "relsdf"),
+                                            ("relsdf2", "relsdf2"), ("relsdf3", "relsdf3"), ("relsdf", "relsdf3")])
+def test_encode_outline_metrics(runner, sprite, tmp_path, metric, stored):
     out = tmp_path / f"{metric}.mcdf"
     assert run(runner, "encode", sprite, "-o", out, "--outline-metric", metric, "--size", 32).exit_code == 0
     image = mcdf.read_mcdf(out)
-    assert image.params.outline_metric == metric
-    assert (image.outline is None) == (metric == "none")
+    assert image.params.outline_metric == stored
+    assert (image.outline is None) == (stored == "none")
 
 
 def test_svg_input(runner, tmp_path):

@@ -502,7 +502,7 @@ def test_unknown_outline_metric(good):
 def test_relsdf3_files_are_version_1_6_and_read_back():
     from mcdf import testing
 
-    for metric, minor in (("relsdf3", 6), ("relsdf2", 4), ("relsdf1", 0)):
+    for metric, minor in (("relsdf3", 6), ("relsdf", 6), ("relsdf2", 4), ("relsdf1", 0)):
         image = mcdf.encode(testing.smiley(64), size=32, outline_metric=metric)
         data = encode_bytes(image)
         assert split(data)[0][1][:2] == bytes([1, minor]), metric

@@ -72,8 +72,10 @@ def test_the_smoothed_widths_are_computed_only_when_a_metric_reads_them(monkeypa
     original = outline_module.line_half_widths
     monkeypatch.setattr(outline_module, "line_half_widths", lambda *a, **k: calls.append(1) or original(*a, **k))
     rgba = _stroke()
-    for metric in ("relsdf", "sdf", "df"):
+    for metric in ("relsdf1", "sdf", "df"):
         mcdf.encode(rgba, size=64, outline_metric=metric)
     assert calls == []
     mcdf.encode(rgba, size=64, outline_metric="relsdf2")
     assert calls == [1]
+    mcdf.encode(rgba, size=64)  # the default, RelSDF 3, reads them too
+    assert calls == [1, 1]

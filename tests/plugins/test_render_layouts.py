@@ -126,7 +126,7 @@ def test_gl_draws_outline_colours_and_their_shadow_as_the_cpu(gl, images):
 def test_outline_colours_survive_the_file(images, tmp_path):
     image = images["smiley-two-inks"]
     data = encode_bytes(image)
-    assert data[9 + 8] == 1 and data[9 + 9] == 1  # HEAD: version 1.1
+    assert data[9 + 8] == 1 and data[9 + 9] == 6  # HEAD: version 1.6 (RelSDF 3, the default; with metric 3 it is 1.1)
     back = decode_bytes(data)
     np.testing.assert_array_equal(back.outline_indices, image.outline_indices)
     np.testing.assert_array_equal(render_cpu(back, width=128, height=128), render_cpu(image, width=128, height=128))
