@@ -1,6 +1,7 @@
 """Speed and memory: encode 512 -> 256 and render 1024, against OpenCV building blocks in the same run.
 
     python benchmarks/speed.py [--data ../shared/data/openmoji/color] [--images 8] [--repeats 15] [--check] [--stages]
+                               [--outline-metric relsdf3]
 
 Prints medians in milliseconds of CPU time (``time.process_time``: on a shared machine the
 wall clock counts the other processes' turns too; everything runs on one thread), and each step's time as a multiple of one OpenCV exact EDT
@@ -94,7 +95,7 @@ OWN_WORK = {"flatten": "checks", "outline": "outline resize, cutoff, region map 
             "fit": "fit comparison, class warnings"}
 
 
-def stage_times(rgba: np.ndarray, repeats: int) -> dict[str, float]:
+def stage_times(rgba: np.ndarray, repeats: int, **encode) -> dict[str, float]:
     """Median ms of each stage and of the encoder's own work in each step, over ``repeats`` encodes."""
     registry = TimingRegistry(default_registry())
     samples: dict[str, list[float]] = {}
@@ -102,7 +103,7 @@ def stage_times(rgba: np.ndarray, repeats: int) -> dict[str, float]:
         registry.times.clear()
         marks = []
         start = clock()
-        mcdf.encode(rgba, size=256, registry=registry, progress=lambda step: marks.append((step, clock())))
+        mcdf.encode(rgba, size=256, registry=registry, progress=lambda step: marks.append((step, clock())), **encode)
         end = clock()
         if run == 0:
             continue  # warm up
@@ -124,7 +125,9 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=15)
     parser.add_argument("--check", action="store_true", help="exit 1 when encode or render misses its target")
     parser.add_argument("--stages", action="store_true", help="also time each stage of the encode")
+    parser.add_argument("--outline-metric", help="encode with this outline metric (default: mcdf's)")
     args = parser.parse_args(argv)
+    encode = {"outline_metric": args.outline_metric} if args.outline_metric else {}
     svgs = sorted(args.data.glob("*.svg"))[: args.images] or sorted((ROOT / "examples" / "openmoji").glob("*.svg"))
     cv2.setNumThreads(1)  # comparable numbers: one core for everything
     load = os.getloadavg()[0]
@@ -134,19 +137,20 @@ def main(argv=None) -> int:
         rgba = mcdf.load_image(svg, input_size=512)
         mask = extract_outline(flatten_colours(rgba)).mask
         mask8 = mask.view(np.uint8) * 255
-        image = mcdf.encode(rgba, size=256)
+        image = mcdf.encode(rgba, size=256, **encode)
         rows.append({
             "image": svg.stem,
             "edt": median_ms(lambda: cv2.distanceTransform(mask8, cv2.DIST_L2, cv2.DIST_MASK_PRECISE), args.repeats),
             "thinning": median_ms(lambda: cv2.ximgproc.thinning(mask8, thinningType=cv2.ximgproc.THINNING_ZHANGSUEN),
                                   args.repeats),
-            "encode": median_ms(lambda: mcdf.encode(rgba, size=256), args.repeats),
+            "encode": median_ms(lambda: mcdf.encode(rgba, size=256, **encode), args.repeats),
             "render": median_ms(lambda: mcdf.render(image, width=1024), args.repeats),
-            "encode_mib": peak_mib(lambda: mcdf.encode(rgba, size=256)),
+            "encode_mib": peak_mib(lambda: mcdf.encode(rgba, size=256, **encode)),
             "render_mib": peak_mib(lambda: mcdf.render(image, width=1024)),
-            "stages": stage_times(rgba, args.repeats) if args.stages else {},
+            "stages": stage_times(rgba, args.repeats, **encode) if args.stages else {},
         })
     print(f"{len(rows)} images, 512x512 input, 256x256 fields, 1024x1024 render, 1 thread, "
+          f"outline metric {image.params.outline_metric}, "
           f"median of {args.repeats} runs (ms of CPU time); load average {load:.1f} at the start, "
           f"{os.getloadavg()[0]:.1f} at the end\n")
     print(f"| image | encode | render | exact EDT | Zhang-Suen | encode / EDT (target {TARGETS['encode']:.0f}) | "
