@@ -160,6 +160,34 @@ def two_inks() -> np.ndarray:
     return rgba
 
 
+def relsdf3_strokes() -> np.ndarray:
+    """A thick black ring and a bar, and a black stroke one texel wide (4 px at 4 px per texel)
+    at a sub-texel offset, on a light blue fill and white: what RelSDF 3 (metric 5) is for."""
+    rgba, x, y = canvas(160, WHITE)
+    r = np.hypot(x - 62, y - 70)
+    rgba[r < 40] = (150, 200, 240, 255)
+    rgba[np.abs(r - 40) < 7] = BLACK  # a 14 px (3.5 texel) ring
+    rgba[(np.abs(y - 135.5) < 6) & (x > 20) & (x < 140)] = BLACK  # a 12 px bar
+    # a one-texel (4 px) slanted stroke, centred between pixel rows: 1.4 texels off the texel grid
+    u = (x - 122.7) * 0.96 + (y - 70) * 0.28
+    rgba[(np.abs(u) < 2) & (np.abs(y - 70) < 50)] = BLACK
+    return rgba
+
+
+def relsdf3_saturated_file() -> bytes:
+    """The RelSDF 3 strokes at 40 texels with hand-set outline samples: a texel of 255 (f / w at
+    the clamp, R) beside a line's centre texels, so its square, R^2, meets values below 1 in the
+    bicubic sums."""
+    image = decode_bytes(encoded("relsdf3-saturated", relsdf3_strokes(), size=40, outline_metric="relsdf3"))
+    outline = image.outline.copy()
+    row = outline[17]
+    centre = int(np.argmin(row[26:])) + 26  # the thin stroke's centre texel in row 17
+    outline[16:19, centre + 1] = 255  # three texels right beside it saturated
+    image.outline = outline
+    image.info = {"generator": "spec/vectors/make_vectors.py", "vector": "relsdf3-saturated"}
+    return encode_bytes(image)
+
+
 def tiny_sprite() -> np.ndarray:
     """A small red square with a black border on white: the base of the invalid files."""
     rgba, x, y = canvas(32, WHITE)
@@ -387,6 +415,30 @@ VALID = [
         "composited over a translucent blue at 2x, cutoff 0.6.",
         lambda: tolerant_reader_file(encoded("transparent", transparent_sprite(), size=48, outline_metric="relsdf1")),
         {"width": 96, "height": 96, "cutoff": 0.6, "background": [40, 60, 200, 128]},
+    ),
+    *[
+        (
+            f"relsdf3-{label}",
+            "Outline metric 5, RelSDF 3 (version 1.6): a thick ring and bar and a stroke one texel wide at a "
+            f"sub-texel offset, 40 texels; rendered at 2.7x over white at cutoff {cutoff}, where eq. 2 scales "
+            "every line by the same factor.",
+            lambda: encoded("relsdf3", relsdf3_strokes(), size=40, outline_metric="relsdf3"),
+            {"width": 108, "height": 108, "cutoff": cutoff, "background": [255, 255, 255, 255]},
+        )
+        for label, cutoff in (("c35", 0.35), ("c50", 0.5), ("c65", 0.65))
+    ],
+    (
+        "relsdf3-saturated",
+        "Outline metric 5 with three hand-set samples of 255 (f / w = R) right beside the one-texel stroke's "
+        "centre texels; rendered at 2.7x, transparent.",
+        relsdf3_saturated_file,
+        {"width": 108, "height": 108, "cutoff": None, "background": None},
+    ),
+    (
+        "relsdf3-u16",
+        "Outline metric 5 with 16-bit samples; rendered at 3.3x over white at cutoff 0.42.",
+        lambda: encoded("relsdf3-u16", relsdf3_strokes(), size=40, outline_metric="relsdf3", bits=16),
+        {"width": 132, "height": 132, "cutoff": 0.42, "background": [255, 255, 255, 255]},
     ),
     (
         "frames",

@@ -19,7 +19,7 @@ import pytest
 from PIL import Image
 
 import mcdf
-from mcdf.formats.mcdf_container import SIGNATURE
+from mcdf.formats.mcdf_container import SIGNATURE, decode_bytes
 
 VECTORS = Path(__file__).resolve().parents[2] / "spec" / "vectors"
 VALID = sorted(p for p in VECTORS.glob("*.mcdf") if not p.name.startswith("invalid-"))
@@ -230,3 +230,23 @@ def test_generator_is_deterministic(tmp_path):
     for name in sorted(first):
         if name.endswith((".mcdf", ".json", ".txt")):
             assert first[name] == second[name], name
+
+
+def test_relsdf3_vectors_exercise_metric_5():
+    """The RelSDF 3 vectors (spec 1.6): one file at three cutoffs, eq. 2 scaling the ink; a sample
+    of 255 beside values below 0.2 (f / w < 1: a line's inside); 16-bit samples."""
+    files = {name: (VECTORS / f"relsdf3-{name}.mcdf").read_bytes() for name in ("c35", "c50", "c65")}
+    assert files["c35"] == files["c50"] == files["c65"]
+    image = decode_bytes(files["c50"])
+    assert image.params.outline_metric == "relsdf3" and image.outline.dtype == np.uint8
+    assert files["c50"][files["c50"].index(b"HEAD") + 4 : files["c50"].index(b"HEAD") + 6] == bytes([1, 6])
+    ink = {}
+    for name in files:
+        png = np.asarray(Image.open(VECTORS / f"relsdf3-{name}.png").convert("RGB")).astype(np.float64)
+        ink[name] = (png.mean(axis=2) < 128).sum()
+    assert ink["c35"] > ink["c50"] > ink["c65"] > 0
+    saturated = decode_bytes((VECTORS / "relsdf3-saturated.mcdf").read_bytes()).outline
+    beside = (saturated == 255) & (np.roll(saturated, 1, axis=1) < 51)  # 51 / 255 = 0.2: f / w < 1
+    assert beside.any()
+    wide = decode_bytes((VECTORS / "relsdf3-u16.mcdf").read_bytes())
+    assert wide.params.outline_metric == "relsdf3" and wide.outline.dtype == np.uint16
