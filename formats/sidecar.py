@@ -43,7 +43,7 @@ from mcdf.formats.mcdf_container import (
     _finite_float,
     _reject_constant,
 )
-from mcdf.model import OUTLINE_METRICS, RELSDF2_RANGE, McdfImage, RenderParameters
+from mcdf.model import OUTLINE_METRICS, RELSDF2_RANGE, RELSDF3_RANGE, McdfImage, RenderParameters
 
 SIDECAR_NAME = "mcdf.json"
 #: Version of the exports' own metadata (sidecar, EXR header attribute); spec/exports.md. A writer
@@ -252,8 +252,11 @@ def shader_uniforms(params: RenderParameters, outline_from_lut: bool, has_corner
     ``mcdf_has_corners`` is there only for an export with corner channels (and then true), so
     that an export without them is a version 1 export.
     """
-    relsdf = [params.relsdf_base, params.relsdf_rate] if params.outline_metric in ("relsdf", "relsdf2") else [0.0, 0.0]
-    extra = {"mcdf_relsdf2_range": RELSDF2_RANGE} if params.outline_metric == "relsdf2" else {}
+    metric = params.outline_metric
+    relsdf = [params.relsdf_base, params.relsdf_rate] if metric in ("relsdf", "relsdf2", "relsdf3") else [0.0, 0.0]
+    # the range R of RelSDF 2 and 3 (metrics 4 and 5), only for those: older exports stay as they were
+    extra = ({"mcdf_relsdf2_range": RELSDF2_RANGE} if metric == "relsdf2" else
+             {"mcdf_relsdf3_range": RELSDF3_RANGE} if metric == "relsdf3" else {})
     return {
         "mcdf_cutoff": params.cutoff,
         "mcdf_has_outline": params.outline_metric != "none",

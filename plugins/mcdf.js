@@ -242,6 +242,7 @@ export class Sprite {
     set("mcdf_outline_spread", "uniform1f", u.mcdf_outline_spread);
     set("mcdf_relsdf", "uniform2fv", u.mcdf_relsdf);
     set("mcdf_relsdf2_range", "uniform1f", u.mcdf_relsdf2_range || 0);
+    set("mcdf_relsdf3_range", "uniform1f", u.mcdf_relsdf3_range || 0);
     set("mcdf_uv_rect", "uniform4f", rect[0] + uvRect[0] * rect[2], rect[1] + uvRect[1] * rect[3],
         uvRect[2] * rect[2], uvRect[3] * rect[3]);
     set("mcdf_view_rect", "uniform4f", rect[0], rect[1], rect[0] + rect[2], rect[1] + rect[3]);

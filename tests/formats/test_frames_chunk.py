@@ -20,7 +20,8 @@ from mcdf.model import Frame
 
 @pytest.fixture(scope="module")
 def base() -> mcdf.McdfImage:
-    return mcdf.encode(testing.smiley(32), size=16)
+    # the paper's metric (format 1.0): what fRMS alone raises the version to is 1.2
+    return mcdf.encode(testing.smiley(32), size=16, outline_metric="relsdf1")
 
 
 def chunks_of(data: bytes):
@@ -96,7 +97,8 @@ def test_writer_refuses_an_invalid_table(base):
 def test_inspect_shows_frames(tmp_path):
     from mcdf.atlas import make_atlas
 
-    sheet = make_atlas([("one", testing.smiley(32)), ("two", testing.smiley(40))], size=16, padding=2)
+    sheet = make_atlas([("one", testing.smiley(32)), ("two", testing.smiley(40))], size=16, padding=2,
+                       outline_metric="relsdf1")  # format 1.0 without the frames
     path = tmp_path / "sheet.mcdf"
     mcdf.write_mcdf(sheet, path)
     result = CliRunner().invoke(cli, ["inspect", str(path), "--json"])

@@ -93,7 +93,9 @@ def test_sidecar_says_what_each_texture_holds_and_the_shader_uniforms(export_ima
     assert meta["uniforms"] == {
         "mcdf_cutoff": p.cutoff, "mcdf_has_outline": True, "mcdf_outline_from_lut": False,
         "mcdf_outline_colour": [c / 255 for c in p.outline_colour], "mcdf_region_spread": p.region_spread,
-        "mcdf_outline_spread": p.outline_spread, "mcdf_relsdf": [p.relsdf_base, p.relsdf_rate]}
+        "mcdf_outline_spread": p.outline_spread, "mcdf_relsdf": [p.relsdf_base, p.relsdf_rate],
+        **({"mcdf_relsdf3_range": 5.0} if p.outline_metric == "relsdf3" else {})}  # the default metric 5's R
+    assert p.outline_metric == "relsdf3"
 
 
 def test_16_bit_textures_are_16_bit_pngs_with_grey_alpha_for_two_channels(export_images, tmp_path):

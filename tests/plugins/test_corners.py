@@ -166,10 +166,10 @@ def test_cli_and_pipeline_write_corners_and_inspect_counts_their_bytes(tmp_path)
         return subprocess.run([sys.executable, "-m", "mcdf.cli", *map(str, args)], capture_output=True, text=True)
 
     out = tmp_path / "star.mcdf"
-    done = cli("encode", STAR, "-o", out, "--size", 64, "--corners", "polygon")
+    done = cli("encode", STAR, "-o", out, "--size", 64, "--corners", "polygon", "--outline-metric", "relsdf1")
     assert done.returncode == 0, done.stderr
     described = json.loads(cli("inspect", out, "--json").stdout)
-    assert described["version"] == "1.5"
+    assert described["version"] == "1.5"  # cRNR with the paper's metric (format 1.0 without it)
     assert any(c["name"].startswith("corner 1") for c in described["channels"])
     per_texel = {d["name"]: d["gpu_bytes"] / (64 * 64) for d in described["layouts"]}
     assert per_texel["paper"] == 12 and 12 <= per_texel["separate"] < 12.1 and 10 <= per_texel["packed"] < 10.1
