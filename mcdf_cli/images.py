@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import struct
-import zlib
 from pathlib import Path
 
 import numpy as np
@@ -50,19 +48,13 @@ def save_image(pixels: np.ndarray, path: str | Path, *, quality: int = 95) -> No
         Image.fromarray(np.ascontiguousarray(pixels)).save(tmp, format=fmt, **options)
 
 
-#: PNG colour types by channels: grey, RGB, RGBA (8 bits each).
-_PNG_COLOUR_TYPES = {1: 0, 3: 2, 4: 6}
-
-
 def encode_png(pixels: np.ndarray) -> bytes:
     """An 8-bit PNG of (H, W), (H, W, 3) or (H, W, 4) uint8 ``pixels``: grey, RGB or RGBA.
 
-    Every row is stored with the PNG "Up" filter (its difference from the row above: zero
-    wherever a render's flat colours continue downwards) and deflated with zlib's run-length
-    strategy at level 1. On 2048x2048 renders of the bundled examples that is as small as
-    Pillow's default (level 6, a filter chosen per row: 111 KiB against 113 KiB) in a quarter
-    of the CPU time (0.11 s against 0.41 s), most of Pillow's time going to trying the five
-    filters on every row.
+    OpenCV writes it with the "Up" filter on every row (the difference from the row above:
+    zero wherever flat colours continue downwards), deflated at level 1 with zlib's run-length
+    strategy. On 2048x2048 renders of the bundled examples that is as small as Pillow's
+    default (level 6, a filter tried per row) in a quarter of the CPU time.
 
     Examples
     --------
@@ -71,23 +63,20 @@ def encode_png(pixels: np.ndarray) -> bytes:
     >>> bool((np.asarray(Image.open(io.BytesIO(encode_png(px)))) == px).all())
     True
     """
+    import cv2
+
     pixels = np.asarray(pixels)
     if pixels.dtype != np.uint8 or pixels.ndim not in (2, 3) or pixels.ndim == 3 and pixels.shape[2] not in (1, 3, 4):
         raise ValueError(f"encode_png takes (H, W[, 1|3|4]) uint8 pixels, got {pixels.dtype} {pixels.shape}")
-    height, width = pixels.shape[:2]
-    channels = 1 if pixels.ndim == 2 else pixels.shape[2]
-    if height == 0 or width == 0:
-        raise ValueError(f"encode_png: an image of {width}x{height} pixels holds nothing")
-    rows = np.ascontiguousarray(pixels).reshape(height, width * channels)
-    filtered = np.empty((height, width * channels + 1), np.uint8)
-    filtered[:, 0] = 2  # filter type Up (the row above the first is zeros)
-    filtered[0, 1:] = rows[0]
-    np.subtract(rows[1:], rows[:-1], out=filtered[1:, 1:])  # modulo 256, as the filter is defined
-    deflate = zlib.compressobj(1, zlib.DEFLATED, 15, 9, zlib.Z_RLE)
-    idat = deflate.compress(filtered.data) + deflate.flush()
-    header = struct.pack(">IIBBBBB", width, height, 8, _PNG_COLOUR_TYPES[channels], 0, 0, 0)
-    return b"\x89PNG\r\n\x1a\n" + _png_chunk(b"IHDR", header) + _png_chunk(b"IDAT", idat) + _png_chunk(b"IEND", b"")
-
-
-def _png_chunk(kind: bytes, data: bytes) -> bytes:
-    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+    if pixels.shape[0] == 0 or pixels.shape[1] == 0:
+        raise ValueError(f"encode_png: an image of {pixels.shape[1]}x{pixels.shape[0]} pixels holds nothing")
+    if pixels.ndim == 3 and pixels.shape[2] == 1:
+        pixels = pixels[..., 0]
+    if pixels.ndim == 3:  # OpenCV orders colour channels BGR(A)
+        pixels = cv2.cvtColor(pixels, cv2.COLOR_RGBA2BGRA if pixels.shape[2] == 4 else cv2.COLOR_RGB2BGR)
+    ok, data = cv2.imencode(".png", pixels, [cv2.IMWRITE_PNG_COMPRESSION, 1,
+                                             cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_RLE,
+                                             cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_UP])
+    if not ok:
+        raise ValueError(f"OpenCV could not encode a {pixels.shape} PNG")
+    return data.tobytes()

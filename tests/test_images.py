@@ -1,4 +1,4 @@
-"""Writing renders: mcdf's own PNG writer gives back exactly the pixels it was given."""
+"""Writing renders: the PNG writer (OpenCV, fast settings) gives back exactly the pixels it was given."""
 
 from __future__ import annotations
 
