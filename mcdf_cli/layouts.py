@@ -19,7 +19,8 @@ by name, with the shader variant selected by ``#define MCDF_LAYOUT <code>``:
 A file's corner channels (spec ``#chunk-crnr``) go into one more texture, ``mcdf_corners``
 (RG8: K1, K2; linear), in ``separate`` and ``packed`` (2 bytes a texel more: 12 and 10 with an
 outline); ``paper`` has no room for them and drops them (its image is the file's without
-``cRNR``). The texture exports (``spec/exports.md``) do not carry it yet.
+``cRNR``: it draws rounded corners). The texture exports (``spec/exports.md`` 2.5) carry
+``mcdf_corners`` in every layout, ``paper`` included (14 bytes a texel there, if bound).
 
 :func:`pack` and :func:`unpack` are exact inverses: ``unpack(pack(image))`` holds the
 same channels, LUT and parameters (``source_size`` and ``info`` travel beside a texture
@@ -119,7 +120,7 @@ def texture_specs(layout: str, *, has_outline: bool = True, field_bits: int = 8,
     else:
         raise ValueError(f"unknown texture layout {layout!r} (known: {', '.join(LAYOUTS)})")
     if has_corners and layout != "paper":
-        specs.append(TextureSpec("mcdf_corners", ("P1", "P2"), "linear"))
+        specs.append(TextureSpec("mcdf_corners", ("K1", "K2"), "linear"))
     return tuple(specs)
 
 
