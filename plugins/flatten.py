@@ -117,6 +117,8 @@ def flatten_colours(
     seeds = np.full(key.shape, -1, np.int32)
     seeds[flat] = palette_id[colour_of_pixel]
     palette_keys = colours[representatives]
+    if chosen:
+        seeds, palette_keys = _split_regions(keyed, seeds, palette_keys, min_area, max_colours)
     observed = premultiplied(rgba).reshape(-1, 4)
 
     # A lossy source's blend is first explained by the colours whose flat pixels are near it
@@ -295,6 +297,58 @@ def _drop_codec_colours(seeds: np.ndarray, labels: np.ndarray, palette_keys: np.
         return seeds, labels, palette_keys
     remap = np.append(np.where(drop, -1, np.cumsum(~drop) - 1), -1).astype(np.int32)  # [-1] stays -1
     return remap[seeds], remap[labels], palette_keys[~drop]
+
+
+#: A connected part of a lossy palette entry's flat pixels is a colour of its own if its median
+#: lies farther than this (delta E) from the entry's colour (:func:`_split_regions`).
+SPLIT_DISTANCE = MERGE_THRESHOLD
+
+
+def _split_regions(keyed: np.ndarray, seeds: np.ndarray, palette_keys: np.ndarray, min_area: int, max_colours: int):
+    """A lossy source's seeds and palette keys with the regions a colour absorbed given back their own colour.
+
+    Noise scatters a small region's colour over many values, none of them frequent enough
+    to be a peak of the histogram, so within the merge threshold it joins a larger colour
+    (the blue, 620 pixels at 512, of OpenMoji 1F371 joined the light blue 17 delta E from it).
+    Its pixels are still one connected part: each part of an entry's flat pixels of at least
+    ``min_area`` pixels whose median is more than :data:`SPLIT_DISTANCE` from the entry's
+    colour becomes an entry of that colour (parts of nearly the same median share one). The
+    entry's largest part stays its own: noise moves a median by a level or two.
+    """
+    lab_keys = _to_lab(palette_keys)
+    new_keys: list[int] = []
+    new_lab: list[np.ndarray] = []
+    seeds = seeds.copy()
+    for k in range(len(palette_keys)):
+        if palette_keys[k] < 0:
+            continue
+        count, parts, stats, _ = cv2.connectedComponentsWithStats((seeds == k).view(np.uint8), connectivity=8)
+        area = stats[:, cv2.CC_STAT_AREA]
+        big = np.flatnonzero(area[1:] >= min_area) + 1
+        if len(big) < 2:
+            continue
+        for part in big[big != np.argmax(area[1:]) + 1]:  # the largest part is the entry's colour
+            x, y, w, h = stats[part, :4]
+            mine = np.zeros(seeds.shape, bool)
+            mine[y : y + h, x : x + w] = parts[y : y + h, x : x + w] == part
+            r, g, b, a = np.median(keyed[y : y + h, x : x + w][mine[y : y + h, x : x + w]], axis=0).round().astype(np.int64)
+            colour = int(a << 24 | r << 16 | g << 8 | b)
+            lab = _to_lab(np.array([colour]))[0]
+            if np.linalg.norm(lab - lab_keys[k]) <= SPLIT_DISTANCE:
+                continue
+            if new_lab:
+                d = np.linalg.norm(np.array(new_lab) - lab, axis=1)
+                if d.min() <= SPLIT_DISTANCE:
+                    seeds[mine] = len(palette_keys) + int(d.argmin())
+                    continue
+            if len(palette_keys) + len(new_keys) >= max_colours:
+                break
+            seeds[mine] = len(palette_keys) + len(new_keys)
+            new_keys.append(colour)
+            new_lab.append(lab)
+    if new_keys:
+        palette_keys = np.concatenate([palette_keys, np.array(new_keys, np.int64)])
+    return seeds, palette_keys
 
 
 def _median_colours(keyed: np.ndarray, seeds: np.ndarray, palette_keys: np.ndarray) -> np.ndarray:

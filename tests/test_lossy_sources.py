@@ -217,3 +217,21 @@ def test_a_lossy_straight_edge_keeps_its_sub_pixel_position(quality):
     found = black[20:236, 20:180].sum(axis=1) + 20
     truth = 100.3 + 0.05 * (np.arange(20, 236) + 0.5 - 128)
     assert np.abs(found - truth).mean() < 0.05
+
+
+def test_a_small_region_near_a_larger_colour_keeps_its_colour():
+    # A blue disc (800 px) 17 delta E from the light blue around it: noise scatters its values so
+    # that none is a peak of the histogram, and within the lossy merge threshold it joined the
+    # light blue. Its flat pixels are one connected part whose median is its colour.
+    yy, xx = np.mgrid[:256, :256]
+    rgb = np.full((256, 256, 3), 255, np.uint8)
+    rgb[30:226, 30:226] = 0
+    rgb[36:220, 36:220] = (146, 211, 245)
+    r = np.hypot(yy - 128, xx - 128)
+    rgb[r < 22] = 0
+    rgb[r < 16] = (97, 178, 228)
+    flat = flatten_colours(_shapes_jpeg(rgb))
+    assert flat.settings and len(flat.palette) == 4
+    assert np.abs(flat.palette[:, :3].astype(int) - (97, 178, 228)).max(axis=1).min() <= 6
+    blue = np.abs(flat.palette[:, :3].astype(int) - (97, 178, 228)).max(axis=1).argmin()
+    assert np.count_nonzero(flat.labels[r < 14] != blue) == 0
