@@ -1,13 +1,14 @@
 """Outline representations compared on the colour protocol (benchmarks/quality.py's protocol).
 
-Options: ``relsdf2`` (RelSDF 2, (f/w)^2 with eq. 2 after bicubic sampling), ``relsdf1``
-(the paper's logarithmic RelSDF, bilinear), ``relsdf`` (the default name), ``sdf``;
+Options: ``relsdf3`` (RelSDF 3, metric 5: f/w stored linearly, bicubic of the squared taps, eq. 2
+after sampling; what the default name ``relsdf`` writes), ``relsdf2`` (RelSDF 2, (f/w)^2 with eq. 2
+after bicubic sampling), ``relsdf1`` (the paper's logarithmic RelSDF, bilinear), ``sdf``;
 ``METRIC:16`` for 16-bit outline samples. Each SVG is rasterised once at 512 (the input) and
 at 1024 (the truth); fields at each ``--sizes`` are rendered at 1024 over white and compared
 with the truth. Only the mcdf renders are scored (``benchmarks/quality.py`` has the raster
 baselines), so every option of a run is measured on the same inputs with the same code.
 
-    python benchmarks/outline_options.py [--limit 12] [--sizes 128,256] [--options relsdf2,relsdf1,sdf]
+    python benchmarks/outline_options.py [--limit 12] [--sizes 128,256] [--options relsdf3,relsdf2,relsdf1,sdf]
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ def main(argv=None) -> int:
     parser.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data" / "openmoji" / "color")
     parser.add_argument("--limit", type=int, default=12)
     parser.add_argument("--sizes", default="128,256")
-    parser.add_argument("--options", default="relsdf2,relsdf1,sdf")
+    parser.add_argument("--options", default="relsdf3,relsdf2,relsdf1,sdf")
     parser.add_argument("--per-image", action="store_true", help="print every image's PSNR too")
     args = parser.parse_args(argv)
     svgs = sorted(args.data.glob("*.svg"))[: args.limit or None]
