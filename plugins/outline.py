@@ -387,13 +387,19 @@ def line_half_widths(sd: np.ndarray, skeleton: np.ndarray, *, smoothing: float =
     >>> float(line_half_widths(sd, sk)[4, 6])
     2.0
     """
-    sd_near = relaxed_distance(sd)
-    framed = np.pad(sd_near, 1, mode="edge")
     ys, xs = np.nonzero(skeleton)
+    h, w = skeleton.shape
+    # Only the skeleton pixels and their 4-neighbours are read, and each of relaxed_distance's
+    # two passes looks one pixel further: on the skeleton's box grown by 3 (or the image
+    # border, where both see the same border) it gives the same bits there as on the image.
+    by0, by1 = max(int(ys[0]) - 3, 0), min(int(ys[-1]) + 4, h)
+    bx0, bx1 = max(int(xs.min()) - 3, 0), min(int(xs.max()) + 4, w)
+    framed = np.pad(relaxed_distance(sd[by0:by1, bx0:bx1]), 1, mode="edge")
+    ys, xs = ys - by0, xs - bx0  # box coordinates for the reads below
     across = np.maximum(np.abs(framed[ys + 1, xs + 2] - framed[ys + 1, xs]),
                         np.abs(framed[ys + 2, xs + 1] - framed[ys, xs + 1]))
     widths = np.maximum(framed[ys + 1, xs + 1] + np.minimum(0.5 * across, 0.75), 0.5).astype(np.float32)
-    h, w = skeleton.shape
+    ys, xs = ys + by0, xs + bx0
     owner = np.arange(len(ys))  # whose width each skeleton pixel hands out
     if bump_reach > 0 and len(widths) > 1:
         index = np.full(h * w, -1, np.int64)
@@ -405,9 +411,13 @@ def line_half_widths(sd: np.ndarray, skeleton: np.ndarray, *, smoothing: float =
             level *= 2
             if not wide.any() or not len(narrow):
                 continue
-            wide_mask = np.zeros(skeleton.shape, bool)
-            wide_mask[ys[wide], xs[wide]] = True
-            near = index[nearest_source(wide_mask).ravel()[ys[narrow] * w + xs[narrow]]]
+            found = _nearest_wide_nearby(ys, xs, index, wide, narrow, widths, bump_reach, h, w)
+            if found is None:  # some pixel's answer needs the whole label transform
+                wide_mask = np.zeros(skeleton.shape, bool)
+                wide_mask[ys[wide], xs[wide]] = True
+                narrow, near = narrow, index[nearest_source(wide_mask).ravel()[ys[narrow] * w + xs[narrow]]]
+            else:
+                narrow, near = found
             gap = np.hypot(ys[narrow] - ys[near], xs[narrow] - xs[near])
             bump = widths[narrow] + gap <= widths[near] + bump_reach
             owner[narrow[bump]] = near[bump]
@@ -431,6 +441,48 @@ def line_half_widths(sd: np.ndarray, skeleton: np.ndarray, *, smoothing: float =
     at_skeleton = np.zeros(skeleton.shape, np.float32)
     at_skeleton[ys, xs] = widths
     return at_skeleton.ravel()[nearest_source(skeleton)].reshape(skeleton.shape)
+
+
+def _nearest_wide_nearby(ys, xs, index, wide, narrow, widths, bump_reach, h, w):
+    """The narrow skeleton pixels that may be bumps, with the wide pixel :func:`nearest_source` gives each.
+
+    Without the label transform, or None where that needs it. A pixel may be a bump only if
+    its width plus its distance to the nearest wide pixel is within ``bump_reach`` of the widest
+    one's width (any other gets no bump whatever the transform picks). Such a pixel whose 8
+    neighbours hold exactly one wide pixel at the least step among them (one 4-neighbour, or
+    no 4-neighbour and one diagonal) gets that one from OpenCV's chamfer passes: its chamfer
+    distance is that step (any other path costs at least two steps), only that pixel reaches
+    it, and both passes replace a label only on a strictly smaller distance.
+    """
+    wy, wx = ys[wide], xs[wide]
+    if len(narrow) * len(wy) > 200_000:  # many pixels to place: the transform is cheaper than the search
+        return None
+    ny, nx = ys[narrow], xs[narrow]
+    d2 = np.min((ny[:, None] - wy[None, :]) ** 2 + (nx[:, None] - wx[None, :]) ** 2, axis=1)
+    reach = float(widths[wide].max()) + bump_reach + 1e-3  # the slack covers float rounding
+    maybe = widths[narrow] + np.sqrt(d2) <= reach
+    narrow, ny, nx, d2 = narrow[maybe], ny[maybe], nx[maybe], d2[maybe]
+    if (d2 > 2).any():
+        return None
+    is_wide = np.zeros(len(wide) + 1, bool)  # by skeleton index, -1 (no skeleton pixel) last
+    is_wide[:-1] = wide
+    near = np.full(len(narrow), -1, np.int64)
+    for step in (1, 2):  # 4-neighbours, then diagonals
+        offsets = ((0, 1), (0, -1), (1, 0), (-1, 0)) if step == 1 else ((1, 1), (1, -1), (-1, 1), (-1, -1))
+        count = np.zeros(len(narrow), np.int64)
+        last = np.full(len(narrow), -1, np.int64)
+        for dy, dx in offsets:
+            y, x = ny + dy, nx + dx
+            inside = (y >= 0) & (y < h) & (x >= 0) & (x < w)
+            who = np.where(inside, index[np.where(inside, y, 0) * w + np.where(inside, x, 0)], -1)
+            hit = is_wide[who] & inside
+            count += hit
+            last = np.where(hit, who, last)
+        todo = (near < 0) & (d2 == step)
+        if (todo & (count != 1)).any():
+            return None  # a tie: the passes' order decides
+        near = np.where(todo, last, near)
+    return narrow, near
 
 
 def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02, line_colours: str = "dark",

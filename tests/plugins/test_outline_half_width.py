@@ -79,3 +79,25 @@ def test_the_smoothed_widths_are_computed_only_when_a_metric_reads_them(monkeypa
     assert calls == [1]
     mcdf.encode(rgba, size=64)  # the default, RelSDF 3, reads them too
     assert calls == [1, 1]
+
+
+
+def test_bumps_found_next_to_their_line_without_the_label_transform_are_the_transforms(monkeypatch):
+    # line_half_widths places a level's few narrow pixels from their 8 neighbours when that
+    # is unambiguous; the label transform on every level gives the same widths, bit for bit
+    from pathlib import Path
+
+    import mcdf.plugins.outline as outline_module
+
+    real = outline_module._nearest_wide_nearby
+    calls = []
+    for svg in sorted((Path(__file__).resolve().parents[2] / "examples" / "openmoji").glob("*.svg")):
+        outline = _outline(mcdf.load_image(svg, input_size=512))
+        if not outline.skeleton.any():
+            continue
+        monkeypatch.setattr(outline_module, "_nearest_wide_nearby", lambda *a: calls.append(real(*a)) or calls[-1])
+        fast = line_half_widths(outline.signed_distance, outline.skeleton)
+        monkeypatch.setattr(outline_module, "_nearest_wide_nearby", lambda *a: None)
+        slow = line_half_widths(outline.signed_distance, outline.skeleton)
+        assert np.array_equal(fast.view(np.uint32), slow.view(np.uint32)), svg.stem
+    assert any(found is not None for found in calls)  # the local route was taken on some level
