@@ -68,6 +68,12 @@ def run_command(config, force, executor, workers, address, progress, verbose):
       mcdf pipeline run batch.toml --executor inprocess --force
       mcdf pipeline run batch.toml --executor dask --address tcp://scheduler:8786
     """
+    if executor in (None, "process"):
+        # The pool's fork server imports numpy, OpenCV and the encoder while this process loads
+        # the config and plans (a config that runs in process, or has nothing to do, leaves it idle).
+        from mcdf.pipeline.executors import start_pool_server
+
+        start_pool_server()
     from mcdf import pipeline as pl
 
     cfg = _load(config)

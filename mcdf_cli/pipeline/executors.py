@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import os
 from contextlib import contextmanager
+from typing import TYPE_CHECKING
 
-from mcdf.pipeline.item import process_item
-from mcdf.pipeline.planning import WorkItem
-from mcdf.pipeline.schema import ConfigError, PipelineConfig
+if TYPE_CHECKING:  # imported where used: start_pool_server runs before numpy or the config are loaded
+    from mcdf.pipeline.planning import WorkItem
+    from mcdf.pipeline.schema import PipelineConfig
 
 
 def _worker_init(parent_pid: int | None = None, environment: dict[str, str] | None = None) -> None:
@@ -100,9 +101,26 @@ def pool_context():
     return context
 
 
+def start_pool_server() -> None:
+    """Start the pool's fork server now, so that its imports (numpy, OpenCV, the encoder: about
+    0.5 s of CPU) run while this process loads the config and plans; :func:`run_pool` later
+    forks its workers from it. Nothing where the pool spawns (no fork server). The server
+    starts with :data:`_WORKER_ENV` set, as it does when the pool starts it; it stops with
+    this process, whether or not a pool used it.
+    """
+    import multiprocessing.forkserver
+
+    if pool_context().get_start_method() != "forkserver":
+        return
+    with _worker_environment():
+        multiprocessing.forkserver.ensure_running()
+
+
 def run_pool(todo: list[WorkItem], config: PipelineConfig, workers: int, finished) -> int:
     from concurrent.futures import ProcessPoolExecutor, as_completed
     from concurrent.futures.process import BrokenProcessPool
+
+    from mcdf.pipeline.item import process_item
 
     n = min(workers or cpu_count(), len(todo))
     with _worker_environment():
@@ -129,6 +147,9 @@ def run_pool(todo: list[WorkItem], config: PipelineConfig, workers: int, finishe
 
 
 def run_dask(todo: list[WorkItem], config: PipelineConfig, address: str | None, workers: int, finished) -> dict:
+    from mcdf.pipeline.item import process_item
+    from mcdf.pipeline.schema import ConfigError
+
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError:
