@@ -294,6 +294,8 @@ def encode(
 
             small = np.sqrt(np.maximum(_relsdf2_centre_values(small, found, px_per_texel, (out_w, out_h),
                                                               RELSDF3_RANGE), 0.0))
+            small = _least_relative_distance(np.minimum(small, 1.0), found, px_per_texel, (out_w, out_h),
+                                             RELSDF3_RANGE)
         outline_samples = _quantise(small, bits)
         changes = {"outline_colour": found.colour}
         outline_colours = outline_colour_labels(outline_stage, found, (h, w))
@@ -504,6 +506,54 @@ def _relsdf2_centre_values(small: np.ndarray, found: Outline, px_per_texel: floa
     bias = cv2.resize(inverse, size, interpolation=cv2.INTER_AREA) * np.float32(variance)
     saturated = small >= 1.0  # clamped far from lines: no quadratic to correct
     return np.where(saturated, small, np.maximum(small - bias, 0.0)).astype(np.float32)
+
+
+#: Neighbour offsets and their lengths, for the chamfer passes of :func:`_least_relative_distance`.
+_CHAMFER_STEPS = ((0, 1, 1.0), (0, -1, 1.0), (1, 0, 1.0), (-1, 0, 1.0),
+                  (1, 1, 2 ** 0.5), (1, -1, 2 ** 0.5), (-1, 1, 2 ** 0.5), (-1, -1, 2 ** 0.5))
+#: Jumps of RelSDF 3's ``f / (w R)`` larger than this (0.4 in ``f / w``) are closed by the passes.
+RELSDF3_LARGEST_JUMP = 0.08
+
+
+def _least_relative_distance(t: np.ndarray, found: Outline, px_per_texel: float, size, scale: float,
+                             *, max_passes: int = 64) -> np.ndarray:
+    """RelSDF 3's texel values ``t = f / (w R)`` with their jumps between lines closed.
+
+    ``f / w`` is taken at the *nearest* line centre, so where the cells of a thin line and a
+    thick one meet (a stroke beside a filled eye) it jumps, from about 1 on the thick line's
+    side to the clamp on the thin one's, and the bicubic sampling overshoots such a jump by
+    enough to draw specks of ink far from both lines (OpenMoji 1F92F: 217 per megapixel over
+    its face at 2x). The relative distance to the *relatively* nearest line, ``min_i f_i / w_i``,
+    is continuous and inks the same union of lines: each texel gets the least of its value and
+    ``t(q) + |p - q| / (w_q R)`` over its neighbours ``q`` (``w_q`` the narrowest half width of
+    ``q``'s square, in texels, so the bound never undercuts a line), by chamfer passes until
+    nothing changes. Only drops of more than :data:`RELSDF3_LARGEST_JUMP` are taken: lines'
+    own fields, whose steps are smaller, stay as measured.
+    """
+    if not found.skeleton.any():
+        return t
+    k = int(np.ceil(px_per_texel)) + 1
+    narrowest = cv2.erode(found.half_width.astype(np.float32), np.ones((k, k), np.uint8))
+    slope = np.float32(px_per_texel / scale) / cv2.resize(narrowest, size, interpolation=cv2.INTER_AREA)
+    h, w = t.shape
+    value = np.full((h + 2, w + 2), np.inf, np.float32)  # a frame that never wins
+    value[1:-1, 1:-1] = t
+    rate = np.zeros((h + 2, w + 2), np.float32)
+    rate[1:-1, 1:-1] = slope
+    core_value, core_rate = value[1:-1, 1:-1], rate[1:-1, 1:-1]
+    for _ in range(max_passes):
+        changed = False
+        for dy, dx, step in _CHAMFER_STEPS:
+            near = (slice(1 + dy, h + 1 + dy), slice(1 + dx, w + 1 + dx))
+            candidate = value[near] + np.float32(step) * rate[near]
+            lower = candidate < core_value - np.float32(RELSDF3_LARGEST_JUMP)
+            if lower.any():
+                changed = True
+                core_value[lower] = candidate[lower]
+                core_rate[lower] = rate[near][lower]
+        if not changed:
+            break
+    return core_value.copy()
 
 
 def calibrated_cutoff(samples: np.ndarray, mask: np.ndarray, *, limits=(0.4, 0.6)) -> float:
