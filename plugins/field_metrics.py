@@ -123,9 +123,14 @@ def relsdf2_field(outline: Outline, **_) -> np.ndarray:
     """
     if not outline.skeleton.any():
         return np.ones(outline.mask.shape, np.float32)
+    return _squared_relative_distance(outline, RELSDF2_RANGE)
+
+
+def _squared_relative_distance(outline: Outline, scale: float) -> np.ndarray:
+    """``(f / w)^2 / scale^2``, ``f = w - d``, up to :data:`RELSDF2_AVERAGED_UP_TO` (RelSDF 2 and 3)."""
     w = outline.half_width.astype(np.float32)
     f = np.maximum(w - outline.signed_distance, 0.0)
-    ratio = f / (w * np.float32(RELSDF2_RANGE))
+    ratio = f / (w * np.float32(scale))
     return np.minimum(ratio * ratio, np.float32(RELSDF2_AVERAGED_UP_TO)).astype(np.float32)
 
 
@@ -154,10 +159,7 @@ def relsdf3_field(outline: Outline, **_) -> np.ndarray:
     """
     if not outline.skeleton.any():
         return np.full(outline.mask.shape, RELSDF_AVERAGED_UP_TO, np.float32)
-    w = outline.half_width.astype(np.float32)
-    f = np.maximum(w - outline.signed_distance, 0.0)
-    ratio = f / (w * np.float32(RELSDF3_RANGE))
-    return np.minimum(ratio * ratio, np.float32(RELSDF_AVERAGED_UP_TO)).astype(np.float32)
+    return _squared_relative_distance(outline, RELSDF3_RANGE)
 
 
 #: Squared RelSDF 3 values above 1 kept for the averaging over texels (``f / w`` up to 1.5 R).

@@ -177,6 +177,13 @@ ivec2 mcdf_top_two_exact(uvec4 n) {
     return ivec2(s1, s2);
 }
 
+// Catmull-Rom weights of the taps i0 - 1 .. i0 + 2 at the fraction a (section 8.4.6).
+vec4 mcdf_catmull_rom(float a) {
+    float a2 = a * a;
+    float a3 = a2 * a;
+    return 0.5 * vec4(-a3 + 2.0 * a2 - a, 3.0 * a3 - 5.0 * a2 + 2.0, -3.0 * a3 + 4.0 * a2 + a, a3 - a2);
+}
+
 // RelSDF 3 (metric 5, section 8.4.6): at the texel-space point p, the bicubic (Catmull-Rom)
 // sample N of the squared taps q = (R t)^2 and the gradient (N_u, N_v): the bilinear sample of
 // the taps' central differences (q[i + 1] - q[i - 1]) / 2, whose weights over the same 4 x 4
@@ -186,10 +193,8 @@ vec3 mcdf_relsdf3_at(vec2 p) {
     vec2 u = p - vec2(0.5);
     vec2 i0 = floor(u);
     vec2 a = u - i0;
-    vec2 a2 = a * a;
-    vec2 a3 = a2 * a;
-    vec4 wx = 0.5 * vec4(-a3.x + 2.0 * a2.x - a.x, 3.0 * a3.x - 5.0 * a2.x + 2.0, -3.0 * a3.x + 4.0 * a2.x + a.x, a3.x - a2.x);
-    vec4 wy = 0.5 * vec4(-a3.y + 2.0 * a2.y - a.y, 3.0 * a3.y - 5.0 * a2.y + 2.0, -3.0 * a3.y + 4.0 * a2.y + a.y, a3.y - a2.y);
+    vec4 wx = mcdf_catmull_rom(a.x);
+    vec4 wy = mcdf_catmull_rom(a.y);
     vec4 cx = 0.5 * vec4(a.x - 1.0, -a.x, 1.0 - a.x, a.x);
     vec4 cy = 0.5 * vec4(a.y - 1.0, -a.y, 1.0 - a.y, a.y);
     vec4 lx = vec4(0.0, 1.0 - a.x, a.x, 0.0);
@@ -237,10 +242,8 @@ float mcdf_outline_at(vec2 p, vec2 size) {
     vec2 u = p - vec2(0.5);
     vec2 i0 = floor(u);
     vec2 a = u - i0;
-    vec2 a2 = a * a;
-    vec2 a3 = a2 * a;
-    vec4 wx = 0.5 * vec4(-a3.x + 2.0 * a2.x - a.x, 3.0 * a3.x - 5.0 * a2.x + 2.0, -3.0 * a3.x + 4.0 * a2.x + a.x, a3.x - a2.x);
-    vec4 wy = 0.5 * vec4(-a3.y + 2.0 * a2.y - a.y, 3.0 * a3.y - 5.0 * a2.y + 2.0, -3.0 * a3.y + 4.0 * a2.y + a.y, a3.y - a2.y);
+    vec4 wx = mcdf_catmull_rom(a.x);
+    vec4 wy = mcdf_catmull_rom(a.y);
     float n = 0.0;
     for (int j = 0; j < 4; j++) {
         float row = 0.0;
