@@ -15,12 +15,10 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
-import math
 import os
 import platform
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -174,7 +172,6 @@ def results_doc(result, thin, args, argv) -> str:
     t1, t2, t3 = (result.tables[k] for k in ("table1", "table2", "table3"))
     P = evaluation.PAPER
     cfg = result.config
-    r = result.run
     skipped = result.skipped_metrics
     out = []
     add = out.append
@@ -285,7 +282,7 @@ def results_doc(result, thin, args, argv) -> str:
     add(comparison_table(t3, P["table3"]) + "\n")
     facts = []
     for z in cfg.zooms:
-        m_, r_, b_ = f"{z}x-mcdf", f"{z}x-raster", f"{z}x-budget"
+        m_, r_ = f"{z}x-mcdf", f"{z}x-raster"
         bits = []
         for metric in ("ssim", "flip", "psnr"):
             if metric not in t3.metrics:

@@ -13,7 +13,6 @@ import mcdf
 import mcdf.pluginmanager
 import mcdf.atomic
 from mcdf import hookimpl, testing
-from mcdf.cli import export as export_cli
 from mcdf import export as export_module
 from mcdf.cli import cli
 from mcdf.formats import png_set
