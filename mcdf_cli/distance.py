@@ -213,6 +213,13 @@ def subpixel_signed_distance(
     alpha = np.clip(np.einsum("ij,ij->i", obs - c_out, axis) / np.maximum(norm2, 1e-12), 0.0, 1.0)
     residual = np.linalg.norm(obs - c_out - alpha[:, None] * axis, axis=1)
     trusted = (norm2 > 0.01) & (residual <= tolerance)
+    # Against transparency a third colour does not hide the coverage: an opaque side's share
+    # is the pixel's alpha over the two sides' alphas whatever colours mix in it (a fill and a
+    # stroke ending at the same edge, antialiased one over the other: resvg's conflation).
+    opacity = c_in[:, 3] - c_out[:, 3]
+    by_alpha = ~trusted & (np.abs(opacity) >= 0.5)
+    alpha = np.where(by_alpha, np.clip((obs[:, 3] - c_out[:, 3]) / np.where(by_alpha, opacity, 1.0), 0.0, 1.0), alpha)
+    trusted |= by_alpha
     alpha = np.where(trusted, alpha, inside.astype(np.float32)).astype(np.float32)
     coverage = mask.astype(np.float32).ravel()
     coverage[band] = alpha
