@@ -171,6 +171,10 @@ def read_png_texture(path, entry: TextureEntry) -> np.ndarray:
     """The (H, W, C) texture in PNG ``path``, checked against its sidecar entry before decoding."""
     path = Path(path)
     data = read_limited(path)
+    if not data.startswith(PNG_SIGNATURE):
+        # before Pillow, which takes other formats' headers at their word (a GIF's, say, whose
+        # garbage frame size then reads as a decompression bomb)
+        raise fail(path, "truncated PNG header" if PNG_SIGNATURE.startswith(data) else "not a PNG file")
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", Image.DecompressionBombWarning)  # our limit is checked below
