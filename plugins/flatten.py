@@ -291,12 +291,19 @@ def _drop_codec_colours(seeds: np.ndarray, labels: np.ndarray, palette_keys: np.
         if not (shifted or mixed):
             continue
         mine = (seeds == k).view(np.uint8)
-        radius = cv2.distanceTransform(cv2.copyMakeBorder(mine, 1, 1, 1, 1, cv2.BORDER_CONSTANT, 0), cv2.DIST_L2, 5)
-        drop[k] = radius.max() <= CODEC_ARTEFACT_RADIUS
+        # Thin in its flat pixels and in the pixels it labels: a small fill inside a stroke (orange
+        # eyebrows, 241, 179, 28, on OpenMoji 1F92F's yellow face, near the yellow-black line) has few
+        # flat pixels in a lossy source, but the blends it explains make it as thick as it is drawn.
+        drop[k] = all(_inscribed_radius(part) <= CODEC_ARTEFACT_RADIUS for part in (mine, (labels == k).view(np.uint8)))
     if not drop.any():
         return seeds, labels, palette_keys
     remap = np.append(np.where(drop, -1, np.cumsum(~drop) - 1), -1).astype(np.int32)  # [-1] stays -1
     return remap[seeds], remap[labels], palette_keys[~drop]
+
+
+def _inscribed_radius(mask: np.ndarray) -> float:
+    """The largest distance (pixels, L2) of a pixel of the uint8 ``mask`` from its outside (the image's border counts as outside)."""
+    return float(cv2.distanceTransform(cv2.copyMakeBorder(mask, 1, 1, 1, 1, cv2.BORDER_CONSTANT, 0), cv2.DIST_L2, 5).max())
 
 
 #: A connected part of a lossy palette entry's flat pixels is a colour of its own if its median

@@ -235,3 +235,27 @@ def test_a_small_region_near_a_larger_colour_keeps_its_colour():
     assert np.abs(flat.palette[:, :3].astype(int) - (97, 178, 228)).max(axis=1).min() <= 6
     blue = np.abs(flat.palette[:, :3].astype(int) - (97, 178, 228)).max(axis=1).argmin()
     assert np.count_nonzero(flat.labels[r < 14] != blue) == 0
+
+
+def test_a_small_fill_inside_a_stroke_keeps_its_colour():
+    # Orange eyebrows (9 px wide, in 3-px black strokes) on a yellow face (as OpenMoji 1F92F's):
+    # a q50 JPEG leaves them few flat pixels, a thin band near the yellow-black line, which the
+    # codec-colour test took for a blurred edge between yellow and black; the blends it explains
+    # make it as thick as it is drawn, and it stays.
+    def capsule(cy, cx, half_length, radius):
+        return lambda y, x: np.hypot(y - cy, x - cx - np.clip(x - cx, -half_length, half_length)) < radius
+
+    layers = [((0, 0, 0), lambda y, x: np.hypot(y - 128, x - 128) < 110),
+              ((252, 234, 43), lambda y, x: np.hypot(y - 128, x - 128) < 104)]
+    for cx in (90, 166):
+        layers += [((0, 0, 0), capsule(80, cx, 16, 7.5)), ((241, 179, 28), capsule(80, cx, 16, 4.5))]
+    rgb = np.full((256, 256, 3), 255.0)
+    for colour, inside in layers:
+        a = _antialiased(inside, (256, 256))[..., None]
+        rgb = rgb * (1 - a) + np.array(colour, float) * a
+    flat = flatten_colours(_shapes_jpeg((rgb + 0.5).astype(np.uint8)))
+    assert flat.settings and len(flat.palette) == 4
+    orange = np.abs(flat.palette[:, :3].astype(int) - (241, 179, 28)).max(axis=1)
+    assert orange.min() <= 12
+    inside = capsule(80, 90, 16, 3)(*np.mgrid[:256, :256]) | capsule(80, 166, 16, 3)(*np.mgrid[:256, :256])
+    assert np.all(flat.labels[inside] == orange.argmin())
