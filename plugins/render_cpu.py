@@ -215,13 +215,15 @@ def render_cpu(
     else:
         ink = np.array(p.outline_colour if effects is None else effects.outline_colour, np.float32) / 255.0
         ink[:3] *= ink[3]
-    o = None
+    o = o_rows = None
     level = outline_level(p, cutoff)  # where o is drawn: the cutoff, or -k for RelSDF 2
     if image.outline is not None and p.outline_metric == "relsdf3":
-        # RelSDF 3: o is already the distance from the drawn edge in pixels (from the gradient)
-        o, level = relsdf3_pixel_distance(image.outline, width, height, -level), None
+        # RelSDF 3: o is already the distance from the drawn edge in pixels (from the gradient),
+        # computed strip by strip in the loop below
+        o_rows, level = relsdf3_distance_rows(image.outline, width, height, -level), None
     elif image.outline is not None:
         o = outline_samples(image.outline, p, width, height)
+        o_rows = o.__getitem__
     corners = None
     if image.corners is not None:  # spec #chunk-crnr: P = 2 bilinear(K) - 1, in numerator units
         corners = np.stack([_sample_linear(k, width, height, 255.0) for k in image.corners])
@@ -252,7 +254,7 @@ def render_cpu(
             ink_texels = ink_index(rows)
             ink_rows = [cv2.LUT(ink_texels, tables[c]) for c in range(4)]
         strip = colour[:, rows] if whole else colour[:, : rows.stop - rows.start]
-        _shade(strip, fields[:, rows], packed(rows), tables, ink_rows, None if o is None else o[rows],
+        _shade(strip, fields[:, rows], packed(rows), tables, ink_rows, None if o_rows is None else o_rows(rows),
                level, None if kept is None else tuple(a[rows] for a in kept), field_unit,
                None if corners is None else corners[:, rows])
         if not whole:
@@ -748,9 +750,7 @@ def outline_samples(channel: np.ndarray, params, width: int, height: int, *, shi
     dx, dy = (0.0, 0.0) if shift is None else shift
     xt, xw = _cubic_taps(width, w, dx)
     yt, yw = _cubic_taps(height, h, dy)
-    across = data[:, xt[0]] * xw[0]
-    for k in (1, 2, 3):
-        across += data[:, xt[k]] * xw[k]
+    across = _cubic_across(data, xt, xw)
     n = across[yt[0]] * yw[0][:, None]
     for k in (1, 2, 3):
         n += across[yt[k]] * yw[k][:, None]
@@ -775,7 +775,14 @@ def relsdf3_pixel_distance(channel: np.ndarray, width: int, height: int, k: floa
     differences of ``x``, whose pairs straddling a thin line's centre see almost no change
     (``x`` has a cusp there), this ramps one pixel wide at every width.
     """
-    n = _relsdf3_bicubic(channel, width, height)
+    return relsdf3_distance_rows(channel, width, height, k)(slice(0, height))
+
+
+def relsdf3_distance_rows(channel: np.ndarray, width: int, height: int, k: float):
+    """:func:`relsdf3_pixel_distance` by rows: a function of a row slice giving those rows, the
+    same float32 values, computed for that slice alone, so that a strip's temporaries stay in
+    cache (the renderer's loop). The array it returns is reused by the next call."""
+    n_rows = _relsdf3_bicubic_rows(channel, width, height)
     h, w = channel.shape
     k = np.float32(k)
     q = _relsdf3_squares(channel)
@@ -797,20 +804,42 @@ def relsdf3_pixel_distance(channel: np.ndarray, width: int, height: int, k: floa
     # applied on the texels (a bilinear sample of c D is c times the sample of D)
     du *= np.float32(0.5 * w / width)
     dv *= np.float32(0.5 * h / height)
-    g = _sample_linear(du, width, height, 1.0)
+    g_u = _sample_linear(du, width, height, 1.0)
     g_v = _sample_linear(dv, width, height, 1.0)
-    np.abs(g, out=g)
-    np.abs(g_v, out=g_v)
-    g += g_v
-    np.maximum(g, np.float32(1e-6), out=g)
-    x = np.maximum(n, np.float32(0.0), out=n)
-    np.sqrt(x, out=x)
-    reach = np.maximum(x, k * np.float32(_RELSDF3_INSIDE), out=g_v)  # max(x, k / 4)
-    np.subtract(k, x, out=x)
-    x *= reach
-    x += x  # 2 (k - x) max(x, k / 4)
-    x /= g
-    return x
+    inside = float(k * np.float32(_RELSDF3_INSIDE))  # a float32 value (exact as OpenCV's double scalar)
+    scratch = {}
+
+    def rows(strip: slice) -> np.ndarray:
+        x = n_rows(strip)
+        count = x.shape[0]
+        if scratch.get("rows", -1) < count:
+            scratch.update(rows=count, g=np.empty((count, width), np.float32),
+                           reach=np.empty((count, width), np.float32))
+        g, reach = scratch["g"][:count], scratch["reach"][:count]
+        if x.size == 1:  # OpenCV takes a (1, 1) array for a scalar: numpy's same operations
+            g[...] = np.abs(g_u[strip]) + np.abs(g_v[strip])
+            np.maximum(g, np.float32(1e-6), out=g)
+            np.sqrt(np.maximum(x, np.float32(0.0), out=x), out=x)
+        else:  # one IEEE float32 operation each, in OpenCV's in-place arithmetic (faster than numpy's here)
+            cv2.absdiff(g_u[strip], 0.0, dst=g)
+            cv2.add(g, cv2.absdiff(g_v[strip], 0.0, dst=reach), dst=g)
+            cv2.max(g, 1e-6, dst=g)
+            cv2.sqrt(cv2.max(x, 0.0, dst=x), dst=x)
+        if x.size == 1:
+            np.maximum(x, np.float32(inside), out=reach)
+            np.subtract(k, x, out=x)
+            x *= reach
+            x += x
+            x /= g
+            return x
+        cv2.max(x, inside, dst=reach)  # max(x, k / 4)
+        cv2.subtract(float(k), x, dst=x)
+        cv2.multiply(x, reach, dst=x)
+        cv2.add(x, x, dst=x)  # 2 (k - x) max(x, k / 4)
+        cv2.divide(x, g, dst=x)
+        return x
+
+    return rows
 
 
 def _relsdf3_squares(channel: np.ndarray) -> np.ndarray:
@@ -825,50 +854,109 @@ def _relsdf3_squares(channel: np.ndarray) -> np.ndarray:
 def _relsdf3_bicubic(channel: np.ndarray, width: int, height: int, shift=None) -> np.ndarray:
     """RelSDF 3's bicubic (Catmull-Rom) sample ``N`` of the squared taps ``(R t)^2`` at output
     pixel centres (shifted by ``-shift`` texels): separable passes, float32 (H, W)."""
+    return _relsdf3_bicubic_rows(channel, width, height, shift)(slice(0, height))
+
+
+#: The y pass of :func:`_relsdf3_bicubic_rows` goes by phases when every phase has this many rows.
+_PHASE_ROWS = 8
+
+
+def _relsdf3_bicubic_rows(channel: np.ndarray, width: int, height: int, shift=None):
+    """:func:`_relsdf3_bicubic` by rows: a function of a row slice giving those rows of ``N``
+    (the x pass done once, on the small (h, W) array; the y pass per slice, the same float32
+    operations on every pixel). The array it returns is reused by the next call."""
     taps = _relsdf3_squares(channel)
     h, w = channel.shape
     dx, dy = (0.0, 0.0) if shift is None else shift
     xt, xw = _cubic_taps(width, w, dx)
     yt, yw = _cubic_taps(height, h, dy)
-    # along x on the small (h, W) array
-    across = taps[:, xt[0]] * xw[0]
-    for i in (1, 2, 3):
-        across += taps[:, xt[i]] * xw[i]
+    across = _cubic_across(taps, xt, xw)
     period = height // math.gcd(height, h)  # output rows after which the y taps' weights repeat
-    if shift is None and height // period >= 8 and width > 1:
-        return _y_phases(across, height, yw, period)
-    # along y: rows of the (h, W) array times per-row weights
-    n = across[yt[0]]
-    n *= yw[0][:, None]
-    for j in (1, 2, 3):
-        rows = across[yt[j]]
-        rows *= yw[j][:, None]
-        n += rows
-    return n
+    buffer = {}
 
+    def out(count: int) -> np.ndarray:
+        if buffer.get("rows", -1) < count:
+            buffer.update(rows=count, n=np.empty((count, width), np.float32))
+        return buffer["n"][:count]
 
-def _y_phases(across: np.ndarray, height: int, yw, period: int) -> np.ndarray:
-    """The y pass of :func:`_relsdf3_bicubic` by phases: output rows ``p, p + period, ...`` share
-    their four weights, and their taps step by ``q = h * period / height`` texel rows, so each
-    tap is one scalar times a row-strided view of ``across`` (rows past the edges clamped by two
-    rows of edge padding), multiplied and added in place (``cv2.scaleAdd``): the sums of the
-    per-row gathers without their (H, W) copies."""
-    h, width = across.shape
-    q = h * period // height
-    count = height // period
-    # the unclamped first tap (texel i0 - 1) of each output row of the first period, as _cubic_taps
-    u = ((np.arange(period, dtype=np.float64) + 0.5) * (h / height) - 0.5).astype(np.float32)
-    first = np.floor(u).astype(np.int64) - 1 + 2  # + 2: the padding
-    bottom = max(0, int(first.max()) + 3 + q * (count - 1) - (h + 2) + 1)
-    pad = np.pad(across, ((2, bottom), (0, 0)), mode="edge")
-    n = np.empty((height, width), np.float32)
-    for p in range(period):
-        f = int(first[p])
-        view = n[p::period]
-        np.multiply(pad[f : f + q * count : q], yw[0][p], out=view)
+    if shift is None and height // period >= _PHASE_ROWS and width > 1:
+        phases = _YPhases(across, height, yw, period)
+        whole = None
+
+        def rows(strip: slice) -> np.ndarray:
+            nonlocal whole
+            start, stop, _ = strip.indices(height)
+            if (stop - start) // period >= _PHASE_ROWS:  # each phase a long enough run of rows
+                return phases.into(out(stop - start), start, stop)
+            if whole is None:  # short strips, long periods: every row once, then slices
+                whole = phases.into(np.empty((height, width), np.float32), 0, height)
+            n = out(stop - start)
+            n[...] = whole[strip]
+            return n
+
+        return rows
+
+    def rows(strip: slice) -> np.ndarray:
+        # along y: rows of the (h, W) array times per-row weights
+        n = out(len(range(*strip.indices(height))))
+        np.take(across, yt[0][strip], axis=0, out=n)
+        n *= yw[0][strip][:, None]
         for j in (1, 2, 3):
-            cv2.scaleAdd(pad[f + j : f + j + q * count : q], float(yw[j][p]), view, dst=view)
-    return n
+            taken = across[yt[j][strip]]
+            taken *= yw[j][strip][:, None]
+            n += taken
+        return n
+
+    return rows
+
+
+def _cubic_across(taps: np.ndarray, xt, xw) -> np.ndarray:
+    """The x pass of a bicubic sample, ``sum of taps[:, xt[i]] xw[i]`` in that order, on the small
+    (h, W) array, C-contiguous: computed on the transpose, whose gathers are whole rows (a
+    column gather ``taps[:, xt]`` comes out column-major, and the y pass's row views of it
+    ran 3-4 times slower)."""
+    transposed = np.ascontiguousarray(taps.T)
+    across = transposed[xt[0]]
+    across *= xw[0][:, None]
+    for i in (1, 2, 3):
+        taken = transposed[xt[i]]
+        taken *= xw[i][:, None]
+        across += taken
+    return np.ascontiguousarray(across.T)
+
+
+class _YPhases:
+    """The y pass of :func:`_relsdf3_bicubic_rows` by phases: output rows ``p, p + period, ...``
+    share their four weights, and their taps step by ``q = h * period / height`` texel rows, so
+    each tap is one scalar times a row-strided view of ``across`` (rows past the edges clamped
+    by two rows of edge padding), multiplied and added in place (``cv2.scaleAdd``): the sums of
+    the per-row gathers without their (H, W) copies."""
+
+    def __init__(self, across: np.ndarray, height: int, yw, period: int) -> None:
+        h, width = across.shape
+        self.q = h * period // height
+        self.period, self.yw = period, yw
+        count = height // period
+        # the unclamped first tap (texel i0 - 1) of each output row of the first period, as _cubic_taps
+        u = ((np.arange(period, dtype=np.float64) + 0.5) * (h / height) - 0.5).astype(np.float32)
+        self.first = np.floor(u).astype(np.int64) - 1 + 2  # + 2: the padding
+        bottom = max(0, int(self.first.max()) + 3 + self.q * (count - 1) - (h + 2) + 1)
+        self.pad = np.pad(across, ((2, bottom), (0, 0)), mode="edge")
+
+    def into(self, n: np.ndarray, start: int, stop: int) -> np.ndarray:
+        """Output rows ``start:stop`` into ``n`` (stop - start, W)."""
+        period, q, pad, yw = self.period, self.q, self.pad, self.yw
+        for p in range(period):
+            r = start + (p - start) % period  # the first row of phase p in the slice
+            if r >= stop:
+                continue
+            count = len(range(r, stop, period))
+            f = int(self.first[p]) + q * ((r - p) // period)
+            view = n[r - start :: period]
+            np.multiply(pad[f : f + q * count : q], yw[0][p], out=view)
+            for j in (1, 2, 3):
+                cv2.scaleAdd(pad[f + j : f + j + q * count : q], float(yw[j][p]), view, dst=view)
+        return n
 
 
 def _catmull_rom(a: np.ndarray):
