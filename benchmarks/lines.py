@@ -31,6 +31,14 @@ Run::
 
 Writes ``results.md``, ``comparison.png`` (flatten=default) and
 ``comparison_binarise.png`` to ``--out``.
+
+``--thickness METRIC[,METRIC...]`` runs only the relative-thickness check of issue 12 (a few
+minutes) and prints it: for the thin and thick variants at ``--thickness-size`` fields
+(default 128), the line-centre recall and the ink of the render over the input's divided by
+eq. 2's factor ``k = 2^(10 (0.5 - c))`` (1.0: every line scaled exactly as eq. 2 says; SDF and
+DF keep no thickness, k = 1) at cutoffs 0.35, 0.5 and 0.65, pooled over the images::
+
+    python benchmarks/lines.py --thickness relsdf3 --limit 12
 """
 
 from __future__ import annotations
@@ -351,6 +359,50 @@ def measure(args) -> dict:
     return out
 
 
+#: Cutoffs of the relative-thickness check (``--thickness``).
+THICKNESS_CUTOFFS = (0.35, 0.5, 0.65)
+
+
+def eq2_factor(metric: str, cutoff: float) -> float:
+    """Eq. 2's line-width factor ``k`` at a cutoff (b = 2, r = 10); 1 for metrics that keep no thickness."""
+    return 1.0 if metric in ("sdf", "df") else 2.0 ** (10.0 * (0.5 - cutoff))
+
+
+def thickness_sums(args) -> dict:
+    """One (SVG, variant, metric): ink, input ink, centre hits and centres per cutoff (sums, to pool)."""
+    svg_path, variant, metric, size, tmpdir = args
+    rgba, rgb = load_variant(svg_path, variant, tmpdir)
+    ref = line_stats(rgb)
+    img = encode(rgba, size, metric, "default")
+    sums = {}
+    for c in THICKNESS_CUTOFFS:
+        row = compare(rgb, ref, render(img, c))
+        sums[c] = (row["ink_px"], row["ref_ink_px"], row["hits"], row["centres"])
+    return {"file": svg_path.name, "variant": variant, "metric": metric, "sums": sums}
+
+
+def thickness_report(svgs: list[Path], metrics: list[str], size: int, jobs: int) -> str:
+    """The ``--thickness`` table: recall and ink / k per variant, metric and cutoff, pooled over ``svgs``."""
+    with tempfile.TemporaryDirectory(prefix="mcdf-lines-") as tmp, \
+            ProcessPoolExecutor(max_workers=jobs, initializer=_init_worker) as pool:
+        tmp = Path(tmp)
+        for s in svgs:
+            (tmp / s.name).write_text(thin_svg(s.read_text(encoding="utf-8")), encoding="utf-8")
+        tasks = [(s, v, m, size, tmp) for v in ("thin", "thick") for m in metrics for s in svgs]
+        results = list(pool.map(thickness_sums, tasks))
+    rows = []
+    for variant in ("thin", "thick"):
+        for metric in metrics:
+            mine = [r["sums"] for r in results if r["variant"] == variant and r["metric"] == metric]
+            row = [variant, metric]
+            for c in THICKNESS_CUTOFFS:
+                ink, ref, hits, centres = (sum(m[c][i] for m in mine) for i in range(4))
+                row += [hits / max(centres, 1), ink / ref / eq2_factor(metric, c)]
+            rows.append(row + [len(mine)])
+    header = ["variant", "metric"] + [f"{name} {c}" for c in THICKNESS_CUTOFFS for name in ("recall", "ink/k")]
+    return md_table(header + ["n"], rows)
+
+
 # ------------------------------------------------------------------------ reports
 
 
@@ -563,6 +615,9 @@ def main(argv=None) -> int:
     ap.add_argument("--flip-all", action="store_true", help="FLIP at every cutoff (slow), not only at 0.5 / DF fit")
     ap.add_argument("--picture", nargs="*", default=["1F335", "1F604", "1F6DE"],
                     help="stems of the SVGs shown in the comparison pictures")
+    ap.add_argument("--thickness", metavar="METRICS", default=None,
+                    help="only the relative-thickness check (issue 12) for these comma-separated outline metrics")
+    ap.add_argument("--thickness-size", type=int, default=128, help="field size of --thickness (default 128)")
     args = ap.parse_args(argv)
     argv = sys.argv[1:] if argv is None else argv
 
@@ -570,6 +625,23 @@ def main(argv=None) -> int:
     if not svgs:
         print(f"no SVGs in {args.data}", file=sys.stderr)
         return 1
+    if args.thickness is not None:
+        from mcdf.options import ENCODE_OUTLINE_METRICS
+
+        metrics = [m.strip() for m in args.thickness.split(",") if m.strip()]
+        bad = [m for m in metrics if m not in ENCODE_OUTLINE_METRICS]
+        if bad or not metrics:
+            print(f"--thickness: unknown outline metric(s) {', '.join(bad) or '(none)'}; "
+                  f"choose from {', '.join(ENCODE_OUTLINE_METRICS)}", file=sys.stderr)
+            return 2
+        t0 = time.perf_counter()
+        table = thickness_report(svgs, metrics, args.thickness_size, args.jobs)
+        print(f"`python {' '.join(['benchmarks/lines.py'] + list(argv))}`: {len(svgs)} SVGs from `{args.data}`, "
+              f"{args.thickness_size} fields, renders at 512 over white; mcdf sources {library_fingerprint()}; "
+              f"{time.perf_counter() - t0:.0f} s\n\nrecall: share of the input's line centres inked; ink/k: ink of "
+              "the render over the input's, over eq. 2's k (1.0 exact; the thin variant is every stroke x 0.25)\n")
+        print(table)
+        return 0
     flattens = [f for f in FLATTENS if f in args.flatten]
     fingerprint = library_fingerprint()
     t0 = time.perf_counter()

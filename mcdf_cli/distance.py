@@ -153,6 +153,7 @@ def subpixel_signed_distance(
     *,
     tolerance: float = 0.1,
     limit: float | None = None,
+    tangent: float = 0.0,
 ) -> np.ndarray:
     """Signed distance to the edge of ``mask``, placed with sub-pixel accuracy from antialiasing.
 
@@ -183,6 +184,17 @@ def subpixel_signed_distance(
         Only distances up to ``limit`` pixels are wanted (a field that saturates there):
         pixels farther from the edge get some distance past ``limit`` (:data:`FAR` off the
         bounding box of the edge plus that margin, where no work is done), with their sign.
+    tangent : float
+        0 (the default): every pixel measures its distance to the edge point of its nearest
+        edge pixel. Greater than 0: pixels within :data:`TANGENT_REACH` pixels of an edge pixel
+        measure it to the nearest of the short tangent segments (this many pixels either side)
+        through the edge points of the edge pixels around them (:func:`_tangent_distance`).
+        Edge points lie about a pixel apart, so the nearest *point* is up to half a pixel off
+        along the edge and its distance too long by ``e^2 / 2d``; and the nearest edge *pixel*,
+        found by pixel-centre distance, may hold a farther point (the far side of a thin
+        line). On resvg rasters of OpenMoji line art the distances of the pixels either side of
+        the edge pixels came out 0.10-0.18 px too long on average (rms 0.2-0.25 px), with
+        segments of 0.7 px 0.00-0.05 (rms 0.08-0.13); the edge pixels' own are unchanged.
 
     Returns
     -------
@@ -259,8 +271,8 @@ def subpixel_signed_distance(
     crop = edge.reshape(h, w)[box]
     # nearest_source numbers crop pixels; the edge pixels in raster order are the same
     # ones as e's, so OpenCV's label - 1 indexes qx, qy directly.
-    _, labels = cv2.distanceTransformWithLabels((~crop).view(np.uint8), cv2.DIST_L2, 5,
-                                                labelType=cv2.DIST_LABEL_PIXEL)
+    to_edge, labels = cv2.distanceTransformWithLabels((~crop).view(np.uint8), cv2.DIST_L2, 5,
+                                                      labelType=cv2.DIST_LABEL_PIXEL)
     labels = np.subtract(labels, 1, dtype=np.intp)
     # Both coordinates of the edge points in one gather (as complex64: x real, y imaginary).
     q = np.empty(len(e), np.complex64)
@@ -278,6 +290,8 @@ def subpixel_signed_distance(
         dist += np.square(dy)
         np.sqrt(dist, out=dist)
         np.hypot(dx, dy, out=dist, where=dist < limit * 1.001 + 0.01)
+    if tangent > 0:
+        _tangent_distance(dist, to_edge, crop, (y0, x0), ex, ey, qx, qy, ux, uy, tangent)
     np.negative(dist, out=dist, where=~mask[box])  # positive inside
     if y0 == 0 and x0 == 0 and y1 == h and x1 == w:
         sd = dist
@@ -288,6 +302,55 @@ def subpixel_signed_distance(
         sd[box] = dist
     sd.ravel()[e] = -offset  # edge pixels know their side from their coverage
     return sd.astype(np.float32, copy=False)
+
+
+#: Pixels at most this far (chamfer distance, pixels) from an edge pixel measure their distance to the
+#: tangent segments of the edge pixels this far around them (``subpixel_signed_distance(tangent=...)``).
+TANGENT_REACH = 3
+
+
+def _tangent_distance(dist, to_edge, edge, origin, ex, ey, qx, qy, ux, uy, half):
+    """Lower ``dist`` (unsigned, on the box at ``origin``) to the distance to the nearest tangent segment.
+
+    Each edge pixel's segment runs through its edge point ``(qx, qy)`` along the edge
+    (perpendicular to the unit normal ``(ux, uy)``), ``half`` pixels either side. Only pixels
+    that are no edge pixel and lie within :data:`TANGENT_REACH` of one are measured, against
+    the edge pixels in the disc of that radius around them (one whole-array step per offset).
+    The result never exceeds the nearest-point distance it replaces.
+    """
+    bh, bw = edge.shape
+    r = TANGENT_REACH
+    todo = np.flatnonzero(((to_edge <= r) & ~edge).ravel())
+    if todo.size == 0:
+        return
+    # The edge points and normals as box-sized planes, framed by r so that every offset is one gather.
+    fw = bw + 2 * r
+    planes = np.zeros((5, bh + 2 * r, fw), np.float32)
+    at = (ey - origin[0] + r, ex - origin[1] + r)
+    planes[0][at], planes[1][at], planes[2][at], planes[3][at] = qx, qy, ux, uy
+    planes[4][at] = 1.0
+    planes = planes.reshape(5, -1)
+    py, px = np.divmod(todo, bw)
+    here = (py + r) * fw + (px + r)
+    fy = (py + origin[0]).astype(np.float32)
+    fx = (px + origin[1]).astype(np.float32)
+    best = dist.ravel()[todo].copy()
+    h = np.float32(half)
+    for dy in range(-r, r + 1):
+        for dx in range(-r, r + 1):
+            if dy * dy + dx * dx > r * r + 1 or not (dy or dx):
+                continue
+            there = here + (dy * fw + dx)
+            vx = fx - planes[0][there]
+            vy = fy - planes[1][there]
+            nx, ny = planes[2][there], planes[3][there]
+            across = vx * nx + vy * ny
+            along = vy * nx - vx * ny
+            along -= np.clip(along, -h, h)  # past the segment's end: the rest is along the edge
+            d = np.sqrt(across * across + along * along)
+            d[planes[4][there] == 0] = np.inf
+            np.minimum(best, d, out=best)
+    dist.ravel()[todo] = best
 
 
 def _hypot(x: np.ndarray, y: np.ndarray) -> np.ndarray:

@@ -485,6 +485,30 @@ def _nearest_wide_nearby(ys, xs, index, wide, narrow, widths, bump_reach, h, w):
     return narrow, near
 
 
+#: Half length (pixels) of the tangent segments the outline's sub-pixel distance measures to
+#: (``mcdf.distance.subpixel_signed_distance(tangent=...)``).
+EDGE_TANGENT = 0.7
+
+
+def outline_distance(flat: FlatImage, mask: np.ndarray) -> np.ndarray:
+    """Signed distance to the outline's edge (positive inside), sub-pixel from the source's antialiasing.
+
+    As ``flat.signed_distance`` (the regions' distance), but every pixel near the edge measures
+    its distance to the edge's tangent segments rather than to the nearest edge pixel's point
+    (:data:`EDGE_TANGENT`): inside a line 3.5 px wide that is the difference between the line's
+    half width coming out 0.1-0.3 px too wide, which a cutoff of 0.65 (eq. 2's ``f / w = 0.35``)
+    turns into lines drawn a quarter too thin, and coming out right.
+    """
+    from mcdf.distance import premultiplied, signed_distance, subpixel_signed_distance
+
+    if flat.source is None:
+        return signed_distance(mask)
+    if flat.observed is None:
+        flat.observed = premultiplied(flat.source).reshape(-1, 4)
+    return subpixel_signed_distance(mask, flat.observed, flat.labels, premultiplied(flat.palette),
+                                    tangent=EDGE_TANGENT)
+
+
 def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02, line_colours: str = "dark",
                     max_line_half_width: float | None = None, min_line_elongation: float = 4.0,
                     max_line_contact: float = 0.25) -> Outline:
@@ -542,7 +566,7 @@ def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02, line_colour
     # The nearest non-outline pixel serves the skeleton's medial-axis test and the colour layer.
     nearest_outside = nearest_source(~mask) if mask.any() and not mask.all() else None
     skeleton = zhang_suen_skeleton(mask, nearest_outside=nearest_outside)
-    sd = flat.signed_distance(mask)
+    sd = outline_distance(flat, mask)
     def half_width():  # only RelSDF 2 reads the smoothed sub-pixel widths: computed when it does
         return line_half_widths(sd, skeleton) if skeleton.any() else np.full(mask.shape, 0.5, np.float32)
 
