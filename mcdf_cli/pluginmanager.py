@@ -80,8 +80,8 @@ def _load_entry_points(pm: pluggy.PluginManager, *, autoload: bool | None, built
     if autoload is None:
         autoload = not os.environ.get("MCDF_DISABLE_PLUGIN_AUTOLOAD")
     seen: dict[str, str] = {}
-    for ep in sorted(entry_points(group=ENTRY_POINT_GROUP), key=lambda e: (e.dist.name if e.dist else "", e.name)):
-        dist = ep.dist.name if ep.dist else None
+    found = with_distributions(entry_points(group=ENTRY_POINT_GROUP))
+    for (dist, version), ep in sorted(found, key=lambda pair: (pair[0][0] or "", pair[1].name)):
         ours = dist == DISTRIBUTION
         if not autoload and not ours:
             continue
@@ -95,8 +95,29 @@ def _load_entry_points(pm: pluggy.PluginManager, *, autoload: bool | None, built
         except Exception as exc:  # a broken third-party package must be named, not crash us
             raise StageError(f'error loading mcdf plugin "{ep.name}" from {dist}: {exc}') from exc
         pm.register(plugin, name=ep.name)
-        pm.mcdf_plugin_info[ep.name] = PluginInfo(ep.name, dist, ep.dist.version if ep.dist else None, ep.value)
+        pm.mcdf_plugin_info[ep.name] = PluginInfo(ep.name, dist, version, ep.value)
     pm.check_pending()
+
+
+def with_distributions(eps) -> list[tuple[tuple[str | None, str | None], object]]:
+    """Each entry point of ``eps`` as ``((distribution name, version), entry point)``, (None, None) if unknown.
+
+    Each distribution's METADATA is read once: every ``Distribution.name`` or ``.version``
+    parses the whole file (mcdf's holds the README, 29 kB), which came to 44 parses for the
+    built-ins' 11 entry points, about 60 ms of CPU in every process that loads the plugins.
+    """
+    known: dict[int, tuple[str | None, str | None]] = {}
+    out = []
+    for ep in eps:
+        dist = ep.dist
+        if dist is None:
+            out.append(((None, None), ep))
+            continue
+        if id(dist) not in known:  # eps keeps every dist alive: ids are not reused meanwhile
+            metadata = dist.metadata
+            known[id(dist)] = (metadata["Name"], metadata["Version"])
+        out.append((known[id(dist)], ep))
+    return out
 
 
 def build_registry(pm: pluggy.PluginManager) -> StageRegistry:

@@ -78,7 +78,10 @@ def preload_modules() -> list[str]:
     """
     from importlib.metadata import entry_points
 
-    built_in = {ep.module for ep in entry_points(group="mcdf") if ep.dist is not None and ep.dist.name == "mcdf"}
+    from mcdf.pluginmanager import DISTRIBUTION, ENTRY_POINT_GROUP, with_distributions
+
+    built_in = {ep.module for (dist, _), ep in with_distributions(entry_points(group=ENTRY_POINT_GROUP))
+                if dist == DISTRIBUTION}
     return ["mcdf.pipeline.item", "mcdf.api", *sorted(built_in)]
 
 
