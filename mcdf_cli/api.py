@@ -511,6 +511,9 @@ def _relsdf2_centre_values(small: np.ndarray, found: Outline, px_per_texel: floa
 #: Neighbour offsets and their lengths, for the chamfer passes of :func:`_least_relative_distance`.
 _CHAMFER_STEPS = ((0, 1, 1.0), (0, -1, 1.0), (1, 0, 1.0), (-1, 0, 1.0),
                   (1, 1, 2 ** 0.5), (1, -1, 2 ** 0.5), (-1, 1, 2 ** 0.5), (-1, -1, 2 ** 0.5))
+#: How far a pass's changes reach into the next pass of :func:`_least_relative_distance`: one
+#: texel per step of the pass (each step reads the values the steps before it wrote) and one more.
+_CHAMFER_REACH = len(_CHAMFER_STEPS) + 1
 #: Jumps of RelSDF 3's ``f / (w R)`` larger than this (0.4 in ``f / w``) are closed by the passes.
 RELSDF3_LARGEST_JUMP = 0.08
 
@@ -540,20 +543,29 @@ def _least_relative_distance(t: np.ndarray, found: Outline, px_per_texel: float,
     value[1:-1, 1:-1] = t
     rate = np.zeros((h + 2, w + 2), np.float32)
     rate[1:-1, 1:-1] = slope
-    core_value, core_rate = value[1:-1, 1:-1], rate[1:-1, 1:-1]
+    # After the first pass, a pass looks only at the box of the last pass's changes grown by
+    # _CHAMFER_REACH: a texel whose neighbours kept their values since it was last compared
+    # with them gets the same candidates, so nothing outside can change, and the passes make
+    # the same updates in the same order as over the whole grid (most encodes change a few
+    # dozen texels, in several passes, each of which used to cost a whole-grid pass).
+    y0, y1, x0, x1 = 0, h, 0, w
     for _ in range(max_passes):
-        changed = False
+        changed = None
+        core_value, core_rate = value[1 + y0 : 1 + y1, 1 + x0 : 1 + x1], rate[1 + y0 : 1 + y1, 1 + x0 : 1 + x1]
         for dy, dx, step in _CHAMFER_STEPS:
-            near = (slice(1 + dy, h + 1 + dy), slice(1 + dx, w + 1 + dx))
+            near = (slice(1 + y0 + dy, 1 + y1 + dy), slice(1 + x0 + dx, 1 + x1 + dx))
             candidate = value[near] + np.float32(step) * rate[near]
             lower = candidate < core_value - np.float32(RELSDF3_LARGEST_JUMP)
             if lower.any():
-                changed = True
+                changed = lower if changed is None else changed | lower
                 core_value[lower] = candidate[lower]
                 core_rate[lower] = rate[near][lower]
-        if not changed:
+        if changed is None:
             break
-    return core_value.copy()
+        rows, cols = np.flatnonzero(changed.any(axis=1)), np.flatnonzero(changed.any(axis=0))
+        y0, y1 = max(y0 + int(rows[0]) - _CHAMFER_REACH, 0), min(y0 + int(rows[-1]) + 1 + _CHAMFER_REACH, h)
+        x0, x1 = max(x0 + int(cols[0]) - _CHAMFER_REACH, 0), min(x0 + int(cols[-1]) + 1 + _CHAMFER_REACH, w)
+    return value[1:-1, 1:-1].copy()
 
 
 def calibrated_cutoff(samples: np.ndarray, mask: np.ndarray, *, limits=(0.4, 0.6)) -> float:
