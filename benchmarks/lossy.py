@@ -5,13 +5,14 @@ Each SVG is rasterised at 512 and saved as a PNG (with alpha), a PNG and a JPEG 
 (``--webp-quality``, alpha kept); each file is encoded as ``mcdf encode`` does
 (``mcdf.encode_file``, 256 fields), rendered at 1024 over white and compared with the SVG
 rasterised at 1024 over white. The JPEG is judged against the white PNG, the WebP against the
-transparent one. Per image: colours, regions and PSNR of each, and the lossy file's dB against
+transparent one; with ``--black`` those two (the files with alpha) are rendered and judged over
+black instead (the opaque pair is the same over any background). Per image: colours, regions and PSNR of each, and the lossy file's dB against
 its PNG; then per format the mean and worst (named) loss, on how many images it is within 1 dB,
 gives the PNG's colour count and at most twice its regions, and the encode time (CPU,
 ``time.process_time``) against the PNG's in the same run.
 
     python benchmarks/lossy.py [--data examples/openmoji] [--every N] [--jpeg-quality 50] [--jpeg-444]
-                               [--webp-quality 60]
+                               [--webp-quality 60] [--black]
 """
 
 from __future__ import annotations
@@ -28,19 +29,23 @@ from PIL import Image
 
 ROOT = Path(__file__).resolve().parent.parent
 WHITE = (255, 255, 255, 255)
+#: A render identical to the truth (a flat disc over black) scores this, not infinity.
+MAX_PSNR = 100.0
 
 
-def over_white(rgba: np.ndarray) -> np.ndarray:
+def over_white(rgba: np.ndarray, background: int = 255) -> np.ndarray:
     a = rgba[..., 3:4].astype(np.float32) / 255
-    return (rgba[..., :3].astype(np.float32) * a + 255 * (1 - a) + 0.5).astype(np.uint8)
+    return (rgba[..., :3].astype(np.float32) * a + background * (1 - a) + 0.5).astype(np.uint8)
 
 
 def evaluate(svg: Path, folder: Path, jpeg_quality: int, webp_quality: int, jpeg_444: bool = False,
-             warm_up: bool = False, **settings) -> dict:
+             warm_up: bool = False, black: bool = False, **settings) -> dict:
     import mcdf
     from mcdf.plugins.quality_metrics import psnr
 
-    truth = over_white(mcdf.load_image(svg, input_size=1024))
+    large = mcdf.load_image(svg, input_size=1024)
+    truth = over_white(large)
+    truth_alpha = over_white(large, 0) if black else truth  # the files with alpha are judged over this
     rgba = mcdf.load_image(svg, input_size=512)
     white = over_white(rgba)
     files = {"png": folder / f"{svg.stem}.png", "png white": folder / f"{svg.stem}-white.png",
@@ -57,8 +62,10 @@ def evaluate(svg: Path, folder: Path, jpeg_quality: int, webp_quality: int, jpeg
         t0 = time.process_time()
         image = mcdf.encode_file(path, **settings)
         seconds = time.process_time() - t0
-        test = mcdf.render(image, width=1024, background=WHITE)[..., :3]
-        row[name] = {"colours": len(image.lut), "regions": image.info["regions"], "psnr": psnr(truth, test),
+        with_alpha = black and name in ("png", "webp")
+        test = mcdf.render(image, width=1024, background=(0, 0, 0, 255) if with_alpha else WHITE)[..., :3]
+        row[name] = {"colours": len(image.lut), "regions": image.info["regions"],
+                     "psnr": min(psnr(truth_alpha if with_alpha else truth, test), MAX_PSNR),
                      "seconds": seconds, "warnings": image.info.get("warnings", [])}
     return row
 
@@ -73,6 +80,7 @@ def main(argv=None) -> int:
     parser.add_argument("--webp-quality", type=int, default=60)
     parser.add_argument("--merge-threshold", type=float, default=None, help="as mcdf encode's (default: automatic)")
     parser.add_argument("--warnings", action="store_true", help="print the encoder's warnings")
+    parser.add_argument("--black", action="store_true", help="render and judge the PNG and the WebP over black")
     args = parser.parse_args(argv)
     svgs = sorted(args.data.glob("*.svg"))[:: max(args.every, 1)][: args.limit or None]
     if not svgs:
@@ -80,11 +88,11 @@ def main(argv=None) -> int:
     settings = {} if args.merge_threshold is None else {"merge_threshold": args.merge_threshold}
     with tempfile.TemporaryDirectory() as folder:
         rows = [evaluate(svg, Path(folder), args.jpeg_quality, args.webp_quality, args.jpeg_444, warm_up=i == 0,
-                         **settings) for i, svg in enumerate(svgs)]
+                         black=args.black, **settings) for i, svg in enumerate(svgs)]
     chroma = "4:4:4" if args.jpeg_444 else "4:2:0"
     print(f"256 fields from 512 rasters, rendered at 1024 over white, PSNR (dB) against the SVG at 1024; "
           f"JPEG q{args.jpeg_quality} ({chroma}) against the PNG over white, WebP q{args.webp_quality} against "
-          f"the PNG\n")
+          f"the PNG{' (those two over black)' if args.black else ''}\n")
     print("| image | PNG white: colours, regions, dB | JPEG | dB vs PNG | PNG: colours, regions, dB | WebP | dB vs PNG |")
     print("|---|---|---|---|---|---|---|")
 

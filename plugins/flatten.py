@@ -150,7 +150,8 @@ def flatten_colours(
                                                           2 * unmix_tolerance)
         palette_keys = _median_colours(keyed, seeds, palette_keys)
         labels = _shape_parts(labels, _palette_rgba(palette_keys), 2 * unmix_tolerance)
-        labels, observed = _lossy_edges(labels, observed, _palette_rgba(palette_keys))
+        labels, observed = _lossy_edges(labels, observed, _palette_rgba(palette_keys),
+                                        exact_alpha=_alpha_is_exact(spread))
     return FlatImage(labels=labels, palette=_palette_rgba(palette_keys), source=rgba, observed=observed,
                      noise=noise, settings=chosen)
 
@@ -425,7 +426,19 @@ def _shape_parts(labels: np.ndarray, palette: np.ndarray, tolerance: float) -> n
     return known
 
 
-def _lossy_edges(known: np.ndarray, observed: np.ndarray, palette: np.ndarray):
+def _alpha_is_exact(spread: np.ndarray) -> bool:
+    """Whether a source's alpha channel is free of a codec's noise (a lossy WebP's alpha is lossless by default).
+
+    ``spread`` as for :func:`compression_noise`, whose share of wobbling quiet pixels, taken on
+    the alpha channel alone, is at most :data:`NOISE_LEVEL`. (An opaque source has no wobble:
+    it has no edges against transparency either.)
+    """
+    alone = np.zeros_like(spread)
+    alone[..., 3] = spread[..., 3]
+    return compression_noise(alone) <= NOISE_LEVEL
+
+
+def _lossy_edges(known: np.ndarray, observed: np.ndarray, palette: np.ndarray, *, exact_alpha: bool = False):
     """Labels and edge colours of a lossy source, from its flat pixels' colours and the edges' position.
 
     A codec blurs each edge over 2-4 pixels (chroma more, subsampled), rings beside it and
@@ -447,8 +460,11 @@ def _lossy_edges(known: np.ndarray, observed: np.ndarray, palette: np.ndarray):
        of the pixel), as clean antialiasing has it, and its label the side it is more than
        half of.
 
-    Every other pixel is its cell's colour, exactly. Returns the labels and the premultiplied
-    colours (``observed``'s layout) the sub-pixel distances then read.
+    Every other pixel is its cell's colour, exactly. With ``exact_alpha`` (a lossy WebP keeps
+    alpha losslessly), a pixel between two colours whose alphas differ by 0.5 or more takes its
+    alpha's coverage as it is (the edge against transparency is then as exact as a PNG's, where
+    the colours smear). Returns the labels and the premultiplied colours (``observed``'s layout)
+    the sub-pixel distances then read.
     """
     chroma_weight, reach, smoothing = LOSSY_CHROMA_WEIGHT, LOSSY_REACH, LOSSY_SMOOTHING
     h, w = known.shape
@@ -479,6 +495,15 @@ def _lossy_edges(known: np.ndarray, observed: np.ndarray, palette: np.ndarray):
         better = residual < best[there]
         there = there[better]
         best[there], cover[there], other[there] = residual[better], a[better], colour
+    # Against transparency an exact alpha is the coverage, whatever the colours do (chroma smear,
+    # ringing, a fill and a stroke antialiased one over the other at the same edge): taken as it is.
+    by_alpha = np.zeros(len(band), bool)
+    if exact_alpha:
+        opacity = straight[own, 3] - straight[other, 3]
+        by_alpha = (other != own) & (np.abs(opacity) >= 0.5)
+        alpha_cover = np.clip((np.take(observed, band, axis=0)[:, 3] - straight[other, 3])
+                              / np.where(by_alpha, opacity, 1.0), 0.0, 1.0)
+        cover = np.where(by_alpha, alpha_cover, cover).astype(np.float32)
     # Each colour's coverage field, smoothed; the edge where it crosses one half.
     sharp = cover.copy()
     by, bx = np.divmod(band, w)
@@ -509,7 +534,7 @@ def _lossy_edges(known: np.ndarray, observed: np.ndarray, palette: np.ndarray):
         ux = np.where(steep, gx / np.where(steep, slope, 1), 1.0)
         uy = np.where(steep, gy / np.where(steep, slope, 1), 0.0)
         sharp[mine] = _box_coverage(inside, ux, uy)
-    sharp = np.where(other == own, 1.0, sharp).astype(np.float32)
+    sharp = np.where(other == own, 1.0, np.where(by_alpha, cover, sharp)).astype(np.float32)
     cleaned[band] = straight[other] + sharp[:, None] * (straight[own] - straight[other])
     labels = cells.astype(np.int32)
     labels.ravel()[band] = np.where(sharp >= 0.5, own, other)

@@ -259,3 +259,30 @@ def test_a_small_fill_inside_a_stroke_keeps_its_colour():
     assert orange.min() <= 12
     inside = capsule(80, 90, 16, 3)(*np.mgrid[:256, :256]) | capsule(80, 166, 16, 3)(*np.mgrid[:256, :256])
     assert np.all(flat.labels[inside] == orange.argmin())
+
+
+def _webp(rgba, quality=60):
+    import io
+
+    buf = io.BytesIO()
+    Image.fromarray(rgba).save(buf, "WEBP", quality=quality)
+    buf.seek(0)
+    return np.array(Image.open(buf).convert("RGBA"))
+
+
+def test_a_lossy_webps_edges_against_transparency_keep_its_exact_alpha():
+    # A lossy WebP keeps alpha losslessly: against transparency the alpha is the coverage, exact
+    # where the colours smear (an orange disc in a black ring, on transparency).
+    rgba = np.zeros((256, 256, 4))
+    for colour, radius in (((0, 0, 0), 100), ((244, 170, 65), 94)):
+        a = _antialiased(lambda y, x, radius=radius: np.hypot(y - 128, x - 128) < radius, (256, 256))[..., None]
+        rgba[..., :3] = rgba[..., :3] * (1 - a) + np.array(colour) * a
+        rgba[..., 3:] = np.maximum(rgba[..., 3:], 255 * a)
+    source = (rgba + 0.5).astype(np.uint8)
+    webp = _webp(source)
+    assert np.array_equal(webp[..., 3], source[..., 3])
+    flat = flatten_colours(webp)
+    assert flat.settings  # judged lossy
+    edge = (source[..., 3] > 0) & (source[..., 3] < 255)
+    # (unmixed from the colours, smoothed, its alpha was 0.013 off on average, up to 0.04)
+    assert np.abs(flat.observed.reshape(256, 256, 4)[..., 3] - source[..., 3] / 255)[edge].max() < 1e-3
