@@ -149,6 +149,7 @@ def flatten_colours(
         seeds, labels, palette_keys = _drop_codec_colours(seeds, labels, palette_keys, merge_threshold,
                                                           2 * unmix_tolerance)
         palette_keys = _median_colours(keyed, seeds, palette_keys)
+        seeds, labels, palette_keys = _merge_near_colours(keyed, seeds, labels, palette_keys)
         labels = _shape_parts(labels, _palette_rgba(palette_keys), 2 * unmix_tolerance)
         labels, observed = _lossy_edges(labels, observed, _palette_rgba(palette_keys),
                                         exact_alpha=_alpha_is_exact(spread))
@@ -270,16 +271,22 @@ def _drop_codec_colours(seeds: np.ndarray, labels: np.ndarray, palette_keys: np.
     :func:`_codec_distance`), or a mix of two more frequent entries (within ``tolerance``,
     premultiplied, of the segment between them: a blurred edge wide enough to have flat
     pixels). A real colour differs from its neighbours in luma too, or covers more than a
-    band. Its pixels become unlabelled (-1) in ``seeds`` and ``labels``; the first (most
-    frequent) entry always stays.
+    band. Its pixels become unlabelled (-1) in ``seeds`` and ``labels``; the most frequent
+    entry (by labelled pixels, the order "more frequent" means here) always stays.
     """
     palette = _palette_rgba(palette_keys)
     pm = premultiplied(palette)
     drop = np.zeros(len(palette_keys), bool)
-    for k in range(1, len(palette_keys)):
+    # By the pixels each labels, most first: colours found only in edge pixels (thin strokes) come
+    # last in the palette, after the codec colours that are mixes of them (a dark red in black
+    # strokes beside thin red ones, OpenMoji 1F4DA).
+    counts = np.bincount(labels[labels >= 0], minlength=len(palette_keys))
+    order = np.lexsort((np.arange(len(palette_keys)), -counts))
+    for n, k in enumerate(order[1:], start=1):
         if palette_keys[k] < 0:
             continue
-        before = np.flatnonzero(~drop[:k] & (palette_keys[:k] >= 0))
+        earlier = order[:n]
+        before = earlier[~drop[earlier] & (palette_keys[earlier] >= 0)]
         shifted = before.size and _codec_distance(palette[before], palette[k]).min() <= threshold
         mixed = False
         if not shifted and len(before) >= 2:
@@ -379,6 +386,37 @@ def _median_colours(keyed: np.ndarray, seeds: np.ndarray, palette_keys: np.ndarr
     take = (keys >= 0) & (n > 0)
     keys[take] = (a << 24 | r << 16 | g << 8 | b)[take]
     return keys
+
+
+def _merge_near_colours(keyed: np.ndarray, seeds: np.ndarray, labels: np.ndarray, palette_keys: np.ndarray):
+    """A lossy source's entries whose median colours lie within :data:`MERGE_THRESHOLD` of a more frequent one's, merged.
+
+    Noise can give one flat colour two peaks of the histogram more than :data:`PEAK_DISTANCE`
+    apart (OpenMoji 1F528's brown, 165, 121, 57, came out as 160, 122, 62 and 168, 120, 53); their
+    medians then lie closer than clean art's merge threshold, which would have made them one.
+    (1F3DC's green, 92, 158, 49, splits into two 9.3 delta E apart: not merged.)
+    Returns ``(seeds, labels, palette_keys)``, the merged entries' colour the median of all their
+    flat pixels.
+    """
+    if len(palette_keys) < 2:
+        return seeds, labels, palette_keys
+    lab = _to_lab(palette_keys)
+    counts = np.bincount(labels[labels >= 0], minlength=len(palette_keys))
+    target = np.arange(len(palette_keys))
+    for k in np.lexsort((np.arange(len(palette_keys)), -counts)):  # most frequent first
+        if target[k] != k or palette_keys[k] < 0:
+            continue
+        near = (np.linalg.norm(lab - lab[k], axis=1) <= MERGE_THRESHOLD) & (target == np.arange(len(target)))
+        near &= (counts < counts[k]) | ((counts == counts[k]) & (np.arange(len(target)) > k))
+        target[near & (palette_keys >= 0)] = k
+    if (target == np.arange(len(target))).all():
+        return seeds, labels, palette_keys
+    kept = np.flatnonzero(target == np.arange(len(target)))
+    index = np.full(len(target), -1, np.int32)
+    index[kept] = np.arange(len(kept))
+    remap = np.append(index[target], -1).astype(np.int32)  # [-1] stays -1
+    seeds, labels = remap[seeds], remap[labels]
+    return seeds, labels, _median_colours(keyed, seeds, palette_keys[kept])
 
 
 def _shape_parts(labels: np.ndarray, palette: np.ndarray, tolerance: float) -> np.ndarray:

@@ -286,3 +286,46 @@ def test_a_lossy_webps_edges_against_transparency_keep_its_exact_alpha():
     edge = (source[..., 3] > 0) & (source[..., 3] < 255)
     # (unmixed from the colours, smoothed, its alpha was 0.013 off on average, up to 0.04)
     assert np.abs(flat.observed.reshape(256, 256, 4)[..., 3] - source[..., 3] / 255)[edge].max() < 1e-3
+
+
+def test_near_lossy_colours_of_one_region_merge():
+    # Noise gave one brown (165, 121, 57; OpenMoji 1F528) two peaks of the histogram; their medians
+    # are 6.5 delta E apart, within clean art's merge threshold: one colour, the median of both.
+    # A colour 9 delta E away (a second green beside 92, 158, 49) stays.
+    from mcdf.plugins.flatten import _merge_near_colours
+
+    keyed = np.full((64, 96, 4), 255, np.uint8)
+    keyed[:, 32:48, :3], keyed[:, 48:64, :3] = (160, 122, 62), (168, 120, 53)
+    keyed[:, 64:80, :3], keyed[:, 80:, :3] = (97, 155, 55), (87, 161, 43)
+    labels = np.repeat(np.repeat(np.arange(6, dtype=np.int32)[None], 16, axis=1), 64, axis=0)
+    labels[:, :32] = 0
+    labels = np.where(labels > 0, labels - 1, 0)  # white, two browns, two greens
+    def key(r, g, b):
+        return 255 << 24 | r << 16 | g << 8 | b
+
+    keys = np.array([key(255, 255, 255), key(160, 122, 62), key(168, 120, 53), key(97, 155, 55), key(87, 161, 43)])
+    seeds, merged, out = _merge_near_colours(keyed, labels.copy(), labels, keys)
+    assert len(out) == 4
+    assert np.array_equal(merged[:, 32:64], np.full((64, 32), merged[0, 32]))
+    brown = out[merged[0, 32]]
+    assert abs(((brown >> 16) & 255) - 164) <= 4 and abs((brown & 255) - 57) <= 5
+
+
+def test_a_codec_colour_between_a_stroke_and_a_thin_colour_goes():
+    # A dark red band (78, 0, 0) between black strokes and thin red ones (207, 48, 40), which have
+    # no flat pixels and so come later in the palette (OpenMoji 1F4DA): a mix of black and red,
+    # judged against the colours that label more pixels, not those found first.
+    from mcdf.plugins.flatten import _drop_codec_colours
+
+    def key(r, g, b):
+        return 255 << 24 | r << 16 | g << 8 | b
+
+    keys = np.array([key(255, 255, 255), key(0, 0, 0), key(78, 0, 0), key(207, 48, 40)], np.int64)
+    labels = np.zeros((64, 64), np.int32)
+    labels[:, 20:30] = 1
+    labels[:, 30:32] = 2
+    labels[:, 32:44] = 3
+    seeds = np.where(np.isin(labels, (0, 1, 2)), labels, -1)  # the red has no flat pixels
+    _, out_labels, out = _drop_codec_colours(seeds, labels, keys, 20.0, 0.24)
+    assert list(out) == [keys[0], keys[1], keys[3]]
+    assert np.all(out_labels[:, 30:32] == -1)
