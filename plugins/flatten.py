@@ -20,7 +20,7 @@ import cv2
 import numpy as np
 
 from mcdf import hookimpl
-from mcdf.distance import nearest_source, premultiplied
+from mcdf.distance import _edge_offset, nearest_source, premultiplied
 from mcdf.errors import InputImageError
 from mcdf.stages import FlatImage
 
@@ -464,6 +464,13 @@ def _shape_parts(labels: np.ndarray, palette: np.ndarray, tolerance: float) -> n
     return known
 
 
+#: A lossy source's edge pixel keeps its own unmixed coverage where the distance a sharp edge would
+#: give it lies within this many pixels of the smoothed estimate (:func:`_lossy_edges`)...
+SHARP_AGREEMENT = 0.1
+#: ... and its unmixing residual (premultiplied YCbCr) is at most this: a clean two-colour mix.
+SHARP_RESIDUAL = 0.02
+
+
 def _alpha_is_exact(spread: np.ndarray) -> bool:
     """Whether a source's alpha channel is free of a codec's noise (a lossy WebP's alpha is lossless by default).
 
@@ -554,9 +561,10 @@ def _lossy_edges(known: np.ndarray, observed: np.ndarray, palette: np.ndarray, *
         x0, x1 = max(int(bx[involved].min()) - margin, 0), min(int(bx[involved].max()) + margin + 1, w)
         coverage = (cells[y0:y1, x0:x1] == colour).astype(np.float32)
         coverage[by[involved] - y0, bx[involved] - x0] = np.where(mine, cover, 1 - cover)[involved]
+        ay, ax = by[mine] - y0, bx[mine] - x0
+        raw = coverage[ay, ax]
         if smoothing:
             coverage = cv2.GaussianBlur(coverage, (0, 0), smoothing)
-        ay, ax = by[mine] - y0, bx[mine] - x0
         # A blurred straight edge's coverage is a sigmoid across it; its logit is linear in the
         # distance, whatever the blur, so the distance is the logit over its gradient. (The
         # coverage's own gradient, flattest away from the crossing, read a pixel a quarter
@@ -571,6 +579,15 @@ def _lossy_edges(known: np.ndarray, observed: np.ndarray, palette: np.ndarray, *
         steep = slope > 1e-6
         ux = np.where(steep, gx / np.where(steep, slope, 1), 1.0)
         uy = np.where(steep, gy / np.where(steep, slope, 1), 0.0)
+        # Where the pixel's own coverage, read as a sharp edge's, says nearly the same and the pixel
+        # is a clean mix, the edge is sharp there (a codec keeps most of a high-contrast luma edge):
+        # its own coverage is exact, while the smoothed logit draws such an edge up to 0.025 px
+        # towards the pixel grid, which the 8-bit outline field turns into a step of R / 255 in
+        # f / w (0.14 px on a line 14 px wide) along a whole straight edge.
+        if SHARP_AGREEMENT:
+            at_pixel = -_edge_offset(ux, uy, raw)
+            agree = (np.abs(at_pixel - inside) < SHARP_AGREEMENT) & (best[mine] <= SHARP_RESIDUAL ** 2)
+            inside = np.where(agree, at_pixel, inside)
         sharp[mine] = _box_coverage(inside, ux, uy)
     sharp = np.where(other == own, 1.0, np.where(by_alpha, cover, sharp)).astype(np.float32)
     cleaned[band] = straight[other] + sharp[:, None] * (straight[own] - straight[other])

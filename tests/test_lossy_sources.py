@@ -288,6 +288,24 @@ def test_a_lossy_webps_edges_against_transparency_keep_its_exact_alpha():
     assert np.abs(flat.observed.reshape(256, 256, 4)[..., 3] - source[..., 3] / 255)[edge].max() < 1e-3
 
 
+@pytest.mark.parametrize("quality", [75, 90])
+def test_a_lossy_sharp_edge_keeps_its_own_coverage(quality):
+    # Vertical black edges at x = 100.25, 100.4, 100.75: a codec keeps most of such a luma edge
+    # sharp, and the pixel's own coverage is exact where the smoothed logit drew it up to 0.04 px
+    # towards the pixel grid (0.031-0.036 px off on average at q75-q90 before).
+    errors = []
+    for offset in (0.25, 0.4, 0.75):
+        coverage = _antialiased(lambda y, x: x < 100 + offset, (256, 256))
+        rgb = np.repeat((255 * (1 - coverage) + 0.5).astype(np.uint8)[..., None], 3, axis=2)
+        rgb[:, 200:] = 255
+        rgb[:, :20] = 0
+        flat = flatten_colours(_shapes_jpeg(rgb, quality))
+        assert flat.settings
+        black = 1 - flat.observed.reshape(256, 256, 4)[..., 1]
+        errors.append(np.abs(black[20:236, 20:180].sum(axis=1) + 20 - (100 + offset)).mean())
+    assert np.mean(errors) < 0.02
+
+
 def test_near_lossy_colours_of_one_region_merge():
     # Noise gave one brown (165, 121, 57; OpenMoji 1F528) two peaks of the histogram; their medians
     # are 6.5 delta E apart, within clean art's merge threshold: one colour, the median of both.
