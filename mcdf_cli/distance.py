@@ -154,7 +154,8 @@ def subpixel_signed_distance(
     tolerance: float = 0.1,
     limit: float | None = None,
     tangent: float = 0.0,
-) -> np.ndarray:
+    with_points: bool = False,
+) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """Signed distance to the edge of ``mask``, placed with sub-pixel accuracy from antialiasing.
 
     A binary mask puts every edge on pixel boundaries, so its distance field draws
@@ -195,11 +196,27 @@ def subpixel_signed_distance(
         line). On resvg rasters of OpenMoji line art the distances of the pixels either side of
         the edge pixels came out 0.10-0.18 px too long on average (rms 0.2-0.25 px), with
         segments of 0.7 px 0.00-0.05 (rms 0.08-0.13); the edge pixels' own are unchanged.
+    with_points : bool
+        Also return the distances to the nearest edge pixels' points (what ``tangent=0``
+        gives), as a second array, from the same pass.
 
     Returns
     -------
-    (H, W) ndarray of float32, positive inside.
+    (H, W) ndarray of float32, positive inside (a pair with ``with_points``).
     """
+    keep = {} if with_points else None
+    sd = _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit, tangent, keep)
+    if not with_points:
+        return sd
+    points = sd.copy()
+    if "changed" in keep:
+        at, before = keep["changed"]
+        points[at] = np.where(points[at] > 0, before, -before)
+    return sd, points
+
+
+def _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit, tangent, keep):
+    """:func:`subpixel_signed_distance`; ``keep`` (a dict, or None) receives what the tangent step changed."""
     if not mask.any() or mask.all():
         return signed_distance(mask)
     h, w = mask.shape
@@ -291,7 +308,7 @@ def subpixel_signed_distance(
         np.sqrt(dist, out=dist)
         np.hypot(dx, dy, out=dist, where=dist < limit * 1.001 + 0.01)
     if tangent > 0:
-        _tangent_distance(dist, to_edge, crop, (y0, x0), ex, ey, qx, qy, ux, uy, tangent)
+        _tangent_distance(dist, to_edge, labels, crop, (y0, x0), ex, ey, qx, qy, ux, uy, tangent, keep)
     np.negative(dist, out=dist, where=~mask[box])  # positive inside
     if y0 == 0 and x0 == 0 and y1 == h and x1 == w:
         sd = dist
@@ -304,52 +321,80 @@ def subpixel_signed_distance(
     return sd.astype(np.float32, copy=False)
 
 
-#: Pixels at most this far (chamfer distance, pixels) from an edge pixel measure their distance to the
-#: tangent segments of the edge pixels this far around them (``subpixel_signed_distance(tangent=...)``).
-TANGENT_REACH = 3
+#: Pixels at most this far (chamfer distance, pixels) from an edge pixel measure their distance to
+#: tangent segments (``subpixel_signed_distance(tangent=...)``); farther ones keep the nearest point's.
+TANGENT_REACH = 16
+#: The segments measured: those of the edge pixels within this many pixels (a square) of a pixel's
+#: nearest edge pixel.
+TANGENT_NEIGHBOURS = 2
 
 
-def _tangent_distance(dist, to_edge, edge, origin, ex, ey, qx, qy, ux, uy, half):
+def _tangent_distance(dist, to_edge, labels, edge, origin, ex, ey, qx, qy, ux, uy, half, keep=None):
     """Lower ``dist`` (unsigned, on the box at ``origin``) to the distance to the nearest tangent segment.
 
     Each edge pixel's segment runs through its edge point ``(qx, qy)`` along the edge
-    (perpendicular to the unit normal ``(ux, uy)``), ``half`` pixels either side. Only pixels
-    that are no edge pixel and lie within :data:`TANGENT_REACH` of one are measured, against
-    the edge pixels in the disc of that radius around them (one whole-array step per offset).
-    The result never exceeds the nearest-point distance it replaces.
+    (perpendicular to the unit normal ``(ux, uy)``), ``half`` pixels either side. Pixels that are
+    no edge pixel and lie within :data:`TANGENT_REACH` of one measure their distance to the
+    segments of the edge pixels around their nearest edge pixel (``labels``, indices into the
+    edge arrays; :data:`TANGENT_NEIGHBOURS`): the nearest one by pixel-centre distance is within
+    a pixel or two, along the edge, of the one whose segment is nearest. One whole-array step per
+    neighbour; the result never exceeds the nearest-point distance it replaces. With ``keep``
+    (a dict), the image indices and old values of the pixels measured go to ``keep["changed"]``.
     """
     bh, bw = edge.shape
-    r = TANGENT_REACH
-    todo = np.flatnonzero(((to_edge <= r) & ~edge).ravel())
+    todo = np.flatnonzero(((to_edge <= TANGENT_REACH) & ~edge).ravel())
     if todo.size == 0:
         return
-    # The edge points and normals as box-sized planes, framed by r so that every offset is one gather.
+    r = TANGENT_NEIGHBOURS
+    # Edge pixel indices as a box-sized plane framed by r (len(e): none), and the edge arrays
+    # with one more entry far away standing for none.
     fw = bw + 2 * r
-    planes = np.zeros((5, bh + 2 * r, fw), np.float32)
-    at = (ey - origin[0] + r, ex - origin[1] + r)
-    planes[0][at], planes[1][at], planes[2][at], planes[3][at] = qx, qy, ux, uy
-    planes[4][at] = 1.0
-    planes = planes.reshape(5, -1)
-    py, px = np.divmod(todo, bw)
-    here = (py + r) * fw + (px + r)
-    fy = (py + origin[0]).astype(np.float32)
-    fx = (px + origin[1]).astype(np.float32)
+    n = len(ex)
+    plane = np.full((bh + 2 * r) * fw, n, np.intp)
+    at = (ey - origin[0] + r) * fw + (ex - origin[1] + r)
+    plane[at] = np.arange(n)
+    far = np.float32(1e7)
+    px_, py_ = np.append(qx, far), np.append(qy, far)
+    nx_, ny_ = np.append(ux, np.float32(1)), np.append(uy, np.float32(0))
+    nearest = labels.ravel()[todo]
+    centre = at[nearest]
+    ty, tx = np.divmod(todo, bw)
+    fy = (ty + origin[0]).astype(np.float32)
+    fx = (tx + origin[1]).astype(np.float32)
     best = dist.ravel()[todo].copy()
     h = np.float32(half)
+    here = (ty + r) * fw + (tx + r)
+    best_k = nearest.copy()  # whose point gave the distance so far
+
+    def measure(k):
+        vx = fx - px_[k]
+        vy = fy - py_[k]
+        nx, ny = nx_[k], ny_[k]
+        across = vx * nx + vy * ny
+        along = vy * nx - vx * ny
+        along -= np.clip(along, -h, h)  # past the segment's end: the rest is along the edge
+        across *= across
+        along *= along
+        across += along
+        np.sqrt(across, out=across)
+        better = across < best
+        best[better] = across[better]
+        best_k[better] = k[better]
+
     for dy in range(-r, r + 1):
         for dx in range(-r, r + 1):
-            if dy * dy + dx * dx > r * r + 1 or not (dy or dx):
-                continue
-            there = here + (dy * fw + dx)
-            vx = fx - planes[0][there]
-            vy = fy - planes[1][there]
-            nx, ny = planes[2][there], planes[3][there]
-            across = vx * nx + vy * ny
-            along = vy * nx - vx * ny
-            along -= np.clip(along, -h, h)  # past the segment's end: the rest is along the edge
-            d = np.sqrt(across * across + along * along)
-            d[planes[4][there] == 0] = np.inf
-            np.minimum(best, d, out=best)
+            measure(plane[centre + (dy * fw + dx)])
+    # Then each pixel tries its 8 neighbours' best segments (twice): in a line a few pixels
+    # thick the nearest edge pixel by centre distance can lie on the far side (a tie), and
+    # none of the segments around it is the near side's.
+    for _ in range(2):
+        plane[here] = best_k
+        for dy in (-1, 0, 1):
+            for dx in (-1, 0, 1):
+                if dy or dx:
+                    measure(plane[here + (dy * fw + dx)])
+    if keep is not None:
+        keep["changed"] = (ty + origin[0], tx + origin[1]), dist.ravel()[todo].copy()
     dist.ravel()[todo] = best
 
 

@@ -488,16 +488,31 @@ def _nearest_wide_nearby(ys, xs, index, wide, narrow, widths, bump_reach, h, w):
 #: Half length (pixels) of the tangent segments the outline's sub-pixel distance measures to
 #: (``mcdf.distance.subpixel_signed_distance(tangent=...)``).
 EDGE_TANGENT = 0.7
+#: Lines up to this half width (pixels) take the tangent-segment distances, lines from
+#: ``TANGENT_LINES[1]`` up the nearest-point ones, blended between (:func:`outline_distance`).
+TANGENT_LINES = (2.5, 3.5)
 
 
 def outline_distance(flat: FlatImage, mask: np.ndarray) -> np.ndarray:
     """Signed distance to the outline's edge (positive inside), sub-pixel from the source's antialiasing.
 
-    As ``flat.signed_distance`` (the regions' distance), but every pixel near the edge measures
-    its distance to the edge's tangent segments rather than to the nearest edge pixel's point
-    (:data:`EDGE_TANGENT`): inside a line 3.5 px wide that is the difference between the line's
-    half width coming out 0.1-0.3 px too wide, which a cutoff of 0.65 (eq. 2's ``f / w = 0.35``)
-    turns into lines drawn a quarter too thin, and coming out right.
+    As ``flat.signed_distance`` (the regions' distance), but inside and around thin lines every
+    pixel near the edge measures its distance to the edge's tangent segments rather than to the
+    nearest edge pixel's point (:data:`EDGE_TANGENT`). The points lie about a pixel apart along
+    the edge, so the nearest one is off to the side and its distance too long, 0.1-0.3 px next to
+    the edge pixels: inside a line 3.5 px wide its half width came out 0.1-0.3 px too wide and
+    ``f / w`` too low, which a cutoff of 0.65 (eq. 2's ``f / w = 0.35``) drew a quarter too thin.
+
+    Thick lines keep the nearest-point distances: their edges are drawn by the renderers' ramp,
+    ``clamp(0.5 + distance / (|d/dx| + |d/dy|))``, which is softer than a box filter's coverage
+    across diagonal edges (at 45 degrees its slope is half the box filter's at the edge), and
+    the nearest points' too-long distances beside the edge pixels steepen the sampled field
+    there by about as much: with the tangent distances on every line, 8 shared OpenMoji at 2x
+    (512 from 256 fields) lost 0.28 dB PSNR over white while the 8x edge band gained 4 %. A
+    pixel's line width here is the largest distance within ``2 TANGENT_LINES[1] + 1`` px of it
+    (a cheap dilation, which reaches the core of a line from its inside and up to a few pixels
+    outside it; a thin line near a thick one counts as thick). Far outside every line the
+    tangent distances serve.
     """
     from mcdf.distance import premultiplied, signed_distance, subpixel_signed_distance
 
@@ -505,8 +520,16 @@ def outline_distance(flat: FlatImage, mask: np.ndarray) -> np.ndarray:
         return signed_distance(mask)
     if flat.observed is None:
         flat.observed = premultiplied(flat.source).reshape(-1, 4)
-    return subpixel_signed_distance(mask, flat.observed, flat.labels, premultiplied(flat.palette),
-                                    tangent=EDGE_TANGENT)
+    if EDGE_TANGENT <= 0:
+        return flat.signed_distance(mask)
+    sd, points = subpixel_signed_distance(mask, flat.observed, flat.labels, premultiplied(flat.palette),
+                                          tangent=EDGE_TANGENT, with_points=True)
+    thin, thick = TANGENT_LINES
+    reach = 2 * int(np.ceil(2 * thick)) + 3  # a pixel up to thick + 1 px outside a line sees its core
+    width = cv2.dilate(np.clip(sd, 0.0, 2.0 * thick), np.ones((reach, reach), np.uint8))
+    points_share = np.clip((width - np.float32(thin)) / np.float32(thick - thin), 0.0, 1.0)
+    sd += points_share * (points - sd)
+    return sd
 
 
 def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02, line_colours: str = "dark",

@@ -83,6 +83,18 @@ def test_distances_beside_an_edge_reach_the_edge_not_the_nearest_edge_point():
     assert np.array_equal(np.sign(segments), np.sign(points))
     edge_pixels = middle & (np.abs(truth) < 0.5)
     assert np.array_equal(segments[edge_pixels], points[edge_pixels])
+    both = subpixel_signed_distance(*args, tangent=0.7, with_points=True)  # one pass, both answers
+    assert np.array_equal(both[0], segments) and np.array_equal(both[1], points)
+
+
+def test_thick_lines_keep_the_nearest_point_distances():
+    """The renderers' ramp is tuned to them (plugins/outline.py, outline_distance)."""
+    rgba, u, along = _line(14.0, 30)
+    flat = _flat(rgba)
+    mask = flat.labels == 1
+    points = subpixel_signed_distance(mask, premultiplied(rgba).reshape(-1, 4), flat.labels, premultiplied(PALETTE))
+    near = points > -3.5  # (farther outside every line the tangent distances serve)
+    assert np.array_equal(extract_outline(flat).signed_distance[near], points[near])
 
 
 def _ring(width: float, radius: float, size: int):
