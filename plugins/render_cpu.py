@@ -248,13 +248,26 @@ def render_cpu(
     # Shading is planar (one (H, W) array per channel, each step the float32 operation the
     # spec writes, so the same pixels as on (H, W, 4) arrays, where numpy runs a slow
     # 4-wide broadcast per pixel) and goes by strips of rows whose temporaries stay in cache.
+    # A strip's columns where every pixel is clear (deep in a transparent region, no outline
+    # over it) come out as one constant pixel: only the columns between are shaded (_Margins).
+    margins = None
+    if (not whole and kept is None and corners is None and width % 2 == 0 and (o_rows is None or level is None)
+            and width >= image.width and height >= image.height and min(image.width, image.height) >= 5):
+        margins = _Margins(image.region_fields, image.region_indices, tables[3], width, height, bg)
     for rows in _strips(height, rows_per_strip):
         ink_rows = ink
         if ink_index is not None:
             ink_texels = ink_index(rows)
             ink_rows = [cv2.LUT(ink_texels, tables[c]) for c in range(4)]
+        o_strip = None if o_rows is None else o_rows(rows)
+        if margins is not None:
+            span = margins.span(rows, o_strip)
+            if span != (0, width):
+                margins.shade(result, rows, span, fields, packed(rows), tables, ink_rows, o_strip, level,
+                              field_unit, bg)
+                continue
         strip = colour[:, rows] if whole else colour[:, : rows.stop - rows.start]
-        _shade(strip, fields[:, rows], packed(rows), tables, ink_rows, None if o_rows is None else o_rows(rows),
+        _shade(strip, fields[:, rows], packed(rows), tables, ink_rows, o_strip,
                level, None if kept is None else tuple(a[rows] for a in kept), field_unit,
                None if corners is None else corners[:, rows])
         if not whole:
@@ -282,6 +295,79 @@ def render_cpu(
     if bg is not None:
         _over(colour, bg)
     return _straight_rgba8_planar(colour)
+
+
+class _Margins:
+    """The clear margins of a render's strips (no shadow, glow or corners; even widths).
+
+    A pixel is clear when, over the 5 x 5 texels around its own (every tap of it and of its
+    fwidth neighbours, at magnifications of 1 or more), one field ``k`` is at its maximum and
+    the other three at most half of it, and field ``k``'s index is a colour of alpha 0; and,
+    for RelSDF 3 outlines, ``o <= -0.5``. Field ``k`` then wins (strictly), its numerator is
+    flat (fwidth 0) and the gap to the runner-up is at least half a maximum, while the
+    runner-up's fwidth is at most a maximum: ``t = 1`` exactly, the colour ``c2 + (0 - c2) 1``
+    is 0, the outline's coverage ``clamp(0.5 + o)`` is 0, and the pixel is 0, or the
+    background over 0, whatever else its samples say. The columns of a strip left and right
+    of its other pixels (from even columns, as fwidth pairs them) are filled with that pixel's
+    bytes, and the columns between shaded as a strip of their own: every pixel the same bytes
+    as the whole strip's (each step is per pixel, fwidth's quads are the same, and the 8-bit
+    conversion divides by alpha = 1 or not at all, which is the same).
+    """
+
+    def __init__(self, fields: np.ndarray, indices: np.ndarray, alpha_table: np.ndarray, width: int, height: int,
+                 bg) -> None:
+        transparent = (alpha_table == 0).view(np.uint8)  # per LUT index (indices past the LUT read 0 too)
+        top = np.iinfo(fields.dtype).max
+        low = [(f <= top // 2).view(np.uint8) for f in fields]
+        clear = np.zeros(fields.shape[1:], np.uint8)
+        for k, (f, i) in enumerate(zip(fields, indices)):
+            wins = (f == top).view(np.uint8) & transparent[i]
+            for j in range(len(fields)):
+                if j != k:
+                    wins &= low[j]
+            clear |= cv2.erode(wins, np.ones((5, 5), np.uint8), borderType=cv2.BORDER_REPLICATE)
+        self.occupied = _nearest_strips(clear ^ np.uint8(1), width, height)
+        self.width = width
+        blank = np.zeros((4, 2, 2), np.float32)
+        if bg is not None:
+            _over(blank, bg)
+        pixel = np.empty((2, 2, 4), np.uint8)
+        _straight_rgba8_strip(blank, pixel)
+        self.pixel = pixel[0, 0].copy()
+        self.buffer = np.empty(0, np.float32)
+
+    def span(self, rows: slice, o) -> tuple[int, int] | None:
+        """The even-aligned columns ``(x0, x1)`` of the strip's pixels that are not clear, None if none are."""
+        occupied = self.occupied(rows)
+        if o is not None:
+            occupied = occupied | ~(o <= np.float32(-0.5))  # NaN counts as covered
+        cols = np.flatnonzero(occupied.any(axis=0))
+        if cols.size == 0:
+            return None
+        return int(cols[0]) & ~1, min((int(cols[-1]) + 2) & ~1, self.width)
+
+    def shade(self, result, rows, span, fields, packed, tables, ink, o, level, field_unit, bg) -> None:
+        """Strip ``rows`` of ``result``: the clear pixel outside ``span``, the columns inside shaded."""
+        out = result[rows]
+        if span is None:
+            out[...] = self.pixel
+            return
+        x0, x1 = span
+        out[:, :x0] = self.pixel
+        out[:, x1:] = self.pixel
+        n, cols = rows.stop - rows.start, slice(x0, x1)
+        if self.buffer.size < 4 * n * (x1 - x0):
+            self.buffer = np.empty(4 * n * self.width, np.float32)
+        strip = self.buffer[: 4 * n * (x1 - x0)].reshape(4, n, x1 - x0)
+
+        def part(a):
+            return a if np.ndim(a) == 0 else np.ascontiguousarray(a[..., cols])
+
+        _shade(strip, part(fields[:, rows]), part(packed), tables, [part(v) for v in ink],
+               None if o is None else part(o), level, None, field_unit, None)
+        if bg is not None:
+            _over(strip, bg)
+        _straight_rgba8_strip(strip, out[:, cols])
 
 
 def _over(colour: np.ndarray, bg: np.ndarray) -> None:
