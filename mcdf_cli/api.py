@@ -284,7 +284,8 @@ def encode(
             raise StageError(f"outline stage {outline!r} (plugin {outline_stage.plugin}) returned {type(found).__name__}, not Outline")
         _check_flat(outline_stage, found.regions, (h, w))
         metric = registry.get("field_metric", outline_metric)
-        field = metric(found, spread=spread * px_per_texel, base=relsdf_base, rate=relsdf_rate)
+        measured = relsdf3_widths(found, px_per_texel) if outline_metric == "relsdf3" else found
+        field = metric(measured, spread=spread * px_per_texel, base=relsdf_base, rate=relsdf_rate)
         _check_field(metric, field, (h, w))
         small = cv2.resize(field, (out_w, out_h), interpolation=cv2.INTER_AREA)
         if outline_metric == "relsdf2":
@@ -292,9 +293,9 @@ def encode(
         elif outline_metric == "relsdf3":  # the texel-centre f / (w R), linear (spec metric 5)
             from mcdf.model import RELSDF3_RANGE
 
-            small = np.sqrt(np.maximum(_relsdf2_centre_values(small, found, px_per_texel, (out_w, out_h),
+            small = np.sqrt(np.maximum(_relsdf2_centre_values(small, measured, px_per_texel, (out_w, out_h),
                                                               RELSDF3_RANGE), 0.0))
-            small = _least_relative_distance(np.minimum(small, 1.0), found, px_per_texel, (out_w, out_h),
+            small = _least_relative_distance(np.minimum(small, 1.0), measured, px_per_texel, (out_w, out_h),
                                              RELSDF3_RANGE)
         outline_samples = _quantise(small, bits)
         changes = {"outline_colour": found.colour}
@@ -506,6 +507,41 @@ def _relsdf2_centre_values(small: np.ndarray, found: Outline, px_per_texel: floa
     bias = cv2.resize(inverse, size, interpolation=cv2.INTER_AREA) * np.float32(variance)
     saturated = small >= 1.0  # clamped far from lines: no quadratic to correct
     return np.where(saturated, small, np.maximum(small - bias, 0.0)).astype(np.float32)
+
+
+#: RelSDF 3's largest half width, in texels: lines up to 8 texels wide keep their relative thickness
+#: at every cutoff; wider shapes are drawn with the relative distance of a line this wide.
+RELSDF3_MAX_HALF_WIDTH = 4.0
+
+
+def relsdf3_widths(found: Outline, px_per_texel: float) -> Outline:
+    """``found`` with RelSDF 3's half widths (spec #field-values, metric 5): at most
+    :data:`RELSDF3_MAX_HALF_WIDTH` texels, and that much wherever the nearest edge is a wide shape's.
+
+    - **The cap.** An 8-bit sample steps the edge by ``R w / 255`` texels: 0.2 texel on an eye
+      20 texels across, which facets at 16x; with the cap at most 0.078. A cutoff moves the
+      edge of a wider shape as far as that of a line of half width 4 texels instead of in
+      proportion to its own ``w``, so eyes and filled shapes do not swell and shrink with the
+      lines.
+    - **Wide shapes keep their width up to their edge.** Pixels take ``w`` from the nearest line
+      centre, and near the edge of a filled eye a thin stroke's centre a few pixels away is
+      nearer than the eye's own: its small ``w`` made ``f / w`` too large there, which the
+      bicubic sampling drew as a flat top on the eye and specks between it and the stroke.
+      The shapes at least twice the cap wide are the union of the discs of radius ``cap``
+      around their core (the pixels at least ``cap`` inside), whose edge lies ``cap`` outside
+      the core: one distance transform of the core tells which pixels' nearest edge is theirs.
+    """
+    cap = np.float32(RELSDF3_MAX_HALF_WIDTH * px_per_texel)
+    widths = np.minimum(found.half_width, cap)
+    core = found.signed_distance >= cap
+    if core.any():
+        to_core = cv2.distanceTransform((~core).view(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+        # within a pixel of the wide shape's edge, or nearer to it than to any other edge
+        theirs = to_core - cap <= np.maximum(-found.signed_distance, 0.0) + np.float32(1.0)
+        widths = np.where(theirs, cap, widths)
+    from dataclasses import replace
+
+    return replace(found, half_width=widths.astype(np.float32))
 
 
 #: Neighbour offsets and their lengths, for the chamfer passes of :func:`_least_relative_distance`.
