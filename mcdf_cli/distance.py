@@ -155,6 +155,7 @@ def subpixel_signed_distance(
     limit: float | None = None,
     tangent: float = 0.0,
     with_points: bool = False,
+    tangent_where: np.ndarray | None = None,
 ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """Signed distance to the edge of ``mask``, placed with sub-pixel accuracy from antialiasing.
 
@@ -199,13 +200,16 @@ def subpixel_signed_distance(
     with_points : bool
         Also return the distances to the nearest edge pixels' points (what ``tangent=0``
         gives), as a second array, from the same pass.
+    tangent_where : (H, W) ndarray of bool, optional
+        With ``tangent``: only these pixels measure to the segments (the others keep the
+        nearest point's distance, and cost nothing).
 
     Returns
     -------
     (H, W) ndarray of float32, positive inside (a pair with ``with_points``).
     """
     keep = {} if with_points else None
-    sd = _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit, tangent, keep)
+    sd = _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit, tangent, keep, tangent_where)
     if not with_points:
         return sd
     points = sd.copy()
@@ -215,7 +219,7 @@ def subpixel_signed_distance(
     return sd, points
 
 
-def _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit, tangent, keep):
+def _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit, tangent, keep, tangent_where):
     """:func:`subpixel_signed_distance`; ``keep`` (a dict, or None) receives what the tangent step changed."""
     if not mask.any() or mask.all():
         return signed_distance(mask)
@@ -308,7 +312,8 @@ def _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit,
         np.sqrt(dist, out=dist)
         np.hypot(dx, dy, out=dist, where=dist < limit * 1.001 + 0.01)
     if tangent > 0:
-        _tangent_distance(dist, to_edge, labels, crop, (y0, x0), ex, ey, qx, qy, ux, uy, tangent, keep)
+        where = None if tangent_where is None else tangent_where[box]
+        _tangent_distance(dist, to_edge, labels, crop, (y0, x0), ex, ey, qx, qy, ux, uy, tangent, keep, where)
     np.negative(dist, out=dist, where=~mask[box])  # positive inside
     if y0 == 0 and x0 == 0 and y1 == h and x1 == w:
         sd = dist
@@ -329,7 +334,7 @@ TANGENT_REACH = 16
 TANGENT_NEIGHBOURS = 2
 
 
-def _tangent_distance(dist, to_edge, labels, edge, origin, ex, ey, qx, qy, ux, uy, half, keep=None):
+def _tangent_distance(dist, to_edge, labels, edge, origin, ex, ey, qx, qy, ux, uy, half, keep=None, where=None):
     """Lower ``dist`` (unsigned, on the box at ``origin``) to the distance to the nearest tangent segment.
 
     Each edge pixel's segment runs through its edge point ``(qx, qy)`` along the edge
@@ -340,9 +345,13 @@ def _tangent_distance(dist, to_edge, labels, edge, origin, ex, ey, qx, qy, ux, u
     a pixel or two, along the edge, of the one whose segment is nearest. One whole-array step per
     neighbour; the result never exceeds the nearest-point distance it replaces. With ``keep``
     (a dict), the image indices and old values of the pixels measured go to ``keep["changed"]``.
+    ``where`` (box-sized bool, optional): only those pixels are measured.
     """
     bh, bw = edge.shape
-    todo = np.flatnonzero(((to_edge <= TANGENT_REACH) & ~edge).ravel())
+    todo = (to_edge <= TANGENT_REACH) & ~edge
+    if where is not None:
+        todo &= where
+    todo = np.flatnonzero(todo.ravel())
     if todo.size == 0:
         return
     r = TANGENT_NEIGHBOURS

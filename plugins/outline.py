@@ -509,10 +509,8 @@ def outline_distance(flat: FlatImage, mask: np.ndarray) -> np.ndarray:
     the nearest points' too-long distances beside the edge pixels steepen the sampled field
     there by about as much: with the tangent distances on every line, 8 shared OpenMoji at 2x
     (512 from 256 fields) lost 0.28 dB PSNR over white while the 8x edge band gained 4 %. A
-    pixel's line width here is the largest distance within ``2 TANGENT_LINES[1] + 1`` px of it
-    (a cheap dilation, which reaches the core of a line from its inside and up to a few pixels
-    outside it; a thin line near a thick one counts as thick). Far outside every line the
-    tangent distances serve.
+    pixel's line width here is the largest distance within ``TANGENT_LINES[1] + 1`` px of its
+    nearest outline pixel (a dilation; a thin line near a thick one counts as thick).
     """
     from mcdf.distance import premultiplied, signed_distance, subpixel_signed_distance
 
@@ -522,12 +520,23 @@ def outline_distance(flat: FlatImage, mask: np.ndarray) -> np.ndarray:
         flat.observed = premultiplied(flat.source).reshape(-1, 4)
     if EDGE_TANGENT <= 0:
         return flat.signed_distance(mask)
-    sd, points = subpixel_signed_distance(mask, flat.observed, flat.labels, premultiplied(flat.palette),
-                                          tangent=EDGE_TANGENT, with_points=True)
     thin, thick = TANGENT_LINES
-    reach = 2 * int(np.ceil(2 * thick)) + 3  # a pixel up to thick + 1 px outside a line sees its core
-    width = cv2.dilate(np.clip(sd, 0.0, 2.0 * thick), np.ones((reach, reach), np.uint8))
-    points_share = np.clip((width - np.float32(thin)) / np.float32(thick - thin), 0.0, 1.0)
+    if not mask.any() or mask.all():
+        return flat.signed_distance(mask)
+    # The width of a pixel's nearest line: the largest distance within reach of the nearest
+    # outline pixel (a dilation; a thin line near a thick one counts as thick).
+    reach = 2 * int(np.ceil(thick)) + 3
+    kernel = np.ones((reach, reach), np.uint8)
+    nearest_line = nearest_source(mask).ravel()
+
+    def line_width(d):
+        return cv2.dilate(np.clip(d, 0.0, 2.0 * thick), kernel).ravel()[nearest_line].reshape(mask.shape)
+
+    # Near lines that may be thin (the binary mask's distance is within a pixel of the sub-pixel one).
+    near_thin = line_width(signed_distance(mask)) < np.float32(thick + 1.0)
+    sd, points = subpixel_signed_distance(mask, flat.observed, flat.labels, premultiplied(flat.palette),
+                                          tangent=EDGE_TANGENT, with_points=True, tangent_where=near_thin)
+    points_share = np.clip((line_width(sd) - np.float32(thin)) / np.float32(thick - thin), 0.0, 1.0)
     sd += points_share * (points - sd)
     return sd
 

@@ -93,7 +93,7 @@ def test_thick_lines_keep_the_nearest_point_distances():
     flat = _flat(rgba)
     mask = flat.labels == 1
     points = subpixel_signed_distance(mask, premultiplied(rgba).reshape(-1, 4), flat.labels, premultiplied(PALETTE))
-    near = points > -3.5  # (farther outside every line the tangent distances serve)
+    near = np.ones_like(points, bool)
     assert np.array_equal(extract_outline(flat).signed_distance[near], points[near])
 
 
