@@ -48,6 +48,9 @@ VERSION_MINOR_RELSDF2 = 4
 VERSION_MINOR_CRNR = 5
 #: HEAD.version_minor of a file whose outline metric is RelSDF 3 (code 5, spec 1.6).
 VERSION_MINOR_RELSDF3 = 6
+#: HEAD.version_minor of a RelSDF 3 file with corner channels (spec 1.7): they are in an sCRN
+#: chunk, which holds the strokes' corners too (outline mode, spec #outline-corners).
+VERSION_MINOR_STROKE_CORNERS = 7
 
 # spec: #limits
 MAX_DIMENSION = 16384
@@ -109,7 +112,7 @@ def _unfilter_sub(filtered: np.ndarray) -> np.ndarray:
     return np.cumsum(filtered, axis=1, dtype=filtered.dtype)
 
 
-def _channel_chunk(semantic: int, slot: int, samples: np.ndarray, compress: bool) -> bytes:
+def _channel_chunk(semantic: int, slot: int, samples: np.ndarray, compress: bool, chunk_type: bytes | None = None) -> bytes:
     sample_type = 1 if samples.dtype == np.uint8 else 2
     filt = FILTER_SUB if semantic in (SEMANTIC_OUTLINE, SEMANTIC_REGION_FIELD, SEMANTIC_CORNERS) else FILTER_NONE
     filtered = _filter_sub(samples) if filt == FILTER_SUB else samples
@@ -118,7 +121,7 @@ def _channel_chunk(semantic: int, slot: int, samples: np.ndarray, compress: bool
     if compress:
         payload = zlib.compress(payload, 6)  # level 9 is 3x slower for about 1 % smaller files
         encoding = ENCODING_ZLIB
-    chunk_type = {SEMANTIC_OUTLINE_INDEX: b"oIDX", SEMANTIC_CORNERS: b"cRNR"}.get(semantic, b"CHAN")
+    chunk_type = chunk_type or {SEMANTIC_OUTLINE_INDEX: b"oIDX", SEMANTIC_CORNERS: b"cRNR"}.get(semantic, b"CHAN")
     return _chunk(chunk_type, _CHAN_HEADER.pack(semantic, slot, sample_type, encoding, filt) + payload)
 
 
@@ -140,7 +143,7 @@ def minor_version(image: McdfImage) -> int:
     if image.corners is not None:
         minor = max(minor, VERSION_MINOR_CRNR)
     if image.params.outline_metric == "relsdf3":
-        minor = max(minor, VERSION_MINOR_RELSDF3)
+        minor = max(minor, VERSION_MINOR_RELSDF3 if image.corners is None else VERSION_MINOR_STROKE_CORNERS)
     return minor
 
 
@@ -176,8 +179,9 @@ def encode_bytes(image: McdfImage, *, compress: bool = True) -> bytes:
     if image.outline_indices is not None:
         parts.append(_channel_chunk(SEMANTIC_OUTLINE_INDEX, 0, image.outline_indices, compress))
     if image.corners is not None:  # spec: #chunk-crnr, the two planes one after the other
+        # a RelSDF 3 file's are sCRN (1.7, outline corners too), which older readers skip
         parts.append(_channel_chunk(SEMANTIC_CORNERS, 0, image.corners.reshape(2 * image.height, image.width),
-                                    compress))
+                                    compress, b"sCRN" if p.outline_metric == "relsdf3" else b"cRNR"))
     if image.frames:
         parts.append(_chunk(b"fRMS", frames_chunk_data(image.frames, image.frame_padding)))
     if image.info:
@@ -292,9 +296,9 @@ def _parse_chan(r: _Reader, body: memoryview, w: int, h: int, chunk_type: bytes 
     if chunk_type == b"oIDX":
         if (semantic, slot, sample_type) != (SEMANTIC_OUTLINE_INDEX, 0, 1):
             raise r.fail(f"{label}: oIDX must hold semantic 4, slot 0, sample type 1 (u8)")
-    elif chunk_type == b"cRNR":
+    elif chunk_type in (b"cRNR", b"sCRN"):
         if (semantic, slot, sample_type) != (SEMANTIC_CORNERS, 0, 1):
-            raise r.fail(f"{label}: cRNR must hold semantic 5, slot 0, sample type 1 (u8)")
+            raise r.fail(f"{label}: {name} must hold semantic 5, slot 0, sample type 1 (u8)")
         h = 2 * h  # the two planes
     elif semantic == SEMANTIC_OUTLINE:
         if slot != 0:
@@ -347,6 +351,7 @@ def decode_bytes(data: bytes, *, name: str = "<bytes>", max_pixels: int = MAX_PI
     if chunk_type != b"HEAD":
         raise r.fail(f"first chunk must be HEAD, got {chunk_type.decode()}")
     w, h, source_size = _parse_head(r, body)
+    stroke_corners = False
 
     params = lut = None
     channels: dict[tuple[int, int], np.ndarray] = {}
@@ -381,11 +386,14 @@ def decode_bytes(data: bytes, *, name: str = "<bytes>", max_pixels: int = MAX_PI
             if (SEMANTIC_OUTLINE_INDEX, 0) in channels:
                 raise r.fail("more than one oIDX chunk")
             channels[(SEMANTIC_OUTLINE_INDEX, 0)] = _parse_chan(r, body, w, h, b"oIDX")[2]
-        elif chunk_type == b"cRNR":
-            # spec: #chunk-crnr. Ancillary; a reader that knows it rejects a malformed one.
+        elif chunk_type in (b"cRNR", b"sCRN"):
+            # spec: #chunk-crnr, #outline-corners. Ancillary; a reader that knows it rejects a malformed one.
             if (SEMANTIC_CORNERS, 0) in channels:
-                raise r.fail("more than one cRNR chunk")
-            channels[(SEMANTIC_CORNERS, 0)] = _parse_chan(r, body, w, h, b"cRNR")[2].reshape(2, h, w)
+                raise r.fail("more than one cRNR or sCRN chunk (corner channels)")
+            if chunk_type == b"sCRN" and (params is None or params.outline_metric != "relsdf3"):
+                raise r.fail("sCRN chunk in a file whose outline metric is not relsdf3 (or before PARM)")
+            stroke_corners = chunk_type == b"sCRN"
+            channels[(SEMANTIC_CORNERS, 0)] = _parse_chan(r, body, w, h, chunk_type)[2].reshape(2, h, w)
         elif chunk_type == b"fRMS":
             # spec: #chunk-frms. Ancillary; a reader that knows it rejects a malformed one.
             if frames is not None:
@@ -407,6 +415,12 @@ def decode_bytes(data: bytes, *, name: str = "<bytes>", max_pixels: int = MAX_PI
     if params is None or lut is None:
         raise r.fail("missing PARM or CLUT chunk")
     image = _assemble(r, params, lut, channels, source_size, info or {})
+    if image.corners is not None and params.outline_metric == "relsdf3" and not stroke_corners:
+        # a 1.6 file's cRNR holds region corners only: in memory (the 1.7 reading, outline mode
+        # where the outline is near, spec #outline-corners) those texels are neutral
+        from mcdf.plugins.corners import legacy_corners
+
+        image.corners = legacy_corners(image.corners, image.outline)
     if frames is not None:
         image.frames, image.frame_padding = frames
     return image

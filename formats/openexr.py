@@ -38,6 +38,8 @@ from mcdf.errors import McdfError
 from mcdf.formats.mcdf_container import MAX_FILE_BYTES
 from mcdf.formats.sidecar import (
     CORNERS_FORMAT_VERSION,
+    STROKE_CORNERS_FORMAT_VERSION,
+    corners_format_version,
     WRITER,
     check_dimensions,
     check_format_version,
@@ -113,7 +115,7 @@ def write_exr(image: McdfImage, path, *, layout: str | None = None) -> None:
         channels.update({name: _unorm_to_float(image.corners[k], 255) for k, name in enumerate(CORNER_CHANNELS)})
     meta = {
         "format": FORMAT,
-        "format_version": CORNERS_FORMAT_VERSION if image.corners is not None else 1,
+        "format_version": corners_format_version(image.params) if image.corners is not None else 1,
         "writer": WRITER,
         "params": image.params.to_dict(),
         "lut": image.lut.tolist(),
@@ -326,6 +328,11 @@ def _read_exr(path: Path) -> McdfImage:
             outline_indices = _index_channel(path, OUTLINE_INDEX_CHANNEL, pixels[OUTLINE_INDEX_CHANNEL], len(lut))
     corners = (np.stack([_float_to_unorm(path, n, pixels[n], np.uint8) for n in CORNER_CHANNELS])
                if has_corners else None)
+    if corners is not None and outline is not None and params.outline_metric == "relsdf3" \
+            and meta["format_version"] < STROKE_CORNERS_FORMAT_VERSION:
+        from mcdf.plugins.corners import legacy_corners  # a version 2 export's region corners, read as 1.7
+
+        corners = legacy_corners(corners, outline)
     image = McdfImage(region_fields=fields, region_indices=indices, lut=lut, params=params, outline=outline,
                       outline_indices=outline_indices, source_size=source_size, info=info, corners=corners)
     try:

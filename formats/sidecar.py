@@ -47,10 +47,20 @@ from mcdf.model import OUTLINE_METRICS, RELSDF2_RANGE, RELSDF3_RANGE, McdfImage,
 
 SIDECAR_NAME = "mcdf.json"
 #: Version of the exports' own metadata (sidecar, EXR header attribute); spec/exports.md. A writer
-#: writes 2 exactly when the export carries corner channels, and 1 otherwise.
-FORMAT_VERSION = 2
+#: writes 3 when the export carries corner channels of a RelSDF 3 file or holds them in the paper
+#: layout's mcdf_outline, 2 when it carries other corner channels, and 1 otherwise.
+FORMAT_VERSION = 3
 #: The first version with corner channels (spec/exports.md#corners).
 CORNERS_FORMAT_VERSION = 2
+#: The first version with outline corners (a RelSDF 3 file's corner channels in outline mode,
+#: spec/mcdf-v1.md#chunk-crnr 1.7) and with corners in the paper layout's mcdf_outline B, A.
+STROKE_CORNERS_FORMAT_VERSION = 3
+
+
+def corners_format_version(params: RenderParameters, corners_in_outline: bool = False) -> int:
+    """``format_version`` of an export with corner channels (spec/exports.md#corners)."""
+    return STROKE_CORNERS_FORMAT_VERSION if params.outline_metric == "relsdf3" or corners_in_outline \
+        else CORNERS_FORMAT_VERSION
 #: The sidecar's ``colour_space`` value: how every texture must be sampled.
 COLOUR_SPACE = "linear data, never sRGB, no mipmaps, no compression"
 #: Largest sidecar read: the limit on ``info`` (as in the container) plus room for indentation and the rest.
@@ -86,17 +96,21 @@ CORNERS = CORNERS_SPEC.name
 
 
 def export_specs(layout: str, *, has_outline: bool = True, field_bits: int = 8,
-                 has_corners: bool = False) -> tuple[layouts.TextureSpec, ...]:
-    """The textures of ``layout`` as the folder exports hold them: the layout's, then ``mcdf_corners``."""
-    specs = tuple(s for s in layouts.texture_specs(layout, has_outline=has_outline, field_bits=field_bits)
+                 has_corners: bool = False, corners_in_outline: bool = False) -> tuple[layouts.TextureSpec, ...]:
+    """The textures of ``layout`` as the folder exports hold them: the layout's, then ``mcdf_corners``
+    (not when the paper layout holds the corners in ``mcdf_outline``, ``corners_in_outline``)."""
+    specs = tuple(s for s in layouts.texture_specs(layout, has_outline=has_outline, field_bits=field_bits,
+                                                   has_corners=corners_in_outline,
+                                                   outline_indices=not corners_in_outline)
                   if s.name != CORNERS)
-    return specs + ((CORNERS_SPEC,) if has_corners else ())
+    return specs + ((CORNERS_SPEC,) if has_corners and not corners_in_outline else ())
 
 
 def pack(image: McdfImage, layout: str) -> layouts.TextureSet:
-    """:func:`mcdf.layouts.pack`, with the corner channels (if any) as ``mcdf_corners`` in every layout."""
+    """:func:`mcdf.layouts.pack`, with the corner channels (if any) as ``mcdf_corners`` in every
+    layout but ``paper`` of a file without ``oIDX``, which holds them in ``mcdf_outline`` B, A."""
     textures = layouts.pack(image, layout)
-    if image.corners is not None:
+    if image.corners is not None and not textures.corners_in_outline:
         textures.textures[CORNERS] = np.ascontiguousarray(np.moveaxis(image.corners, 0, -1))
     else:
         textures.textures.pop(CORNERS, None)
@@ -107,7 +121,7 @@ def specs_of(textures: layouts.TextureSet) -> tuple[layouts.TextureSpec, ...]:
     """The export's textures of a :func:`pack` result, in the sidecar's order."""
     field_bits = 8 * textures.textures["mcdf_fields"].dtype.itemsize
     return export_specs(textures.layout, has_outline=textures.has_outline, field_bits=field_bits,
-                        has_corners=CORNERS in textures.textures)
+                        has_corners=textures.has_corners, corners_in_outline=textures.corners_in_outline)
 
 
 def texture_size(name: str, width: int, height: int, lut_size: int) -> tuple[int, int]:
@@ -246,11 +260,13 @@ def check_info(where, info) -> dict:
     return info
 
 
-def shader_uniforms(params: RenderParameters, outline_from_lut: bool, has_corners: bool = False) -> dict:
+def shader_uniforms(params: RenderParameters, outline_from_lut: bool, has_corners: bool = False,
+                    corners_in_outline: bool = False) -> dict:
     """The reference shader's uniforms that come from the file (spec/mcdf-v1.md#reference-shader).
 
     ``mcdf_has_corners`` is there only for an export with corner channels (and then true), so
-    that an export without them is a version 1 export.
+    that an export without them is a version 1 export; ``mcdf_corners_in_outline`` (true) only
+    for a paper layout that holds them in ``mcdf_outline`` B, A.
     """
     metric = params.outline_metric
     relsdf = [params.relsdf_base, params.relsdf_rate] if metric in ("relsdf", "relsdf2", "relsdf3") else [0.0, 0.0]
@@ -267,6 +283,7 @@ def shader_uniforms(params: RenderParameters, outline_from_lut: bool, has_corner
         "mcdf_relsdf": relsdf,
         **extra,
         **({"mcdf_has_corners": True} if has_corners else {}),
+        **({"mcdf_corners_in_outline": True} if corners_in_outline else {}),
     }
 
 
@@ -278,10 +295,11 @@ def _same_value(a, b) -> bool:
     return is_number(a) and abs(a - b) <= 1e-6 * max(1.0, abs(b))
 
 
-def check_uniforms(where, obj, params: RenderParameters, has_corners: bool = False) -> bool:
+def check_uniforms(where, obj, params: RenderParameters, has_corners: bool = False,
+                   corners_in_outline: bool = False) -> bool:
     """Check the sidecar's uniforms against its params (and whether the export has corner
-    channels); return ``mcdf_outline_from_lut``."""
-    expected = shader_uniforms(params, False, has_corners)
+    channels, and where); return ``mcdf_outline_from_lut``."""
+    expected = shader_uniforms(params, False, has_corners, corners_in_outline)
     check_keys(where, obj, tuple(expected), what="uniforms")
     from_lut = obj["mcdf_outline_from_lut"]
     if not isinstance(from_lut, bool):
@@ -334,6 +352,8 @@ class Sidecar:
     info: dict
     frames: list = field(default_factory=list)
     frame_padding: int = 0
+    format_version: int = 1
+    corners_in_outline: bool = False
 
 
 #: The TexturePacker "JSON hash" frames file beside a sprite sheet's textures (Phaser, PixiJS).
@@ -349,7 +369,7 @@ def build_sidecar(fmt: str, textures: layouts.TextureSet, image: McdfImage, suff
     """The sidecar of ``textures`` (packed from ``image``) in files ``<sampler><suffix>``."""
     check_info(fmt, image.info)  # what a reader would refuse is not written
     entries = []
-    has_corners = CORNERS in textures.textures
+    has_corners = textures.has_corners
     for spec in specs_of(textures):
         array = textures.textures[spec.name]
         entries.append({
@@ -363,7 +383,7 @@ def build_sidecar(fmt: str, textures: layouts.TextureSet, image: McdfImage, suff
         })
     return {
         "format": fmt,
-        "format_version": CORNERS_FORMAT_VERSION if has_corners else 1,
+        "format_version": corners_format_version(textures.params, textures.corners_in_outline) if has_corners else 1,
         "writer": WRITER,
         "layout": textures.layout,
         "layout_code": layouts.LAYOUT_CODES[textures.layout],
@@ -371,7 +391,8 @@ def build_sidecar(fmt: str, textures: layouts.TextureSet, image: McdfImage, suff
         "height": image.height,
         "colour_space": COLOUR_SPACE,
         "textures": entries,
-        "uniforms": shader_uniforms(textures.params, textures.outline_from_lut, has_corners),
+        "uniforms": shader_uniforms(textures.params, textures.outline_from_lut, has_corners,
+                                    textures.corners_in_outline),
         "params": textures.params.to_dict(),
         "lut_size": textures.lut_size,
         "source_size": [int(v) for v in image.source_size],
@@ -479,22 +500,31 @@ def parse_sidecar(folder, fmt: str, suffix: str) -> Sidecar:
     if obj["colour_space"] != COLOUR_SPACE:
         raise fail(where, f"colour_space must be {COLOUR_SPACE!r}, got {obj['colour_space']!r}")
     params = params_from_dict(where, obj["params"])
-    has_corners = _declares_corners(obj["textures"])
+    in_outline = (layout == "paper" and isinstance(obj["uniforms"], dict)
+                  and obj["uniforms"].get("mcdf_corners_in_outline") is True)
+    has_corners = _declares_corners(obj["textures"]) or in_outline
     if has_corners and obj["format_version"] < CORNERS_FORMAT_VERSION:
         raise fail(where, f"{CORNERS} needs format_version {CORNERS_FORMAT_VERSION} "
                           f"(spec/exports.md#corners), got {obj['format_version']}")
-    outline_from_lut = check_uniforms(where, obj["uniforms"], params, has_corners)
+    if in_outline and obj["format_version"] < STROKE_CORNERS_FORMAT_VERSION:
+        raise fail(where, f"corner channels in mcdf_outline need format_version {STROKE_CORNERS_FORMAT_VERSION} "
+                          f"(spec/exports.md#corners), got {obj['format_version']}")
+    outline_from_lut = check_uniforms(where, obj["uniforms"], params, has_corners, in_outline)
+    if in_outline and outline_from_lut:
+        raise fail(where, "uniforms.mcdf_corners_in_outline and mcdf_outline_from_lut are both true: the paper "
+                          "layout's B channel holds either the outline colour indices or K1")
     lut_size = check_int(where, obj["lut_size"], "lut_size", 1, 256)
     source_size = source_size_from(where, obj["source_size"])
     info = check_info(where, obj["info"])
-    textures = _parse_textures(where, obj["textures"], layout, params, width, height, lut_size, suffix, has_corners)
+    textures = _parse_textures(where, obj["textures"], layout, params, width, height, lut_size, suffix, has_corners,
+                               in_outline)
     frames, padding = [], 0
     if "frames" in obj or "frame_padding" in obj:
         if "frames" not in obj or "frame_padding" not in obj:
             raise fail(where, "frames and frame_padding come together")
         frames, padding = frames_from(where, obj["frames"], obj["frame_padding"], width, height)
     return Sidecar(fmt, layout, width, height, textures, params, outline_from_lut, lut_size, source_size, info,
-                   frames, padding)
+                   frames, padding, obj["format_version"], in_outline)
 
 
 def _declares_corners(value) -> bool:
@@ -503,11 +533,12 @@ def _declares_corners(value) -> bool:
 
 
 def _parse_textures(where, value, layout, params, width, height, lut_size, suffix,
-                    has_corners=False) -> list[TextureEntry]:
+                    has_corners=False, in_outline=False) -> list[TextureEntry]:
     has_outline = params.outline_metric != "none"
-    specs = export_specs(layout, has_outline=has_outline, has_corners=has_corners)
+    specs = export_specs(layout, has_outline=has_outline, has_corners=has_corners, corners_in_outline=in_outline)
     # the formats a texture may have: what the layout gives it for 8- and for 16-bit fields
-    allowed = [{export_specs(layout, has_outline=has_outline, field_bits=b, has_corners=has_corners)[i].format
+    allowed = [{export_specs(layout, has_outline=has_outline, field_bits=b, has_corners=has_corners,
+                             corners_in_outline=in_outline)[i].format
                 for b in (8, 16)} for i in range(len(specs))]
     if not isinstance(value, list):
         raise fail(where, f"textures must be a list, got {type(value).__name__}")
@@ -544,7 +575,7 @@ def image_from_textures(folder, sidecar: Sidecar, arrays: dict[str, np.ndarray])
     """
     where = Path(folder) / SIDECAR_NAME
     texture_set = layouts.TextureSet(sidecar.layout, arrays, sidecar.params, sidecar.lut_size,
-                                     sidecar.outline_from_lut)
+                                     sidecar.outline_from_lut, sidecar.corners_in_outline)
     try:
         image = layouts.unpack(texture_set, source_size=sidecar.source_size, info=sidecar.info)
         again = pack(image, sidecar.layout)
@@ -557,6 +588,12 @@ def image_from_textures(folder, sidecar: Sidecar, arrays: dict[str, np.ndarray])
                        f"not in the canonical form of the {sidecar.layout} layout (spec/exports.md#canonical-form): "
                        f"texels the layout leaves unused hold other values, or values do not match "
                        f"{where.name}")
+    if (image.corners is not None and image.params.outline_metric == "relsdf3"
+            and sidecar.format_version < STROKE_CORNERS_FORMAT_VERSION):
+        # a version 2 export's region corners, in the 1.7 reading (spec/exports.md#corners)
+        from mcdf.plugins.corners import legacy_corners
+
+        image.corners = legacy_corners(image.corners, image.outline)
     return image
 
 

@@ -362,7 +362,11 @@ def encode(
         step("corners")
         corner_stage = corners if callable(corners) else registry.get("corners", corners)
         new_slot = np.argsort(order)[np.asarray(result.ids, np.int64) - 1]  # each region's slot, 0-3
-        found = corner_stage(layer, new_slot[region_map], region_fields / np.float32(2**bits - 1), spread=spread)
+        strokes = {}  # the strokes' corners too (spec #chunk-crnr 1.7): RelSDF 3 outlines
+        if outline_samples is not None and outline_metric == "relsdf3" and "outline" in _parameters(corner_stage):
+            strokes = {"outline": found, "outline_field": outline_samples}  # may lower saturated samples
+        found = corner_stage(layer, new_slot[region_map], region_fields / np.float32(2**bits - 1), spread=spread,
+                             **strokes)
         if found is not None:
             corner_channels = _quantise(np.asarray(found, np.float32), 8)
 
@@ -779,6 +783,13 @@ def _keyed(rgba: np.ndarray, key_colour, warnings: list[str]) -> tuple[np.ndarra
             raise ValueError(f"key_colour must be 'auto' or a colour, got {key_colour!r}")
         key = tuple(int(c) for c in colour[:3])
     return key_background(rgba, key), key
+
+
+def _parameters(stage) -> set:
+    """The keyword parameters a stage (or plain function) takes."""
+    import inspect
+
+    return set(inspect.signature(getattr(stage, "function", stage)).parameters)
 
 
 def _quantise(field: np.ndarray, bits: int) -> np.ndarray:

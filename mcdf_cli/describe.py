@@ -118,15 +118,21 @@ def describe_layouts(image: McdfImage) -> list[dict]:
     for name in layouts.LAYOUTS:
         reason = layouts.unsupported_reason(image, name)
         shape = {"has_outline": image.outline is not None, "field_bits": field_bits,
-                 "has_corners": image.corners is not None}
+                 "has_corners": image.corners is not None, "outline_indices": image.outline_indices is not None}
         specs = layouts.texture_specs(name, **shape)
         size = layouts.layout_bytes(name, image.width, image.height, len(image.lut), **shape)
+        corners = None  # where the layout keeps the corner channels (spec #layouts)
+        if image.corners is not None:
+            held = [s.name for s in specs if "K1" in s.channels]
+            corners = (f"in {held[0]}" if held else
+                       f"none: rounded (the exports add mcdf_corners, {2 * image.width * image.height} bytes more)")
         described.append({
             "name": name,
             "code": layouts.LAYOUT_CODES[name],
             "fits": reason is None,
             "reason": reason,
             "gpu_bytes": size if reason is None else None,
+            "corners": corners,
             "textures": [{"sampler": s.name, "format": s.format, "filter": s.filter, "channels": list(s.channels)}
                          for s in specs],
         })
@@ -168,8 +174,9 @@ def format_description(d: dict) -> str:
         textures = ", ".join(f"{t['sampler']} {t['format']}" for t in layout["textures"])
         if layout["fits"]:
             ratio = f", {layout['gpu_bytes'] / raster:.0%} of the raster" if raster else ""
+            corners = f"; corner channels {layout['corners']}" if layout.get("corners") else ""
             lines.append(f"    {layout['name']:<9} {layout['gpu_bytes']:>9} bytes "
-                         f"({layout['gpu_bytes'] / texels:.1f} per texel{ratio}): {textures}")
+                         f"({layout['gpu_bytes'] / texels:.1f} per texel{ratio}): {textures}{corners}")
         else:
             lines.append(f"    {layout['name']:<9} does not fit: {layout['reason']}")
     frames = d.get("frames") or []

@@ -18,9 +18,11 @@ by name, with the shader variant selected by ``#define MCDF_LAYOUT <code>``:
 
 A file's corner channels (spec ``#chunk-crnr``) go into one more texture, ``mcdf_corners``
 (RG8: K1, K2; linear), in ``separate`` and ``packed`` (2 bytes a texel more: 12 and 10 with an
-outline); ``paper`` has no room for them and drops them (its image is the file's without
-``cRNR``: it draws rounded corners). The texture exports (``spec/exports.md`` 2.5) carry
-``mcdf_corners`` in every layout, ``paper`` included (14 bytes a texel there, if bound).
+outline). In ``paper`` they take the B and A channels of ``mcdf_outline`` when the file has no
+``oIDX`` (B, the outline colour index, is then 0 everywhere and A a constant 255): 12 bytes a
+texel, as without them (``TextureSet.corners_in_outline``). A paper layout of a file with both
+``oIDX`` and corners has no room for them and drops them (it draws rounded corners); the
+texture exports (``spec/exports.md`` 2.5) add ``mcdf_corners`` to it (14 bytes a texel, if bound).
 
 :func:`pack` and :func:`unpack` are exact inverses: ``unpack(pack(image))`` holds the
 same channels, LUT and parameters (``source_size`` and ``info`` travel beside a texture
@@ -76,6 +78,9 @@ class TextureSet:
     outline_from_lut : bool
         The outline colour is the CLUT entry the outline index names (the file has an
         ``oIDX`` chunk); else ``params.outline_colour``.
+    corners_in_outline : bool
+        The paper layout's ``mcdf_outline`` holds the corner channels K1, K2 in B and A (a
+        file with corner channels and without ``oIDX``).
     """
 
     layout: str
@@ -83,6 +88,12 @@ class TextureSet:
     params: RenderParameters
     lut_size: int
     outline_from_lut: bool = False
+    corners_in_outline: bool = False
+
+    @property
+    def has_corners(self) -> bool:
+        """The textures hold the corner channels (``mcdf_corners``, or paper's B and A)."""
+        return self.corners_in_outline or "mcdf_corners" in self.textures
 
     @property
     def has_outline(self) -> bool:
@@ -92,7 +103,8 @@ class TextureSet:
     def specs(self) -> tuple[TextureSpec, ...]:
         """The layout's textures, in order, at the precision of ``mcdf_fields``."""
         field_bits = 8 * self.textures["mcdf_fields"].dtype.itemsize
-        return texture_specs(self.layout, has_outline=self.has_outline, field_bits=field_bits)
+        return texture_specs(self.layout, has_outline=self.has_outline, field_bits=field_bits,
+                             has_corners=self.has_corners, outline_indices=self.outline_from_lut)
 
     def nbytes(self) -> int:
         """Bytes the textures take in GPU memory (uncompressed, no mipmaps)."""
@@ -100,9 +112,11 @@ class TextureSet:
 
 
 def texture_specs(layout: str, *, has_outline: bool = True, field_bits: int = 8,
-                  has_corners: bool = False) -> tuple[TextureSpec, ...]:
+                  has_corners: bool = False, outline_indices: bool = False) -> tuple[TextureSpec, ...]:
     """The textures of ``layout`` (a file without an outline has no outline texture in ``separate``;
-    one with corner channels has ``mcdf_corners`` too, except in ``paper``, which draws without them)."""
+    one with corner channels has ``mcdf_corners`` too, except in ``paper``, which holds them in
+    ``mcdf_outline`` B and A for a file without ``oIDX`` (``outline_indices`` False) and drops
+    them for one with it)."""
     if layout == "separate":
         specs = [TextureSpec("mcdf_fields", ("F1", "F2", "F3", "F4"), "linear", field_bits)]
         if has_outline:
@@ -110,7 +124,8 @@ def texture_specs(layout: str, *, has_outline: bool = True, field_bits: int = 8,
         specs += [TextureSpec("mcdf_indices", ("X1", "X2", "X3", "X4"), "nearest"),
                   TextureSpec("mcdf_lut", ("R", "G", "B", "A"), "nearest")]
     elif layout == "paper":
-        specs = [TextureSpec("mcdf_outline", ("outline", "CLUT quarters", "outline index", "255"), "linear"),
+        last = ("K1", "K2") if has_corners and not outline_indices else ("outline index", "255")
+        specs = [TextureSpec("mcdf_outline", ("outline", "CLUT quarters", *last), "linear"),
                  TextureSpec("mcdf_fields", ("F1", "F2", "F3", "F4"), "linear"),
                  TextureSpec("mcdf_indices", ("X1", "X2", "X3", "X4"), "nearest")]
     elif layout == "packed":
@@ -125,10 +140,11 @@ def texture_specs(layout: str, *, has_outline: bool = True, field_bits: int = 8,
 
 
 def layout_bytes(layout: str, width: int, height: int, lut_size: int, *, has_outline: bool = True,
-                 field_bits: int = 8, has_corners: bool = False) -> int:
+                 field_bits: int = 8, has_corners: bool = False, outline_indices: bool = False) -> int:
     """GPU bytes of ``layout`` for fields of ``width`` x ``height`` and a CLUT of ``lut_size``."""
     total = 0
-    for spec in texture_specs(layout, has_outline=has_outline, field_bits=field_bits, has_corners=has_corners):
+    for spec in texture_specs(layout, has_outline=has_outline, field_bits=field_bits, has_corners=has_corners,
+                              outline_indices=outline_indices):
         texels = lut_size if spec.name == "mcdf_lut" else width * height
         total += texels * spec.bytes_per_texel()
     return total
@@ -188,8 +204,11 @@ def pack(image: McdfImage, layout: str = "separate") -> TextureSet:
         quarter = paper_lut_quarter(w, h)
         for c in range(4):
             lut_channel[c * quarter : c * quarter + len(image.lut)] = image.lut[:, c]
-        textures["mcdf_outline"] = np.stack(
-            [outline, lut_channel.reshape(h, w), outline_index, np.full((h, w), 255, np.uint8)], -1)
+        if image.corners is not None and image.outline_indices is None:  # K1, K2 in B, A
+            last = [image.corners[0], image.corners[1]]
+        else:
+            last = [outline_index, np.full((h, w), 255, np.uint8)]
+        textures["mcdf_outline"] = np.stack([outline, lut_channel.reshape(h, w), *last], -1)
         textures["mcdf_fields"] = fields
         textures["mcdf_indices"] = indices
     else:  # packed
@@ -199,7 +218,8 @@ def pack(image: McdfImage, layout: str = "separate") -> TextureSet:
         textures["mcdf_lut"] = np.ascontiguousarray(image.lut[None])
     if image.corners is not None and layout != "paper":
         textures["mcdf_corners"] = np.ascontiguousarray(np.moveaxis(image.corners, 0, -1))
-    return TextureSet(layout, textures, image.params, len(image.lut), image.outline_indices is not None)
+    return TextureSet(layout, textures, image.params, len(image.lut), image.outline_indices is not None,
+                      layout == "paper" and image.corners is not None and image.outline_indices is None)
 
 
 def unpack(textures: TextureSet, *, source_size: tuple[int, int] = (0, 0), info: dict | None = None) -> McdfImage:
@@ -228,6 +248,8 @@ def unpack(textures: TextureSet, *, source_size: tuple[int, int] = (0, 0), info:
         lut = np.stack([flat[c * quarter : c * quarter + n] for c in range(4)], -1)
         indices = np.moveaxis(t["mcdf_indices"], -1, 0)
         outline, outline_index = packed[..., 0], packed[..., 2]
+        if textures.corners_in_outline:
+            outline_index = np.zeros((h, w), np.uint8)
     else:
         lut_texture = t["mcdf_lut"]
         if lut_texture.shape[:2] != (1, n) or lut_texture.shape[2:] != (4,):
@@ -253,7 +275,9 @@ def unpack(textures: TextureSet, *, source_size: tuple[int, int] = (0, 0), info:
                          if textures.has_outline and textures.outline_from_lut else None),
         source_size=source_size,
         info=dict(info or {}),
-        corners=(np.ascontiguousarray(np.moveaxis(t["mcdf_corners"], -1, 0), np.uint8)
+        corners=(np.ascontiguousarray(np.moveaxis(t["mcdf_outline"][..., 2:], -1, 0), np.uint8)
+                 if layout == "paper" and textures.corners_in_outline
+                 else np.ascontiguousarray(np.moveaxis(t["mcdf_corners"], -1, 0), np.uint8)
                  if "mcdf_corners" in t else None),
     )
     image.validate()

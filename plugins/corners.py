@@ -44,6 +44,18 @@ and its pseudo-distance is the distance to that curve where ``u > 0``, to the ta
 the tip (msdfgen's pseudo-distance of a curved edge, extended along its end tangent). The edge
 points around the tip must follow the two curves to the crossing, as for straight corners.
 Straight corners have ``a = 0`` and keep the lines' exact pseudo-distances.
+
+**Outline corners** (spec ``#outline-corners``, version 1.7, the ``sCRN`` chunk; a RelSDF 3
+outline, ``outline=`` and ``outline_field=``): the corners of the outline mask's boundary are
+found the same way (:func:`_outline_corners`, with two more tests: a turn of
+:data:`STROKE_MIN_TURN`, and the contour reaching the vertex, :data:`TIP_REACH`), and their
+texels hold the two edges' *relative* distances ``X_i = 1 - d_i / w`` (``q = (X + 1) / (R + 1)``;
+``w`` fitted to the stored ``f / w`` beside each edge), which the renderer takes the median of
+with the outline's ``f / w``. A texel whose outline sample is below the maximum is in *outline
+mode* (:func:`outline_mode`) and may hold only outline corners; region corners go only to
+texels whose 3 x 3 neighbourhood is out of it, outline corners only where it is all in it.
+Around an outline corner, saturated outline samples are lowered by one step to put them in
+outline mode (in place, in ``outline_field``).
 """
 
 from __future__ import annotations
@@ -55,6 +67,13 @@ from mcdf import hookimpl
 
 #: Texels from a vertex within which the channels hold the edges' pseudo-distances.
 ZONE = 2.5
+#: The zone of an outline corner (texels): wider, since near an acute miter the stroke's field
+#: narrows the line well before the tip (its skeleton's spur runs into the tip with a falling
+#: half width), which the two edges' pseudo-distances put right.
+STROKE_ZONE = 4.0
+#: Least turn (degrees) of an outline corner: a stroke's obtuse corners (OpenMoji's 135-degree
+#: joins) are hardly rounded by its field, and sharpening them cost 0.1 dB at 2x (1F335).
+STROKE_MIN_TURN = 65.0
 #: Texels beyond the zone in which they hold S (the transition back to neutral).
 RING = 1.5
 #: Texels along each side of a curved tip whose edge points the side's parabola is fitted to.
@@ -65,6 +84,23 @@ CURVED_REACH = 6.0
 #: radii of 8-18 texels) were modelled badly and lost 0.9 dB at 2x; tips of the curved
 #: benchmark art fit radii of 24-1200 texels.
 MIN_RADIUS = 3.0 * CURVED_REACH
+#: Outline mode (spec #chunk-crnr, version 1.7): texels whose stored RelSDF 3 sample is below
+#: its maximum (``f / w`` < R = 5) hold outline corners; the others region corners. Around an
+#: outline corner the writer lowers saturated samples by one step (``f / w`` 4.98 for 8 bits,
+#: which no cutoff of 0.02 or more draws) to put them in outline mode: near an acute tip the
+#: outline saturates within two texels.
+MODE_REACH = 1.0
+#: RelSDF 3's range R (spec metric 5): an outline corner channel ``q`` is ``f / w`` = ``(R + 1) q - 1``.
+OUTLINE_RANGE = 5.0
+#: Print the outline corners' fits (development).
+DEBUG = False
+#: Largest RMS (f / w) of an outline corner's side fit: near an acute miter the stored field
+#: follows the skeleton's spur, not the side's line (star8-stroke: 0.4).
+FIT_RMS = 0.5
+#: Largest distance (input pixels) from an outline corner's vertex to the contour's nearest
+#: sub-pixel edge point, times the sine of half the corner's angle: sharp tips of the polygon
+#: art 0.05-0.77, a rounded one of OpenMoji 1F53C (radius about 3 pixels) 0.87. A narrow margin.
+TIP_REACH = 0.8
 
 
 def polygon_corners(
@@ -77,6 +113,8 @@ def polygon_corners(
     min_side: float = 2.0,
     straightness: float = 0.3,
     curved: bool = True,
+    outline=None,
+    outline_field: np.ndarray | None = None,
 ) -> np.ndarray | None:
     """Corner channels for region boundaries whose corners are vertices of straight edges.
 
@@ -102,6 +140,14 @@ def polygon_corners(
         curved tip, its parabola).
     curved : bool
         Also sharpen tips where curved sides meet (module docstring).
+    outline : mcdf.stages.Outline, optional
+        The outline stage's result (its ``mask`` and sub-pixel ``signed_distance``), for a
+        RelSDF 3 outline (metric 5): the corners of the strokes' edges are found on its mask
+        (version 1.7, *outline corners* in the module docstring).
+    outline_field : (h, w) ndarray of uint8 or uint16, optional
+        The outline channel's samples as stored (``f / (w R)``), with ``outline``. Where outline
+        corners are written, saturated samples around them are lowered by one step **in place**
+        (outline mode, :data:`MODE_REACH`).
 
     Returns
     -------
@@ -130,9 +176,47 @@ def polygon_corners(
                 if other < k:  # orient towards the lower slot: positive inside it
                     lines = tuple(_flipped(edge) for edge in lines)
                 corners.append((vertex, lines, min(k, other), max(k, other)))
-    if not corners:
+    mode = normalised = None
+    strokes = []
+    if outline_field is not None:
+        top = np.iinfo(outline_field.dtype).max
+        normalised = outline_field.astype(np.float32) / np.float32(top)
+        if outline is not None and outline.mask.any():
+            strokes = _outline_corners(outline, normalised, px, max(min_turn, STROKE_MIN_TURN), min_side * px,
+                                       straightness, curved,
+                                       (sx, sy))
+        if strokes:  # outline mode around them: saturated samples one step lower
+            near = np.zeros(outline_field.shape, np.uint8)
+            for vertex, *_ in strokes:
+                centre = (int(round(vertex[0] / sx - 0.5)), int(round(vertex[1] / sy - 0.5)))
+                cv2.circle(near, centre, int(np.ceil(STROKE_ZONE + RING + MODE_REACH)) + 1, 1, -1)
+            lower = near.astype(bool) & (outline_field == top)
+            outline_field[lower] = top - 1
+            normalised[lower] = np.float32((top - 1) / top)
+        mode = outline_mode(outline_field)
+    if not corners and not strokes:
         return None
-    return _rasterise(_distinct(corners, px), fields, spread, (sx, sy))
+    return _rasterise(_distinct(corners, px), fields, spread, (sx, sy), mode, strokes, normalised)
+
+
+def outline_mode(outline: np.ndarray) -> np.ndarray:
+    """The texels whose corner channels hold outline corners (spec #chunk-crnr, version 1.7) in a
+    RelSDF 3 file: those whose outline sample (uint8 or uint16) is below its maximum, bool (h, w)."""
+    return outline < np.iinfo(outline.dtype).max
+
+
+def legacy_corners(corners: np.ndarray, outline: np.ndarray) -> np.ndarray:
+    """The corner channels of a file written before version 1.7 (region corners only) in the
+    1.7 reading of a RelSDF 3 file: texels in outline mode (:func:`outline_mode`) and their
+    eight neighbours, which an outline-mode pixel filters, become neutral (their region corners
+    lay under or beside a stroke); every other texel keeps its value. uint8 (2, h, w)."""
+    near = cv2.dilate(outline_mode(outline).view(np.uint8), np.ones((3, 3), np.uint8),
+                      borderType=cv2.BORDER_REPLICATE).astype(bool)
+    if not near.any():
+        return corners
+    out = corners.copy()
+    out[0][near], out[1][near] = 255, 0
+    return out
 
 
 def _flipped(edge):
@@ -408,61 +492,195 @@ def _slot_outside(slot_map, vertex, lines, k):
     return None if other == k else other
 
 
-def _rasterise(corners, fields, spread, scale):
-    """The two channels from the corners: zone, ring and neutral texels (module docstring)."""
+def _outline_corners(outline, field, px, min_turn, min_side, straightness, curved, scale):
+    """Sharp corners of the strokes' edges: [(vertex, (edge1, edge2), ((a1, b1), (a2, b2)))].
+
+    The corners are found on the outline mask as a region's are on its slot's mask (edges
+    positive inside the stroke). Each side's relative pseudo-distance is ``X_i = a_i - b_i d_i``,
+    ``d_i`` the signed distance to the side's edge in texels: a least-squares fit of the stored
+    ``f / w`` at the texels beside that side, away from the vertex (``b_i`` = 1 / w, ``a_i`` near
+    1: the encoder's ``f = w - d``). A corner whose texels do not follow the fit (a line thinner
+    than the fit's reach, a junction) is left out.
+    """
+    mask = np.ascontiguousarray(outline.mask)
+    sd = np.asarray(outline.signed_distance, np.float32)
+    gy, gx = np.gradient(np.where(np.abs(sd) < 8, sd, np.sign(sd) * 8).astype(np.float32))
+    contours, _ = cv2.findContours(mask.view(np.uint8), cv2.RETR_LIST, cv2.CHAIN_APPROX_NONE)
+    h, w = field.shape
+    sx, sy = scale
+    x_stored = field.astype(np.float64) * OUTLINE_RANGE
+    found = []
+    for contour in contours:
+        points = contour[:, 0, :]
+        edge = None
+        for vertex, lines in _contour_corners(points, sd, gx, gy, px, min_turn, min_side, straightness, curved):
+            if any(np.hypot(*(k[0] - vertex)) < px for k in found):
+                continue
+            # the edge must reach the vertex: a corner rounded in the art whose contour follows
+            # the two lines on both sides of its arc passes _on_wedge, but stops short of the tip
+            edge = _edge_points(points, sd, gx, gy)[0] if edge is None else edge
+            # (a sharp tip's last edge points lie about a constant distance from its sides: from
+            # its vertex, that over the sine of half its angle)
+            n1, n2 = lines[0][0], lines[1][0]
+            half = np.sqrt(max(0.0, 0.5 * (1.0 + float(n1 @ n2))))  # sin of half the angle: cos(turn / 2)
+            reach = float(np.min(np.hypot(*(edge - vertex).T))) * half
+            if DEBUG:
+                print("reach", vertex, reach)
+            if reach > TIP_REACH:
+                continue
+            convex = _is_convex(vertex, lines, sd, px)
+            vx, vy = vertex[0] / sx, vertex[1] / sy
+            x0, x1 = max(0, int(vx - 7)), min(w, int(vx + 8))
+            y0, y1 = max(0, int(vy - 7)), min(h, int(vy + 8))
+            if x0 >= x1 or y0 >= y1:
+                continue
+            ty, tx = np.mgrid[y0:y1, x0:x1] + 0.5
+            dist = np.hypot(tx - vx, ty - vy)
+            d = [_pseudo_distance(e, tx * sx, ty * sy) / px for e in lines]  # texels, positive inside
+            xs = x_stored[y0:y1, x0:x1]
+            sign = 1.0 if convex else -1.0
+            fits = []
+            for i in (0, 1):
+                sel = ((np.abs(d[i]) < 2.0) & (sign * d[1 - i] > 2.0) & (xs < 0.9 * OUTLINE_RANGE)
+                       & (dist > 1.0) & (dist < 7.0))
+                if sel.sum() < 4:
+                    break
+                # X = 1 - b d: the drawn edge (X = 1 at cutoff 0.5) on the fitted edge line, the
+                # slope b (1 / w) a least-squares fit
+                di, xi = d[i][sel], xs[sel]
+                b = float(di @ (1.0 - xi) / max(float(di @ di), 1e-9))
+                rms = float(np.sqrt(np.mean((1.0 - b * di - xi) ** 2)))
+                if DEBUG:
+                    print("fit", vertex, i, int(sel.sum()), b, rms)
+                if not (b > 0.05 and rms < FIT_RMS):
+                    break
+                coef = (1.0, b)
+                fits.append((float(coef[0]), float(coef[1])))
+            if len(fits) == 2:
+                found.append((vertex, lines, tuple(fits)))
+    return found
+
+
+def _is_convex(vertex, lines, sd, px) -> bool:
+    """Whether the mask is convex at the corner (inside: both edges' sides, min of the two
+    pseudo-distances) rather than concave (either side, max), from the signed distance around it."""
+    angles = np.linspace(0.0, 2.0 * np.pi, 16, endpoint=False)
+    qx, qy = vertex[0] + px * np.cos(angles), vertex[1] + px * np.sin(angles)
+    rows = np.clip(np.floor(qy).astype(int), 0, sd.shape[0] - 1)
+    cols = np.clip(np.floor(qx).astype(int), 0, sd.shape[1] - 1)
+    truth = np.clip(sd[rows, cols], -2.0 * px, 2.0 * px)
+    d1, d2 = (np.clip(_pseudo_distance(e, qx, qy), -2.0 * px, 2.0 * px) for e in lines)
+    return float(np.mean(np.abs(np.minimum(d1, d2) - truth))) <= float(np.mean(np.abs(np.maximum(d1, d2) - truth)))
+
+
+def _relative(x):
+    """A relative distance ``f / w`` as an outline corner channel's value ``(x + 1) / (R + 1)``."""
+    return np.clip((x + 1.0) / (OUTLINE_RANGE + 1.0), 0.0, 1.0)
+
+
+def _rasterise(corners, fields, spread, scale, mode=None, strokes=(), outline_field=None):
+    """The two channels from the corners: zone, ring and neutral texels (module docstring).
+
+    ``corners`` are region corners, ``strokes`` outline corners (:func:`_outline_corners`);
+    ``mode`` the outline-mode texels (None without a RelSDF 3 outline). A region corner takes
+    only texels whose eight neighbours are all out of outline mode, an outline corner only
+    texels whose eight neighbours are all in it: a pixel reads its corner samples in the mode
+    of its nearest texel, so it never filters values of the other kind."""
     _, h, w = fields.shape
     sx, sy = scale
+    px = 0.5 * (sx + sy)
     # the pair of slots whose fields are the two largest at every texel (a tie for the third
     # place makes the pair ambiguous: none)
     order = np.argsort(-fields, axis=0, kind="stable")
     top = np.sort(fields, axis=0)[::-1]
     pair_code = np.where(top[1] > top[2], (1 << order[0]) | (1 << order[1]), 0)
+    cross = np.ones((3, 3), np.uint8)
+    if mode is None:
+        region_ok = np.ones((h, w), bool)
+        outline_ok = np.zeros((h, w), bool)
+    else:
+        region_ok = cv2.erode((~mode).view(np.uint8), cross, borderType=cv2.BORDER_REPLICATE).astype(bool)
+        outline_ok = cv2.erode(mode.view(np.uint8), cross, borderType=cv2.BORDER_REPLICATE).astype(bool)
     out = np.empty((2, h, w), np.float32)
     out[0], out[1] = 1.0, 0.0
     best = np.full((h, w), np.inf)
     owner = np.full((h, w), -1, np.int64)  # the corner each texel belongs to
-    ring = np.zeros((h, w), np.float32)  # its S, for texels demoted from zone to ring
-    reach = ZONE + RING
-    for number, (vertex, (edge1, edge2), low, high) in enumerate(corners):
+    ring = np.zeros((h, w), np.float32)  # its ring value, for texels demoted from zone to ring
+    in_zone = np.zeros((h, w), bool)
+
+    def window(vertex, reach):
         vx, vy = vertex[0] / sx, vertex[1] / sy  # texels
         x0, x1 = max(0, int(np.floor(vx - reach))), min(w, int(np.ceil(vx + reach)) + 1)
         y0, y1 = max(0, int(np.floor(vy - reach))), min(h, int(np.ceil(vy + reach)) + 1)
         if x0 >= x1 or y0 >= y1:
-            continue
-        code = (1 << low) | (1 << high)
-        ok = pair_code[max(0, y0 - 1):y1 + 1, max(0, x0 - 1):x1 + 1] == code
-        ok = cv2.erode(ok.view(np.uint8), np.ones((3, 3), np.uint8), borderType=cv2.BORDER_REPLICATE).astype(bool)
-        ok = ok[y0 - max(0, y0 - 1):, x0 - max(0, x0 - 1):][: y1 - y0, : x1 - x0]
+            return None
         ty, tx = np.mgrid[y0:y1, x0:x1] + 0.5
-        dist = np.hypot(tx - vx, ty - vy)
-        take = ok & (dist <= reach) & (dist < best[y0:y1, x0:x1])
+        return (slice(y0, y1), slice(x0, x1)), tx, ty, np.hypot(tx - vx, ty - vy)
+
+    def write(number, region, take, dist, v1, v2, ring_value, zone):
+        in_zone[region] = np.where(take, zone, in_zone[region])
+        out[0][region] = np.where(take, v1, out[0][region])
+        out[1][region] = np.where(take, v2, out[1][region])
+        best[region] = np.where(take, dist, best[region])
+        owner[region] = np.where(take, number, owner[region])
+        ring[region] = np.where(take, ring_value, ring[region])
+
+    number = 0
+    reach = ZONE + RING
+    for vertex, (edge1, edge2), low, high in corners:
+        got = window(vertex, reach)
+        if got is None:
+            continue
+        region, tx, ty, dist = got
+        code = (1 << low) | (1 << high)
+        y0, x0 = region[0].start, region[1].start
+        y1, x1 = region[0].stop, region[1].stop
+        ok = pair_code[max(0, y0 - 1):y1 + 1, max(0, x0 - 1):x1 + 1] == code
+        ok = cv2.erode(ok.view(np.uint8), cross, borderType=cv2.BORDER_REPLICATE).astype(bool)
+        ok = ok[y0 - max(0, y0 - 1):, x0 - max(0, x0 - 1):][: y1 - y0, : x1 - x0]
+        take = ok & region_ok[region] & (dist <= reach) & (dist < best[region])
+        number += 1
         if not take.any():
             continue
         # pseudo-distances at the texel centres (input pixels), in units of spread texels
         cx, cy = tx * sx, ty * sy
-        px = 0.5 * (sx + sy)
         p1 = _pseudo_distance(edge1, cx, cy) / (px * spread)
         p2 = _pseudo_distance(edge2, cx, cy) / (px * spread)
-        s = fields[low, y0:y1, x0:x1] - fields[high, y0:y1, x0:x1]
+        s = fields[low][region] - fields[high][region]
         zone = dist <= ZONE
         v1 = np.where(zone, np.clip(p1, -1.0, 1.0), s)
         v2 = np.where(zone, np.clip(p2, -1.0, 1.0), s)
-        region = (slice(y0, y1), slice(x0, x1))
-        out[0][region] = np.where(take, 0.5 * (v1 + 1.0), out[0][region])
-        out[1][region] = np.where(take, 0.5 * (v2 + 1.0), out[1][region])
-        best[region] = np.where(take, dist, best[region])
-        owner[region] = np.where(take, number, owner[region])
-        ring[region] = np.where(take, 0.5 * (s + 1.0), ring[region])
+        write(number, region, take, dist, 0.5 * (v1 + 1.0), 0.5 * (v2 + 1.0), 0.5 * (s + 1.0), zone)
+    reach = STROKE_ZONE + RING
+    for vertex, (edge1, edge2), ((a1, b1), (a2, b2)) in strokes:
+        got = window(vertex, reach)
+        if got is None:
+            continue
+        region, tx, ty, dist = got
+        take = outline_ok[region] & (dist <= reach) & (dist < best[region])
+        number += 1
+        if not take.any():
+            continue
+        cx, cy = tx * sx, ty * sy
+        x1 = a1 - b1 * _pseudo_distance(edge1, cx, cy) / px  # f / w of each side's edge line
+        x2 = a2 - b2 * _pseudo_distance(edge2, cx, cy) / px
+        stored = OUTLINE_RANGE * outline_field[region]
+        # zone texels on the corner's side of both lines' centres (f / w >= 0 there): past a
+        # centre line the stroke's other edge is nearer, which the lines know nothing of
+        zone = (dist <= STROKE_ZONE) & (x1 >= -0.25) & (x2 >= -0.25)
+        kept = _relative(stored)
+        write(number, region, take, dist, np.where(zone, _relative(x1), kept), np.where(zone, _relative(x2), kept),
+              kept, zone)
     if (owner < 0).all():
         return None
     # A zone texel beside a texel of no corner or of another corner would be filtered with
-    # values of other lines: it takes the ring's S instead (which meets neutral texels cleanly).
+    # values of other lines: it takes the ring's value instead (which meets neutral texels cleanly).
     padded = np.pad(owner, 1, constant_values=-1)
     alone = np.zeros((h, w), bool)
     for dy in (-1, 0, 1):
         for dx in (-1, 0, 1):
             alone |= padded[1 + dy:1 + dy + h, 1 + dx:1 + dx + w] != owner
-    demote = alone & (owner >= 0) & (best <= ZONE)
+    demote = alone & (owner >= 0) & in_zone
     out[0][demote] = out[1][demote] = ring[demote]
     return out
 

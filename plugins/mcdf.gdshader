@@ -22,6 +22,7 @@ uniform sampler2D mcdf_corners : filter_linear, repeat_disable;   // RG = corner
 
 uniform bool mcdf_has_outline = true;
 uniform bool mcdf_has_corners = false;                      // the file has corner channels (cRNR)
+uniform bool mcdf_corners_in_outline = false;               // paper layout: K1, K2 in mcdf_outline B, A (no oIDX)
 uniform bool mcdf_outline_from_lut = false;                  // true: outline colours from the CLUT (oIDX)
 uniform float mcdf_cutoff : hint_range(0.0, 1.0) = 0.5;
 uniform vec4 mcdf_outline_colour = vec4(0.0, 0.0, 0.0, 1.0);  // straight alpha, sRGB as is
@@ -101,6 +102,17 @@ float mcdf_lut_byte(int at, int width) {
     return texelFetch(mcdf_outline, ivec2(at % width, at / width), 0).g;
 }
 #endif
+
+// The corner channels K1, K2 at uv (section 8.9), filtered: mcdf_corners RG, or in the paper
+// layout of a file without oIDX B and A of mcdf_outline (section 9.7).
+vec2 mcdf_corners_at(vec2 uv) {
+#if MCDF_LAYOUT == 1
+    if (mcdf_corners_in_outline) {
+        return texture(mcdf_outline, uv).ba;
+    }
+#endif
+    return texture(mcdf_corners, uv).rg;
+}
 
 // CLUT entry i, straight alpha.
 vec4 mcdf_lut_entry(int i) {
@@ -220,10 +232,22 @@ vec3 mcdf_relsdf3_at(vec2 p) {
 // distance in pixels from the edge, 2 (k - x) max(x, k / 4) / G, ramped over one pixel, with
 // x = sqrt(max(N, 0)) = f / w and G = |N_u| fwidth(p.x) + |N_v| fwidth(p.y) the change of N
 // over a pixel (quad differences of x would miss a thin line's cusp).
-float mcdf_relsdf3_coverage(vec2 p, float k) {
+// With outline corners (section 8.9, version 1.7; corner the corner samples K, used when
+// stroke is true), X = median(X1, X2, x), X_i = (R + 1) K_i - 1: the sharp corners of the
+// strokes; where X is not x, the ramp is (k - X) / fwidth(X) (fwidth taken everywhere).
+float mcdf_relsdf3_coverage(vec2 p, float k, bool stroke, vec2 corner) {
     vec3 n = mcdf_relsdf3_at(p);
     float g = max(abs(n.y) * mcdf_fwidth(p.x) + abs(n.z) * mcdf_fwidth(p.y), 0.000001);
     float x = sqrt(max(n.x, 0.0));
+    float sharp = x;
+    if (stroke) {
+        vec2 c = (mcdf_relsdf3_range + 1.0) * corner - vec2(1.0);
+        sharp = max(min(c.x, c.y), min(max(c.x, c.y), x));
+    }
+    float ramp = max(mcdf_fwidth(sharp), 0.000001);
+    if (sharp != x) {
+        return clamp(0.5 + (k - sharp) / ramp, 0.0, 1.0);
+    }
     return clamp(0.5 + 2.0 * (k - x) * max(x, 0.25 * k) / g, 0.0, 1.0);
 }
 
@@ -318,10 +342,19 @@ vec4 mcdf_shade(vec2 uv) {
     float g = float(mcdf_pick_uint(n, s.x) - mcdf_pick_uint(n, s.y));
     float ramp = max(mcdf_pick(dn, s.x) + mcdf_pick(dn, s.y), 1.0);
     float t = clamp(0.5 + g / ramp, 0.0, 1.0);
+    // corner channels (section 8.9): in a RelSDF 3 file, where the nearest outline sample is
+    // below its maximum (outline mode, version 1.7) they are the strokes' corners, else region corners
+    vec2 corner = vec2(1.0, 0.0);
+    bool stroke = false;
     if (mcdf_has_corners) {
-        // corner channels (section 8.9): M = median(P1, P2, S), S = N[lower slot] - N[higher],
+        corner = mcdf_corners_at(uv);
+        stroke = mcdf_has_outline && mcdf_relsdf3_range > 0.0
+                 && texelFetch(mcdf_outline, mcdf_texel_at(uv * size), 0).r * 65535.0 < 65534.5;
+    }
+    if (mcdf_has_corners && !stroke) {
+        // region corners: M = median(P1, P2, S), S = N[lower slot] - N[higher],
         // P = 2 K - 1 in field units (N / (65536 * 65535)); t_lower = clamp(0.5 + M / ramp)
-        vec2 k = (2.0 * texture(mcdf_corners, uv).rg - vec2(1.0)) * (65536.0 * 65535.0);
+        vec2 k = (2.0 * corner - vec2(1.0)) * (65536.0 * 65535.0);
         float lower = s.x < s.y ? g : -g;
         float m = max(min(k.x, k.y), min(max(k.x, k.y), lower));
         float t_lower = clamp(0.5 + m / ramp, 0.0, 1.0);
@@ -334,7 +367,7 @@ vec4 mcdf_shade(vec2 uv) {
     if (mcdf_has_outline) {
         float coverage = 0.0;
         if (mcdf_relsdf3_range > 0.0) {
-            coverage = mcdf_relsdf3_coverage(uv * size, -mcdf_outline_level());
+            coverage = mcdf_relsdf3_coverage(uv * size, -mcdf_outline_level(), stroke, corner);
         } else {
             float o = mcdf_outline_at(uv * size, size);
             coverage = clamp(0.5 + (o - mcdf_outline_level()) / max(mcdf_fwidth(o), 0.000001), 0.0, 1.0);

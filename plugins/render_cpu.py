@@ -215,21 +215,18 @@ def render_cpu(
     else:
         ink = np.array(p.outline_colour if effects is None else effects.outline_colour, np.float32) / 255.0
         ink[:3] *= ink[3]
+    corners = stroke_corners = None
+    if image.corners is not None:  # spec #chunk-crnr: region corners, and outline corners (1.7)
+        corners, stroke_corners = _corner_strips(image, width, height, field_unit)
     o = o_rows = None
     level = outline_level(p, cutoff)  # where o is drawn: the cutoff, or -k for RelSDF 2
     if image.outline is not None and p.outline_metric == "relsdf3":
         # RelSDF 3: o is already the distance from the drawn edge in pixels (from the gradient),
         # computed strip by strip in the loop below
-        o_rows, level = relsdf3_distance_rows(image.outline, width, height, -level), None
+        o_rows, level = relsdf3_distance_rows(image.outline, width, height, -level, corners=stroke_corners), None
     elif image.outline is not None:
         o = outline_samples(image.outline, p, width, height)
         o_rows = o.__getitem__
-    corners = None
-    if image.corners is not None:  # spec #chunk-crnr: P = 2 bilinear(K) - 1, in numerator units
-        corners = np.stack([_sample_linear(k, width, height, 255.0) for k in image.corners])
-        corners *= np.float32(2.0)
-        corners -= np.float32(1.0)
-        corners /= field_unit
 
     shadow = None if effects is None else effects.shadow
     glow = shadow is not None and shadow[0] == 0 and shadow[1] == 0
@@ -269,7 +266,7 @@ def render_cpu(
         strip = colour[:, rows] if whole else colour[:, : rows.stop - rows.start]
         _shade(strip, fields[:, rows], packed(rows), tables, ink_rows, o_strip,
                level, None if kept is None else tuple(a[rows] for a in kept), field_unit,
-               None if corners is None else corners[:, rows])
+               None if corners is None else corners(rows))
         if not whole:
             if bg is not None:
                 _over(strip, bg)
@@ -458,6 +455,79 @@ def _shade_outline(out, o, cutoff, ink, scratch=None) -> None:
     for c in range(4):  # out + (ink - out) coverage
         cv2.subtract(ink[c] if np.ndim(ink[c]) else float(ink[c]), out[c], dst=c1)
         cv2.add(out[c], cv2.multiply(c1, coverage, dst=c1), dst=out[c])
+
+
+def _corner_strips(image: McdfImage, width: int, height: int, field_unit):
+    """The corner channels' samples by strips (spec #chunk-crnr): two functions of a row slice,
+    the region corners' ``(P1, P2)`` in numerator units and the outline corners' ``(X1, X2)``
+    (``f / w``; None for a file without a RelSDF 3 outline).
+
+    In a RelSDF 3 file a pixel whose nearest outline sample is below its maximum (outline mode,
+    version 1.7) reads the bilinear corner samples ``K`` as outline corners, ``X = (R + 1) K - 1``,
+    and its region colour takes ``S`` as it is; any other pixel reads them as region corners,
+    ``P = 2 K - 1``, and its outline ``f / w`` as it is. The other reading gets ``(+inf, -inf)``,
+    whose median with anything is that thing."""
+    k = [_sample_linear(c, width, height, 255.0) for c in image.corners]
+    mode = None
+    if image.outline is not None and image.params.outline_metric == "relsdf3":
+        from mcdf.plugins.corners import outline_mode
+
+        mode = _nearest_strips(outline_mode(image.outline).view(np.uint8), width, height)
+    inf = np.float32(np.inf)
+    scale = np.float32(2.0) / field_unit
+    offset = np.float32(1.0) / field_unit
+
+    def region(strip: slice):
+        p1, p2 = (c[strip] * scale - offset for c in k)
+        if mode is not None:
+            stroke = mode(strip).view(bool)
+            p1[stroke], p2[stroke] = inf, -inf
+        return p1, p2
+
+    if mode is None:
+        return region, None
+    stretch, one = np.float32(RELSDF3_RANGE + 1.0), np.float32(1.0)
+
+    def stroke(strip: slice):
+        x1, x2 = (c[strip] * stretch - one for c in k)
+        other = mode(strip) == 0
+        x1[other], x2[other] = inf, -inf
+        return x1, x2
+
+    return region, _StrokeCorners(stroke)
+
+
+class _StrokeCorners:
+    """Outline corners for :func:`relsdf3_distance_rows` (spec #chunk-crnr, version 1.7).
+
+    :meth:`median` turns a strip's ``f / w`` into ``X = median(X1, X2, x)``; :meth:`ramped`
+    wraps the distance function so that where ``X`` is an edge's pseudo-distance (not ``x``)
+    the distance from the drawn edge is ``(k - X) / fwidth(X)``: ``X`` is linear there, while
+    the rounded field, whose gradient the other pixels use, is steeper near a tip."""
+
+    def __init__(self, samples):
+        self.samples = samples  # a strip's (X1, X2)
+        self.last = None
+
+    def median(self, x: np.ndarray, strip: slice) -> None:
+        x1, x2 = self.samples(strip)
+        sharp = np.maximum(np.minimum(x1, x2), np.minimum(np.maximum(x1, x2), x))
+        self.last = (sharp, sharp != x)
+        np.copyto(x, sharp)
+
+    def ramped(self, rows, k):
+        k = np.float32(k)
+
+        def distance(strip: slice) -> np.ndarray:
+            d = rows(strip)
+            sharp, moved = self.last
+            if moved.any():
+                ramp = fwidth(sharp)
+                np.maximum(ramp, np.float32(1e-6), out=ramp)
+                d[moved] = (k - sharp[moved]) / ramp[moved]
+            return d
+
+        return distance
 
 
 def _shade_corners(out, gap, i1, i2, first_lower, unit, width, tables, corners) -> None:
@@ -864,10 +934,12 @@ def relsdf3_pixel_distance(channel: np.ndarray, width: int, height: int, k: floa
     return relsdf3_distance_rows(channel, width, height, k)(slice(0, height))
 
 
-def relsdf3_distance_rows(channel: np.ndarray, width: int, height: int, k: float):
+def relsdf3_distance_rows(channel: np.ndarray, width: int, height: int, k: float, corners=None):
     """:func:`relsdf3_pixel_distance` by rows: a function of a row slice giving those rows, the
     same float32 values, computed for that slice alone, so that a strip's temporaries stay in
-    cache (the renderer's loop). The array it returns is reused by the next call."""
+    cache (the renderer's loop). The array it returns is reused by the next call. ``corners``,
+    the outline corners (:class:`_StrokeCorners`): ``x`` becomes ``median(X1, X2, x)`` (spec
+    #chunk-crnr, version 1.7)."""
     n_rows = _relsdf3_bicubic_rows(channel, width, height)
     h, w = channel.shape
     k = np.float32(k)
@@ -911,6 +983,8 @@ def relsdf3_distance_rows(channel: np.ndarray, width: int, height: int, k: float
             cv2.add(g, cv2.absdiff(g_v[strip], 0.0, dst=reach), dst=g)
             cv2.max(g, 1e-6, dst=g)
             cv2.sqrt(cv2.max(x, 0.0, dst=x), dst=x)
+        if corners is not None:  # outline corners: median(X1, X2, x)
+            corners.median(x, strip)
         if x.size == 1:
             np.maximum(x, np.float32(inside), out=reach)
             np.subtract(k, x, out=x)
@@ -925,7 +999,7 @@ def relsdf3_distance_rows(channel: np.ndarray, width: int, height: int, k: float
         cv2.divide(x, g, dst=x)
         return x
 
-    return rows
+    return rows if corners is None else corners.ramped(rows, k)
 
 
 def _relsdf3_squares(channel: np.ndarray) -> np.ndarray:

@@ -287,7 +287,8 @@ class GLContext:
             return [c / 255.0 for c in rgba] if rgba is not None else [0.0, 0.0, 0.0, 0.0]
 
         GL.glUniform1i(u["mcdf_has_outline"], int(textures.has_outline))
-        GL.glUniform1i(u["mcdf_has_corners"], int("mcdf_corners" in textures.textures))
+        GL.glUniform1i(u["mcdf_has_corners"], int(textures.has_corners))
+        GL.glUniform1i(u["mcdf_corners_in_outline"], int(textures.corners_in_outline))
         GL.glUniform1i(u["mcdf_outline_from_lut"], int(textures.outline_from_lut and effects.outline_from_lut))
         GL.glUniform1f(u["mcdf_cutoff"], cutoff)
         GL.glUniform4f(u["mcdf_outline_colour"], *colour(effects.outline_colour))

@@ -253,6 +253,38 @@ def corners_file() -> bytes:
     return encode_bytes(image)
 
 
+def stroke_corner_sprite(size: int = 160) -> np.ndarray:
+    """A yellow five-pointed star with a black mitred stroke on a transparent background (4x4 supersampled)."""
+    import cv2
+
+    ss = 4
+    big = np.zeros((size * ss, size * ss, 4), np.uint8)
+    angles = np.radians(-90 + 36 * np.arange(10))
+    radii = np.where(np.arange(10) % 2 == 0, 0.40, 0.18) * size
+    star = np.stack([0.5 * size + radii * np.cos(angles), 0.53 * size + radii * np.sin(angles)], -1)
+    inner = np.stack([0.5 * size + 0.55 * radii * np.cos(angles), 0.53 * size + 0.55 * radii * np.sin(angles)], -1)
+    cv2.fillPoly(big, [np.round(star * ss * 16).astype(np.int32)], (0, 0, 0, 255), lineType=cv2.LINE_8, shift=4)
+    cv2.fillPoly(big, [np.round(inner * ss * 16).astype(np.int32)], (245, 197, 24, 255), lineType=cv2.LINE_8, shift=4)
+    premultiplied = big.astype(np.float64)
+    premultiplied[..., :3] *= premultiplied[..., 3:] / 255.0
+    small = premultiplied.reshape(size, ss, size, ss, 4).mean(axis=(1, 3))
+    alpha = small[..., 3:]
+    rgb = np.divide(small[..., :3] * 255.0, alpha, out=np.zeros_like(small[..., :3]), where=alpha > 0)
+    return np.clip(np.round(np.concatenate([rgb, alpha], -1)), 0, 255).astype(np.uint8)
+
+
+def stroke_corners_file() -> bytes:
+    """The stroked star, RelSDF 3, with corner channels in an sCRN chunk (version 1.7): outline corners."""
+    from mcdf.plugins.corners import outline_mode, polygon_corners
+
+    image = mcdf.encode(stroke_corner_sprite(), size=40, cutoff=0.5, corners=polygon_corners)
+    assert image.params.outline_metric == "relsdf3" and image.corners is not None
+    stroke = outline_mode(image.outline)
+    assert ((image.corners[0] != 255) | (image.corners[1] != 0))[stroke].any(), "no outline corner texels"
+    image.info = {"generator": "spec/vectors/make_vectors.py", "vector": "stroke-corners"}
+    return encode_bytes(image)
+
+
 def runner_up_file() -> bytes:
     """Hand-made u8 fields where the runner-up slot changes inside a fill (spec #render-shading), metric none.
 
@@ -409,6 +441,15 @@ VALID = [
         {"width": 256, "height": 256, "cutoff": None, "background": None},
     ),
     (
+        "stroke-corners",
+        "A yellow five-pointed star with a thick black mitred stroke, 40 texels, RelSDF 3, with corner "
+        "channels in an sCRN chunk (version 1.7): in outline mode (outline samples below 255) they hold "
+        "the relative distances of the stroke's edges at its outer and inner corners; rendered at 8x, "
+        "where the stroke's tips are sharp.",
+        stroke_corners_file,
+        {"width": 320, "height": 320, "cutoff": None, "background": None},
+    ),
+    (
         "tolerant-reader",
         "The transparent sprite with version 1.3, iNFO first, CLUT before PARM, unknown public "
         "and private ancillary chunks, CHAN chunks reversed, a sub-filtered raw index channel; "
@@ -547,6 +588,11 @@ def invalid_files(base: bytes) -> list[tuple[str, str, bytes]]:
     with_corners = chunks[:-1] + [(b"cRNR", crnr), chunks[-1]]
     out.append(("crnr-size", f"the cRNR chunk holds {2 * h - 1} rows of samples, two {w}x{h} channels need {2 * h}",
                 join_chunks(with_corners)))
+    # an sCRN chunk (1.7) in a file whose outline metric is not 5, and one beside a cRNR chunk
+    good = bytes([5, 0, 1, 0, 0, 0, 0, 0]) + bytes(w * 2 * h)
+    out.append(("scrn-metric", "an sCRN chunk (outline corners, version 1.7) in a file whose outline metric is "
+                               "not 5 (RelSDF 3)",
+                join_chunks(chunks[:-1] + [(b"sCRN", good), chunks[-1]])))
     return out
 
 

@@ -41,7 +41,7 @@ def export_images() -> dict[str, mcdf.McdfImage]:
         "u16-fields-u8-outline": dataclasses.replace(u16, outline=(u16.outline >> 8).astype(np.uint8)),
         "corners-u8": mcdf.encode_file(CORNER_ART / "star-on-square.svg", size=48, corners="polygon"),
         "corners-u16-indices": _with_outline_indices(
-            mcdf.encode_file(CORNER_ART / "star5-stroke.svg", size=40, bits=16, corners="polygon")),
+            mcdf.encode_file(CORNER_ART / "star5-stroke.svg", size=64, bits=16, corners="polygon")),
     }
     for image in images.values():
         image.validate()

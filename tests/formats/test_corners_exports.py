@@ -21,7 +21,6 @@ from click.testing import CliRunner
 from PIL import Image
 
 import mcdf
-from mcdf import layouts
 from mcdf.cli import cli
 from mcdf.errors import McdfFormatError
 from mcdf.formats import ktx2, openexr, png_set, sidecar
@@ -33,15 +32,24 @@ def corners(export_images) -> mcdf.McdfImage:
     return export_images["corners-u8"]
 
 
+def _with_outline_indices(image: mcdf.McdfImage) -> mcdf.McdfImage:
+    """A copy with an oIDX channel (stripes of CLUT indices)."""
+    h, w = image.height, image.width
+    stripes = (np.arange(w)[None, :] // 3 + np.arange(h)[:, None] // 5) % len(image.lut)
+    return dataclasses.replace(image, outline_indices=stripes.astype(np.uint8), info=dict(image.info))
+
+
 def read_back(path) -> mcdf.McdfImage:
     return mcdf.import_image(path)
 
 
-@pytest.mark.parametrize("layout", layouts.LAYOUTS)
+@pytest.mark.parametrize("layout", ("separate", "packed"))
 def test_png_set_holds_k1_in_grey_and_k2_in_alpha_last_in_every_layout(corners, layout, tmp_path):
+    """(The paper layout of a file without oIDX holds them in mcdf_outline: test_stroke_corners.py.)"""
     png_set.write_png_set(corners, tmp_path / "s", layout=layout)
     meta = json.loads((tmp_path / "s" / "mcdf.json").read_text())
-    assert meta["format_version"] == 2 and meta["uniforms"]["mcdf_has_corners"] is True
+    # format_version 3: the file's outline metric is 5, so its corner channels hold outline corners
+    assert meta["format_version"] == 3 and meta["uniforms"]["mcdf_has_corners"] is True
     entry = meta["textures"][-1]
     assert entry == {"sampler": "mcdf_corners", "file": "mcdf_corners.png", "format": "RG8", "filter": "linear",
                      "width": corners.width, "height": corners.height, "channels": ["K1", "K2"]}
@@ -65,16 +73,20 @@ def test_png_set_default_layout_is_packed_with_corners_and_separate_when_packed_
     assert meta["layout"] == "paper" and meta["format_version"] == 1 and "mcdf_has_corners" not in meta["uniforms"]
 
 
-def test_the_exports_gpu_bytes_a_texel_with_corners(corners):
-    """spec/exports.md#corners: separate 12, packed 10, paper 14 (8-bit, with an outline)."""
-    texels = corners.width * corners.height
-    want = {"separate": 12, "packed": 10, "paper": 14}
-    for layout, per_texel in want.items():
-        textures = sidecar.pack(corners, layout)
-        lut_bytes = textures.textures["mcdf_lut"].nbytes if "mcdf_lut" in textures.textures else 0
-        assert (textures.nbytes() - lut_bytes) / texels == per_texel, layout
-        without = sidecar.pack(dataclasses.replace(corners, corners=None), layout)
-        assert textures.nbytes() - without.nbytes() == 2 * texels
+def test_the_exports_gpu_bytes_a_texel_with_corners(export_images):
+    """spec/exports.md#corners: separate 12, packed 10, paper 12 without oIDX (in mcdf_outline B, A)
+    and 14 with it (8-bit, with an outline)."""
+    plain = export_images["corners-u8"]
+    indexed = _with_outline_indices(plain)
+    for image, want in ((plain, {"separate": 12, "packed": 10, "paper": 12}),
+                        (indexed, {"separate": 12, "packed": 10, "paper": 14})):
+        texels = image.width * image.height
+        for layout, per_texel in want.items():
+            textures = sidecar.pack(image, layout)
+            lut_bytes = textures.textures["mcdf_lut"].nbytes if "mcdf_lut" in textures.textures else 0
+            assert (textures.nbytes() - lut_bytes) / texels == per_texel, layout
+            without = sidecar.pack(dataclasses.replace(image, corners=None), layout)
+            assert textures.nbytes() - without.nbytes() == (per_texel - 12 if layout == "paper" else 2) * texels
 
 
 def test_ktx2_corners_are_rg8_unorm_and_describe_themselves(corners, tmp_path):
@@ -97,7 +109,7 @@ def test_exr_corner_channels_are_float_k_over_255(corners, tmp_path):
     for k, name in enumerate(("corners.R", "corners.G")):
         assert pixels[name].dtype == np.float32
         assert np.array_equal(pixels[name], (corners.corners[k] / 255).astype(np.float32))
-    assert json.loads(header["mcdf"])["format_version"] == 2
+    assert json.loads(header["mcdf"])["format_version"] == 3  # outline metric 5: outline corners
     assert encode_bytes(read_back(path)) == encode_bytes(corners)
     openexr.write_exr(dataclasses.replace(corners, corners=None), tmp_path / "n.exr")
     with OpenEXR.File(str(tmp_path / "n.exr"), header_only=True) as exr:

@@ -127,7 +127,8 @@ def test_every_image_round_trips_exactly_in_every_layout_that_holds_it(export_im
     }[layout]
     if image.outline is None and layout == "separate":
         del expected["mcdf_outline"]
-    if image.corners is not None:  # spec/exports.md#corners: RG8 in every layout
+    # spec/exports.md#corners: RG8 in every layout but paper without oIDX (mcdf_outline B, A there)
+    if image.corners is not None and not (layout == "paper" and image.outline_indices is None):
         expected["mcdf_corners"] = 16
     assert formats == expected
 

@@ -156,7 +156,7 @@ CASES = {
     "meta missing key": (lambda im: changed(im, meta=lambda m: m.pop("lut")), "misses key 'lut'"),
     "meta extra key": (lambda im: changed(im, meta=lambda m: m.update(layout="paper")), "unknown key 'layout'"),
     "meta format": (lambda im: changed(im, meta=lambda m: m.update(format="png-set")), "format must be 'exr'"),
-    "meta version": (lambda im: changed(im, meta=lambda m: m.update(format_version=3)), "newer than this reader"),
+    "meta version": (lambda im: changed(im, meta=lambda m: m.update(format_version=4)), "newer than this reader"),
     "meta lut": (lambda im: changed(im, meta=lambda m: m.update(lut=[[0, 0, 0]])), "lut must be a list"),
     "meta bits": (lambda im: changed(im, meta=lambda m: m["sample_bits"].update(fields=12)),
                   "sample_bits.fields must be 8 or 16"),

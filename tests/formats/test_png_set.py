@@ -37,9 +37,11 @@ def test_every_image_round_trips_exactly_in_every_layout_that_holds_it(export_im
         assert list(tmp_path.iterdir()) == []
         return
     write_png_set(image, target, layout=layout)
-    specs = sidecar.export_specs(layout, has_outline=image.outline is not None, has_corners=image.corners is not None)
+    in_outline = layout == "paper" and image.corners is not None and image.outline_indices is None
+    specs = sidecar.export_specs(layout, has_outline=image.outline is not None, has_corners=image.corners is not None,
+                                 corners_in_outline=in_outline)
     assert sorted(p.name for p in target.iterdir()) == sorted(["mcdf.json", *(s.name + ".png" for s in specs)])
-    assert ("mcdf_corners.png" in {p.name for p in target.iterdir()}) == (image.corners is not None)
+    assert ("mcdf_corners.png" in {p.name for p in target.iterdir()}) == (image.corners is not None and not in_outline)
     assert png_set.accept(target)
     again = read_png_set(target)
     assert encode_bytes(again) == encode_bytes(image)
@@ -177,7 +179,7 @@ SIDECAR_CASES = {
     "wrong type": (lambda m: m.update(width="64"), "width must be an integer"),
     "bool for int": (lambda m: m.update(lut_size=True), "lut_size must be an integer"),
     "other format": (lambda m: m.update(format="ktx2"), "format must be 'png-set'"),
-    "newer version": (lambda m: m.update(format_version=3), "format_version 3 is newer"),
+    "newer version": (lambda m: m.update(format_version=4), "format_version 4 is newer"),
     "unknown layout": (lambda m: m.update(layout="tiled"), "layout must be one of"),
     "wrong layout code": (lambda m: m.update(layout_code=2), "layout_code must be 0"),
     "colour space": (lambda m: m.update(colour_space="sRGB"), "colour_space must be"),

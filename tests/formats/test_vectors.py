@@ -44,6 +44,7 @@ REJECTION = {
     "invalid-frames-outside.mcdf": "lies outside the 8x8 field",
     "invalid-frames-padding-overlap.mcdf": "overlap (each with its padding of 1 texels)",
     "invalid-crnr-size.mcdf": "cRNR (semantic 5, slot 0): holds 120 bytes of samples",
+    "invalid-scrn-metric.mcdf": "sCRN chunk in a file whose outline metric is not relsdf3",
 }
 
 SEMANTICS = {1: "outline", 2: "region-field", 3: "region-index"}

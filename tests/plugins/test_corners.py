@@ -28,9 +28,9 @@ def star():
     found = []
     original = corners._rasterise
 
-    def spy(found_corners, fields, spread, scale):
+    def spy(found_corners, fields, spread, scale, *rest):
         found.extend(found_corners)
-        return original(found_corners, fields, spread, scale)
+        return original(found_corners, fields, spread, scale, *rest)
 
     corners._rasterise = spy
     try:
@@ -119,12 +119,14 @@ def test_reader_rejects_a_second_or_malformed_cRNR(star):
 
 
 @pytest.mark.parametrize("layout", ["separate", "packed", "paper"])
-def test_layouts_carry_corners_except_paper(star, layout):
+def test_layouts_carry_corners(star, layout):
     _, image, _, _ = star
     textures = layouts.pack(image, layout)
     back = layouts.unpack(textures)
-    if layout == "paper":
-        assert "mcdf_corners" not in textures.textures and back.corners is None
+    if layout == "paper":  # a file without oIDX: K1, K2 in mcdf_outline B, A, still 12 bytes a texel
+        assert "mcdf_corners" not in textures.textures and textures.corners_in_outline
+        assert np.array_equal(back.corners, image.corners)
+        assert textures.nbytes() == 12 * 128 * 128
     else:
         assert textures.textures["mcdf_corners"].shape == (128, 128, 2)
         assert np.array_equal(back.corners, image.corners)
@@ -206,9 +208,9 @@ def found_corners(source, size, **options):
     found = []
     original = corners._rasterise
 
-    def spy(found_corners, fields, spread, scale):
+    def spy(found_corners, fields, spread, scale, *rest):
         found.extend(found_corners)
-        return original(found_corners, fields, spread, scale)
+        return original(found_corners, fields, spread, scale, *rest)
 
     corners._rasterise = spy
     try:

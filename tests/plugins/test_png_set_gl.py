@@ -67,7 +67,8 @@ def load_as_engine(folder: Path) -> layouts.TextureSet:
     params = RenderParameters(**{**sidecar["params"], "outline_colour": tuple(sidecar["params"]["outline_colour"])})
     assert uniforms["mcdf_cutoff"] == pytest.approx(params.cutoff)
     return layouts.TextureSet(layout, textures, params, sidecar["lut_size"],
-                              outline_from_lut=uniforms["mcdf_outline_from_lut"])
+                              outline_from_lut=uniforms["mcdf_outline_from_lut"],
+                              corners_in_outline=uniforms.get("mcdf_corners_in_outline", False))
 
 
 CASES = [(name, layout) for name in ("1F604", "smiley-brown-and-black", "no-outline") for layout in layouts.LAYOUTS]
@@ -84,8 +85,7 @@ def test_the_shipped_shader_draws_an_exported_png_set_as_the_file(gl, files, tmp
     for view in (dict(width=512, height=512), dict(width=300, height=170, cutoff=0.6, background=(255, 255, 255, 255)),
                  dict(width=64, height=64)):
         from_pngs = render_gl.render_texture_set(textures, **view)
-        # the GL renderer's paper layout leaves corners out (spec 9.7); the export carries them (exports.md 2.5)
-        gl_layout = "separate" if image.corners is not None and layout == "paper" else layout
+        gl_layout = layout  # paper: the corners in mcdf_outline B, A (no oIDX)
         np.testing.assert_array_equal(from_pngs, render_gl.render_gl(image, layout=gl_layout, **view),
                                       err_msg=f"{name} {layout}")
         cpu = render_cpu(image, **view)

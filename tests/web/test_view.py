@@ -210,7 +210,8 @@ def test_mcdf_js_binds_the_corner_texture_of_a_png_set_export(tmp_path, star, la
     site = tmp_path / "site"
     site.mkdir()
     mcdf.export_image(image, site / "export", format="png-set", layout=layout)
-    assert (site / "export" / "mcdf_corners.png").is_file()
+    # paper (the file has no oIDX): the corners are mcdf_outline B, A, no texture of their own
+    assert (site / "export" / "mcdf_corners.png").is_file() == (layout != "paper")
     shutil.copy(runtime_path(), site / "mcdf.js")
     w = h = 384  # 6x
     (site / "index.html").write_text(CORNERS_PAGE.format(w=w, w2=2 * w, h=h))

@@ -1,0 +1,155 @@
+"""Outline corners (spec #outline-corners, version 1.7): the corners of the strokes' edges in the
+corner channels of a RelSDF 3 file (an sCRN chunk), drawn by the median of the two edges'
+relative distances and the outline's; the paper layout's corners in mcdf_outline B, A."""
+
+import json
+import struct
+import zlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import mcdf
+from mcdf import layouts
+from mcdf.formats.mcdf_container import decode_bytes, encode_bytes
+from mcdf.formats.png_set import read_png_set, write_png_set
+from mcdf.plugins import corners
+
+ROOT = Path(__file__).resolve().parents[2]
+STAR = ROOT / "benchmarks" / "data" / "corners" / "star5-stroke.svg"
+SIZE, INPUT, ZOOM = 128, 256, 8
+
+
+def outer_tips(scale: float) -> np.ndarray:
+    """The outer miter tips of star5-stroke's 12-unit stroke: each outer vertex of the star
+    (centre (256, 270), radii 230, 92) moved out along its bisector by 6 / sin(half its angle)."""
+    k = np.arange(0, 10, 2)
+    a = np.radians(-90.0 + 36.0 * k)
+    tip = np.stack([256 + 230 * np.cos(a), 270 + 230 * np.sin(a)], -1)
+    inner = np.stack([256 + 92 * np.cos(a + np.radians(36)), 270 + 92 * np.sin(a + np.radians(36))], -1)
+    side = inner - tip
+    half = np.arccos(np.sum(side * (np.array([256.0, 270.0]) - tip), -1)
+                     / (np.hypot(*side.T) * np.hypot(*(np.array([256.0, 270.0]) - tip).T)))
+    out = (tip - np.array([256.0, 270.0])) / 230.0
+    return (tip + out * 6.0 / np.sin(half)[:, None]) * scale
+
+
+@pytest.fixture(scope="module")
+def encoded():
+    source = mcdf.load_image(STAR, input_size=INPUT)
+    plain = mcdf.encode(source, size=SIZE, fit=False)
+    sharp = mcdf.encode(source, size=SIZE, fit=False, corners=corners.polygon_corners)
+    return plain, sharp
+
+
+def disc_error(pixels, truth, points, radius=8.0):
+    h, w = truth.shape[:2]
+    yy, xx = np.mgrid[:h, :w] + 0.5
+    near = np.zeros((h, w), bool)
+    for x, y in points:
+        near |= np.hypot(xx - x, yy - y) <= radius
+    a = pixels[..., :3].astype(np.float64) * pixels[..., 3:] / 255 + 255 * (1 - pixels[..., 3:] / 255)
+    b = truth[..., :3].astype(np.float64) * truth[..., 3:] / 255 + 255 * (1 - truth[..., 3:] / 255)
+    return float(np.abs(a - b)[near].mean())
+
+
+def test_the_strokes_tips_come_out_sharp(encoded):
+    plain, sharp = encoded
+    assert sharp.params.outline_metric == "relsdf3" and sharp.corners is not None
+    stroke = corners.outline_mode(sharp.outline)
+    assert ((sharp.corners[0] != 255) | (sharp.corners[1] != 0))[stroke].sum() > 50  # outline corner texels
+    big = SIZE * ZOOM
+    truth = mcdf.load_image(STAR, input_size=big)
+    tips = outer_tips(big / 512.0)
+    today = disc_error(mcdf.render(plain, width=big, height=big), truth, tips)
+    now = disc_error(mcdf.render(sharp, width=big, height=big), truth, tips)
+    assert now < 0.85 * today, (today, now)  # 18.3 -> 11.0 when measured (acute 36-degree tips at 128 texels)
+
+
+def test_the_file_holds_scrn_version_1_7_and_reads_back(encoded):
+    _, sharp = encoded
+    data = encode_bytes(sharp)
+    assert data[9 + 9] == 7 and b"sCRN" in data and b"cRNR" not in data
+    again = decode_bytes(data)
+    assert np.array_equal(again.corners, sharp.corners) and np.array_equal(again.outline, sharp.outline)
+
+
+def _retyped(data: bytes, old: bytes, new: bytes) -> bytes:
+    """The file with chunk type ``old`` renamed ``new`` (CRC recomputed) and HEAD's minor version 6."""
+    out, pos = bytearray(data[:9]), 9
+    while pos < len(data):
+        (length,) = struct.unpack_from("<I", data, pos)
+        kind, body = data[pos + 4:pos + 8], bytearray(data[pos + 8:pos + 8 + length])
+        kind = new if kind == old else kind
+        if kind == b"HEAD":
+            body[1] = 6
+        out += struct.pack("<I", length) + kind + body + struct.pack("<I", zlib.crc32(kind + bytes(body)))
+        pos += 12 + length
+    return bytes(out)
+
+
+def test_a_1_6_crnr_of_a_relsdf3_file_keeps_no_values_in_outline_mode(encoded):
+    _, sharp = encoded
+    old = decode_bytes(_retyped(encode_bytes(sharp), b"sCRN", b"cRNR"))
+    near = np.zeros(sharp.outline.shape, bool)
+    mode = corners.outline_mode(sharp.outline)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            near |= np.roll(np.roll(mode, dy, 0), dx, 1)
+    assert (old.corners[0][near] == 255).all() and (old.corners[1][near] == 0).all()
+    assert np.array_equal(old.corners[:, ~near], sharp.corners[:, ~near])
+
+
+def test_an_scrn_chunk_needs_relsdf3(encoded):
+    _, sharp = encoded
+    other = mcdf.encode(mcdf.load_image(STAR, input_size=64), size=32, fit=False, outline_metric="relsdf1",
+                        corners=corners.polygon_corners)
+    if other.corners is None:
+        other.corners = np.stack([np.full((32, 32), 255, np.uint8), np.zeros((32, 32), np.uint8)])
+    data = _retyped(encode_bytes(other), b"cRNR", b"sCRN")
+    with pytest.raises(mcdf.McdfError, match="sCRN chunk in a file whose outline metric is not relsdf3"):
+        decode_bytes(data)
+
+
+def test_neutral_channels_draw_a_relsdf3_file_as_without_them(encoded):
+    plain, _ = encoded
+    neutral = mcdf.McdfImage(**{**plain.__dict__,
+                                "corners": np.stack([np.full(plain.outline.shape, 255, np.uint8),
+                                                     np.zeros(plain.outline.shape, np.uint8)])})
+    assert np.array_equal(mcdf.render(neutral, width=300, height=300), mcdf.render(plain, width=300, height=300))
+
+
+def test_the_paper_layout_holds_the_corners_at_12_bytes_a_texel(encoded):
+    _, sharp = encoded
+    assert sharp.outline_indices is None
+    textures = layouts.pack(sharp, "paper")
+    assert textures.corners_in_outline and "mcdf_corners" not in textures.textures
+    assert np.array_equal(np.moveaxis(textures.textures["mcdf_outline"][..., 2:], -1, 0), sharp.corners)
+    assert layouts.layout_bytes("paper", SIZE, SIZE, len(sharp.lut), has_corners=True) == 12 * SIZE * SIZE
+    back = layouts.unpack(textures, source_size=sharp.source_size)
+    assert np.array_equal(back.corners, sharp.corners)
+    assert np.array_equal(mcdf.render(sharp, width=512, height=512, layout="paper"),
+                          mcdf.render(sharp, width=512, height=512))
+
+
+def test_a_paper_png_set_carries_the_corners_in_mcdf_outline(encoded, tmp_path):
+    _, sharp = encoded
+    write_png_set(sharp, tmp_path / "set", layout="paper")
+    sidecar = json.loads((tmp_path / "set" / "mcdf.json").read_text())
+    assert sidecar["format_version"] == 3
+    assert sidecar["uniforms"]["mcdf_has_corners"] is True and sidecar["uniforms"]["mcdf_corners_in_outline"] is True
+    assert [t["sampler"] for t in sidecar["textures"]] == ["mcdf_outline", "mcdf_fields", "mcdf_indices"]
+    assert sidecar["textures"][0]["channels"] == ["outline", "CLUT quarters", "K1", "K2"]
+    back = read_png_set(tmp_path / "set")
+    assert encode_bytes(back) == encode_bytes(sharp)
+
+
+def test_inspect_says_where_each_layout_keeps_the_corners(encoded):
+    from mcdf.describe import describe_layouts
+
+    _, sharp = encoded
+    found = {d["name"]: d for d in describe_layouts(sharp)}
+    assert found["paper"]["gpu_bytes"] == 12 * SIZE * SIZE and found["paper"]["corners"] == "in mcdf_outline"
+    assert found["packed"]["gpu_bytes"] == 10 * SIZE * SIZE + 4 * len(sharp.lut)
+    assert found["packed"]["corners"] == "in mcdf_corners"
