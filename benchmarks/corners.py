@@ -19,7 +19,7 @@ written by ``--make-svgs`` to ``benchmarks/data/corners/`` (deterministic; commi
 (``--data``) have no polygon vertices in their SVGs: their corner discs are found on the truth
 at 2048 by OpenCV (``cv2.goodFeaturesToTrack``, corners of the alpha and colour edges).
 
-    python benchmarks/corners.py [--data DIR]... [--images a,b] [--jobs 1] [--make-svgs] [--crops DIR]
+    python benchmarks/corners.py [--data DIR]... [--images a,b] [--jobs 1] [--make-svgs] [--crops DIR [--picture PNG]]
 """
 
 from __future__ import annotations
@@ -262,18 +262,45 @@ def evaluate(svg: Path, crops: Path | None = None, curved: bool = True) -> dict:
     return row
 
 
+#: Background of the crops: mid grey, on which black strokes and light fills both show.
+CROP_BACKGROUND = (128, 128, 128)
+
+
 def crop_picture(stem: str, truth: np.ndarray, pixels: dict, vertices: np.ndarray, folder: Path,
-                 side: int = 256) -> Path:
-    """Truth | today | with corners, 8x over black, around the image's first vertex."""
-    x, y = (int(v) for v in vertices[0])
+                 side: int = 128) -> Path:
+    """Truth | today | with corners, 8x over mid grey, around the vertex whose disc today's render
+    gets most wrong (the most rounded corner; not chosen by the corner channels' result)."""
+    parts = [composite(truth, CROP_BACKGROUND)] + [composite(pixels[(n, ZOOM)], CROP_BACKGROUND)
+                                                   for n in ("today", "corners")]
+    err = np.abs(parts[1].astype(np.int16) - parts[0].astype(np.int16)).mean(-1)
     big = truth.shape[0]
+    worst, best = 0, -1.0
+    for i, (vx, vy) in enumerate(vertices):
+        x0, y0 = max(0, int(vx) - DISC), max(0, int(vy) - DISC)
+        window = err[y0:int(vy) + DISC + 1, x0:int(vx) + DISC + 1]
+        if window.size and float(window.mean()) > best:
+            worst, best = i, float(window.mean())
+    x, y = (int(v) for v in vertices[worst])
     x0, y0 = min(max(0, x - side // 2), big - side), min(max(0, y - side // 2), big - side)
-    parts = [composite(truth, (0, 0, 0))] + [composite(pixels[(n, ZOOM)], (0, 0, 0)) for n in ("today", "corners")]
-    strip = np.concatenate([p[y0:y0 + side, x0:x0 + side] for p in parts], axis=1)
+    gap = np.full((side, 4, 3), 255, np.uint8)
+    strip = np.concatenate(sum(([p[y0:y0 + side, x0:x0 + side], gap] for p in parts), [])[:-1], axis=1)
     folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"corners-{stem}-8x-black.png"
+    path = folder / f"corners-{stem}-8x.png"
     cv2.imwrite(str(path), strip[..., ::-1])
     return path
+
+
+def stack_pictures(paths: list[Path], out: Path, scale: int = 2) -> Path:
+    """The crops one under the other (white gaps), magnified ``scale`` times by pixel repetition."""
+    rows = [cv2.imread(str(p)) for p in paths]
+    width = max(r.shape[1] for r in rows)
+    gap = np.full((6, width, 3), 255, np.uint8)
+    rows = [np.pad(r, ((0, 0), (0, width - r.shape[1]), (0, 0)), constant_values=255) for r in rows]
+    picture = np.concatenate(sum(([r, gap] for r in rows), [])[:-1], axis=0)
+    picture = cv2.resize(picture, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(out), picture)
+    return out
 
 
 def main(argv=None) -> int:
@@ -282,7 +309,9 @@ def main(argv=None) -> int:
     parser.add_argument("--images", default="", help="comma-separated stems (default all)")
     parser.add_argument("--jobs", type=int, default=1)
     parser.add_argument("--make-svgs", action="store_true", help="(re)write the polygon SVGs first")
-    parser.add_argument("--crops", type=Path, help="write 8x crops over black (truth | today | corners) here")
+    parser.add_argument("--crops", type=Path, help="write 8x crops over grey (truth | today | corners) here")
+    parser.add_argument("--picture", type=Path,
+                        help="with --crops: also stack the crops, in the order of --images, into this PNG")
     parser.add_argument("--no-curved", action="store_true",
                         help="corners of straight sides only (polygon_corners(curved=False)), to compare")
     args = parser.parse_args(argv)
@@ -323,6 +352,10 @@ def main(argv=None) -> int:
     for r in rows:
         if "crop" in r:
             print("wrote", r["crop"])
+    if args.picture and args.crops:
+        order = args.images.split(",") if args.images else [r["image"] for r in rows]
+        crops = {r["image"]: Path(r["crop"]) for r in rows if "crop" in r}
+        print("wrote", stack_pictures([crops[n] for n in order if n in crops], args.picture))
     return 0
 
 
