@@ -153,3 +153,14 @@ def test_inspect_says_where_each_layout_keeps_the_corners(encoded):
     assert found["paper"]["gpu_bytes"] == 12 * SIZE * SIZE and found["paper"]["corners"] == "in mcdf_outline"
     assert found["packed"]["gpu_bytes"] == 10 * SIZE * SIZE + 4 * len(sharp.lut)
     assert found["packed"]["corners"] == "in mcdf_corners"
+
+
+@pytest.mark.parametrize("layout", layouts.LAYOUTS)
+def test_the_shipped_shader_draws_the_outline_corners_as_the_cpu_renderer(gl, encoded, layout):
+    from mcdf.plugins import render_gl
+
+    _, sharp = encoded
+    cpu = mcdf.render(sharp, width=1024, height=1024, layout=layout)
+    drawn = render_gl.render_gl(sharp, width=1024, height=1024, layout=layout)
+    difference = np.abs(cpu.astype(int) - drawn).max(-1)
+    assert difference.max() <= 1 and difference.mean() < 0.01, (difference.max(), difference.mean())
