@@ -6,7 +6,8 @@ format plugins: :func:`write_png_set`, :func:`read_png_set` (the exact inverse) 
 
 Each texture of the layout (:mod:`mcdf.layouts`; default ``paper``, the paper's three RGBA8
 textures, or for a file with corner channels ``packed``) is ``<sampler>.png``; the corner
-channels, when the file has them, are ``mcdf_corners.png`` (grey K1, alpha K2) in every layout. A texture of C channels is a PNG of colour type greyscale
+channels, when the file has them, are ``mcdf_corners.png`` (grey K1, alpha K2) in every layout but
+``paper`` of a file without ``oIDX``, whose ``mcdf_outline.png`` holds them in B and A. A texture of C channels is a PNG of colour type greyscale
 (C = 1), greyscale + alpha (C = 2: the first channel is the grey sample, the second the
 alpha sample), RGB (C = 3) or RGBA (C = 4), bit depth 8 or 16 as the texture's format says,
 with no palette, no ``tRNS`` and no colour-space chunk: the samples are the texture's values.
@@ -70,8 +71,8 @@ def accept(path) -> bool:
 
 def default_layout(image: McdfImage) -> str:
     """The layout written when none is asked for (spec/exports.md#png-set): ``paper``; for a file
-    with corner channels ``packed`` if it holds the file (10 bytes a texel), else ``separate`` (12),
-    since ``paper`` with the corners texture takes 14."""
+    with corner channels ``packed`` if it holds the file (10 bytes a texel), else ``separate`` (12;
+    ``paper`` takes 12 without ``oIDX``, the corners in ``mcdf_outline`` B, A, and 14 with it)."""
     if image.corners is None:
         return DEFAULT_LAYOUT
     return "packed" if layouts.unsupported_reason(image, "packed") is None else "separate"

@@ -58,7 +58,7 @@ function controls(sprite) {
       sprite.frames.map((f) => `<option>${f.name.replace(/[<&"]/g, (c) => `&#${c.charCodeAt(0)};`)}</option>`).join("")}</select></label>`);
   }
   add(`<label>cutoff <input id="v-cutoff" type="range" min="0" max="1" step="0.005" value="${cut}"> <span id="v-cutoff-text">${cut.toFixed(3)}</span></label>
-${sprite.hasCorners ? `<label title="the file's corner channels (cRNR): corners drawn sharp"><input id="v-corners" type="checkbox"${state.corners ? " checked" : ""}> sharp corners</label>` : ""}
+${sprite.hasCorners ? `<label title="the file's corner channels (cRNR, sCRN): corners of regions and strokes drawn sharp"><input id="v-corners" type="checkbox"${state.corners ? " checked" : ""}> sharp corners</label>` : ""}
 <label><input id="v-outline-on" type="checkbox"> outline colour <input id="v-outline" type="color" value="#c00000"></label>
 <label><input id="v-shadow-on" type="checkbox"> shadow / glow dx <input id="v-dx" type="number" value="2" step="0.5">
 dy <input id="v-dy" type="number" value="2" step="0.5"> softness <input id="v-soft" type="number" value="1.5" step="0.5" min="0">
