@@ -509,7 +509,7 @@ def outline_distance(flat: FlatImage, mask: np.ndarray) -> np.ndarray:
     the nearest points' too-long distances beside the edge pixels steepen the sampled field
     there by about as much: with the tangent distances on every line, 8 shared OpenMoji at 2x
     (512 from 256 fields) lost 0.28 dB PSNR over white while the 8x edge band gained 4 %. A
-    pixel's line width here is the largest distance within ``TANGENT_LINES[1] + 1`` px of its
+    pixel's line width here is the largest distance within ``ceil(TANGENT_LINES[1]) + 1`` px of its
     nearest outline pixel (a dilation; a thin line near a thick one counts as thick).
     """
     from mcdf.distance import premultiplied, signed_distance, subpixel_signed_distance
