@@ -512,7 +512,7 @@ def outline_distance(flat: FlatImage, mask: np.ndarray) -> np.ndarray:
     pixel's line width here is the largest distance within ``ceil(TANGENT_LINES[1]) + 1`` px of its
     nearest outline pixel (a dilation; a thin line near a thick one counts as thick).
     """
-    from mcdf.distance import premultiplied, signed_distance, subpixel_signed_distance
+    from mcdf.distance import distance_to, premultiplied, signed_distance, subpixel_signed_distance
 
     if flat.source is None:
         return signed_distance(mask)
@@ -533,7 +533,9 @@ def outline_distance(flat: FlatImage, mask: np.ndarray) -> np.ndarray:
         return cv2.dilate(np.clip(d, 0.0, 2.0 * thick), kernel).ravel()[nearest_line].reshape(mask.shape)
 
     # Near lines that may be thin (the binary mask's distance is within a pixel of the sub-pixel one).
-    near_thin = line_width(signed_distance(mask)) < np.float32(thick + 1.0)
+    # (only the inside of the binary signed distance counts: the outside is clipped to 0)
+    inside = np.where(mask, distance_to(~mask) - np.float32(0.5), np.float32(0.0))
+    near_thin = line_width(inside) < np.float32(thick + 1.0)
     sd, points = subpixel_signed_distance(mask, flat.observed, flat.labels, premultiplied(flat.palette),
                                           tangent=EDGE_TANGENT, with_points=True, tangent_where=near_thin)
     points_share = np.clip((line_width(sd) - np.float32(thin)) / np.float32(thick - thin), 0.0, 1.0)
