@@ -537,12 +537,18 @@ def relsdf3_widths(found: Outline, px_per_texel: float) -> Outline:
     """
     cap = np.float32(RELSDF3_MAX_HALF_WIDTH * px_per_texel)
     widths = np.minimum(found.half_width, cap)
-    core = found.signed_distance >= cap
-    if core.any():
+    ys, xs = np.nonzero(found.signed_distance >= cap)
+    if len(ys):
+        # Only where f / w is below the clamp (R - 1 = 4 caps from the edge) does w matter: the
+        # core's box grown by 5 caps holds those pixels.
+        grow = int(np.ceil(5 * cap)) + 2
+        box = (slice(max(ys.min() - grow, 0), ys.max() + grow + 1), slice(max(xs.min() - grow, 0), xs.max() + grow + 1))
+        sd = found.signed_distance[box]
+        core = sd >= cap
         to_core = cv2.distanceTransform((~core).view(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
         # within a pixel of the wide shape's edge, or nearer to it than to any other edge
-        theirs = to_core - cap <= np.maximum(-found.signed_distance, 0.0) + np.float32(1.0)
-        widths = np.where(theirs, cap, widths)
+        theirs = to_core - cap <= np.maximum(-sd, 0.0) + np.float32(1.0)
+        widths[box] = np.where(theirs, cap, widths[box])
     from dataclasses import replace
 
     return replace(found, half_width=widths.astype(np.float32))
