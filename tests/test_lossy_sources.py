@@ -202,19 +202,25 @@ def test_clean_art_measures_no_noise_near_its_edges():
             assert flatten_colours(image).settings == {}
 
 
-@pytest.mark.parametrize("quality", [50, 75])
-def test_a_lossy_straight_edge_keeps_its_sub_pixel_position(quality):
-    # A tilted black edge at x = 100.3 + 0.05 (y - 128): the sum of each row's edge colours
-    # (black's coverage) is where the edge crosses the row. Reading the distance off the smoothed
-    # coverage itself drew edges towards the pixel grid (0.09 px off on average at q75).
-    coverage = _antialiased(lambda y, x: x < 100.3 + 0.05 * (y - 128), (256, 256))
+def _black_edge_in_a_jpeg(inside, quality: int) -> np.ndarray:
+    """Where a black edge (``inside(y, x)`` black, antialiased) on white crosses rows 20-235, as the
+    lossy flatten unmixes it from a JPEG: the sum of each row's black coverage over x = 20-179."""
+    coverage = _antialiased(inside, (256, 256))
     rgb = np.repeat((255 * (1 - coverage) + 0.5).astype(np.uint8)[..., None], 3, axis=2)
     rgb[:, 200:] = 255
     rgb[:, :20] = 0
     flat = flatten_colours(_shapes_jpeg(rgb, quality))
     assert flat.settings
     black = 1 - flat.observed.reshape(256, 256, 4)[..., 1]
-    found = black[20:236, 20:180].sum(axis=1) + 20
+    return black[20:236, 20:180].sum(axis=1) + 20
+
+
+@pytest.mark.parametrize("quality", [50, 75])
+def test_a_lossy_straight_edge_keeps_its_sub_pixel_position(quality):
+    # A tilted black edge at x = 100.3 + 0.05 (y - 128): the sum of each row's edge colours
+    # (black's coverage) is where the edge crosses the row. Reading the distance off the smoothed
+    # coverage itself drew edges towards the pixel grid (0.09 px off on average at q75).
+    found = _black_edge_in_a_jpeg(lambda y, x: x < 100.3 + 0.05 * (y - 128), quality)
     truth = 100.3 + 0.05 * (np.arange(20, 236) + 0.5 - 128)
     assert np.abs(found - truth).mean() < 0.05
 
@@ -295,14 +301,7 @@ def test_a_lossy_sharp_edge_keeps_its_own_coverage(quality):
     # towards the pixel grid (0.031-0.036 px off on average at q75-q90 before).
     errors = []
     for offset in (0.25, 0.4, 0.75):
-        coverage = _antialiased(lambda y, x: x < 100 + offset, (256, 256))
-        rgb = np.repeat((255 * (1 - coverage) + 0.5).astype(np.uint8)[..., None], 3, axis=2)
-        rgb[:, 200:] = 255
-        rgb[:, :20] = 0
-        flat = flatten_colours(_shapes_jpeg(rgb, quality))
-        assert flat.settings
-        black = 1 - flat.observed.reshape(256, 256, 4)[..., 1]
-        errors.append(np.abs(black[20:236, 20:180].sum(axis=1) + 20 - (100 + offset)).mean())
+        errors.append(np.abs(_black_edge_in_a_jpeg(lambda y, x: x < 100 + offset, quality) - (100 + offset)).mean())
     assert np.mean(errors) < 0.02
 
 

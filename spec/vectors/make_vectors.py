@@ -223,24 +223,34 @@ def ties_file() -> bytes:
     return encode_bytes(image)
 
 
+def _box_reduced(big: np.ndarray, ss: int) -> np.ndarray:
+    """``big`` (straight-alpha RGBA8) averaged over ``ss`` x ``ss`` squares, premultiplied, back to straight RGBA8."""
+    premultiplied = big.astype(np.float64)
+    premultiplied[..., :3] *= premultiplied[..., 3:] / 255.0
+    h, w = big.shape[0] // ss, big.shape[1] // ss
+    small = premultiplied.reshape(h, ss, w, ss, 4).mean(axis=(1, 3))
+    alpha = small[..., 3:]
+    rgb = np.divide(small[..., :3] * 255.0, alpha, out=np.zeros_like(small[..., :3]), where=alpha > 0)
+    return np.clip(np.round(np.concatenate([rgb, alpha], -1)), 0, 255).astype(np.uint8)
+
+
+def _star(centre, radii: np.ndarray) -> np.ndarray:
+    """The ten vertices of a five-pointed star (tips up first) at ``radii`` (tip, notch, ...) from ``centre``."""
+    angles = np.radians(-90 + 36 * np.arange(10))
+    return np.stack([centre[0] + radii * np.cos(angles), centre[1] + radii * np.sin(angles)], -1)
+
+
 def corner_sprite(size: int = 128) -> np.ndarray:
     """A five-pointed star and a chevron on a transparent background, antialiased (4x4 supersampled)."""
     import cv2
 
     ss = 4
     big = np.zeros((size * ss, size * ss, 4), np.uint8)
-    angles = np.radians(-90 + 36 * np.arange(10))
-    radii = np.where(np.arange(10) % 2 == 0, 0.30, 0.12) * size
-    star = np.stack([0.36 * size + radii * np.cos(angles), 0.38 * size + radii * np.sin(angles)], -1)
+    star = _star((0.36 * size, 0.38 * size), np.where(np.arange(10) % 2 == 0, 0.30, 0.12) * size)
     chevron = np.array([[0.55, 0.55], [0.75, 0.75], [0.95, 0.55], [0.95, 0.70], [0.75, 0.90], [0.55, 0.70]]) * size
     for points, colour in ((star, (245, 197, 24, 255)), (chevron, (124, 58, 237, 255))):
         cv2.fillPoly(big, [np.round(points * ss * 16).astype(np.int32)], colour, lineType=cv2.LINE_8, shift=4)
-    premultiplied = big.astype(np.float64)
-    premultiplied[..., :3] *= premultiplied[..., 3:] / 255.0
-    small = premultiplied.reshape(size, ss, size, ss, 4).mean(axis=(1, 3))
-    alpha = small[..., 3:]
-    rgb = np.divide(small[..., :3] * 255.0, alpha, out=np.zeros_like(small[..., :3]), where=alpha > 0)
-    return np.clip(np.round(np.concatenate([rgb, alpha], -1)), 0, 255).astype(np.uint8)
+    return _box_reduced(big, ss)
 
 
 def corners_file() -> bytes:
@@ -259,18 +269,12 @@ def stroke_corner_sprite(size: int = 160) -> np.ndarray:
 
     ss = 4
     big = np.zeros((size * ss, size * ss, 4), np.uint8)
-    angles = np.radians(-90 + 36 * np.arange(10))
     radii = np.where(np.arange(10) % 2 == 0, 0.40, 0.18) * size
-    star = np.stack([0.5 * size + radii * np.cos(angles), 0.53 * size + radii * np.sin(angles)], -1)
-    inner = np.stack([0.5 * size + 0.55 * radii * np.cos(angles), 0.53 * size + 0.55 * radii * np.sin(angles)], -1)
+    star = _star((0.5 * size, 0.53 * size), radii)
+    inner = _star((0.5 * size, 0.53 * size), 0.55 * radii)
     cv2.fillPoly(big, [np.round(star * ss * 16).astype(np.int32)], (0, 0, 0, 255), lineType=cv2.LINE_8, shift=4)
     cv2.fillPoly(big, [np.round(inner * ss * 16).astype(np.int32)], (245, 197, 24, 255), lineType=cv2.LINE_8, shift=4)
-    premultiplied = big.astype(np.float64)
-    premultiplied[..., :3] *= premultiplied[..., 3:] / 255.0
-    small = premultiplied.reshape(size, ss, size, ss, 4).mean(axis=(1, 3))
-    alpha = small[..., 3:]
-    rgb = np.divide(small[..., :3] * 255.0, alpha, out=np.zeros_like(small[..., :3]), where=alpha > 0)
-    return np.clip(np.round(np.concatenate([rgb, alpha], -1)), 0, 255).astype(np.uint8)
+    return _box_reduced(big, ss)
 
 
 def stroke_corners_file() -> bytes:
