@@ -85,8 +85,9 @@ def describe(image: McdfImage, *, file_bytes: int | None = None, path: str | Non
         channels.append({"name": "outline index (oIDX)", "sample_type": "u8",
                          "lut_entries": image.outline_colours().tolist()})
     if image.corners is not None:
+        chunk = "sCRN" if p.outline_metric == "relsdf3" else "cRNR"  # as the writer stores them (spec 8.9)
         for k in range(len(image.corners)):
-            channels.append({"name": f"corner {k + 1} (cRNR)", **_stats(image.corners[k])})
+            channels.append({"name": f"corner {k + 1} ({chunk})", **_stats(image.corners[k])})
     ids = region_id_map(image)
     sw, sh = image.source_size
     return {

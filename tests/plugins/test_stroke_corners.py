@@ -153,6 +153,11 @@ def test_inspect_says_where_each_layout_keeps_the_corners(encoded):
     assert found["paper"]["gpu_bytes"] == 12 * SIZE * SIZE and found["paper"]["corners"] == "in mcdf_outline"
     assert found["packed"]["gpu_bytes"] == 10 * SIZE * SIZE + 4 * len(sharp.lut)
     assert found["packed"]["corners"] == "in mcdf_corners"
+    # and names the chunk a RelSDF 3 file keeps them in
+    from mcdf.describe import describe
+
+    names = [c["name"] for c in describe(sharp)["channels"]]
+    assert names[-2:] == ["corner 1 (sCRN)", "corner 2 (sCRN)"]
 
 
 @pytest.mark.parametrize("layout", layouts.LAYOUTS)
