@@ -40,7 +40,10 @@ its call signature; the built-in implementation of each kind is a worked example
 ``corners``
     ``find(layer, slot_map, fields, *, spread) -> (2, h, w) float32 or None``: corner channels
     for sharp region corners (spec ``#chunk-crnr``), in [0, 1] at field resolution, or None
-    for an image without corners. Opt-in: ``encode(corners=NAME)``, ``--corners NAME``.
+    for an image without corners. Opt-in: ``encode(corners=NAME)``, ``--corners NAME``. A
+    stage that also takes ``outline`` and ``outline_field`` gets them with a RelSDF 3 outline
+    (the ``Outline`` and its quantised samples) and may write the strokes' corners too
+    (spec ``#outline-corners``), lowering saturated samples of ``outline_field`` in place.
 ``renderer``
     ``render(image, *, width, height, cutoff, background) -> (height, width, 4) uint8``.
     Renderers that draw the effects of ``spec/mcdf-v1.md#effects`` also take

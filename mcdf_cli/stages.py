@@ -188,7 +188,10 @@ class RegionsStage(Protocol):
 
 
 class CornersStage(Protocol):
-    def __call__(self, layer: FlatImage, slot_map: np.ndarray, fields: np.ndarray, *, spread: float) -> np.ndarray | None: ...
+    # outline, outline_field: the Outline and the quantised RelSDF 3 samples, passed only to a stage
+    # that takes them (for the strokes' corners, spec #chunk-scrn); it may lower saturated samples in place
+    def __call__(self, layer: FlatImage, slot_map: np.ndarray, fields: np.ndarray, *, spread: float,
+                 outline: Outline | None = ..., outline_field: np.ndarray | None = ...) -> np.ndarray | None: ...
 
 
 class RendererStage(Protocol):
