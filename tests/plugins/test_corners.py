@@ -25,18 +25,7 @@ def star_vertices(scale: float) -> np.ndarray:
 @pytest.fixture(scope="module")
 def star():
     source = mcdf.load_image(STAR, input_size=256)
-    found = []
-    original = corners._rasterise
-
-    def spy(found_corners, fields, spread, scale, *rest):
-        found.extend(found_corners)
-        return original(found_corners, fields, spread, scale, *rest)
-
-    corners._rasterise = spy
-    try:
-        image = mcdf.encode(source, size=128, fit=False, outline_metric="none", corners=corners.polygon_corners)
-    finally:
-        corners._rasterise = original
+    image, found = found_corners(source, 128)
     plain = mcdf.encode(source, size=128, fit=False, outline_metric="none")
     return source, image, plain, found
 
