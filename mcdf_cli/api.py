@@ -19,7 +19,7 @@ from mcdf.limits import MAX_FIELD_SIZE
 from mcdf.options import ENCODE, ENCODE_OUTLINE_METRICS, STORED_OUTLINE_METRIC, renamed
 from mcdf.model import N_REGION_IDS, McdfImage, RenderParameters
 from mcdf.pluginmanager import default_registry
-from mcdf.stages import Colouring, FlatImage, Outline, StageRegistry
+from mcdf.stages import Colouring, FlatImage, Outline, StageRegistry, takes_keyword
 
 
 
@@ -363,7 +363,7 @@ def encode(
         corner_stage = corners if callable(corners) else registry.get("corners", corners)
         new_slot = np.argsort(order)[np.asarray(result.ids, np.int64) - 1]  # each region's slot, 0-3
         strokes = {}  # the strokes' corners too (spec #chunk-crnr 1.7): RelSDF 3 outlines
-        if outline_samples is not None and outline_metric == "relsdf3" and "outline" in _parameters(corner_stage):
+        if outline_samples is not None and outline_metric == "relsdf3" and takes_keyword(corner_stage, "outline"):
             strokes = {"outline": found, "outline_field": outline_samples}  # may lower saturated samples
         found = corner_stage(layer, new_slot[region_map], region_fields / np.float32(2**bits - 1), spread=spread,
                              **strokes)
@@ -551,7 +551,7 @@ def relsdf3_widths(found: Outline, px_per_texel: float) -> Outline:
         widths[box] = np.where(theirs, cap, widths[box])
     from dataclasses import replace
 
-    return replace(found, half_width=widths.astype(np.float32))
+    return replace(found, half_width=widths)
 
 
 #: Neighbour offsets and their lengths, for the chamfer passes of :func:`_least_relative_distance`.
@@ -735,14 +735,9 @@ def render(
     stage = registry.get("renderer", renderer)
     effects = {k: v for k, v in (("outline_colour", outline_colour), ("shadow", shadow), ("palette", palette),
                                  ("layout", layout)) if v is not None}
-    if effects:
-        import inspect
-
-        accepted = inspect.signature(stage.function).parameters
-        if not any(p.kind is p.VAR_KEYWORD for p in accepted.values()):
-            missing = [k for k in effects if k not in accepted]
-            if missing:
-                raise StageError(f"renderer {renderer!r} (plugin {stage.plugin}) does not support {', '.join(missing)}")
+    missing = [k for k in effects if not takes_keyword(stage, k)]
+    if missing:
+        raise StageError(f"renderer {renderer!r} (plugin {stage.plugin}) does not support {', '.join(missing)}")
     pixels = stage(image, width=width, height=height, cutoff=cutoff, background=background, **effects)
     if not isinstance(pixels, np.ndarray) or pixels.shape != (height, width, 4) or pixels.dtype != np.uint8:
         raise StageError(f"renderer {renderer!r} (plugin {stage.plugin}) did not return a ({height}, {width}, 4) uint8 image")
@@ -789,13 +784,6 @@ def _keyed(rgba: np.ndarray, key_colour, warnings: list[str]) -> tuple[np.ndarra
             raise ValueError(f"key_colour must be 'auto' or a colour, got {key_colour!r}")
         key = tuple(int(c) for c in colour[:3])
     return key_background(rgba, key), key
-
-
-def _parameters(stage) -> set:
-    """The keyword parameters a stage (or plain function) takes."""
-    import inspect
-
-    return set(inspect.signature(getattr(stage, "function", stage)).parameters)
 
 
 def _quantise(field: np.ndarray, bits: int) -> np.ndarray:

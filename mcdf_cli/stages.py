@@ -222,6 +222,20 @@ PROTOCOLS: dict[str, type] = {
 }
 
 
+def takes_keyword(function: Callable, name: str) -> bool:
+    """Whether ``function`` (a :class:`Stage`, or a plain callable) accepts the keyword argument
+    ``name``: a parameter of that name, or ``**kwargs``. False where its signature cannot be read.
+
+    For the arguments mcdf passes only to a stage that takes them (a renderer's effects, a
+    source's ``data``, the corners stage's ``outline``).
+    """
+    try:
+        parameters = inspect.signature(getattr(function, "function", function)).parameters
+    except (TypeError, ValueError):
+        return False
+    return name in parameters or any(p.kind is p.VAR_KEYWORD for p in parameters.values())
+
+
 def check_signature(kind: str, function: Callable) -> str | None:
     """Why ``function`` cannot be called as a ``kind`` stage, or None when it can.
 

@@ -22,7 +22,7 @@ from mcdf.images import save_image
 from mcdf.pipeline import parts
 from mcdf.pipeline.planning import WorkItem, check_stamp_folder, stamp_key, stamp_path
 from mcdf.pipeline.schema import STEPS, PipelineConfig
-from mcdf.stages import StageRegistry
+from mcdf.stages import StageRegistry, takes_keyword
 
 
 class _NamingRegistry:
@@ -69,7 +69,6 @@ def load_input(item: WorkItem, config: PipelineConfig, registry) -> tuple:
     an item whose input changed while it was read fails.
     """
     import hashlib
-    import inspect
 
     import mcdf
     from mcdf.errors import InputImageError
@@ -88,13 +87,7 @@ def load_input(item: WorkItem, config: PipelineConfig, registry) -> tuple:
     suffix = path.suffix.lower()
     stage = next((registry.get("source", name) for name in registry.names("source")
                   if suffix in registry.get("source", name).attributes.get("suffixes", ())), None)
-    takes_data = False
-    if stage is not None:
-        try:
-            parameters = inspect.signature(stage.function).parameters
-            takes_data = "data" in parameters or any(p.kind is p.VAR_KEYWORD for p in parameters.values())
-        except (TypeError, ValueError):
-            takes_data = False
+    takes_data = stage is not None and takes_keyword(stage, "data")
     frame = {"frame": item.frame} if item.frame is not None else {}
     if takes_data:
         rgba = stage(path, target_size=config.input_size, max_pixels=config.encode.max_pixels, data=data, **frame)
