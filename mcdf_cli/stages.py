@@ -58,11 +58,12 @@ class FlatImage:
     #: the encoder takes ``min_region_area`` from it and reports them.
     settings: dict = field(default_factory=dict)
 
-    def signed_distance(self, mask: np.ndarray, *, limit: float | None = None) -> np.ndarray:
+    def signed_distance(self, mask: np.ndarray, *, limit: float | None = None, **options) -> np.ndarray:
         """Signed distance to the edge of ``mask`` (a union of labels), sub-pixel where possible.
 
         With ``limit``, distances beyond ``limit`` pixels may come back as ``FAR`` (see
-        :func:`mcdf.distance.subpixel_signed_distance`), for fields that saturate there.
+        :func:`mcdf.distance.subpixel_signed_distance`), for fields that saturate there;
+        ``options`` go to that function too (``tangent=``, ...) when there is a source.
         """
         from mcdf.distance import premultiplied, signed_distance, subpixel_signed_distance
 
@@ -70,7 +71,8 @@ class FlatImage:
             return signed_distance(mask)
         if self.observed is None:
             self.observed = premultiplied(self.source).reshape(-1, 4)
-        return subpixel_signed_distance(mask, self.observed, self.labels, premultiplied(self.palette), limit=limit)
+        return subpixel_signed_distance(mask, self.observed, self.labels, premultiplied(self.palette), limit=limit,
+                                        **options)
 
 
 class _ComputedOnFirstRead:

@@ -512,17 +512,11 @@ def outline_distance(flat: FlatImage, mask: np.ndarray) -> np.ndarray:
     pixel's line width here is the largest distance within ``ceil(TANGENT_LINES[1]) + 1`` px of its
     nearest outline pixel (a dilation; a thin line near a thick one counts as thick).
     """
-    from mcdf.distance import distance_to, premultiplied, signed_distance, subpixel_signed_distance
+    from mcdf.distance import distance_to
 
-    if flat.source is None:
-        return signed_distance(mask)
-    if flat.observed is None:
-        flat.observed = premultiplied(flat.source).reshape(-1, 4)
-    if EDGE_TANGENT <= 0:
+    if flat.source is None or EDGE_TANGENT <= 0 or not mask.any() or mask.all():
         return flat.signed_distance(mask)
     thin, thick = TANGENT_LINES
-    if not mask.any() or mask.all():
-        return flat.signed_distance(mask)
     # The width of a pixel's nearest line: the largest distance within reach of the nearest
     # outline pixel (a dilation; a thin line near a thick one counts as thick).
     reach = 2 * int(np.ceil(thick)) + 3
@@ -536,8 +530,7 @@ def outline_distance(flat: FlatImage, mask: np.ndarray) -> np.ndarray:
     # (only the inside of the binary signed distance counts: the outside is clipped to 0)
     inside = np.where(mask, distance_to(~mask) - np.float32(0.5), np.float32(0.0))
     near_thin = line_width(inside) < np.float32(thick + 1.0)
-    sd, points = subpixel_signed_distance(mask, flat.observed, flat.labels, premultiplied(flat.palette),
-                                          tangent=EDGE_TANGENT, with_points=True, tangent_where=near_thin)
+    sd, points = flat.signed_distance(mask, tangent=EDGE_TANGENT, with_points=True, tangent_where=near_thin)
     points_share = np.clip((line_width(sd) - np.float32(thin)) / np.float32(thick - thin), 0.0, 1.0)
     sd += points_share * (points - sd)
     return sd
