@@ -402,8 +402,6 @@ def line_half_widths(sd: np.ndarray, skeleton: np.ndarray, *, smoothing: float =
     ys, xs = ys + by0, xs + bx0
     owner = np.arange(len(ys))  # whose width each skeleton pixel hands out
     if bump_reach > 0 and len(widths) > 1:
-        index = np.full(h * w, -1, np.int64)
-        index[ys * w + xs] = np.arange(len(ys))
         level = 0.5  # the least width
         while level * 2 <= widths.max():
             wide = widths >= 2 * level  # lines at least twice as wide as the narrow ones below
@@ -411,13 +409,12 @@ def line_half_widths(sd: np.ndarray, skeleton: np.ndarray, *, smoothing: float =
             level *= 2
             if not wide.any() or not len(narrow):
                 continue
-            found = _nearest_wide_nearby(ys, xs, index, wide, narrow, widths, bump_reach, h, w)
-            if found is None:  # some pixel's answer needs the whole label transform
-                wide_mask = np.zeros(skeleton.shape, bool)
-                wide_mask[ys[wide], xs[wide]] = True
-                narrow, near = narrow, index[nearest_source(wide_mask).ravel()[ys[narrow] * w + xs[narrow]]]
-            else:
-                narrow, near = found
+            # Only a wide pixel nearer than `reach` can make a bump of a narrow one (width + gap
+            # within bump_reach of the wide one's width); the slack covers float rounding.
+            reach = float(widths[wide].max()) + bump_reach + 1e-3
+            wide_at = np.flatnonzero(wide)
+            near = nearest_within(ys[narrow], xs[narrow], ys[wide_at], xs[wide_at], reach)
+            narrow, near = narrow[near >= 0], wide_at[near[near >= 0]]
             gap = np.hypot(ys[narrow] - ys[near], xs[narrow] - xs[near])
             bump = widths[narrow] + gap <= widths[near] + bump_reach
             owner[narrow[bump]] = near[bump]
@@ -443,46 +440,57 @@ def line_half_widths(sd: np.ndarray, skeleton: np.ndarray, *, smoothing: float =
     return at_skeleton.ravel()[nearest_source(skeleton)].reshape(skeleton.shape)
 
 
-def _nearest_wide_nearby(ys, xs, index, wide, narrow, widths, bump_reach, h, w):
-    """The narrow skeleton pixels that may be bumps, with the wide pixel :func:`nearest_source` gives each.
+def nearest_within(qy: np.ndarray, qx: np.ndarray, py: np.ndarray, px: np.ndarray, reach: float,
+                   *, max_pairs: int = 1 << 21) -> np.ndarray:
+    """For each query pixel ``(qy, qx)``, the index of the nearest pixel ``(py, px)`` at most ``reach`` away, else -1.
 
-    Without the label transform, or None where that needs it. A pixel may be a bump only if
-    its width plus its distance to the nearest wide pixel is within ``bump_reach`` of the widest
-    one's width (any other gets no bump whatever the transform picks). Such a pixel whose 8
-    neighbours hold exactly one wide pixel at the least step among them (one 4-neighbour, or
-    no 4-neighbour and one diagonal) gets that one from OpenCV's chamfer passes: its chamfer
-    distance is that step (any other path costs at least two steps), only that pixel reaches
-    it, and both passes replace a label only on a strictly smaller distance.
+    Exact Euclidean distances between pixel centres; ties go to the lower index. The pixels
+    are sorted into square cells ``ceil(reach)`` wide, so each query measures the pixels of
+    the 3 x 3 cells around its own only (anything nearer than ``reach`` lies there), in
+    whole-array steps over (query, pixel) pairs, at most ``max_pairs`` at a time.
+
+    Examples
+    --------
+    >>> nearest_within(np.array([0, 5]), np.array([0, 5]), np.array([0, 9, 6]), np.array([2, 9, 5]), 3.0).tolist()
+    [0, 2]
     """
-    wy, wx = ys[wide], xs[wide]
-    if len(narrow) * len(wy) > 200_000:  # many pixels to place: the transform is cheaper than the search
-        return None
-    ny, nx = ys[narrow], xs[narrow]
-    d2 = np.min((ny[:, None] - wy[None, :]) ** 2 + (nx[:, None] - wx[None, :]) ** 2, axis=1)
-    reach = float(widths[wide].max()) + bump_reach + 1e-3  # the slack covers float rounding
-    maybe = widths[narrow] + np.sqrt(d2) <= reach
-    narrow, ny, nx, d2 = narrow[maybe], ny[maybe], nx[maybe], d2[maybe]
-    if (d2 > 2).any():
-        return None
-    is_wide = np.zeros(len(wide) + 1, bool)  # by skeleton index, -1 (no skeleton pixel) last
-    is_wide[:-1] = wide
-    near = np.full(len(narrow), -1, np.int64)
-    for step in (1, 2):  # 4-neighbours, then diagonals
-        offsets = ((0, 1), (0, -1), (1, 0), (-1, 0)) if step == 1 else ((1, 1), (1, -1), (-1, 1), (-1, -1))
-        count = np.zeros(len(narrow), np.int64)
-        last = np.full(len(narrow), -1, np.int64)
-        for dy, dx in offsets:
-            y, x = ny + dy, nx + dx
-            inside = (y >= 0) & (y < h) & (x >= 0) & (x < w)
-            who = np.where(inside, index[np.where(inside, y, 0) * w + np.where(inside, x, 0)], -1)
-            hit = is_wide[who] & inside
-            count += hit
-            last = np.where(hit, who, last)
-        todo = (near < 0) & (d2 == step)
-        if (todo & (count != 1)).any():
-            return None  # a tie: the passes' order decides
-        near = np.where(todo, last, near)
-    return narrow, near
+    qy, qx, py, px = (np.asarray(v, np.int64) for v in (qy, qx, py, px))
+    found = np.full(len(qy), -1, np.int64)
+    if not len(qy) or not len(py) or reach < 0:
+        return found
+    c = max(int(np.ceil(reach)), 1)
+    y0, x0 = min(int(qy.min()), int(py.min())), min(int(qx.min()), int(px.min()))
+    cols = (max(int(qx.max()), int(px.max())) - x0) // c + 3  # a frame of empty cells around them all
+    rows = (max(int(qy.max()), int(py.max())) - y0) // c + 3
+    cell = ((py - y0) // c + 1) * cols + (px - x0) // c + 1
+    order = np.argsort(cell, kind="stable")  # by cell, each cell's pixels by index
+    starts = np.searchsorted(cell[order], np.arange(rows * cols + 1))
+    around = np.array([dy * cols + dx for dy in (-1, 0, 1) for dx in (-1, 0, 1)], np.int64)
+    qcell = ((qy - y0) // c + 1) * cols + (qx - x0) // c + 1
+    first = starts[qcell[:, None] + around]  # (Q, 9) ranges into order
+    count = starts[qcell[:, None] + around + 1] - first
+    pairs = count.sum(axis=1)
+    n = len(py)
+    done = 0
+    while done < len(qy):  # queries in chunks of at most max_pairs pairs (at least one query)
+        end = int(np.searchsorted(np.cumsum(pairs[done:]), max_pairs, side="right")) + done
+        end = max(end, done + 1)
+        cnt = count[done:end].ravel()
+        total = int(cnt.sum())
+        if total:
+            query = np.repeat(np.arange(done, end), pairs[done:end])
+            offset = np.cumsum(cnt) - cnt
+            point = order[np.repeat(first[done:end].ravel() - offset, cnt) + np.arange(total)]
+            d2 = (qy[query] - py[point]) ** 2 + (qx[query] - px[point]) ** 2
+            key = d2 * n + point  # the least distance, then the lowest index
+            has = pairs[done:end] > 0
+            at = np.cumsum(pairs[done:end]) - pairs[done:end]
+            best = np.minimum.reduceat(key, at[has])
+            near = np.full(end - done, -1, np.int64)
+            near[has] = np.where(best // n <= reach * reach, best % n, -1)
+            found[done:end] = near
+        done = end
+    return found
 
 
 #: Half length (pixels) of the tangent segments the outline's sub-pixel distance measures to
@@ -512,8 +520,6 @@ def outline_distance(flat: FlatImage, mask: np.ndarray) -> np.ndarray:
     pixel's line width here is the largest distance within ``ceil(TANGENT_LINES[1]) + 1`` px of its
     nearest outline pixel (a dilation; a thin line near a thick one counts as thick).
     """
-    from mcdf.distance import distance_to
-
     if flat.source is None or EDGE_TANGENT <= 0 or not mask.any() or mask.all():
         return flat.signed_distance(mask)
     thin, thick = TANGENT_LINES
@@ -526,14 +532,32 @@ def outline_distance(flat: FlatImage, mask: np.ndarray) -> np.ndarray:
     def line_width(d):
         return cv2.dilate(np.clip(d, 0.0, 2.0 * thick), kernel).ravel()[nearest_line].reshape(mask.shape)
 
-    # Near lines that may be thin (the binary mask's distance is within a pixel of the sub-pixel one).
-    # (only the inside of the binary signed distance counts: the outside is clipped to 0)
-    inside = np.where(mask, distance_to(~mask) - np.float32(0.5), np.float32(0.0))
-    near_thin = line_width(inside) < np.float32(thick + 1.0)
+    # Near lines that may be thin (the binary mask's distance is within a pixel of the sub-pixel
+    # one): the nearest line is thick where the window around the nearest outline pixel holds a
+    # pixel whose binary distance to the outside, less half a pixel, is thick + 1 or more (that
+    # exact EDT's inside, clipped at 2 thick, dilated: the same pixels). Those are the pixels
+    # whose disc of radius thick + 1.5 lies in the outline: one erosion by that disc (the
+    # image's outside counts as outline, as it does for the EDT), a fraction of the EDT's time.
+    near_thin = _thin_lines(mask, np.float32(thick + 1.0), kernel, nearest_line)
     sd, points = flat.signed_distance(mask, tangent=EDGE_TANGENT, with_points=True, tangent_where=near_thin)
     points_share = np.clip((line_width(sd) - np.float32(thin)) / np.float32(thick - thin), 0.0, 1.0)
     sd += points_share * (points - sd)
     return sd
+
+
+def _thin_lines(mask: np.ndarray, level: np.float32, kernel: np.ndarray, nearest_line: np.ndarray) -> np.ndarray:
+    """Whether no pixel within ``kernel`` of each pixel's nearest outline pixel lies ``level`` + 0.5 px inside.
+
+    The same answer as ``dilate(clip(EDT(~mask) - 0.5, 0, 2 thick), kernel)[nearest] < level``
+    (for ``level`` up to 2 thick): ``EDT - 0.5 >= level`` holds where every pixel nearer than
+    ``level + 0.5`` lies in the mask, a disc erosion of the mask.
+    """
+    radius = float(level) + 0.5
+    r = int(np.ceil(radius))
+    yy, xx = np.mgrid[-r : r + 1, -r : r + 1]
+    disc = (yy * yy + xx * xx < radius * radius).astype(np.uint8)
+    core = cv2.erode(mask.view(np.uint8), disc, borderType=cv2.BORDER_CONSTANT, borderValue=1)
+    return (cv2.dilate(core, kernel).ravel()[nearest_line] == 0).reshape(mask.shape)
 
 
 def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02, line_colours: str = "dark",

@@ -82,22 +82,41 @@ def test_the_smoothed_widths_are_computed_only_when_a_metric_reads_them(monkeypa
 
 
 
-def test_bumps_found_next_to_their_line_without_the_label_transform_are_the_transforms(monkeypatch):
-    # line_half_widths places a level's few narrow pixels from their 8 neighbours when that
-    # is unambiguous; the label transform on every level gives the same widths, bit for bit
+def test_the_nearest_wide_pixel_within_reach_is_the_exact_nearest():
+    # the bump search's cell lookup against all pairs, chunked and not, on random pixels
+    from mcdf.plugins.outline import nearest_within
+
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        side = int(rng.integers(1, 150))
+        q = rng.integers(0, side, (2, int(rng.integers(0, 200))))
+        p = rng.integers(0, side, (2, int(rng.integers(0, 200))))
+        reach = float(rng.uniform(0, 30))
+        got = nearest_within(q[0], q[1], p[0], p[1], reach, max_pairs=int(rng.choice([1, 64, 1 << 21])))
+        expected = np.full(q.shape[1], -1)
+        if p.shape[1] and q.shape[1]:
+            d2 = (q[0][:, None] - p[0][None]) ** 2 + (q[1][:, None] - p[1][None]) ** 2
+            expected = np.where(d2.min(axis=1) <= reach * reach, np.argmin(d2, axis=1), -1)  # ties: lowest index
+        assert np.array_equal(got, expected)
+
+
+def test_bumps_take_their_widths_from_the_exact_nearest_wide_pixel(monkeypatch):
+    # line_half_widths with an all-pairs nearest wide pixel gives the same widths, bit for bit
     from pathlib import Path
 
     import mcdf.plugins.outline as outline_module
 
-    real = outline_module._nearest_wide_nearby
-    calls = []
+    def all_pairs(qy, qx, py, px, reach):
+        d2 = (qy[:, None] - py[None]) ** 2 + (qx[:, None] - px[None]) ** 2
+        return np.where(d2.min(axis=1) <= reach * reach, np.argmin(d2, axis=1), -1)
+
+    real = outline_module.nearest_within
     for svg in sorted((Path(__file__).resolve().parents[2] / "examples" / "openmoji").glob("*.svg")):
         outline = _outline(mcdf.load_image(svg, input_size=512))
         if not outline.skeleton.any():
             continue
-        monkeypatch.setattr(outline_module, "_nearest_wide_nearby", lambda *a: calls.append(real(*a)) or calls[-1])
+        monkeypatch.setattr(outline_module, "nearest_within", real)
         fast = line_half_widths(outline.signed_distance, outline.skeleton)
-        monkeypatch.setattr(outline_module, "_nearest_wide_nearby", lambda *a: None)
+        monkeypatch.setattr(outline_module, "nearest_within", all_pairs)
         slow = line_half_widths(outline.signed_distance, outline.skeleton)
         assert np.array_equal(fast.view(np.uint32), slow.view(np.uint32)), svg.stem
-    assert any(found is not None for found in calls)  # the local route was taken on some level
