@@ -149,7 +149,7 @@ def flatten_colours(
         seeds, labels, palette_keys = _drop_codec_colours(seeds, labels, palette_keys, merge_threshold,
                                                           2 * unmix_tolerance)
         palette_keys = _median_colours(keyed, seeds, palette_keys)
-        seeds, labels, palette_keys = _merge_near_colours(keyed, seeds, labels, palette_keys)
+        seeds, labels, palette_keys = _merge_near_colours(keyed, seeds, labels, palette_keys, merge_threshold)
         labels = _shape_parts(labels, _palette_rgba(palette_keys), 2 * unmix_tolerance)
         labels, observed = _lossy_edges(labels, observed, _palette_rgba(palette_keys),
                                         exact_alpha=_alpha_is_exact(spread))
@@ -388,13 +388,20 @@ def _median_colours(keyed: np.ndarray, seeds: np.ndarray, palette_keys: np.ndarr
     return keys
 
 
-def _merge_near_colours(keyed: np.ndarray, seeds: np.ndarray, labels: np.ndarray, palette_keys: np.ndarray):
+def _merge_near_colours(keyed: np.ndarray, seeds: np.ndarray, labels: np.ndarray, palette_keys: np.ndarray,
+                        threshold: float | None = None):
     """A lossy source's entries whose median colours lie within :data:`MERGE_THRESHOLD` of a more frequent one's, merged.
 
     Noise can give one flat colour two peaks of the histogram more than :data:`PEAK_DISTANCE`
     apart (OpenMoji 1F528's brown, 165, 121, 57, came out as 160, 122, 62 and 168, 120, 53); their
     medians then lie closer than clean art's merge threshold, which would have made them one.
-    (1F3DC's green, 92, 158, 49, splits into two 9.3 delta E apart: not merged.)
+    Entries within ``threshold`` (the lossy merge threshold) whose flat pixels are *interleaved*
+    merge too: a codec's noise can split one flat colour into two values along its blocks'
+    patterns (the narrow green cactus of 1F3DC, 92, 158, 49, in a q50 JPEG: stripes of 97, 155, 55
+    and 87, 161, 43, medians 9.3 delta E apart, whose flat pixels touch each other 1.3 times per
+    pixel of the smaller). Two real colours' flat pixels meet only along the boundary between
+    them (if at all: a step of more than the flat tolerance leaves no flat pixel on it), far
+    fewer times than the smaller has pixels (:data:`INTERLEAVED`).
     Returns ``(seeds, labels, palette_keys)``, the merged entries' colour the median of all their
     flat pixels.
     """
@@ -402,11 +409,16 @@ def _merge_near_colours(keyed: np.ndarray, seeds: np.ndarray, labels: np.ndarray
         return seeds, labels, palette_keys
     lab = _to_lab(palette_keys)
     counts = np.bincount(labels[labels >= 0], minlength=len(palette_keys))
+    interleaved = _interleaved(seeds, len(palette_keys)) if threshold is not None else None
     target = np.arange(len(palette_keys))
     for k in np.lexsort((np.arange(len(palette_keys)), -counts)):  # most frequent first
         if target[k] != k or palette_keys[k] < 0:
             continue
-        near = (np.linalg.norm(lab - lab[k], axis=1) <= MERGE_THRESHOLD) & (target == np.arange(len(target)))
+        distance = np.linalg.norm(lab - lab[k], axis=1)
+        near = distance <= MERGE_THRESHOLD
+        if interleaved is not None:
+            near |= (distance <= threshold) & interleaved[k]
+        near &= target == np.arange(len(target))
         near &= (counts < counts[k]) | ((counts == counts[k]) & (np.arange(len(target)) > k))
         target[near & (palette_keys >= 0)] = k
     if (target == np.arange(len(target))).all():
@@ -417,6 +429,31 @@ def _merge_near_colours(keyed: np.ndarray, seeds: np.ndarray, labels: np.ndarray
     remap = np.append(index[target], -1).astype(np.int32)  # [-1] stays -1
     seeds, labels = remap[seeds], remap[labels]
     return seeds, labels, _median_colours(keyed, seeds, palette_keys[kept])
+
+
+#: Two lossy palette entries are one colour split by noise if their flat pixels touch (8-neighbours)
+#: at least this many times per flat pixel of the smaller (:func:`_merge_near_colours`). A region's
+#: flat pixels touch another colour's only along their common boundary: a band 3 px wide between
+#: two others, all of it flat, touches 2 per pixel, a 16 px one 0.19, a 1F3DC cactus split along a
+#: q50 JPEG's blocks 1.3; of the 48 shared OpenMoji as q50 JPEGs and q60 WebPs no other pair of
+#: entries within 20 delta E touches more than 0.06.
+INTERLEAVED = 0.5
+
+
+def _interleaved(seeds: np.ndarray, n: int) -> np.ndarray:
+    """(n, n) bool: whether the flat pixels (``seeds`` >= 0) of entries i and j touch :data:`INTERLEAVED` times per pixel of the smaller."""
+    h, w = seeds.shape
+    touching = np.zeros(n * n, np.int64)
+    for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):  # each 8-neighbour pair once
+        a = seeds[: h - dy, max(-dx, 0) : w - max(dx, 0)]
+        b = seeds[dy:, max(dx, 0) : w + min(dx, 0)]
+        pair = (a >= 0) & (b >= 0) & (a != b)
+        touching += np.bincount(a[pair].astype(np.int64) * n + b[pair], minlength=n * n)
+    touching = touching.reshape(n, n)
+    touching += touching.T
+    size = np.bincount(seeds[seeds >= 0], minlength=n)
+    smaller = np.minimum(size[:, None], size[None, :])
+    return touching >= INTERLEAVED * np.maximum(smaller, 1)
 
 
 def _shape_parts(labels: np.ndarray, palette: np.ndarray, tolerance: float) -> np.ndarray:

@@ -328,6 +328,34 @@ def test_near_lossy_colours_of_one_region_merge():
     assert abs(((brown >> 16) & 255) - 164) <= 4 and abs((brown & 255) - 57) <= 5
 
 
+def test_a_colour_split_along_a_codecs_blocks_merges():
+    # A q50 JPEG split OpenMoji 1F3DC's narrow green cactus (92, 158, 49) into stripes of two values
+    # along its blocks (medians 97, 155, 55 and 87, 161, 43, 9.3 delta E apart, beyond clean art's
+    # merge threshold): their flat pixels touch everywhere, which two real colours' do only along the
+    # boundary between them. The two 16 px bands of greens as far apart beside it stay two colours.
+    from mcdf.plugins.flatten import _merge_near_colours
+
+    def key(r, g, b):
+        return 255 << 24 | r << 16 | g << 8 | b
+
+    keys = np.array([key(255, 255, 255), key(97, 155, 55), key(87, 161, 43)], np.int64)
+    keyed = np.full((64, 64, 4), 255, np.uint8)
+    labels = np.zeros((64, 64), np.int32)
+    stripes = (np.arange(12) // 3) % 2  # 3 px stripes across a bar 12 px wide
+    labels[:, 8:20] = 1 + stripes[None]
+    keyed[:, 8:20, :3] = np.where(stripes[None, :, None] == 0, (97, 155, 55), (87, 161, 43))
+    seeds, merged, out = _merge_near_colours(keyed, labels.copy(), labels, keys, 20.0)
+    assert len(out) == 2 and len(np.unique(merged[:, 8:20])) == 1
+    green = out[merged[0, 10]]
+    assert abs(((green >> 8) & 255) - 158) <= 3
+    # Without the lossy threshold (clean art's call) nothing beyond 8 delta E merges.
+    assert len(_merge_near_colours(keyed, labels.copy(), labels, keys)[2]) == 3
+    bands = np.zeros((64, 64), np.int32)
+    bands[:, 16:32], bands[:, 32:48] = 1, 2
+    keyed[:, 16:32, :3], keyed[:, 32:48, :3] = (97, 155, 55), (87, 161, 43)
+    assert len(_merge_near_colours(keyed, bands.copy(), bands, keys, 20.0)[2]) == 3
+
+
 def test_a_codec_colour_between_a_stroke_and_a_thin_colour_goes():
     # A dark red band (78, 0, 0) between black strokes and thin red ones (207, 48, 40), which have
     # no flat pixels and so come later in the palette (OpenMoji 1F4DA): a mix of black and red,
