@@ -342,10 +342,16 @@ def _tangent_distance(dist, to_edge, labels, edge, origin, ex, ey, qx, qy, ux, u
     no edge pixel and lie within :data:`TANGENT_REACH` of one measure their distance to the
     segments of the edge pixels around their nearest edge pixel (``labels``, indices into the
     edge arrays; :data:`TANGENT_NEIGHBOURS`): the nearest one by pixel-centre distance is within
-    a pixel or two, along the edge, of the one whose segment is nearest. One whole-array step per
-    neighbour; the result never exceeds the nearest-point distance it replaces. With ``keep``
-    (a dict), the image indices and old values of the pixels measured go to ``keep["changed"]``.
-    ``where`` (box-sized bool, optional): only those pixels are measured.
+    a pixel or two, along the edge, of the one whose segment is nearest. The result never
+    exceeds the nearest-point distance it replaces. With ``keep`` (a dict), the image indices and
+    old values of the pixels measured go to ``keep["changed"]``. ``where`` (box-sized bool,
+    optional): only those pixels are measured.
+
+    The work follows the segments that exist: each edge pixel lists the edge pixels of its
+    square (a thin curve: a few of its 25 places), and the pixels, sorted by how many their
+    nearest edge pixel lists, measure the j-th of them as one prefix of that order; a pixel
+    trying a neighbour's best segment skips it when it is its own best already. Each pixel
+    measures the same segments in the same order as one step per place of the square would.
     """
     bh, bw = edge.shape
     todo = (to_edge <= TANGENT_REACH) & ~edge
@@ -355,53 +361,91 @@ def _tangent_distance(dist, to_edge, labels, edge, origin, ex, ey, qx, qy, ux, u
     if todo.size == 0:
         return
     r = TANGENT_NEIGHBOURS
-    # Edge pixel indices as a box-sized plane framed by r (len(e): none), and the edge arrays
-    # with one more entry far away standing for none.
+    # Edge pixel indices as a box-sized plane framed by r (len(e): none).
     fw = bw + 2 * r
     n = len(ex)
     plane = np.full((bh + 2 * r) * fw, n, np.intp)
     at = (ey - origin[0] + r) * fw + (ex - origin[1] + r)
     plane[at] = np.arange(n)
+    # Each edge pixel's segments (x, y, normal x, normal y), one row each, the last one far away: none.
     far = np.float32(1e7)
-    px_, py_ = np.append(qx, far), np.append(qy, far)
-    nx_, ny_ = np.append(ux, np.float32(1)), np.append(uy, np.float32(0))
+    segment = np.empty((n + 1, 4), np.float32)
+    segment[:n, 0], segment[:n, 1], segment[:n, 2], segment[:n, 3] = qx, qy, ux, uy
+    segment[n] = (far, far, 1.0, 0.0)
+    # The edge pixels in each edge pixel's square, in raster order, those that exist first.
+    square = np.array([dy * fw + dx for dy in range(-r, r + 1) for dx in range(-r, r + 1)], np.intp)
+    around = plane[at[:, None] + square[None, :]]
+    found = around != n
+    around = np.take_along_axis(around, np.argsort(~found, axis=1, kind="stable"), axis=1)
+    listed = found.sum(axis=1)
+    # The pixels by decreasing count of their nearest edge pixel's segments.
     nearest = labels.ravel()[todo]
-    centre = at[nearest]
+    order = np.argsort(-listed[nearest], kind="stable")
+    todo, nearest = todo[order], nearest[order]
+    prefix = np.searchsorted(-listed[nearest], -np.arange(around.shape[1]), side="left")  # count with > j
     ty, tx = np.divmod(todo, bw)
-    fy = (ty + origin[0]).astype(np.float32)
     fx = (tx + origin[1]).astype(np.float32)
-    best = dist.ravel()[todo].copy()
+    fy = (ty + origin[0]).astype(np.float32)
+    best = dist.ravel()[todo]  # a copy (fancy indexing)
     h = np.float32(half)
-    here = (ty + r) * fw + (tx + r)
     best_k = nearest.copy()  # whose point gave the distance so far
 
-    def measure(k):
-        vx = fx - px_[k]
-        vy = fy - py_[k]
-        nx, ny = nx_[k], ny_[k]
-        across = vx * nx + vy * ny
-        along = vy * nx - vx * ny
-        along -= np.clip(along, -h, h)  # past the segment's end: the rest is along the edge
+    def measure(k, sel=None):
+        """Lower best (at sel, or the first len(k) pixels) to the distances to segments k."""
+        s = segment[k]
+        m = len(k)
+        x, y = (fx[:m], fy[:m]) if sel is None else (fx[sel], fy[sel])
+        vx = np.subtract(x, s[:, 0])
+        vy = np.subtract(y, s[:, 1])
+        nx, ny = s[:, 2], s[:, 3]
+        across = vx * nx
+        across += vy * ny
+        along = vy * nx
+        along -= vx * ny
+        # past the segment's end the rest is along the edge: |along| - half, as along - clip(along)
+        np.abs(along, out=along)
+        along -= h
+        np.maximum(along, 0.0, out=along)
         across *= across
         along *= along
         across += along
         np.sqrt(across, out=across)
-        better = across < best
-        best[better] = across[better]
-        best_k[better] = k[better]
+        b = best[:m] if sel is None else best[sel]
+        better = across < b
+        if sel is None:
+            np.minimum(b, across, out=b)  # in place: best's first m
+            np.copyto(best_k[:m], k, where=better)
+        else:
+            best[sel] = np.minimum(b, across)
+            best_k[sel] = np.where(better, k, best_k[sel])
 
-    for dy in range(-r, r + 1):
-        for dx in range(-r, r + 1):
-            measure(plane[centre + (dy * fw + dx)])
+    for j in range(around.shape[1]):
+        if prefix[j] == 0:
+            break
+        measure(around[:, j][nearest[: prefix[j]]])
     # Then each pixel tries its 8 neighbours' best segments (twice): in a line a few pixels
     # thick the nearest edge pixel by centre distance can lie on the far side (a tie), and
     # none of the segments around it is the near side's.
+    # A segment measured already (one in the square around the pixel's nearest edge pixel, or
+    # its best so far) cannot do better: only the others are measured.
+    here = (ty + r) * fw + (tx + r)
+    ky = np.append(ey, np.int64(-4 * r - 4)).astype(np.int32)  # none: outside every square
+    kx = np.append(ex, np.int64(-4 * r - 4)).astype(np.int32)
+    cy, cx = ky[nearest] + np.int32(r), kx[nearest] + np.int32(r)  # the square's far corner
+    side = np.uint32(2 * r)
     for _ in range(2):
         plane[here] = best_k
         for dy in (-1, 0, 1):
             for dx in (-1, 0, 1):
                 if dy or dx:
-                    measure(plane[here + (dy * fw + dx)])
+                    k = plane[here + (dy * fw + dx)]
+                    # (far corner - coordinate) as unsigned is at most 2r exactly inside the square
+                    new = ((cy - ky[k]).view(np.uint32) > side) | ((cx - kx[k]).view(np.uint32) > side)
+                    new &= k != best_k
+                    new &= k != n
+                    sel = np.flatnonzero(new)
+                    if sel.size:
+                        measure(k[sel], sel)
     if keep is not None:
         keep["changed"] = (ty + origin[0], tx + origin[1]), dist.ravel()[todo].copy()
     dist.ravel()[todo] = best

@@ -523,32 +523,37 @@ def outline_distance(flat: FlatImage, mask: np.ndarray) -> np.ndarray:
     if flat.source is None or EDGE_TANGENT <= 0 or not mask.any() or mask.all():
         return flat.signed_distance(mask)
     thin, thick = TANGENT_LINES
+    if not np.isfinite(thick):  # every line thin: the tangent distances everywhere
+        return flat.signed_distance(mask, tangent=EDGE_TANGENT)
     # The width of a pixel's nearest line: the largest distance within reach of the nearest
     # outline pixel (a dilation; a thin line near a thick one counts as thick).
     reach = 2 * int(np.ceil(thick)) + 3
     kernel = np.ones((reach, reach), np.uint8)
+    # Near lines that may be thin (the binary mask's distance is within a pixel of the sub-pixel
+    # one): the outline pixels with no pixel within reach whose binary distance to the outside,
+    # less half a pixel, is thick + 1 or more (that exact EDT's inside, clipped at 2 thick,
+    # dilated: the same pixels). Those are the pixels whose disc of radius thick + 1.5 lies in
+    # the outline: one erosion by that disc (the image's outside counts as outline, as it does
+    # for the EDT), a fraction of the EDT's time.
+    thin_lines = _thin_lines(mask, np.float32(thick + 1.0), kernel)
+    if not thin_lines.any():  # no pixel's nearest line is thin: the nearest points' distances alone
+        return flat.signed_distance(mask)
     nearest_line = nearest_source(mask).ravel()
 
     def line_width(d):
         return cv2.dilate(np.clip(d, 0.0, 2.0 * thick), kernel).ravel()[nearest_line].reshape(mask.shape)
 
-    # Near lines that may be thin (the binary mask's distance is within a pixel of the sub-pixel
-    # one): the nearest line is thick where the window around the nearest outline pixel holds a
-    # pixel whose binary distance to the outside, less half a pixel, is thick + 1 or more (that
-    # exact EDT's inside, clipped at 2 thick, dilated: the same pixels). Those are the pixels
-    # whose disc of radius thick + 1.5 lies in the outline: one erosion by that disc (the
-    # image's outside counts as outline, as it does for the EDT), a fraction of the EDT's time.
-    near_thin = _thin_lines(mask, np.float32(thick + 1.0), kernel, nearest_line)
+    near_thin = thin_lines.ravel()[nearest_line].reshape(mask.shape)
     sd, points = flat.signed_distance(mask, tangent=EDGE_TANGENT, with_points=True, tangent_where=near_thin)
     points_share = np.clip((line_width(sd) - np.float32(thin)) / np.float32(thick - thin), 0.0, 1.0)
     sd += points_share * (points - sd)
     return sd
 
 
-def _thin_lines(mask: np.ndarray, level: np.float32, kernel: np.ndarray, nearest_line: np.ndarray) -> np.ndarray:
-    """Whether no pixel within ``kernel`` of each pixel's nearest outline pixel lies ``level`` + 0.5 px inside.
+def _thin_lines(mask: np.ndarray, level: np.float32, kernel: np.ndarray) -> np.ndarray:
+    """The outline pixels with no pixel within ``kernel`` that lies ``level`` + 0.5 px or more inside.
 
-    The same answer as ``dilate(clip(EDT(~mask) - 0.5, 0, 2 thick), kernel)[nearest] < level``
+    The same pixels as ``mask & (dilate(clip(EDT(~mask) - 0.5, 0, 2 thick), kernel) < level)``
     (for ``level`` up to 2 thick): ``EDT - 0.5 >= level`` holds where every pixel nearer than
     ``level + 0.5`` lies in the mask, a disc erosion of the mask.
     """
@@ -557,7 +562,7 @@ def _thin_lines(mask: np.ndarray, level: np.float32, kernel: np.ndarray, nearest
     yy, xx = np.mgrid[-r : r + 1, -r : r + 1]
     disc = (yy * yy + xx * xx < radius * radius).astype(np.uint8)
     core = cv2.erode(mask.view(np.uint8), disc, borderType=cv2.BORDER_CONSTANT, borderValue=1)
-    return (cv2.dilate(core, kernel).ravel()[nearest_line] == 0).reshape(mask.shape)
+    return mask & (cv2.dilate(core, kernel) == 0)
 
 
 def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02, line_colours: str = "dark",
