@@ -71,9 +71,11 @@ ZONE = 2.5
 #: narrows the line well before the tip (its skeleton's spur runs into the tip with a falling
 #: half width), which the two edges' pseudo-distances put right.
 STROKE_ZONE = 4.0
-#: Least turn (degrees) of an outline corner: a stroke's obtuse corners (OpenMoji's 135-degree
-#: joins) are hardly rounded by its field, and sharpening them cost 0.1 dB at 2x (1F335).
-STROKE_MIN_TURN = 65.0
+#: Least turn (degrees) of an outline corner. (65 before the check at input resolution,
+#: :func:`_costly`: OpenMoji's 135-degree joins are hardly rounded by the field, and sharpening
+#: them cost 0.1 dB at 2x on 1F335; the check now leaves out such corners, and the 127-degree
+#: corners of chevrons-stroke, which the field rounds visibly, are sharpened.)
+STROKE_MIN_TURN = 50.0
 #: Texels beyond the zone in which they hold S (the transition back to neutral).
 RING = 1.5
 #: Texels along each side of a curved tip whose edge points the side's parabola is fitted to.
@@ -84,6 +86,10 @@ CURVED_REACH = 6.0
 #: radii of 8-18 texels) were modelled badly and lost 0.9 dB at 2x; tips of the curved
 #: benchmark art fit radii of 24-1200 texels.
 MIN_RADIUS = 3.0 * CURVED_REACH
+#: The same for a curved outline corner (texels): the tips of fills under strokes (OpenMoji
+#: 1F409's spikes, radii 7-19 texels) are sharpened; a misfit is left out by the check at
+#: input resolution (:func:`_costly`).
+STROKE_MIN_RADIUS = 6.0
 #: Outline mode (spec #chunk-crnr, version 1.7): texels whose stored RelSDF 3 sample is below
 #: its maximum (``f / w`` < R = 5) hold outline corners; the others region corners. Around an
 #: outline corner the writer lowers saturated samples by one step (``f / w`` 4.98 for 8 bits,
@@ -101,6 +107,11 @@ FIT_RMS = 0.5
 #: sub-pixel edge point, times the sine of half the corner's angle: sharp tips of the polygon
 #: art 0.05-0.77, a rounded one of OpenMoji 1F53C (radius about 3 pixels) 0.87. A narrow margin.
 TIP_REACH = 0.8
+#: Rounds of the check at input resolution (:func:`_costly`): corners that cost are left out,
+#: and the channels of the others written again (their zones and rings change), then checked again.
+CHECK_ROUNDS = 2
+#: Half widths beyond a concave outline corner that the stroke must cover (:func:`_pinched`).
+PINCH = 1.6
 
 
 def polygon_corners(
@@ -115,6 +126,7 @@ def polygon_corners(
     curved: bool = True,
     outline=None,
     outline_field: np.ndarray | None = None,
+    check: bool = True,
 ) -> np.ndarray | None:
     """Corner channels for region boundaries whose corners are vertices of straight edges.
 
@@ -148,6 +160,9 @@ def polygon_corners(
         The outline channel's samples as stored (``f / (w R)``), with ``outline``. Where outline
         corners are written, saturated samples around them are lowered by one step **in place**
         (outline mode, :data:`MODE_REACH`).
+    check : bool
+        Leave out every corner that draws its surroundings at input resolution (2x of 256
+        fields from 512) further from the source than the fields alone (:func:`_costly`).
 
     Returns
     -------
@@ -159,11 +174,13 @@ def polygon_corners(
     sx, sy = width / w, height / h  # input pixels per texel
     px = 0.5 * (sx + sy)
     corners = []
+    distances = {}  # each slot's sub-pixel signed distance, for the check at input resolution
     for k in range(4):
         mask = slot_map == k
         if not mask.any() or mask.all():
             continue
         sd = layer.signed_distance(mask, limit=4.0)
+        distances[k] = sd
         gy, gx = np.gradient(np.where(np.abs(sd) < 8, sd, np.sign(sd) * 8).astype(np.float32))
         contours, _ = cv2.findContours(mask.view(np.uint8), cv2.RETR_LIST, cv2.CHAIN_APPROX_NONE)
         for contour in contours:
@@ -176,27 +193,291 @@ def polygon_corners(
                 if other < k:  # orient towards the lower slot: positive inside it
                     lines = tuple(_flipped(edge) for edge in lines)
                 corners.append((vertex, lines, min(k, other), max(k, other)))
-    mode = normalised = None
+    corners = _distinct(corners, px)
     strokes = []
+    original = None
     if outline_field is not None:
-        top = np.iinfo(outline_field.dtype).max
-        normalised = outline_field.astype(np.float32) / np.float32(top)
+        original = outline_field.copy()
         if outline is not None and outline.mask.any():
-            strokes = _outline_corners(outline, normalised, px, max(min_turn, STROKE_MIN_TURN), min_side * px,
-                                       straightness, curved,
+            strokes = _outline_corners(outline, original.astype(np.float32) / np.float32(np.iinfo(original.dtype).max),
+                                       px, max(min_turn, STROKE_MIN_TURN), min_side * px, straightness, curved,
                                        (sx, sy))
-        if strokes:  # outline mode around them: saturated samples one step lower
-            near = np.zeros(outline_field.shape, np.uint8)
-            for vertex, *_ in strokes:
-                centre = (int(round(vertex[0] / sx - 0.5)), int(round(vertex[1] / sy - 0.5)))
-                cv2.circle(near, centre, int(np.ceil(STROKE_ZONE + RING + MODE_REACH)) + 1, 1, -1)
-            lower = near.astype(bool) & (outline_field == top)
-            outline_field[lower] = top - 1
-            normalised[lower] = np.float32((top - 1) / top)
-        mode = outline_mode(outline_field)
     if not corners and not strokes:
         return None
-    return _rasterise(_distinct(corners, px), fields, spread, (sx, sy), mode, strokes, normalised)
+    scale = (sx, sy)
+    clear = None
+    observed = None
+    if check and layer.source is not None:  # premultiplied RGBA of the antialiased input, float32
+        observed = np.asarray(layer.source, np.float32) / np.float32(255.0)
+        observed[..., :3] *= observed[..., 3:4]
+    if strokes and check:  # pixels by transparency: there a stroke's edge shows over light backgrounds only
+        clear = cv2.dilate((np.asarray(layer.palette)[layer.labels][..., 3] == 0).view(np.uint8),
+                           np.ones((7, 7), np.uint8)).astype(bool)
+    checking = (slot_map, distances, None if outline is None else outline.signed_distance, scale)
+    if check and strokes:  # each outline corner's better candidate at input resolution
+        offsets = [(v, lines, alt, fit) for v, lines, fit, alt in strokes]
+        margins = []
+        for candidate in (strokes, offsets):
+            channels, stored = _channels(corners, candidate, fields, spread, scale, original)
+            got = {} if channels is None else _scores(channels, corners, candidate, fields, stored, *checking,
+                                                       clear=clear, observed=observed)
+            margins.append([np.subtract(*got.get(len(corners) + i, (0.0, 0.0))[::-1]) for i in range(len(strokes))])
+        strokes = [offsets[i] if margins[1][i] < margins[0][i] else strokes[i] for i in range(len(strokes))]
+    for _ in range(CHECK_ROUNDS if check else 0):
+        channels, stored = _channels(corners, strokes, fields, spread, scale, original)
+        if channels is None:
+            break
+        worse = _costly(channels, corners, strokes, fields, stored, *checking, clear=clear, observed=observed)
+        if DEBUG:
+            print("costly", len(corners), len(strokes), sorted(worse))
+        if not worse:
+            break
+        count = len(corners)
+        corners = [c for i, c in enumerate(corners) if i not in worse]
+        strokes = [c for i, c in enumerate(strokes) if count + i not in worse]
+    channels, stored = _channels(corners, strokes, fields, spread, scale, original)
+    if outline_field is not None and channels is not None:
+        outline_field[...] = stored
+    return channels
+
+
+def _costly(*args, **options) -> set[int]:
+    """The corners whose channels cost (:func:`_scores`): worse than the fields alone."""
+    return {i for i, (before, after) in _scores(*args, **options).items() if after > before + 1e-6}
+
+
+def _scores(channels, corners, strokes, fields, stored, slot_map, distances, outline_sd, scale, clear=None,
+            observed=None) -> dict:
+    """How far from the source each corner (numbered region corners first, then outline corners)
+    draws the pixels around it at input resolution: {number: (without, with the channels)}.
+
+    The model is the spec's rule (#render-shading) at the input's pixel centres, with the
+    channels as stored (8 bits): a region corner's box coverage of its lower slot from ``M =
+    median(P1, P2, S)`` (``S`` the bilinear region difference; :func:`_coverage`), an outline
+    corner's coverage from ``median(X1, X2, X)`` (``X`` from Catmull-Rom-like bicubic taps of
+    ``(R t)^2``), each against the source's coverage (:func:`_observed_coverage`). A corner's score is the squared coverage error of the pixels within its reach, each times the
+    colour difference that it makes (:func:`_observed_coverage`); a corner that is worse with the
+    channels than without (a vertex placed off, a corner the art rounds, a tip that the fitted
+    lines overshoot) costs PSNR at 2x and draws a wrong tip at 8x. An outline corner's score
+    with the channels is the worse of those over all pixels and over the pixels away from
+    transparency (``clear``, bool (H, W)): over a background as dark as the ink only those show."""
+    if not corners and not strokes:
+        return {}
+    sx, sy = scale
+    px = 0.5 * (sx + sy)
+    height, width = slot_map.shape
+    k = np.round(channels * np.float32(255.0)) / np.float32(255.0)  # as the file stores them
+    mode = None if stored is None else outline_mode(stored)
+    scores = {}
+    for i, (vertex, _, low, high) in enumerate(corners):
+        got = _pixels(vertex, (ZONE + RING + 1.0) * px, scale, width, height)
+        if got is None:
+            continue
+        (rows, cols), u, v, near = got
+        s = _remap(fields[low] - fields[high], u, v)
+        gl, gh = _gradient(_remap(fields[low], u, v)), _gradient(_remap(fields[high], u, v))
+        ramp = (np.abs(gl[0]) + np.abs(gh[0]), np.abs(gl[1]) + np.abs(gh[1]))  # the two fields' change
+        p1, p2 = (2.0 * _remap(c, u, v) - 1.0 for c in k)
+        m = np.maximum(np.minimum(p1, p2), np.minimum(np.maximum(p1, p2), s))
+        if mode is not None:
+            m = np.where(_remap(mode.view(np.uint8), u, v, cv2.INTER_NEAREST) > 0, s, m)
+        truth, weight = _observed_coverage(observed, distances[low], rows, cols)
+        sel = near & ((slot_map[rows, cols] == low) | (slot_map[rows, cols] == high))
+        scores[i] = (_error(_coverage(s, ramp), truth, sel, weight), _error(_coverage(m, ramp), truth, sel, weight))
+    if strokes:
+        top = float(np.iinfo(stored.dtype).max)
+        squares = (stored.astype(np.float32) * np.float32(OUTLINE_RANGE / top)) ** 2
+        for i, (vertex, *_) in enumerate(strokes, len(corners)):
+            got = _pixels(vertex, (STROKE_ZONE + RING + 1.0) * px, scale, width, height)
+            if got is None:
+                continue
+            (rows, cols), u, v, near = got
+            x = np.sqrt(np.maximum(_remap(squares, u, v, cv2.INTER_CUBIC), 0.0))
+            x1, x2 = ((OUTLINE_RANGE + 1.0) * _remap(c, u, v) - 1.0 for c in k)
+            sharp = np.maximum(np.minimum(x1, x2), np.minimum(np.maximum(x1, x2), x))
+            sharp = np.where(_remap(mode.view(np.uint8), u, v, cv2.INTER_NEAREST) > 0, sharp, x)
+            before = _coverage(1.0 - x, _gradient(x))
+            after = np.where(sharp != x, _coverage(1.0 - sharp, _gradient(sharp)), before)
+            truth, weight = _observed_coverage(observed, outline_sd, rows, cols)
+            # over a light background every pixel counts, over a dark one (as dark as the ink)
+            # those away from transparency (``clear``): costly if worse over either
+            score = (_error(before, truth, near, weight), _error(after, truth, near, weight))
+            if clear is not None:  # over a dark background: the worse of the two
+                dark = near & ~clear[rows, cols]
+                before_dark, after_dark = _error(before, truth, dark, weight), _error(after, truth, dark, weight)
+                if after_dark - before_dark > score[1] - score[0]:
+                    score = (before_dark, after_dark)
+            scores[i] = score
+    return scores
+
+
+def _error(coverage, truth, sel, weight=None) -> float:
+    """The squared error of ``coverage`` from ``truth`` over ``sel``, each pixel's times ``weight``."""
+    e = (coverage[sel] - truth[sel]) ** 2
+    return float(np.sum(e if weight is None else weight[sel] * e))
+
+
+def _observed_coverage(observed, sd, rows, cols, reach: float = 1.5):
+    """How much of each pixel of a window the inside of an edge covers in the antialiased source,
+    and how much that shows: ``(t, |A - B|^2)``.
+
+    ``sd`` is the edge's sub-pixel signed distance (positive inside, input pixels). ``A`` and ``B``
+    are the source's premultiplied colours ``reach`` pixels inside and outside the edge along the
+    distance's gradient, and ``t`` the pixel's colour's position between them (least squares,
+    clamped to [0, 1]): the box coverage the raster drew, which the distance (whose sub-pixel value
+    sees both sides of an acute tip and rounds it) does not give near a tip; ``|A - B|^2`` turns
+    a coverage error into the colour error it makes. Without a source, the distance's box coverage
+    and weight 1."""
+    d = sd[rows, cols].astype(np.float64)
+    g = _gradient(d)
+    if observed is None:
+        return _coverage(d, g), None
+    norm = np.maximum(np.hypot(g[0], g[1]), 1e-6)
+    nx, ny = g[0] / norm, g[1] / norm  # inward
+    cy, cx = np.mgrid[rows, cols] + 0.5  # pixel centres
+    inside = _sample_colour(observed, cx + (reach - d) * nx, cy + (reach - d) * ny)
+    outside = _sample_colour(observed, cx - (reach + d) * nx, cy - (reach + d) * ny)
+    here = observed[rows, cols].astype(np.float64)
+    span = inside - outside
+    weight = np.sum(span * span, axis=-1)
+    t = np.sum((here - outside) * span, axis=-1) / np.maximum(weight, 1e-6)
+    return np.clip(t, 0.0, 1.0), weight
+
+
+def _sample_colour(observed, x, y):
+    """Bilinear samples of an (H, W, 4) float32 image at pixel positions x, y (pixel (0, 0)'s top-left at 0)."""
+    return cv2.remap(observed, (x - 0.5).astype(np.float32), (y - 0.5).astype(np.float32), cv2.INTER_LINEAR,
+                     borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
+
+
+def _pixels(vertex, reach, scale, width, height):
+    """The input pixels within ``reach`` pixels of ``vertex``: their (rows, cols) slices, their
+    centres in texel index coordinates (u, v: texel (0, 0)'s centre at 0) and the disc mask."""
+    x, y = vertex
+    x0, x1 = max(0, int(np.floor(x - reach))), min(width, int(np.ceil(x + reach)) + 1)
+    y0, y1 = max(0, int(np.floor(y - reach))), min(height, int(np.ceil(y + reach)) + 1)
+    if x0 >= x1 or y0 >= y1:
+        return None
+    cy, cx = np.mgrid[y0:y1, x0:x1] + 0.5
+    sx, sy = scale
+    u, v = (cx / sx - 0.5).astype(np.float32), (cy / sy - 0.5).astype(np.float32)
+    return (slice(y0, y1), slice(x0, x1)), u, v, np.hypot(cx - x, cy - y) <= reach
+
+
+def _remap(channel, u, v, interpolation=cv2.INTER_LINEAR):
+    """``channel`` sampled at texel index coordinates ``u``, ``v`` (float32)."""
+    return cv2.remap(np.ascontiguousarray(channel, np.float32), u, v, interpolation,
+                     borderMode=cv2.BORDER_REPLICATE)
+
+
+def _coverage(d, g):
+    """A pixel's box-filter coverage by a straight edge (spec #render-shading's ``box``): ``d`` the
+    signed value at its centre (positive inside), ``g = (gx, gy)`` its change over a pixel
+    along x and y (:func:`_gradient`). Linear ``0.5 + d / max(|gx|, |gy|)`` while the edge
+    crosses two opposite sides, quadratic where it cuts a corner off."""
+    big = np.maximum(np.maximum(np.abs(g[0]), np.abs(g[1])), 1e-6)
+    small = np.minimum(np.abs(g[0]), np.abs(g[1]))
+    half = 0.5 * (big + small)
+    u = np.minimum(np.abs(d), half)
+    e = np.maximum(u - (half - small), 0.0)
+    f = (u - e * e / np.maximum(2.0 * small, 1e-30)) / big
+    return 0.5 + np.copysign(np.minimum(f, 0.5), d)
+
+
+def _gradient(a):
+    """``(d/dx, d/dy)`` of a window of pixels (central differences)."""
+    if min(a.shape) < 2:
+        return np.zeros_like(a), np.zeros_like(a)
+    gy, gx = np.gradient(a)
+    return gx, gy
+
+
+#: Bilinear weights of the sample points of a cell (4 x 4 points) for its four texels, (2, 2, 16).
+_CELL = np.linspace(0.125, 0.875, 4)
+_CELL_WEIGHTS = np.array([[np.outer(1 - _CELL, 1 - _CELL).ravel(), np.outer(1 - _CELL, _CELL).ravel()],
+                          [np.outer(_CELL, 1 - _CELL).ravel(), np.outer(_CELL, _CELL).ravel()]], np.float32)
+#: Sweeps of :func:`_rounded` over the four classes of texels.
+ROUNDING_SWEEPS = 3
+
+
+def _rounded(channel, zone, owner, edge, bits: int = 8):
+    """A corner channel's values on the 8-bit grid, each zone texel rounded down or up so that the
+    bilinear interpolation of the stored values puts the drawn edge (``edge``, the value where the
+    corner's line is drawn) where the exact values put it; other texels rounded to the nearest.
+
+    Rounding to the nearest step moves a filtered edge by up to half a step, a constant offset
+    over each cell, which an acute tip magnifies by ``1 / sin(angle / 2)`` (8-bit outline
+    corners: a step is 0.07 texel on a 3-texel half width). Here the squared error of the
+    interpolated values at 4 x 4 points of every cell of zone texels of one corner, within
+    0.75 texel of the edge, is minimised by flipping texels' rounding: texels of one parity class
+    (x mod 2, y mod 2) share no cell, so a whole class is decided at once, exactly."""
+    top = float((1 << bits) - 1)
+    h, w = channel.shape
+    target = channel.astype(np.float64) * top
+    lo_q, hi_q = np.floor(target), np.ceil(target)
+    q = np.rint(target)
+    if h < 2 or w < 2:
+        return (q / top).astype(np.float32)
+    same = (owner[:-1, :-1] == owner[:-1, 1:]) & (owner[:-1, :-1] == owner[1:, :-1]) & (owner[:-1, :-1] == owner[1:, 1:])
+    cells = same & zone[:-1, :-1] & zone[:-1, 1:] & zone[1:, :-1] & zone[1:, 1:]
+    if not cells.any():
+        return (q / top).astype(np.float32)
+    cy, cx = np.nonzero(cells)
+    corners4 = [[target[cy + dy, cx + dx] for dx in (0, 1)] for dy in (0, 1)]
+    exact = sum(corners4[dy][dx][:, None] * _CELL_WEIGHTS[dy, dx][None, :] for dy in (0, 1) for dx in (0, 1))
+    gx = 0.5 * (corners4[0][1] - corners4[0][0] + corners4[1][1] - corners4[1][0])
+    gy = 0.5 * (corners4[1][0] - corners4[0][0] + corners4[1][1] - corners4[0][1])
+    band = 0.75 * np.hypot(gx, gy)[:, None]
+    near = np.abs(exact - edge[cy, cx][:, None] * top) < band
+    if not near.any():
+        return (q / top).astype(np.float32)
+    weights = near[None, None] * _CELL_WEIGHTS[:, :, None, :]  # (2, 2, cells, 16)
+    klass = (np.arange(h)[:, None] % 2) * 2 + (np.arange(w)[None, :] % 2)
+    for _ in range(ROUNDING_SWEEPS):
+        changed = False
+        for c in range(4):
+            delta = q - target
+            err = sum(delta[cy + dy, cx + dx][:, None] * _CELL_WEIGHTS[dy, dx][None, :]
+                      for dy in (0, 1) for dx in (0, 1))
+            grad = np.zeros((h, w))
+            curv = np.zeros((h, w))
+            for dy in (0, 1):
+                for dx in (0, 1):
+                    np.add.at(grad, (cy + dy, cx + dx), np.sum(2.0 * err * weights[dy, dx], axis=1))
+                    np.add.at(curv, (cy + dy, cx + dx), np.sum(weights[dy, dx] * _CELL_WEIGHTS[dy, dx], axis=1))
+            other = np.where(q == lo_q, hi_q, lo_q)
+            step = other - q
+            flip = (klass == c) & zone & (curv > 0) & (grad * step + curv * step * step < -1e-12)
+            if flip.any():
+                q[flip] = other[flip]
+                changed = True
+        if not changed:
+            break
+    return (np.clip(q, 0.0, top) / top).astype(np.float32)
+
+
+def _lowered(outline_field, strokes, scale):
+    """The outline samples with the saturated ones around outline corners one step lower (outline mode)."""
+    if not strokes:
+        return outline_field
+    sx, sy = scale
+    top = np.iinfo(outline_field.dtype).max
+    near = np.zeros(outline_field.shape, np.uint8)
+    for vertex, *_ in strokes:
+        centre = (int(round(vertex[0] / sx - 0.5)), int(round(vertex[1] / sy - 0.5)))
+        cv2.circle(near, centre, int(np.ceil(STROKE_ZONE + RING + MODE_REACH)) + 1, 1, -1)
+    out = outline_field.copy()
+    out[near.astype(bool) & (outline_field == top)] = top - 1
+    return out
+
+
+def _channels(corners, strokes, fields, spread, scale, original):
+    """The corner channels of these corners and the outline samples they go with (or None, None)."""
+    if original is None:
+        return _rasterise(corners, fields, spread, scale), None
+    stored = _lowered(original, strokes, scale)
+    normalised = stored.astype(np.float32) / np.float32(np.iinfo(stored.dtype).max)
+    return _rasterise(corners, fields, spread, scale, outline_mode(stored), strokes, normalised), stored
 
 
 def outline_mode(outline: np.ndarray) -> np.ndarray:
@@ -240,7 +521,7 @@ def _distinct(corners, px):
     return kept
 
 
-def _contour_corners(points, sd, gx, gy, px, min_turn, min_side, straightness, curved=False):
+def _contour_corners(points, sd, gx, gy, px, min_turn, min_side, straightness, curved=False, min_radius=None):
     """[(vertex (x, y), (edge1, edge2))] of one closed contour, in input pixel coordinates.
 
     Edges are lines ``(n, c)``, ``n . x = c`` with ``n`` the outward unit normal (``c - n . x``
@@ -292,7 +573,8 @@ def _contour_corners(points, sd, gx, gy, px, min_turn, min_side, straightness, c
             continue
         out.append((vertex, ((n1, c1), (n2, c2))))
     if curved:
-        out = _curved_tips(points, approx, at, sd, gx, gy, px, min_turn, straightness, out)
+        out = _curved_tips(points, approx, at, sd, gx, gy, px, min_turn, straightness, out,
+                           MIN_RADIUS if min_radius is None else min_radius)
     return out
 
 
@@ -310,7 +592,7 @@ def _wedge_offsets(chain, edges):
     return np.minimum(np.abs(np.minimum(q1, q2)), np.abs(np.maximum(q1, q2)))
 
 
-def _curved_tips(points, approx, at, sd, gx, gy, px, min_turn, straightness, straight):
+def _curved_tips(points, approx, at, sd, gx, gy, px, min_turn, straightness, straight, min_radius=MIN_RADIUS):
     """``straight`` (the contour's straight corners) and the tips of curved sides at the simplified
     vertices that are none of them (module docstring). (Putting curves in place of straight
     corners whose edge points follow the curves better was tried: on the polygons of
@@ -346,7 +628,7 @@ def _curved_tips(points, approx, at, sd, gx, gy, px, min_turn, straightness, str
         n1, n2 = lines[0][0], lines[1][0]
         if np.degrees(np.arccos(np.clip(float(n1 @ n2), -1.0, 1.0))) < min_turn:
             continue
-        if any(abs(e[3]) * 2.0 * MIN_RADIUS * px > 1.0 for e in lines):
+        if any(abs(e[3]) * 2.0 * min_radius * px > 1.0 for e in lines):
             continue
         near = int(round(1.5 * px)) + 1
         off = _wedge_offsets(edge[(t0 + np.arange(-near, near + 1)) % n], lines)
@@ -493,14 +775,17 @@ def _slot_outside(slot_map, vertex, lines, k):
 
 
 def _outline_corners(outline, field, px, min_turn, min_side, straightness, curved, scale):
-    """Sharp corners of the strokes' edges: [(vertex, (edge1, edge2), ((a1, b1), (a2, b2)))].
+    """Sharp corners of the strokes' edges: [(vertex, (edge1, edge2), ((a1, b1), (a2, b2)), offsets)].
 
     The corners are found on the outline mask as a region's are on its slot's mask (edges
     positive inside the stroke). Each side's relative pseudo-distance is ``X_i = a_i - b_i d_i``,
     ``d_i`` the signed distance to the side's edge in texels: a least-squares fit of the stored
     ``f / w`` at the texels beside that side, away from the vertex (``b_i`` = 1 / w, ``a_i`` near
-    1: the encoder's ``f = w - d``). A corner whose texels do not follow the fit (a line thinner
-    than the fit's reach, a junction) is left out.
+    1: the encoder's ``f = w - d``). The fit is ``a_i`` = 1 (the drawn edge on the edge line
+    fitted to the sub-pixel edge points); ``offsets`` are the same with ``a_i`` fitted too (the
+    drawn edge where the stored field puts it), the other candidate of the check at input
+    resolution (:func:`polygon_corners`). A corner whose texels do not follow the fit (a line
+    thinner than the fit's reach, a junction) is left out.
     """
     mask = np.ascontiguousarray(outline.mask)
     sd = np.asarray(outline.signed_distance, np.float32)
@@ -513,7 +798,8 @@ def _outline_corners(outline, field, px, min_turn, min_side, straightness, curve
     for contour in contours:
         points = contour[:, 0, :]
         edge = None
-        for vertex, lines in _contour_corners(points, sd, gx, gy, px, min_turn, min_side, straightness, curved):
+        for vertex, lines in _contour_corners(points, sd, gx, gy, px, min_turn, min_side, straightness, curved,
+                                              STROKE_MIN_RADIUS):
             if any(np.hypot(*(k[0] - vertex)) < px for k in found):
                 continue
             # the edge must reach the vertex: a corner rounded in the art whose contour follows
@@ -539,7 +825,7 @@ def _outline_corners(outline, field, px, min_turn, min_side, straightness, curve
             d = [_pseudo_distance(e, tx * sx, ty * sy) / px for e in lines]  # texels, positive inside
             xs = x_stored[y0:y1, x0:x1]
             sign = 1.0 if convex else -1.0
-            fits = []
+            fits, offsets = [], []
             for i in (0, 1):
                 sel = ((np.abs(d[i]) < 2.0) & (sign * d[1 - i] > 2.0) & (xs < 0.9 * OUTLINE_RANGE)
                        & (dist > 1.0) & (dist < 7.0))
@@ -554,11 +840,32 @@ def _outline_corners(outline, field, px, min_turn, min_side, straightness, curve
                     print("fit", vertex, i, int(sel.sum()), b, rms)
                 if not (b > 0.05 and rms < FIT_RMS):
                     break
-                coef = (1.0, b)
-                fits.append((float(coef[0]), float(coef[1])))
-            if len(fits) == 2:
-                found.append((vertex, lines, tuple(fits)))
+                fits.append((1.0, b))
+                # the other candidate: X = a - b d, the offset fitted as well (the edge line
+                # where the stored field puts it; the check at input resolution picks one)
+                slope, offset = np.polyfit(di, xi, 1)
+                offsets.append((float(offset), float(-slope)) if -slope > 0.05 else (1.0, b))
+            if len(fits) == 2 and (convex or not _pinched(mask, vertex, lines, px / max(fits[0][1], fits[1][1]))):
+                found.append((vertex, lines, tuple(fits), tuple(offsets)))
     return found
+
+
+def _pinched(mask, vertex, lines, half) -> bool:
+    """Whether a concave corner of the outline mask (a fill's tip under a stroke) is a pinch: the
+    mask ends within :data:`PINCH` half widths (``half``, input pixels) beyond the tip, along its
+    bisector, where a stroke round a real tip is two half widths across or more. A fill that
+    narrows below a pixel between two strokes (OpenMoji 1F409's flames) leaves such a tip in the
+    mask; sharpening it cut the fill off square."""
+    direction = -(lines[0][0] + lines[1][0])
+    norm = np.hypot(*direction)
+    if norm < 1e-6:
+        return False
+    t = np.arange(1.0, PINCH * half, 0.5)
+    x, y = (vertex[:, None] + direction[:, None] / norm * t[None, :])
+    rows, cols = np.floor(y).astype(int), np.floor(x).astype(int)
+    height, width = mask.shape
+    inside = (rows >= 0) & (rows < height) & (cols >= 0) & (cols < width)
+    return bool(np.any(~mask[rows[inside], cols[inside]]))
 
 
 def _is_convex(vertex, lines, sd, px) -> bool:
@@ -652,7 +959,7 @@ def _rasterise(corners, fields, spread, scale, mode=None, strokes=(), outline_fi
         v2 = np.where(zone, np.clip(p2, -1.0, 1.0), s)
         write(number, region, take, dist, 0.5 * (v1 + 1.0), 0.5 * (v2 + 1.0), 0.5 * (s + 1.0), zone)
     reach = STROKE_ZONE + RING
-    for vertex, (edge1, edge2), ((a1, b1), (a2, b2)) in strokes:
+    for vertex, (edge1, edge2), ((a1, b1), (a2, b2)), *_ in strokes:
         got = window(vertex, reach)
         if got is None:
             continue
@@ -682,7 +989,12 @@ def _rasterise(corners, fields, spread, scale, mode=None, strokes=(), outline_fi
             alone |= padded[1 + dy:1 + dy + h, 1 + dx:1 + dx + w] != owner
     demote = alone & (owner >= 0) & in_zone
     out[0][demote] = out[1][demote] = ring[demote]
-    return out
+    zone = in_zone & ~demote
+    if not zone.any():
+        return out
+    # the drawn edge in each zone texel's units: P = 0 (region corners), X = 1 (outline corners)
+    edge = np.where(owner > len(corners), np.float32(2.0 / (OUTLINE_RANGE + 1.0)), np.float32(0.5))
+    return np.stack([_rounded(c, zone, owner, edge) for c in out])
 
 
 @hookimpl
