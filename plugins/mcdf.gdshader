@@ -41,6 +41,15 @@ float mcdf_fwidth(float v) {
     return abs(dFdxFine(v)) + abs(dFdyFine(v));
 }
 
+// The two terms of fwidth apart, of four values: (abs(dFdx(v)), abs(dFdy(v))), spec section 9.3.
+vec4 mcdf_dx(vec4 v) {
+    return abs(dFdxFine(v));
+}
+
+vec4 mcdf_dy(vec4 v) {
+    return abs(dFdyFine(v));
+}
+
 // BEGIN mcdf-shading
 // Written in the common subset of GLSL 3.30 and Godot's shading language:
 // plugins/mcdf.gdshader holds exactly the same text (tests/plugins/test_render_gl.py checks).
@@ -228,27 +237,43 @@ vec3 mcdf_relsdf3_at(vec2 p) {
     return n;
 }
 
-// RelSDF 3's outline coverage at the texel-space point p, k = the largest f / w drawn: the
-// distance in pixels from the edge, 2 (k - x) max(x, k / 4) / G, ramped over one pixel, with
-// x = sqrt(max(N, 0)) = f / w and G = |N_u| fwidth(p.x) + |N_v| fwidth(p.y) the change of N
-// over a pixel (quad differences of x would miss a thin line's cusp).
+// The box filter's coverage of a pixel by a straight edge (section 9.4, box): d the signed
+// value at the pixel centre of a quantity that is 0 on the edge (positive inside), (gx, gy) its
+// change over one pixel along x and y, in the same unit, least the floor of the larger. Linear
+// (d / m) while the edge crosses two opposite sides of the pixel, quadratic where it cuts off a
+// corner; axis-aligned (n = 0) the linear ramp.
+float mcdf_box_coverage(float d, float gx, float gy, float least) {
+    float m = max(max(abs(gx), abs(gy)), least);
+    float n = min(abs(gx), abs(gy));
+    float p = 0.5 * (m - n);
+    float s = abs(d);
+    float e = clamp(s - p, 0.0, n);
+    float f = min((min(s, p) + e - e * e / max(n + n, 1e-30)) / m, 0.5);
+    return d < 0.0 ? 0.5 - f : 0.5 + f;
+}
+
+// RelSDF 3's outline coverage at the texel-space point p, k = the largest f / w drawn: the box
+// coverage of 2 (k - x) max(x, k / 4), whose zero is the edge, with x = sqrt(max(N, 0)) = f / w
+// and (N_u fwidth(p.x), N_v fwidth(p.y)) the change of N over a pixel along x and y (quad
+// differences of x would miss a thin line's cusp).
 // With outline corners (section 8.9, version 1.7; corner the corner samples K, used when
 // stroke is true), X = median(X1, X2, x), X_i = (R + 1) K_i - 1: the sharp corners of the
-// strokes; where X is not x, the ramp is (k - X) / fwidth(X) (fwidth taken everywhere).
+// strokes; where X is not x, the coverage is box(k - X, dFdx(X), dFdy(X)) (taken everywhere).
 float mcdf_relsdf3_coverage(vec2 p, float k, bool stroke, vec2 corner) {
     vec3 n = mcdf_relsdf3_at(p);
-    float g = max(abs(n.y) * mcdf_fwidth(p.x) + abs(n.z) * mcdf_fwidth(p.y), 0.000001);
+    float gx = n.y * mcdf_fwidth(p.x);
+    float gy = n.z * mcdf_fwidth(p.y);
     float x = sqrt(max(n.x, 0.0));
     float sharp = x;
     if (stroke) {
         vec2 c = (mcdf_relsdf3_range + 1.0) * corner - vec2(1.0);
         sharp = max(min(c.x, c.y), min(max(c.x, c.y), x));
     }
-    float ramp = max(mcdf_fwidth(sharp), 0.000001);
+    vec2 ramp = vec2(mcdf_dx(vec4(sharp)).x, mcdf_dy(vec4(sharp)).x);
     if (sharp != x) {
-        return clamp(0.5 + (k - sharp) / ramp, 0.0, 1.0);
+        return mcdf_box_coverage(k - sharp, ramp.x, ramp.y, 0.000001);
     }
-    return clamp(0.5 + 2.0 * (k - x) * max(x, 0.25 * k) / g, 0.0, 1.0);
+    return mcdf_box_coverage(2.0 * (k - x) * max(x, 0.25 * k), gx, gy, 0.000001);
 }
 
 // RelSDF 2 (metric 4, section 9.2): the outline at the texel-space point p: -f / w from a
@@ -330,18 +355,21 @@ vec4 mcdf_shadow(vec2 uv, vec2 size) {
 vec4 mcdf_shade(vec2 uv) {
     vec2 size = vec2(textureSize(mcdf_fields, 0));
 
-    // the two largest region fields blend their colours across a one-pixel ramp, whose width is
-    // the change of the two fields over a pixel: fwidth of each of the four fields (not of the
-    // selected ones, which jump where the runner-up changes), summed for the two slots chosen;
-    // the numerators are whole numbers, so the sum is 0 or at least 1
+    // the two largest region fields blend their colours by the box coverage of the pixel by
+    // their boundary (g = 0), whose change over a pixel along x and y is that of the two fields:
+    // the derivatives of each of the four fields (not of the selected ones, which jump where the
+    // runner-up changes), summed for the two slots chosen; the numerators are whole numbers, so
+    // the sums are 0 or at least 1
     uvec4 n = mcdf_field_numerators(uv * size);
     vec4 nf = vec4(n);
-    vec4 dn = vec4(mcdf_fwidth(nf.x), mcdf_fwidth(nf.y), mcdf_fwidth(nf.z), mcdf_fwidth(nf.w));
+    vec4 dx = mcdf_dx(nf);
+    vec4 dy = mcdf_dy(nf);
     ivec4 idx = mcdf_indices_at(uv * size);
     ivec2 s = mcdf_top_two_exact(n);
     float g = float(mcdf_pick_uint(n, s.x) - mcdf_pick_uint(n, s.y));
-    float ramp = max(mcdf_pick(dn, s.x) + mcdf_pick(dn, s.y), 1.0);
-    float t = clamp(0.5 + g / ramp, 0.0, 1.0);
+    float gx = mcdf_pick(dx, s.x) + mcdf_pick(dx, s.y);
+    float gy = mcdf_pick(dy, s.x) + mcdf_pick(dy, s.y);
+    float t = mcdf_box_coverage(g, gx, gy, 1.0);
     // corner channels (section 8.9): in a RelSDF 3 file, where the nearest outline sample is
     // below its maximum (outline mode, version 1.7) they are the strokes' corners, else region corners
     vec2 corner = vec2(1.0, 0.0);
@@ -353,11 +381,11 @@ vec4 mcdf_shade(vec2 uv) {
     }
     if (mcdf_has_corners && !stroke) {
         // region corners: M = median(P1, P2, S), S = N[lower slot] - N[higher],
-        // P = 2 K - 1 in field units (N / (65536 * 65535)); t_lower = clamp(0.5 + M / ramp)
+        // P = 2 K - 1 in field units (N / (65536 * 65535)); t_lower = box(M, gx, gy, 1)
         vec2 k = (2.0 * corner - vec2(1.0)) * (65536.0 * 65535.0);
         float lower = s.x < s.y ? g : -g;
         float m = max(min(k.x, k.y), min(max(k.x, k.y), lower));
-        float t_lower = clamp(0.5 + m / ramp, 0.0, 1.0);
+        float t_lower = mcdf_box_coverage(m, gx, gy, 1.0);
         t = s.x < s.y ? t_lower : 1.0 - t_lower;
     }
     vec4 c2 = mcdf_lut_colour(mcdf_pick_index(idx, s.y));

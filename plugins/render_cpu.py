@@ -5,12 +5,14 @@ at texel centres, index channels by nearest texel, then shades per pixel exactly
 ``spec/mcdf-v1.md#rendering`` says:
 
 1. the two largest region fields f1 >= f2 (IDs a, b) pick two LUT colours;
-2. they blend by ``t = clamp(0.5 + (f1 - f2) / (fwidth(F_a) + fwidth(F_b)))``, a
-   one-pixel-wide ramp centred on the region boundary, with the screen-space derivatives of
-   the two fields themselves (each of the four taken over the whole output, then two picked
-   per pixel: nothing jumps where the runner-up b changes);
+2. they blend by ``t = box(f1 - f2, dFdx(F_a) + dFdx(F_b), dFdy(F_a) + dFdy(F_b))``, the box
+   filter's coverage of the pixel by the region boundary taken as straight
+   (:func:`box_coverage_offset`), with the screen-space derivatives of the two fields
+   themselves (each of the four taken over the whole output, then two picked per pixel:
+   nothing jumps where the runner-up b changes);
 3. the outline covers them by ``clamp(0.5 + (o - cutoff) / fwidth(o))``, where fwidth is
-   the screen-space change of the outline field over one pixel, in the CLUT colour its
+   the screen-space change of the outline field over one pixel (RelSDF 3: the box coverage of
+   the distance from the drawn edge, from the field's gradient), in the CLUT colour its
    outline colour index names (nearest texel), or ``PARM.outline_colour`` without one;
 4. blending happens on premultiplied colours, so transparency stays transparent.
 
@@ -136,6 +138,28 @@ def _fwidth_even(v: np.ndarray) -> np.ndarray:
     return out
 
 
+def _quad_differences(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(abs(dFdx(v)), abs(dFdy(v)))`` of an (H, W) array, quad differences as :func:`fwidth`'s."""
+    if v.dtype == np.float32 and v.ndim == 2 and v.shape[0] % 2 == 0 and v.shape[1] % 2 == 0 and v.flags.c_contiguous:
+        return _quad_differences_even(v)
+    return _quad_difference(v, axis=-1), _quad_difference(v, axis=-2)
+
+
+def _quad_differences_even(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(abs(dFdx(v)), abs(dFdy(v)))`` of a float32 (H, W) array with H and W even, with
+    OpenCV as :func:`_fwidth_even` (the same values, exact): their sum is its fwidth."""
+    h, w = v.shape
+    across = cv2.transform(v.reshape(h, w // 2, 2), _PAIR_DIFFERENCE).reshape(h, w)
+    cv2.absdiff(across, 0.0, dst=across)
+    pairs = v.reshape(h // 2, 2 * w)
+    d = cv2.absdiff(pairs[:, w:], pairs[:, :w])
+    down = np.empty_like(v)
+    both = down.reshape(h // 2, 2 * w)
+    both[:, :w] = d
+    both[:, w:] = d
+    return across, down
+
+
 def _quad_difference(v: np.ndarray, axis: int) -> np.ndarray:
     n = v.shape[axis]
     if n < 2:
@@ -221,9 +245,9 @@ def render_cpu(
     o = o_rows = None
     level = outline_level(p, cutoff)  # where o is drawn: the cutoff, or -k for RelSDF 2
     if image.outline is not None and p.outline_metric == "relsdf3":
-        # RelSDF 3: o is already the distance from the drawn edge in pixels (from the gradient),
-        # computed strip by strip in the loop below
-        o_rows, level = relsdf3_distance_rows(image.outline, width, height, -level, corners=stroke_corners), None
+        # RelSDF 3: o is already the coverage less 0.5 (the box coverage of the distance from
+        # the drawn edge, from the gradient), computed strip by strip in the loop below
+        o_rows, level = relsdf3_offset_rows(image.outline, width, height, -level, corners=stroke_corners), None
     elif image.outline is not None:
         o = outline_samples(image.outline, p, width, height)
         o_rows = o.__getitem__
@@ -278,7 +302,7 @@ def render_cpu(
     if shadow is not None:
         dx, dy, softness, shadow_rgba = shadow
         ink_alpha = None if from_lut else ink[3]  # None: the CLUT alpha of each texel's outline colour
-        if glow:  # a glow: the sprite's own samples (RelSDF 3's o is a pixel distance: sampled again)
+        if glow:  # a glow: the sprite's own samples (RelSDF 3's o is a coverage: sampled again)
             alpha = _sprite_alpha(image, lut[:, 3], ink_alpha, cutoff, width, height, 0.0, 0.0, softness, kept,
                                   None if level is None else o)
         else:
@@ -302,8 +326,9 @@ class _Margins:
     the other three at most half of it, and field ``k``'s index is a colour of alpha 0; and,
     for RelSDF 3 outlines, ``o <= -0.5``. Field ``k`` then wins (strictly), its numerator is
     flat (fwidth 0) and the gap to the runner-up is at least half a maximum, while the
-    runner-up's fwidth is at most a maximum: ``t = 1`` exactly, the colour ``c2 + (0 - c2) 1``
-    is 0, the outline's coverage ``clamp(0.5 + o)`` is 0, and the pixel is 0, or the
+    runner-up's fwidth is at most a maximum: ``t = box(gap, dx, dy) = 1`` exactly (the gap is
+    at least ``(dx + dy) / 2``), the colour ``c2 + (0 - c2) 1`` is 0, the outline's coverage
+    ``clamp(0.5 + o)`` is 0, and the pixel is 0, or the
     background over 0, whatever else its samples say. The columns of a strip left and right
     of its other pixels (from even columns, as fwidth pairs them) are filled with that pixel's
     bytes, and the columns between shaded as a strip of their own: every pixel the same bytes
@@ -411,21 +436,21 @@ def _shade(out, fields, packed, tables, ink, o, cutoff, kept=None, field_unit=No
         return
     gap, i1, i2, first_lower, unit, slot1, slot2 = _first_two(fields, packed, slots=True)
     if corners is not None:
-        _shade_corners(out, gap, i1, i2, first_lower, unit, _ramp_width(fields, slot1, slot2), tables, corners)
+        _shade_corners(out, gap, i1, i2, first_lower, unit, _ramp_axes(fields, slot1, slot2), tables, corners)
         _shade_outline(out, o, cutoff, ink)
         if kept is not None:
             kept[0][...], kept[1][...], kept[2][...] = gap * field_unit, i1, i2
         return
-    # The ramp's width is the change of the two chosen fields over a pixel: the fwidth of each
-    # field's own numerators (continuous everywhere, unlike f1 - f2, whose slots change from
-    # pixel to pixel), summed for the two slots this pixel chose. Numerators are whole numbers
-    # of units, so the sum is 0 or at least 1 unit (spec #render-shading). The float32 steps
-    # are the spec's, one IEEE operation each; OpenCV's run them in place, about twice as fast
-    # as numpy's on these strips.
-    t = _ramp_width(fields, slot1, slot2)
-    cv2.max(t, float(unit), dst=t)
-    cv2.divide(gap, t, dst=t)
-    _clamp_unit(cv2.add(t, 0.5, dst=t))
+    # The ramp is the box coverage of the pixel by the boundary (gap = 0), whose change over a
+    # pixel along x and y is that of the two chosen fields: the quad differences of each field's
+    # own numerators (continuous everywhere, unlike f1 - f2, whose slots change from pixel to
+    # pixel), summed for the two slots this pixel chose. Numerators are whole numbers of units,
+    # so the sums are 0 or at least 1 unit (spec #render-shading). The float32 steps are the
+    # spec's, one IEEE operation each; OpenCV's run them in place, about twice as fast as
+    # numpy's on these strips.
+    dx, dy = _ramp_axes(fields, slot1, slot2)
+    t = box_coverage_offset(gap, dx, dy, out=dx, least=float(unit))
+    cv2.add(t, 0.5, dst=t)  # in [0, 1]: box_coverage_offset is within +-0.5
     c1, c2 = np.empty_like(t), np.empty_like(t)
     for c in range(4):  # c2 + (c1 - c2) t
         cv2.LUT(i1, tables[c], dst=c1)
@@ -439,7 +464,7 @@ def _shade(out, fields, packed, tables, ink, o, cutoff, kept=None, field_unit=No
 def _shade_outline(out, o, cutoff, ink, scratch=None) -> None:
     """The outline over a strip's colours ``out`` (4, rows, W), in place (spec #render-shading).
 
-    ``cutoff`` None: ``o`` is the signed distance in pixels from the drawn edge (RelSDF 3), and
+    ``cutoff`` None: ``o`` is the coverage less 0.5 (RelSDF 3: :func:`relsdf3_offset_rows`), and
     the coverage is ``clamp(0.5 + o)``; else ``clamp(0.5 + (o - cutoff) / fwidth(o))``.
     """
     if o is None:
@@ -498,12 +523,12 @@ def _corner_strips(image: McdfImage, width: int, height: int, field_unit):
 
 
 class _StrokeCorners:
-    """Outline corners for :func:`relsdf3_distance_rows` (spec #chunk-crnr, version 1.7).
+    """Outline corners for :func:`relsdf3_offset_rows` (spec #chunk-crnr, version 1.7).
 
     :meth:`median` turns a strip's ``f / w`` into ``X = median(X1, X2, x)``; :meth:`ramped`
-    wraps the distance function so that where ``X`` is an edge's pseudo-distance (not ``x``)
-    the distance from the drawn edge is ``(k - X) / fwidth(X)``: ``X`` is linear there, while
-    the rounded field, whose gradient the other pixels use, is steeper near a tip."""
+    wraps the coverage function so that where ``X`` is an edge's pseudo-distance (not ``x``)
+    the coverage is ``box(k - X, dFdx(X), dFdy(X))``: ``X`` is linear there, while the rounded
+    field, whose gradient the other pixels use, is steeper near a tip."""
 
     def __init__(self, samples):
         self.samples = samples  # a strip's (X1, X2)
@@ -522,25 +547,26 @@ class _StrokeCorners:
             d = rows(strip)
             sharp, moved = self.last
             if moved.any():
-                ramp = fwidth(sharp)
-                np.maximum(ramp, np.float32(1e-6), out=ramp)
-                d[moved] = (k - sharp[moved]) / ramp[moved]
+                dx, dy = _quad_differences(sharp)
+                ramp = box_coverage_offset(np.subtract(k, sharp), dx, dy, out=dx)
+                d[moved] = ramp[moved]
             return d
 
         return distance
 
 
-def _shade_corners(out, gap, i1, i2, first_lower, unit, width, tables, corners) -> None:
+def _shade_corners(out, gap, i1, i2, first_lower, unit, axes, tables, corners) -> None:
     """The region colours of a strip with corner channels (spec #chunk-crnr), into ``out``.
 
     ``S = N[lo] - N[hi]`` (lo, hi: the lower and higher of the two slots), ``M =
-    median(P1, P2, S)``, ``t = clamp(0.5 + M / max(width, unit))`` the weight of the lower
-    slot's colour. With neutral corner samples (P1 = 1, P2 = -1) M = S, the rule without corners.
+    median(P1, P2, S)``, ``t = box(M, dx, dy, unit)`` the weight of the lower slot's colour,
+    ``axes = (dx, dy)`` (:func:`_ramp_axes`). With neutral corner samples (P1 = 1, P2 = -1)
+    M = S, the rule without corners.
     """
     s = _negated_where(gap, ~first_lower)  # positive towards the lower slot
     p1, p2 = corners
     m = np.maximum(np.minimum(p1, p2), np.minimum(np.maximum(p1, p2), s))
-    t = _clamp_unit(m / np.maximum(width, unit) + np.float32(0.5))
+    t = box_coverage_offset(m, *axes, least=float(unit)) + np.float32(0.5)
     lower = np.where(first_lower, i1, i2)
     higher = np.where(first_lower, i2, i1)
     for c in range(4):
@@ -548,28 +574,36 @@ def _shade_corners(out, gap, i1, i2, first_lower, unit, width, tables, corners) 
         np.add(c_hi, (cv2.LUT(lower, tables[c]) - c_hi) * t, out=out[c])
 
 
-def _ramp_width(fields: np.ndarray, slot1: np.ndarray, slot2: np.ndarray) -> np.ndarray:
-    """``fwidth(N_s1) + fwidth(N_s2)`` per pixel (spec #render-shading), float32 in numerator units.
+def _ramp_axes(fields: np.ndarray, slot1: np.ndarray, slot2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(|dFdx(N_s1)| + |dFdx(N_s2)|, |dFdy(N_s1)| + |dFdy(N_s2)|)`` per pixel (spec
+    #render-shading): the two chosen fields' change over a pixel along x and along y, float32
+    in numerator units.
 
     ``fields`` are a strip's (4, rows, W) numerators; ``slot1``, ``slot2`` the codes ``3 - s``
-    of :func:`_first_two`. fwidth is taken of each of the four fields, then each pixel adds
-    the two it chose (an exact integer for u8 fields; u16 ones in int64, then float32).
+    of :func:`_first_two`. The quad differences are taken of each of the four fields, then
+    each pixel adds the two it chose (exact integers for u8 fields; u16 ones in int64, then
+    float32). Their sum is :func:`fwidth`'s ``fwidth(N_s1) + fwidth(N_s2)``.
     """
-    total = np.zeros(slot1.shape, np.float32)
     n, rows, w = fields.shape
     if fields.dtype == np.float32 and rows % 2 == 0 and w % 2 == 0 and rows * w > 1:
         # the four fields stacked as one image: its row pairs and column pairs are each field's
-        widths = _fwidth_even(fields.reshape(n * rows, w)).reshape(n, rows, w)
+        across, down = _quad_differences_even(fields.reshape(n * rows, w))
+        across, down = across.reshape(n, rows, w), down.reshape(n, rows, w)
     else:
-        widths = [fwidth(f if fields.dtype == np.float32 else f.astype(np.int64)).astype(np.float32, copy=False)
-                  for f in fields]
+        wide = [f if fields.dtype == np.float32 else f.astype(np.int64) for f in fields]
+        across = [_quad_difference(f, -1).astype(np.float32, copy=False) for f in wide]
+        down = [_quad_difference(f, -2).astype(np.float32, copy=False) for f in wide]
     # bit 3 - k set where field k is one of the two chosen (the two codes differ): one byte a
     # pixel, and an AND per field for OpenCV's mask, which takes any nonzero byte
     chosen = (np.left_shift(_ONE, slot1) | np.left_shift(_ONE, slot2)).astype(np.uint8)
     mask = np.empty_like(chosen)
+    dx = np.zeros(slot1.shape, np.float32)
+    dy = np.zeros(slot1.shape, np.float32)
     for k in range(n):
-        cv2.add(total, widths[k], dst=total, mask=np.bitwise_and(chosen, np.uint8(1 << (3 - k)), out=mask))
-    return total
+        np.bitwise_and(chosen, np.uint8(1 << (3 - k)), out=mask)
+        cv2.add(dx, across[k], dst=dx, mask=mask)
+        cv2.add(dy, down[k], dst=dy, mask=mask)
+    return dx, dy
 
 
 _ONE = np.uint32(1)
@@ -916,26 +950,73 @@ def outline_samples(channel: np.ndarray, params, width: int, height: int, *, shi
     return n
 
 
-def relsdf3_pixel_distance(channel: np.ndarray, width: int, height: int, k: float) -> np.ndarray:
-    """RelSDF 3 (metric 5, spec #field-values): the signed distance in output pixels (positive
-    inside) from the drawn edge ``f / w = k``, float32 (H, W).
+def box_coverage_offset(d: np.ndarray, gx: np.ndarray, gy: np.ndarray, out: np.ndarray | None = None,
+                        least: float = 1e-6, scratch: dict | None = None) -> np.ndarray:
+    """The box filter's coverage of a pixel by a straight edge, less 0.5 (spec #render-shading,
+    ``box``): float32 in [-0.5, 0.5], into ``out`` (which may be ``d``).
+
+    ``d`` is the signed value at the pixel centre of a quantity that is 0 on the edge and
+    positive inside, ``(gx, gy)`` its change over one output pixel along x and y, in the same
+    unit: the edge lies ``d / |(gx, gy)|`` pixels from the centre. With ``m = max(|gx|, |gy|,
+    least)``, ``n = min(|gx|, |gy|)``, ``h = (m + n) / 2``, ``u = min(|d|, h)`` and ``e = max(u -
+    (h - n), 0)`` the offset is ``sign(d) min((u - e^2 / (2 n)) / m, 0.5)`` (``e`` = 0 where
+    ``n`` = 0): linear, ``d / m``, while the edge crosses two opposite sides of the pixel,
+    quadratic where it cuts off a corner, and exactly ``sign(d) / 2`` from ``|d| = h`` on
+    (spec's ``box``: ``min(s, p) + e`` there is ``u`` here). Axis-aligned (``n`` = 0) it is the
+    linear ramp ``clamp(d / m, -0.5, 0.5)``. ``gx``, ``gy`` are not changed; ``scratch``, a dict
+    that keeps the temporaries from call to call.
+    """
+    if d.size == 1 or d.ndim != 2:  # OpenCV takes a (1, 1) array for a scalar: numpy's same operations
+        m = np.maximum(np.abs(gx), np.abs(gy))
+        n = np.minimum(np.abs(gx), np.abs(gy))
+        np.maximum(m, np.float32(least), out=m)
+        h = (m + n) * np.float32(0.5)
+        u = np.minimum(np.abs(d), h)
+        e = np.maximum(u - (h - n), np.float32(0.0))
+        f = (u - e * e / np.maximum(n + n, np.float32(1e-30))) / m
+        return np.copysign(np.minimum(f, np.float32(0.5)), d, out=out)
+    buffers = {} if scratch is None else scratch
+    if buffers.get("shape") != d.shape:
+        buffers.update(shape=d.shape, arrays=[np.empty(d.shape, np.float32) for _ in range(5)])
+    m, n, u, e, a = buffers["arrays"]
+    cv2.absdiff(gx, 0.0, dst=m)
+    cv2.absdiff(gy, 0.0, dst=n)
+    cv2.max(m, n, dst=u)
+    cv2.min(m, n, dst=n)
+    cv2.max(u, float(least), dst=m)
+    cv2.addWeighted(m, 0.5, n, 0.5, 0.0, dst=u)  # h = (m + n) / 2
+    cv2.subtract(u, n, dst=e)  # h - n
+    cv2.min(cv2.absdiff(d, 0.0, dst=a), u, dst=u)  # u = min(|d|, h)
+    cv2.max(cv2.subtract(u, e, dst=e), 0.0, dst=e)
+    cv2.multiply(e, e, dst=e)
+    cv2.max(cv2.add(n, n, dst=n), 1e-30, dst=n)
+    cv2.subtract(u, cv2.divide(e, n, dst=e), dst=u)
+    cv2.min(cv2.divide(u, m, dst=u), 0.5, dst=u)
+    return np.copysign(u, d, out=out)
+
+
+def relsdf3_coverage_offset(channel: np.ndarray, width: int, height: int, k: float) -> np.ndarray:
+    """RelSDF 3 (metric 5, spec #field-values): the outline's coverage less 0.5 at every output
+    pixel, float32 (H, W) in [-0.5, 0.5]: the box filter's coverage (:func:`box_coverage_offset`)
+    of the pixel by the drawn edge ``f / w = k``, taken as straight.
 
     ``N`` is the bicubic (Catmull-Rom) sample of the squared taps ``q = (R t)^2`` and
     ``x = sqrt(max(N, 0))`` (``f / w``). The gradient ``(N_u, N_v)`` is the bilinear sample of
     the taps' central differences ``(q[i + 1] - q[i - 1]) / 2``: exact for straight lines, where
     ``q`` is quadratic and its derivative linear, and two cheap ``cv2.resize`` calls instead of
-    two more bicubic passes. ``G = |N_u| w / W + |N_v| h / H`` is the change of ``N`` over a
-    pixel, and the distance ``2 (k - x) max(x, k / 4) / max(G, 1e-6)``: ``(k - x) / |grad x|``
-    (``grad x = grad N / (2 x)``) wherever ``x >= k / 4``, more near a centre line, where ``x``
-    and ``G`` both go to 0 and quantised samples leave their ratio undefined. Unlike quad
+    two more bicubic passes. ``(N_u w / W, N_v h / H)`` is the change of ``N`` over a pixel along
+    x and y, and ``2 (k - x) max(x, k / 4)`` the field whose zero is the edge and whose gradient
+    is that of ``N`` (``grad x = grad N / (2 x)``) wherever ``x >= k / 4``; nearer a centre line,
+    where ``x`` and the gradient both go to 0 and quantised samples leave their ratio undefined,
+    ``k / 4`` stands for ``x``, which only lets the centre be drawn fuller. Unlike quad
     differences of ``x``, whose pairs straddling a thin line's centre see almost no change
     (``x`` has a cusp there), this ramps one pixel wide at every width.
     """
-    return relsdf3_distance_rows(channel, width, height, k)(slice(0, height))
+    return relsdf3_offset_rows(channel, width, height, k)(slice(0, height))
 
 
-def relsdf3_distance_rows(channel: np.ndarray, width: int, height: int, k: float, corners=None):
-    """:func:`relsdf3_pixel_distance` by rows: a function of a row slice giving those rows, the
+def relsdf3_offset_rows(channel: np.ndarray, width: int, height: int, k: float, corners=None):
+    """:func:`relsdf3_coverage_offset` by rows: a function of a row slice giving those rows, the
     same float32 values, computed for that slice alone, so that a strip's temporaries stay in
     cache (the renderer's loop). The array it returns is reused by the next call. ``corners``,
     the outline corners (:class:`_StrokeCorners`): ``x`` becomes ``median(X1, X2, x)`` (spec
@@ -958,8 +1039,8 @@ def relsdf3_distance_rows(channel: np.ndarray, width: int, height: int, k: float
         dv[-1] = q[-1] - q[-2]
     else:
         dv[...] = 0.0
-    # G = |N_u| (w / W) + |N_v| (h / H): the halves of the central differences and the scales
-    # applied on the texels (a bilinear sample of c D is c times the sample of D)
+    # (N_u w / W, N_v h / H): the halves of the central differences and the scales applied on
+    # the texels (a bilinear sample of c D is c times the sample of D)
     du *= np.float32(0.5 * w / width)
     dv *= np.float32(0.5 * h / height)
     g_u = _sample_linear(du, width, height, 1.0)
@@ -969,35 +1050,26 @@ def relsdf3_distance_rows(channel: np.ndarray, width: int, height: int, k: float
 
     def rows(strip: slice) -> np.ndarray:
         x = n_rows(strip)
-        count = x.shape[0]
-        if scratch.get("rows", -1) < count:
-            scratch.update(rows=count, g=np.empty((count, width), np.float32),
-                           reach=np.empty((count, width), np.float32))
-        g, reach = scratch["g"][:count], scratch["reach"][:count]
         if x.size == 1:  # OpenCV takes a (1, 1) array for a scalar: numpy's same operations
-            g[...] = np.abs(g_u[strip]) + np.abs(g_v[strip])
-            np.maximum(g, np.float32(1e-6), out=g)
             np.sqrt(np.maximum(x, np.float32(0.0), out=x), out=x)
-        else:  # one IEEE float32 operation each, in OpenCV's in-place arithmetic (faster than numpy's here)
-            cv2.absdiff(g_u[strip], 0.0, dst=g)
-            cv2.add(g, cv2.absdiff(g_v[strip], 0.0, dst=reach), dst=g)
-            cv2.max(g, 1e-6, dst=g)
-            cv2.sqrt(cv2.max(x, 0.0, dst=x), dst=x)
-        if corners is not None:  # outline corners: median(X1, X2, x)
-            corners.median(x, strip)
-        if x.size == 1:
-            np.maximum(x, np.float32(inside), out=reach)
+            if corners is not None:
+                corners.median(x, strip)
+            reach = np.maximum(x, np.float32(inside))
             np.subtract(k, x, out=x)
             x *= reach
             x += x
-            x /= g
-            return x
+            return box_coverage_offset(x, g_u[strip], g_v[strip], out=x)
+        cv2.sqrt(cv2.max(x, 0.0, dst=x), dst=x)
+        if corners is not None:  # outline corners: median(X1, X2, x)
+            corners.median(x, strip)
+        if scratch.get("shape") != x.shape:
+            scratch.update(shape=x.shape, reach=np.empty(x.shape, np.float32), box={})
+        reach = scratch["reach"]
         cv2.max(x, inside, dst=reach)  # max(x, k / 4)
         cv2.subtract(float(k), x, dst=x)
         cv2.multiply(x, reach, dst=x)
         cv2.add(x, x, dst=x)  # 2 (k - x) max(x, k / 4)
-        cv2.divide(x, g, dst=x)
-        return x
+        return box_coverage_offset(x, g_u[strip], g_v[strip], out=x, scratch=scratch["box"])
 
     return rows if corners is None else corners.ramped(rows, k)
 

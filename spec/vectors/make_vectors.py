@@ -3,6 +3,7 @@
 Usage::
 
     python spec/vectors/make_vectors.py [OUTPUT_DIR]
+    python spec/vectors/make_vectors.py --renders [FOLDER]   # only re-render the expected PNGs
 
 ``OUTPUT_DIR`` defaults to the folder holding this script. For every valid vector
 ``NAME`` it writes ``NAME.mcdf``, its expected render ``NAME.png`` (made by the CPU
@@ -665,7 +666,31 @@ def main(out_dir: Path) -> list[Path]:
     return written
 
 
+def renders(folder: Path) -> list[str]:
+    """Re-render the expected PNG of every valid vector in ``folder`` from its ``.mcdf`` file as
+    it is (the committed files are frozen: a fresh encode changes their bytes whenever an
+    encoder stage changes), after a revision of the rendering rule; write the PNGs whose pixels
+    change. Returns the names of those vectors."""
+    changed = []
+    for name, _, _, settings in VALID:
+        image = decode_bytes((folder / f"{name}.mcdf").read_bytes(), name=f"{name}.mcdf")
+        bg = settings["background"]
+        pixels = mcdf.render(image, width=settings["width"], height=settings["height"], cutoff=settings["cutoff"],
+                             background=None if bg is None else tuple(bg))
+        with Image.open(folder / f"{name}.png") as png:
+            same = np.array_equal(np.asarray(png.convert("RGBA")), pixels)
+        if not same:
+            Image.fromarray(pixels, "RGBA").save(folder / f"{name}.png")
+            changed.append(name)
+    return changed
+
+
 if __name__ == "__main__":
+    if sys.argv[1:2] == ["--renders"]:  # python make_vectors.py --renders [FOLDER]
+        folder = Path(sys.argv[2]) if len(sys.argv) > 2 else Path(__file__).resolve().parent
+        names = renders(folder)
+        print(f"re-rendered {len(names)} expected PNGs in {folder}: {', '.join(names) or 'none'}")
+        sys.exit(0)
     target = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).resolve().parent
     paths = main(target)
     total = sum(p.stat().st_size for p in paths)

@@ -140,19 +140,68 @@ def test_a_diagonal_runner_up_change_leaves_no_specks():
     assert (out[inner][:, :3] == (220, 30, 30)).all()
 
 
-def test_ramp_width_is_the_two_fields_fwidth():
-    """Across a two-region boundary t ramps by G / (fwidth(N_a) + fwidth(N_b)): at 8x one pixel
-    moves the boundary by 1/8 texel, so the colours mix in about one pixel."""
-    from mcdf.plugins.render_cpu import _first_two, _packed, _ramp_width, field_numerators
+def test_ramp_axes_are_the_two_fields_quad_differences():
+    """Across a two-region boundary t is the box coverage of G with the change of the two fields
+    over a pixel along x and along y: their sum is fwidth(N_a) + fwidth(N_b) (spec #render-shading)."""
+    from mcdf.plugins.render_cpu import _first_two, _packed, _quad_difference, _ramp_axes, field_numerators
 
     image = half_plane_image()
     fields = field_numerators(image.region_fields, 64, 64)
     packed = _sample_nearest(_packed(image.region_indices), 64, 64)
     gap, _, _, _, unit, slot1, slot2 = _first_two(fields, packed, slots=True)
-    width = _ramp_width(fields, slot1, slot2)
-    expected = sum(fwidth(fields[k]) for k in (0, 1))
-    assert np.array_equal(width, expected)
-    assert (width[:, 28:36] > 0).all()
+    dx, dy = _ramp_axes(fields, slot1, slot2)
+    assert np.array_equal(dx, sum(_quad_difference(fields[k], -1) for k in (0, 1)))
+    assert np.array_equal(dy, sum(_quad_difference(fields[k], -2) for k in (0, 1)))
+    assert np.array_equal(dx + dy, sum(fwidth(fields[k]) for k in (0, 1)))
+    assert (dx[:, 28:36] > 0).all() and (dy == 0).all()  # a vertical boundary: x only
+    # odd sizes take the general path: the same values
+    fields = field_numerators(image.region_fields, 63, 61)
+    packed = _sample_nearest(_packed(image.region_indices), 63, 61)
+    _, _, _, _, _, slot1, slot2 = _first_two(fields, packed, slots=True)
+    dx, dy = _ramp_axes(fields, slot1, slot2)
+    assert np.array_equal(dx, sum(_quad_difference(fields[k], -1) for k in (0, 1)))
+
+
+def _box_by_supersampling(d, gx, gy, n=2000):
+    """The share of a unit pixel with f = d + gx x + gy y >= 0 (x, y in [-1/2, 1/2]), on an n x n grid."""
+    c = (np.arange(n) + 0.5) / n - 0.5
+    return float(((d + gx * c[None, :] + gy * c[:, None]) >= 0).mean())
+
+
+@pytest.mark.parametrize("gx, gy", [(1.0, 0.0), (0.0, 2.0), (1.0, 1.0), (3.0, -1.0), (-0.3, 0.7), (5.0, 0.01)])
+def test_box_coverage_is_the_area_of_the_pixel_inside_a_straight_edge(gx, gy):
+    from mcdf.plugins.render_cpu import box_coverage_offset
+
+    reach = (abs(gx) + abs(gy)) / 2
+    d = np.linspace(-1.2 * reach, 1.2 * reach, 41, dtype=np.float32).reshape(1, -1)
+    ours = box_coverage_offset(d, np.full_like(d, gx), np.full_like(d, gy)) + 0.5
+    expected = [_box_by_supersampling(v, gx, gy) for v in d[0]]
+    assert np.abs(ours[0] - expected).max() < 2e-3
+    assert (np.diff(ours[0]) >= 0).all()  # monotone, and exactly 0 and 1 past the corners
+    assert ours[0, 0] == 0.0 and ours[0, -1] == 1.0
+    # symmetric, and the same when d, gx, gy are scaled together
+    assert np.allclose(box_coverage_offset(-d, np.full_like(d, gx), np.full_like(d, gy)) + 0.5, 1 - ours, atol=1e-6)
+    assert np.allclose(box_coverage_offset(8 * d, np.full_like(d, 8 * gx), np.full_like(d, 8 * gy)) + 0.5, ours,
+                       atol=1e-6)
+
+
+def test_box_coverage_degenerate_cases():
+    from mcdf.plugins.render_cpu import box_coverage_offset
+
+    d = np.float32([[-0.75, -0.25, 0.0, 0.25, 0.75, 1.0]])
+    zero = np.zeros_like(d)
+    # axis-aligned: the linear ramp clamp(0.5 + d / m)
+    assert np.array_equal(box_coverage_offset(d, np.full_like(d, 2.0), zero) + 0.5, np.clip(0.5 + d / 2, 0, 1))
+    # no gradient: a step (0.5 on the edge itself)
+    assert np.array_equal(box_coverage_offset(d, zero, zero) + 0.5, np.float32([[0, 0, 0.5, 1, 1, 1]]))
+    # 45 degrees: the quadratic 1 - (1 - d)^2 / 2 past the middle (m = n = 1: no linear part)
+    one = np.ones_like(d)
+    expected = np.where(d > 0, 1 - np.clip(1 - d, 0, 1) ** 2 / 2, np.clip(1 + d, 0, 1) ** 2 / 2)
+    assert np.allclose(box_coverage_offset(d, one, one) + 0.5, expected, atol=1e-6)
+    # any shape (the lone-pixel path): the same values
+    row = box_coverage_offset(d, one, -one)
+    assert np.array_equal(np.array([box_coverage_offset(d[:, i:i + 1], one[:, :1], -one[:, :1])[0, 0]
+                                    for i in range(d.shape[1])]), row[0])
 
 
 def test_background_is_composited_and_transparency_kept():

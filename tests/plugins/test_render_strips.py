@@ -26,7 +26,7 @@ def whole_image_render(image, width, height, background=None):
     level = render_cpu.outline_level(p, p.cutoff)
     o = None
     if image.outline is not None and p.outline_metric == "relsdf3":
-        o, level = render_cpu.relsdf3_pixel_distance(image.outline, width, height, -level), None
+        o, level = render_cpu.relsdf3_coverage_offset(image.outline, width, height, -level), None
     elif image.outline is not None:
         o = render_cpu.outline_samples(image.outline, p, width, height)
     colour = np.empty((4, height, width), np.float32)
