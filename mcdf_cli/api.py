@@ -537,12 +537,12 @@ def relsdf3_widths(found: Outline, px_per_texel: float) -> Outline:
     """
     cap = np.float32(RELSDF3_MAX_HALF_WIDTH * px_per_texel)
     widths = np.minimum(found.half_width, cap)
-    ys, xs = np.nonzero(found.signed_distance >= cap)
-    if len(ys):
+    x, y, bw, bh = cv2.boundingRect((found.signed_distance >= cap).view(np.uint8))  # the core's box
+    if bw:
         # Only where f / w is below the clamp (R - 1 = 4 caps from the edge) does w matter: the
         # core's box grown by 5 caps holds those pixels.
         grow = int(np.ceil(5 * cap)) + 2
-        box = (slice(max(ys.min() - grow, 0), ys.max() + grow + 1), slice(max(xs.min() - grow, 0), xs.max() + grow + 1))
+        box = (slice(max(y - grow, 0), y + bh - 1 + grow + 1), slice(max(x - grow, 0), x + bw - 1 + grow + 1))
         sd = found.signed_distance[box]
         core = sd >= cap
         to_core = cv2.distanceTransform((~core).view(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)

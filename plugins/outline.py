@@ -387,8 +387,8 @@ def line_half_widths(sd: np.ndarray, skeleton: np.ndarray, *, smoothing: float =
     >>> float(line_half_widths(sd, sk)[4, 6])
     2.0
     """
-    ys, xs = np.nonzero(skeleton)
     h, w = skeleton.shape
+    ys, xs = np.divmod(np.flatnonzero(skeleton), w)  # (np.nonzero's order, a fraction of its time)
     # Only the skeleton pixels and their 4-neighbours are read, and each of relaxed_distance's
     # two passes looks one pixel further: on the skeleton's box grown by 3 (or the image
     # border, where both see the same border) it gives the same bits there as on the image.
