@@ -506,6 +506,11 @@ def _shape_parts(labels: np.ndarray, palette: np.ndarray, tolerance: float) -> n
 SHARP_AGREEMENT = 0.1
 #: ... and its unmixing residual (premultiplied YCbCr) is at most this: a clean two-colour mix.
 SHARP_RESIDUAL = 0.02
+#: Or, where its two colours' luma differ by at least this (premultiplied, 0-1), its luma's coverage
+#: alone, read as a sharp edge's, lies within :data:`SHARP_AGREEMENT` of the smoothed estimate: 4:2:0
+#: chroma smears an edge over two pixels where the codec keeps its luma sharp, so a saturated
+#: colour's edge against black is no clean mix (1 disables it).
+LUMA_STEP = 0.25
 
 
 def _alpha_is_exact(spread: np.ndarray) -> bool:
@@ -540,7 +545,9 @@ def _lossy_edges(known: np.ndarray, observed: np.ndarray, palette: np.ndarray, *
        logit's gradient (a blurred edge's coverage is a sigmoid across it, its logit linear,
        whatever the blur); its coverage is then that of a sharp edge there (the box filter
        of the pixel), as clean antialiasing has it, and its label the side it is more than
-       half of.
+       half of. Where the pixel's own coverage, read as a sharp edge's, agrees with that
+       (:data:`SHARP_AGREEMENT`), the pixel keeps it: its own unmixed coverage if it is a clean
+       mix, else its luma's (:data:`LUMA_STEP`: 4:2:0 chroma smears what luma keeps sharp).
 
     Every other pixel is its cell's colour, exactly. With ``exact_alpha`` (a lossy WebP keeps
     alpha losslessly), a pixel between two colours whose alphas differ by 0.5 or more takes its
@@ -586,6 +593,10 @@ def _lossy_edges(known: np.ndarray, observed: np.ndarray, palette: np.ndarray, *
         alpha_cover = np.clip((np.take(observed, band, axis=0)[:, 3] - straight[other, 3])
                               / np.where(by_alpha, opacity, 1.0), 0.0, 1.0)
         cover = np.where(by_alpha, alpha_cover, cover).astype(np.float32)
+    # Luma alone, own's share: a codec keeps a luma edge sharp where it smears chroma (4:2:0).
+    step_y = np.take(colours[:, 0], own) - np.take(colours[:, 0], other)
+    luma_valid = np.abs(step_y) >= LUMA_STEP
+    luma_cover = np.clip((seen[:, 0] - np.take(colours[:, 0], other)) / np.where(luma_valid, step_y, 1.0), 0.0, 1.0)
     # Each colour's coverage field, smoothed; the edge where it crosses one half.
     sharp = cover.copy()
     by, bx = np.divmod(band, w)
@@ -620,10 +631,15 @@ def _lossy_edges(known: np.ndarray, observed: np.ndarray, palette: np.ndarray, *
         # is a clean mix, the edge is sharp there (a codec keeps most of a high-contrast luma edge):
         # its own coverage is exact, while the smoothed logit draws such an edge up to 0.025 px
         # towards the pixel grid, which the 8-bit outline field turns into a step of R / 255 in
-        # f / w (0.14 px on a line 14 px wide) along a whole straight edge.
+        # f / w (0.14 px on a line 14 px wide) along a whole straight edge. A pixel that is a clean
+        # mix in luma only (chroma smeared: LUMA_STEP) keeps its luma's coverage on the same terms.
         if SHARP_AGREEMENT:
             at_pixel = -_edge_offset(ux, uy, raw)
             agree = (np.abs(at_pixel - inside) < SHARP_AGREEMENT) & (best[mine] <= SHARP_RESIDUAL ** 2)
+            if LUMA_STEP < 1:  # a clean mix in luma only: the pixel's luma is exact where its chroma smears
+                at_luma = -_edge_offset(ux, uy, luma_cover[mine])
+                by_luma = ~agree & luma_valid[mine] & (np.abs(at_luma - inside) < SHARP_AGREEMENT)
+                inside = np.where(by_luma, at_luma, inside)
             inside = np.where(agree, at_pixel, inside)
         sharp[mine] = _box_coverage(inside, ux, uy)
     sharp = np.where(other == own, 1.0, np.where(by_alpha, cover, sharp)).astype(np.float32)

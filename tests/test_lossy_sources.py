@@ -225,6 +225,37 @@ def test_a_lossy_straight_edge_keeps_its_sub_pixel_position(quality):
     assert np.abs(found - truth).mean() < 0.05
 
 
+def _colour_edge_in_a_jpeg(inside, quality: int, colour) -> np.ndarray:
+    """Where an edge between black (``inside(y, x)``, antialiased) and a saturated ``colour`` crosses
+    rows 20-235 of a 4:2:0 JPEG, as the lossy flatten unmixes it (the sum of each row's black)."""
+    coverage = _antialiased(inside, (256, 256))
+    rgb = (np.array(colour, np.float64) * (1 - coverage[..., None]) + 0.5).astype(np.uint8)
+    rgb[:, 200:], rgb[:, :20] = colour, 0
+    rgb[:10], rgb[-10:] = 255, 255
+    flat = flatten_colours(_shapes_jpeg(rgb, quality))
+    assert flat.settings
+    c = int(np.argmax(colour))
+    found = flat.palette[np.abs(flat.palette[:, :3].astype(int) - colour).sum(axis=1).argmin()]
+    black = 1 - flat.observed.reshape(256, 256, 4)[..., c] / (found[c] / 255)
+    return black[20:236, 20:180].sum(axis=1) + 20
+
+
+@pytest.mark.parametrize("quality, limit", [(50, 0.048), (75, 0.03)])
+def test_a_saturated_edge_against_black_is_placed_by_its_luma(quality, limit):
+    # 4:2:0 chroma smears an edge between black and orange, red, green or blue over 2 pixels while
+    # the codec keeps its luma edge sharp; the unmixed coverage (luma and chroma) is then no clean
+    # mix, and the smoothed logit drew the edge towards the pixel grid: 0.053 px off on average at
+    # q50, 0.040 at q75 before (tilted edges at x = 100.25 and 100.75 + 0.05 (y - 128)); 0.042 and
+    # 0.024 with the pixels whose luma alone says the same as the smoothed estimate.
+    errors = []
+    for colour in ((244, 170, 65), (210, 47, 39), (92, 158, 49), (97, 178, 228)):
+        for offset in (0.25, 0.75):
+            found = _colour_edge_in_a_jpeg(lambda y, x: x < 100 + offset + 0.05 * (y - 128), quality, colour)
+            truth = 100 + offset + 0.05 * (np.arange(20, 236) + 0.5 - 128)
+            errors.append(np.abs(found - truth).mean())
+    assert np.mean(errors) < limit
+
+
 def test_a_small_region_near_a_larger_colour_keeps_its_colour():
     # A blue disc (800 px) 17 delta E from the light blue around it: noise scatters its values so
     # that none is a peak of the histogram, and within the lossy merge threshold it joined the
