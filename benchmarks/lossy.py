@@ -5,14 +5,16 @@ Each SVG is rasterised at 512 and saved as a PNG (with alpha), a PNG and a JPEG 
 (``--webp-quality``, alpha kept); each file is encoded as ``mcdf encode`` does
 (``mcdf.encode_file``, 256 fields), rendered at 1024 over white and compared with the SVG
 rasterised at 1024 over white. The JPEG is judged against the white PNG, the WebP against the
-transparent one; with ``--black`` those two (the files with alpha) are rendered and judged over
-black instead (the opaque pair is the same over any background). Per image: colours, regions and PSNR of each, and the lossy file's dB against
-its PNG; then per format the mean and worst (named) loss, on how many images it is within 1 dB,
+transparent one. ``--matte`` composites the opaque pair (PNG and JPEG) over another colour
+instead (a dark background: ``--matte 24,24,32``) and renders and judges it over that colour;
+with ``--black`` the files with alpha (PNG and WebP) are rendered and judged over black. Per
+image: colours, regions and PSNR of each, and the lossy file's dB against its PNG; then per
+format the mean and worst (named) loss, on how many images it is within 1 dB,
 gives the PNG's colour count and at most twice its regions, and the encode time (CPU,
 ``time.process_time``) against the PNG's in the same run.
 
     python benchmarks/lossy.py [--data examples/openmoji] [--every N] [--jpeg-quality 50] [--jpeg-444]
-                               [--webp-quality 60] [--black]
+                               [--webp-quality 60] [--black] [--matte R,G,B]
 """
 
 from __future__ import annotations
@@ -33,21 +35,23 @@ WHITE = (255, 255, 255, 255)
 MAX_PSNR = 100.0
 
 
-def over_white(rgba: np.ndarray, background: int = 255) -> np.ndarray:
+def over_white(rgba: np.ndarray, background=255) -> np.ndarray:
+    """``rgba`` composited over ``background`` (a level, or an RGB triple; white by default)."""
     a = rgba[..., 3:4].astype(np.float32) / 255
-    return (rgba[..., :3].astype(np.float32) * a + background * (1 - a) + 0.5).astype(np.uint8)
+    matte = np.asarray(background, np.float32)
+    return (rgba[..., :3].astype(np.float32) * a + matte * (1 - a) + 0.5).astype(np.uint8)
 
 
 def evaluate(svg: Path, folder: Path, jpeg_quality: int, webp_quality: int, jpeg_444: bool = False,
-             warm_up: bool = False, black: bool = False, **settings) -> dict:
+             warm_up: bool = False, black: bool = False, matte=WHITE[:3], **settings) -> dict:
     import mcdf
     from mcdf.plugins.quality_metrics import psnr
 
     large = mcdf.load_image(svg, input_size=1024)
-    truth = over_white(large)
-    truth_alpha = over_white(large, 0) if black else truth  # the files with alpha are judged over this
+    truth = over_white(large, matte)  # the opaque pair (the JPEG has no alpha) is judged over its matte
+    truth_alpha = over_white(large, 0) if black else over_white(large)  # the files with alpha over this
     rgba = mcdf.load_image(svg, input_size=512)
-    white = over_white(rgba)
+    white = over_white(rgba, matte)
     files = {"png": folder / f"{svg.stem}.png", "png white": folder / f"{svg.stem}-white.png",
              "jpeg": folder / f"{svg.stem}.jpg", "webp": folder / f"{svg.stem}.webp"}
     Image.fromarray(rgba).save(files["png"])
@@ -63,9 +67,11 @@ def evaluate(svg: Path, folder: Path, jpeg_quality: int, webp_quality: int, jpeg
         image = mcdf.encode_file(path, **settings)
         seconds = time.process_time() - t0
         with_alpha = black and name in ("png", "webp")
-        test = mcdf.render(image, width=1024, background=(0, 0, 0, 255) if with_alpha else WHITE)[..., :3]
+        alpha = name in ("png", "webp")
+        background = (0, 0, 0, 255) if with_alpha else WHITE if alpha else (*matte, 255)
+        test = mcdf.render(image, width=1024, background=background)[..., :3]
         row[name] = {"colours": len(image.lut), "regions": image.info["regions"],
-                     "psnr": min(psnr(truth_alpha if with_alpha else truth, test), MAX_PSNR),
+                     "psnr": min(psnr(truth_alpha if alpha else truth, test), MAX_PSNR),
                      "seconds": seconds, "warnings": image.info.get("warnings", [])}
     return row
 
@@ -81,19 +87,28 @@ def main(argv=None) -> int:
     parser.add_argument("--merge-threshold", type=float, default=None, help="as mcdf encode's (default: automatic)")
     parser.add_argument("--warnings", action="store_true", help="print the encoder's warnings")
     parser.add_argument("--black", action="store_true", help="render and judge the PNG and the WebP over black")
+    parser.add_argument("--matte", default="255,255,255",
+                        help="R,G,B the opaque pair (PNG and JPEG) is composited over and judged over (default white)")
     args = parser.parse_args(argv)
     svgs = sorted(args.data.glob("*.svg"))[:: max(args.every, 1)][: args.limit or None]
     if not svgs:
         parser.error(f"no SVGs in {args.data}")
     settings = {} if args.merge_threshold is None else {"merge_threshold": args.merge_threshold}
+    try:
+        matte = tuple(int(c) for c in args.matte.split(","))
+        if len(matte) != 3 or not all(0 <= c <= 255 for c in matte):
+            raise ValueError
+    except ValueError:
+        parser.error(f"--matte needs R,G,B levels 0-255, got {args.matte!r}")
     with tempfile.TemporaryDirectory() as folder:
         rows = [evaluate(svg, Path(folder), args.jpeg_quality, args.webp_quality, args.jpeg_444, warm_up=i == 0,
-                         black=args.black, **settings) for i, svg in enumerate(svgs)]
+                         black=args.black, matte=matte, **settings) for i, svg in enumerate(svgs)]
     chroma = "4:4:4" if args.jpeg_444 else "4:2:0"
+    over = "white" if matte == WHITE[:3] else f"({args.matte})"
     print(f"256 fields from 512 rasters, rendered at 1024 over white, PSNR (dB) against the SVG at 1024; "
-          f"JPEG q{args.jpeg_quality} ({chroma}) against the PNG over white, WebP q{args.webp_quality} against "
+          f"JPEG q{args.jpeg_quality} ({chroma}) against the PNG over {over}, WebP q{args.webp_quality} against "
           f"the PNG{' (those two over black)' if args.black else ''}\n")
-    print("| image | PNG white: colours, regions, dB | JPEG | dB vs PNG | PNG: colours, regions, dB | WebP | dB vs PNG |")
+    print(f"| image | PNG {over}: colours, regions, dB | JPEG | dB vs PNG | PNG: colours, regions, dB | WebP | dB vs PNG |")
     print("|---|---|---|---|---|---|---|")
 
     def cell(r):
