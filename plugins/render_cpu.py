@@ -449,7 +449,7 @@ def _shade(out, fields, packed, tables, ink, o, cutoff, kept=None, field_unit=No
     # spec's, one IEEE operation each; OpenCV's run them in place, about twice as fast as
     # numpy's on these strips.
     dx, dy = _ramp_axes(fields, slot1, slot2)
-    t = box_coverage_offset(gap, dx, dy, out=dx, least=float(unit))
+    t = box_coverage_offset(gap, dx, dy, out=dx, least=float(unit), signed=False)
     cv2.add(t, 0.5, dst=t)  # in [0, 1]: box_coverage_offset is within +-0.5
     c1, c2 = np.empty_like(t), np.empty_like(t)
     for c in range(4):  # c2 + (c1 - c2) t
@@ -548,7 +548,7 @@ class _StrokeCorners:
             sharp, moved = self.last
             if moved.any():
                 dx, dy = _quad_differences(sharp)
-                ramp = box_coverage_offset(np.subtract(k, sharp), dx, dy, out=dx)
+                ramp = box_coverage_offset(np.subtract(k, sharp), dx, dy, out=dx, signed=False)
                 d[moved] = ramp[moved]
             return d
 
@@ -566,7 +566,7 @@ def _shade_corners(out, gap, i1, i2, first_lower, unit, axes, tables, corners) -
     s = _negated_where(gap, ~first_lower)  # positive towards the lower slot
     p1, p2 = corners
     m = np.maximum(np.minimum(p1, p2), np.minimum(np.maximum(p1, p2), s))
-    t = box_coverage_offset(m, *axes, least=float(unit)) + np.float32(0.5)
+    t = box_coverage_offset(m, *axes, least=float(unit), signed=False) + np.float32(0.5)
     lower = np.where(first_lower, i1, i2)
     higher = np.where(first_lower, i2, i1)
     for c in range(4):
@@ -951,7 +951,7 @@ def outline_samples(channel: np.ndarray, params, width: int, height: int, *, shi
 
 
 def box_coverage_offset(d: np.ndarray, gx: np.ndarray, gy: np.ndarray, out: np.ndarray | None = None,
-                        least: float = 1e-6, scratch: dict | None = None) -> np.ndarray:
+                        least: float = 1e-6, scratch: dict | None = None, signed: bool = True) -> np.ndarray:
     """The box filter's coverage of a pixel by a straight edge, less 0.5 (spec #render-shading,
     ``box``): float32 in [-0.5, 0.5], into ``out`` (which may be ``d``).
 
@@ -963,8 +963,9 @@ def box_coverage_offset(d: np.ndarray, gx: np.ndarray, gy: np.ndarray, out: np.n
     ``n`` = 0): linear, ``d / m``, while the edge crosses two opposite sides of the pixel,
     quadratic where it cuts off a corner, and exactly ``sign(d) / 2`` from ``|d| = h`` on
     (spec's ``box``: ``min(s, p) + e`` there is ``u`` here). Axis-aligned (``n`` = 0) it is the
-    linear ramp ``clamp(d / m, -0.5, 0.5)``. ``gx``, ``gy`` are not changed; ``scratch``, a dict
-    that keeps the temporaries from call to call.
+    linear ramp ``clamp(d / m, -0.5, 0.5)``. ``gx``, ``gy`` are not changed (``signed`` False:
+    they are >= 0 already, and their absolute values are not taken); ``scratch``, a dict that
+    keeps the temporaries from call to call.
     """
     if d.size == 1 or d.ndim != 2:  # OpenCV takes a (1, 1) array for a scalar: numpy's same operations
         m = np.maximum(np.abs(gx), np.abs(gy))
@@ -979,18 +980,18 @@ def box_coverage_offset(d: np.ndarray, gx: np.ndarray, gy: np.ndarray, out: np.n
     if buffers.get("shape") != d.shape:
         buffers.update(shape=d.shape, arrays=[np.empty(d.shape, np.float32) for _ in range(5)])
     m, n, u, e, a = buffers["arrays"]
-    cv2.absdiff(gx, 0.0, dst=m)
-    cv2.absdiff(gy, 0.0, dst=n)
-    cv2.max(m, n, dst=u)
-    cv2.min(m, n, dst=n)
+    if signed:
+        gx, gy = cv2.absdiff(gx, 0.0, dst=m), cv2.absdiff(gy, 0.0, dst=n)
+    cv2.max(gx, gy, dst=u)
+    cv2.min(gx, gy, dst=n)
     cv2.max(u, float(least), dst=m)
     cv2.addWeighted(m, 0.5, n, 0.5, 0.0, dst=u)  # h = (m + n) / 2
     cv2.subtract(u, n, dst=e)  # h - n
     cv2.min(cv2.absdiff(d, 0.0, dst=a), u, dst=u)  # u = min(|d|, h)
     cv2.max(cv2.subtract(u, e, dst=e), 0.0, dst=e)
     cv2.multiply(e, e, dst=e)
-    cv2.max(cv2.add(n, n, dst=n), 1e-30, dst=n)
-    cv2.subtract(u, cv2.divide(e, n, dst=e), dst=u)
+    cv2.max(n, 0.5e-30, dst=n)  # e = 0 where n = 0: e^2 / (2 n) = 0 there
+    cv2.subtract(u, cv2.divide(e, n, dst=e, scale=0.5), dst=u)
     cv2.min(cv2.divide(u, m, dst=u), 0.5, dst=u)
     return np.copysign(u, d, out=out)
 
