@@ -86,6 +86,12 @@ CURVED_REACH = 6.0
 #: radii of 8-18 texels) were modelled badly and lost 0.9 dB at 2x; tips of the curved
 #: benchmark art fit radii of 24-1200 texels.
 MIN_RADIUS = 3.0 * CURVED_REACH
+#: Largest radius (texels) at which a straight corner's side counts as bent near its tip
+#: (:func:`_bent`; outline corners): the corner is then tried as a tip of curves. (Region
+#: corners keep their lines: on star8 it cost 0.02x.) The edge points' noise (RMS
+#: about 0.2 px) fits radii of 33-40 texels near the straight tips of star5-stroke; the curved
+#: sides of OpenMoji 1F409's holes 23. A narrow margin: the check at input resolution stands behind it.
+STRAIGHT_RADIUS = 28.0
 #: The same for a curved outline corner (texels): the tips of fills under strokes (OpenMoji
 #: 1F409's spikes, radii 7-19 texels) are sharpened; a misfit is left out by the check at
 #: input resolution (:func:`_costly`).
@@ -432,27 +438,32 @@ def _rounded(channel, zone, owner, edge, bits: int = 8):
     if not near.any():
         return (q / top).astype(np.float32)
     weights = near[None, None] * _CELL_WEIGHTS[:, :, None, :]  # (2, 2, cells, 16)
-    klass = (np.arange(h)[:, None] % 2) * 2 + (np.arange(w)[None, :] % 2)
+    # the texels of the cells, numbered 0..n-1: each cell's four as indices into them
+    texels, inverse = np.unique(np.concatenate([(cy + dy) * w + cx + dx for dy in (0, 1) for dx in (0, 1)]),
+                                return_inverse=True)
+    index = inverse.reshape(2, 2, -1)
+    n = len(texels)
+    t_target, t_lo, t_hi = (a.ravel()[texels] for a in (target, lo_q, hi_q))
+    t_q = q.ravel()[texels]
+    klass = (texels // w % 2) * 2 + texels % w % 2
+    curv = sum(np.bincount(index[dy, dx], np.einsum("cs,s->c", weights[dy, dx], _CELL_WEIGHTS[dy, dx]), n)
+               for dy in (0, 1) for dx in (0, 1))
     for _ in range(ROUNDING_SWEEPS):
         changed = False
         for c in range(4):
-            delta = q - target
-            err = sum(delta[cy + dy, cx + dx][:, None] * _CELL_WEIGHTS[dy, dx][None, :]
-                      for dy in (0, 1) for dx in (0, 1))
-            grad = np.zeros((h, w))
-            curv = np.zeros((h, w))
-            for dy in (0, 1):
-                for dx in (0, 1):
-                    np.add.at(grad, (cy + dy, cx + dx), np.sum(2.0 * err * weights[dy, dx], axis=1))
-                    np.add.at(curv, (cy + dy, cx + dx), np.sum(weights[dy, dx] * _CELL_WEIGHTS[dy, dx], axis=1))
-            other = np.where(q == lo_q, hi_q, lo_q)
-            step = other - q
-            flip = (klass == c) & zone & (curv > 0) & (grad * step + curv * step * step < -1e-12)
+            delta = t_q - t_target
+            err = sum(np.multiply.outer(delta[index[dy, dx]], _CELL_WEIGHTS[dy, dx]) for dy in (0, 1) for dx in (0, 1))
+            grad = 2.0 * sum(np.bincount(index[dy, dx], np.einsum("cs,cs->c", err, weights[dy, dx]), n)
+                             for dy in (0, 1) for dx in (0, 1))
+            other = np.where(t_q == t_lo, t_hi, t_lo)
+            step = other - t_q
+            flip = (klass == c) & (curv > 0) & (grad * step + curv * step * step < -1e-12)
             if flip.any():
-                q[flip] = other[flip]
+                t_q[flip] = other[flip]
                 changed = True
         if not changed:
             break
+    q.ravel()[texels] = t_q
     return (np.clip(q, 0.0, top) / top).astype(np.float32)
 
 
@@ -571,11 +582,34 @@ def _contour_corners(points, sd, gx, gy, px, min_turn, min_side, straightness, c
         if not _on_wedge(points, (first - reach) % n, (last + reach) % n, sd, gx, gy, (n1, c1), (n2, c2),
                          tolerance=(0.25, 0.75)):
             continue
+        if curved and min_radius is not None and _bent(points, first, last, sd, gx, gy, px):
+            continue  # an outline corner's curved side: a tip of curves (below), whose tangents meet at the tip
         out.append((vertex, ((n1, c1), (n2, c2))))
     if curved:
         out = _curved_tips(points, approx, at, sd, gx, gy, px, min_turn, straightness, out,
                            MIN_RADIUS if min_radius is None else min_radius)
     return out
+
+
+def _bent(points, first, last, sd, gx, gy, px) -> bool:
+    """Whether a side of a straight corner (its tip the contour's indices ``first`` to ``last``)
+    bends near the tip: its edge points up to :data:`CURVED_REACH` texels from the tip fit a
+    parabola of radius under :data:`STRAIGHT_RADIUS` texels. Such a side's line, fitted to the
+    whole side, is a chord, not the tangent at the tip: the corner comes out too long (OpenMoji
+    1F409's holes between curved strokes)."""
+    n = len(points)
+    reach = int(round(CURVED_REACH * px))
+    if n < 4 * reach:
+        return False
+    skip = int(round(0.5 * px)) + 1
+    for start, step in ((last, 1), (first, -1)):
+        idx = (start + step * np.arange(skip, reach + 1)) % n
+        edge, inward = _edge_points(points[idx], sd, gx, gy)
+        side = _fit_curve(edge, inward, edge[0], 10.0, px)  # any smooth curve: its bend is the test
+        if side is None or abs(_tangent_edge(side, edge[0])[3]) * 2.0 * STRAIGHT_RADIUS * px <= 1.0:
+            continue
+        return True
+    return False
 
 
 def _edge_points(points, sd, gx, gy):
