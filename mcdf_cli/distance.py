@@ -237,14 +237,15 @@ def _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit,
     # Coverage of the boundary pixels, from the two colours either side.
     flat_labels = labels.ravel()
     obs = observed[band]
-    own = palette[flat_labels[band]]
-    other = palette[flat_labels[partner]]
-    c_in = np.where(inside[:, None], own, other)
-    c_out = np.where(inside[:, None], other, own)
+    own, other = flat_labels[band], flat_labels[partner]
+    c_in = palette[np.where(inside, own, other)]
+    c_out = palette[np.where(inside, other, own)]
     axis = c_in - c_out
     norm2 = np.einsum("ij,ij->i", axis, axis)
-    alpha = np.clip(np.einsum("ij,ij->i", obs - c_out, axis) / np.maximum(norm2, 1e-12), 0.0, 1.0)
-    residual = np.linalg.norm(obs - c_out - alpha[:, None] * axis, axis=1)
+    seen = obs - c_out
+    alpha = np.clip(np.einsum("ij,ij->i", seen, axis) / np.maximum(norm2, 1e-12), 0.0, 1.0)
+    seen -= alpha[:, None] * axis
+    residual = np.linalg.norm(seen, axis=1)
     trusted = (norm2 > 0.01) & (residual <= tolerance)
     # Against transparency a third colour does not hide the coverage: an opaque side's share
     # is the pixel's alpha over the two sides' alphas whatever colours mix in it (a fill and a
