@@ -245,7 +245,8 @@ def _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit,
     seen = obs - c_out
     alpha = np.clip(np.einsum("ij,ij->i", seen, axis) / np.maximum(norm2, 1e-12), 0.0, 1.0)
     seen -= alpha[:, None] * axis
-    residual = np.linalg.norm(seen, axis=1)
+    seen *= seen  # the residual's length: the channels' squares summed in order, as np.linalg.norm does
+    residual = np.sqrt(seen[:, 0] + seen[:, 1] + seen[:, 2] + seen[:, 3])
     trusted = (norm2 > 0.01) & (residual <= tolerance)
     # Against transparency a third colour does not hide the coverage: an opaque side's share
     # is the pixel's alpha over the two sides' alphas whatever colours mix in it (a fill and a
