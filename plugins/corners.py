@@ -220,15 +220,20 @@ def polygon_corners(
         clear = cv2.dilate((np.asarray(layer.palette)[layer.labels][..., 3] == 0).view(np.uint8),
                            np.ones((7, 7), np.uint8)).astype(bool)
     checking = (slot_map, distances, None if outline is None else outline.signed_distance, scale)
-    if check and strokes:  # each outline corner's better candidate at input resolution
-        offsets = [(v, lines, alt, fit) for v, lines, fit, alt in strokes]
+    # each outline corner's candidates: its fits with the offset 1 or fitted, for each of its lines
+    options = [[(v, lines, fit, alt), (v, lines, alt, fit)]
+               + [c for v2, l2, f2, a2 in others for c in ((v2, l2, f2, a2), (v2, l2, a2, f2))]
+               for v, lines, fit, alt, others in strokes]
+    strokes = [o[0] for o in options]
+    if check and strokes:  # the best candidate of each at input resolution (all tried at once, by rank)
         margins = []
-        for candidate in (strokes, offsets):
+        for rank in range(max(len(o) for o in options)):
+            candidate = [o[min(rank, len(o) - 1)] for o in options]
             channels, stored = _channels(corners, candidate, fields, spread, scale, original)
             got = {} if channels is None else _scores(channels, corners, candidate, fields, stored, *checking,
                                                        clear=clear, observed=observed)
             margins.append([np.subtract(*got.get(len(corners) + i, (0.0, 0.0))[::-1]) for i in range(len(strokes))])
-        strokes = [offsets[i] if margins[1][i] < margins[0][i] else strokes[i] for i in range(len(strokes))]
+        strokes = [o[int(np.argmin([margins[r][i] for r in range(len(o))]))] for i, o in enumerate(options)]
     for _ in range(CHECK_ROUNDS if check else 0):
         channels, stored = _channels(corners, strokes, fields, spread, scale, original)
         if channels is None:
@@ -559,7 +564,7 @@ def _contour_corners(points, sd, gx, gy, px, min_turn, min_side, straightness, c
         lines.append(_fit_side(points[idx], sd, gx, gy, px))
     chord = [float(np.hypot(*(approx[(j + 1) % m] - approx[j]).astype(np.float64))) for j in range(m)]
     good = [j for j in range(m) if lines[j] is not None and lines[j][2] >= min_side and lines[j][3] <= straightness]
-    out = []
+    out, bent = [], []
     for i, j in enumerate(good):
         k = good[(i + 1) % len(good)]
         between = (k - j) % m - 1  # sides skipped between the two straight ones
@@ -583,12 +588,13 @@ def _contour_corners(points, sd, gx, gy, px, min_turn, min_side, straightness, c
                          tolerance=(0.25, 0.75)):
             continue
         if curved and min_radius is not None and _bent(points, first, last, sd, gx, gy, px):
-            continue  # an outline corner's curved side: a tip of curves (below), whose tangents meet at the tip
+            bent.append((vertex, ((n1, c1), (n2, c2))))  # an outline corner's curved side: also a tip of curves
+            continue
         out.append((vertex, ((n1, c1), (n2, c2))))
     if curved:
         out = _curved_tips(points, approx, at, sd, gx, gy, px, min_turn, straightness, out,
                            MIN_RADIUS if min_radius is None else min_radius)
-    return out
+    return out + bent  # a bent corner after the tip of curves at its vertex, if one was found
 
 
 def _bent(points, first, last, sd, gx, gy, px) -> bool:
@@ -809,7 +815,7 @@ def _slot_outside(slot_map, vertex, lines, k):
 
 
 def _outline_corners(outline, field, px, min_turn, min_side, straightness, curved, scale):
-    """Sharp corners of the strokes' edges: [(vertex, (edge1, edge2), ((a1, b1), (a2, b2)), offsets)].
+    """Sharp corners of the strokes' edges: [(vertex, (edge1, edge2), ((a1, b1), (a2, b2)), offsets, others)].
 
     The corners are found on the outline mask as a region's are on its slot's mask (edges
     positive inside the stroke). Each side's relative pseudo-distance is ``X_i = a_i - b_i d_i``,
@@ -818,8 +824,10 @@ def _outline_corners(outline, field, px, min_turn, min_side, straightness, curve
     1: the encoder's ``f = w - d``). The fit is ``a_i`` = 1 (the drawn edge on the edge line
     fitted to the sub-pixel edge points); ``offsets`` are the same with ``a_i`` fitted too (the
     drawn edge where the stored field puts it), the other candidate of the check at input
-    resolution (:func:`polygon_corners`). A corner whose texels do not follow the fit (a line
-    thinner than the fit's reach, a junction) is left out.
+    resolution (:func:`polygon_corners`); ``others`` the same corner's other candidates as
+    ``(vertex, edges, fits, offsets)``: the straight lines of a tip of curves whose sides the
+    straight test took for lines (:func:`_bent`). A corner whose texels do not follow the fit
+    (a line thinner than the fit's reach, a junction) is left out.
     """
     mask = np.ascontiguousarray(outline.mask)
     sd = np.asarray(outline.signed_distance, np.float32)
@@ -834,8 +842,9 @@ def _outline_corners(outline, field, px, min_turn, min_side, straightness, curve
         edge = None
         for vertex, lines in _contour_corners(points, sd, gx, gy, px, min_turn, min_side, straightness, curved,
                                               STROKE_MIN_RADIUS):
-            if any(np.hypot(*(k[0] - vertex)) < px for k in found):
-                continue
+            twin = [k for k in found if np.hypot(*(k[0] - vertex)) < px]
+            if twin and (len(lines[0]) == 5 or len(twin[0][1][0]) == 2):
+                continue  # found already (the contour of each side finds it), not a bent corner's lines
             # the edge must reach the vertex: a corner rounded in the art whose contour follows
             # the two lines on both sides of its arc passes _on_wedge, but stops short of the tip
             edge = _edge_points(points, sd, gx, gy)[0] if edge is None else edge
@@ -880,7 +889,10 @@ def _outline_corners(outline, field, px, min_turn, min_side, straightness, curve
                 slope, offset = np.polyfit(di, xi, 1)
                 offsets.append((float(offset), float(-slope)) if -slope > 0.05 else (1.0, b))
             if len(fits) == 2 and (convex or not _pinched(mask, vertex, lines, px / max(fits[0][1], fits[1][1]))):
-                found.append((vertex, lines, tuple(fits), tuple(offsets)))
+                if twin:  # a bent corner's straight lines: the other candidates of the tip of curves there
+                    twin[0][4].append((vertex, lines, tuple(fits), tuple(offsets)))
+                else:
+                    found.append((vertex, lines, tuple(fits), tuple(offsets), []))
     return found
 
 
