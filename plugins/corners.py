@@ -55,7 +55,20 @@ with the outline's ``f / w``. A texel whose outline sample is below the maximum 
 mode* (:func:`outline_mode`) and may hold only outline corners; region corners go only to
 texels whose 3 x 3 neighbourhood is out of it, outline corners only where it is all in it.
 Around an outline corner, saturated outline samples are lowered by one step to put them in
-outline mode (in place, in ``outline_field``).
+outline mode (in place, in ``outline_field``). Outline corners also take curved tips (radii
+down to :data:`STROKE_MIN_RADIUS`), and a straight outline corner whose side bends near the tip
+(:func:`_bent`) is also tried as a tip of curves.
+
+**The check at input resolution** (``check=True``, :func:`_scores`): the input is the fields'
+2x, so the encoder can see what each corner does at 2x. The pixels around each corner are
+drawn by the spec's rule (the median, a box-filter ramp) from the channels as they will be
+stored, with and without the corner, and compared with the source's own coverage (each pixel's
+colour between the colours on the two sides of the edge, its error weighted by their
+difference); a corner that draws them worse is left out, and the channels written again. Each
+outline corner has candidates, tried at once and the best kept: its edges' ``X_i`` with the
+drawn edge on the fitted edge line (``a_i`` = 1) or where the stored field puts it (``a_i``
+fitted), and for a bent corner the same for its straight lines. Zone texels are rounded to
+8 bits so that the filtered edge stays on the line (:func:`_rounded`).
 """
 
 from __future__ import annotations

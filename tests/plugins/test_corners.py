@@ -259,3 +259,44 @@ def test_a_curved_edges_pseudo_distance_is_the_curves_and_the_tangents_beyond_th
     assert inside[0] == pytest.approx(1.0, abs=0.01)  # a pixel inside the curve, measured across it
     flipped = corners._pseudo_distance(corners._flipped(edge), u, np.full_like(u, 0.7))
     assert np.allclose(flipped, -corners._pseudo_distance(edge, u, np.full_like(u, 0.7)))
+
+
+def test_the_check_at_input_resolution_leaves_2x_no_worse(star):
+    """The corners the check keeps draw the input's resolution (the fields' 2x) at least as close to
+    the source as all corners found (it leaves out corners that cost there)."""
+    source, checked, _, _ = star
+    unchecked, _ = found_corners(source, 128, check=False)
+    truth = source.astype(float)
+
+    def error(image):
+        out = mcdf.render(image, width=256, height=256, renderer="cpu").astype(float)
+        return float(np.mean((out - truth) ** 2))
+
+    assert error(checked) <= error(unchecked)
+
+
+def test_zone_texels_are_rounded_to_keep_the_filtered_edge_on_its_line():
+    """A linear channel (a line at 30 degrees, the edge where it is 0.5) rounded to 8 bits texel by
+    texel to the nearest step draws its bilinear edge further from the line than _rounded's (a
+    small gain: 0.197 -> 0.175 steps RMS here, 2-15 % on other slopes and angles)."""
+    h = w = 24
+    y, x = np.mgrid[0:h, 0:w].astype(np.float64)
+    exact = 0.5 + 0.013 * ((x - 11.3) * np.cos(0.52) + (y - 12.1) * np.sin(0.52))
+    zone = np.ones((h, w), bool)
+    owner = np.ones((h, w), np.int64)
+    edge = np.full((h, w), 0.5, np.float32)
+    rounded = corners._rounded(exact.astype(np.float32), zone, owner, edge).astype(np.float64)
+    nearest = np.rint(exact * 255) / 255
+    assert np.all(np.abs(rounded * 255 - exact * 255) < 1.0)  # still one of the two nearest steps
+    fine = np.linspace(0, h - 1, 8 * (h - 1) + 1)
+
+    def edge_error(values):
+        import cv2
+        up = values.astype(np.float32)
+        gy, gx = np.meshgrid(fine, fine, indexing="ij")
+        sampled = cv2.remap(up, gx.astype(np.float32), gy.astype(np.float32), cv2.INTER_LINEAR)
+        truth = cv2.remap(exact.astype(np.float32), gx.astype(np.float32), gy.astype(np.float32), cv2.INTER_LINEAR)
+        near = np.abs(truth - 0.5) < 0.01
+        return float(np.sqrt(np.mean((sampled - truth)[near] ** 2)))
+
+    assert edge_error(rounded) < 0.95 * edge_error(nearest)
