@@ -42,12 +42,19 @@ def test_no_specks_where_thin_and_thick_lines_cells_meet(monkeypatch):
     fixed = mcdf.encode(face, size=128, fit=False)
     assert fixed.params.outline_metric == "relsdf3"
     assert _specks(fixed, face) == 0
-    # without the closing of jumps, a few specks are left where the strokes' cells meet the eyes'
+    # without both the closing of jumps and the wide shapes' own widths up to their edge,
+    # dotted boundaries where the strokes' cells meet the eyes'
+    closing = mcdf.api._least_relative_distance
     monkeypatch.setattr("mcdf.api._least_relative_distance", lambda t, *args, **kwargs: t)
-    assert _specks(mcdf.encode(face, size=128, fit=False), face) > 0
-    # and without the wide shapes' own widths up to their edge as well, dotted boundaries
+    widths_alone = _specks(mcdf.encode(face, size=128, fit=False), face)
     monkeypatch.setattr("mcdf.api.relsdf3_widths", lambda found, px_per_texel: found)
-    assert _specks(mcdf.encode(face, size=128, fit=False), face) > 50
+    neither = _specks(mcdf.encode(face, size=128, fit=False), face)
+    assert neither > 50
+    # each alone removes most of them (since format 1.8's box-filter ramp, all: before it the
+    # widths alone left a few)
+    assert widths_alone < neither / 10
+    monkeypatch.setattr("mcdf.api._least_relative_distance", closing)
+    assert _specks(mcdf.encode(face, size=128, fit=False), face) < neither / 10
 
 
 def test_closing_jumps_keeps_a_lines_own_field():
