@@ -260,13 +260,14 @@ def _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit,
     coverage[band] = alpha
 
     # Edge pixels: partly covered ones, and inside boundary pixels of sharp or untrusted edges.
-    edge = np.zeros(h * w, bool)
     partner_sharp = coverage[partner] <= 0.0  # the pixel across holds none of the edge
-    edge[band] = ((alpha > 0.0) & (alpha < 1.0)) | (inside & (~trusted | ((alpha >= 1.0) & partner_sharp)))
-    if not edge.any():
+    is_edge = ((alpha > 0.0) & (alpha < 1.0)) | (inside & (~trusted | ((alpha >= 1.0) & partner_sharp)))
+    if not is_edge.any():
         return signed_distance(mask)
     coverage = coverage.reshape(h, w)
-    e = np.flatnonzero(edge)
+    e = band[is_edge]  # in raster order, as band is
+    edge = np.zeros(h * w, bool)
+    edge[e] = True
     ey, ex = np.divmod(e, w)
     # Coverage gradient (3x3 Sobel) at the edge pixels only, clamped to the image as np.pad(mode="edge").
     ys = (np.maximum(ey - 1, 0), ey, np.minimum(ey + 1, h - 1))
