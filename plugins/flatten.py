@@ -204,8 +204,14 @@ def compression_noise(spread: np.ndarray, within: int | None = None, wobble: int
 #: :data:`QUIET_SPREAD` (per cent), above which a source counts as lossy however flat the rest:
 #: the 48 shared OpenMoji at 512 px measure 0.00-0.17 as PNGs (over white or not), 24-64 as q50
 #: JPEGs (one of which measures 0.30 over all quiet pixels, under :data:`NOISE_LEVEL`), 15-75 at
-#: q90-q95; a q50 JPEG of a few flat shapes on 256 px, 0.33 over all quiet pixels, 6.7.
-EDGE_NOISE_LEVEL = 2.0
+#: q90-q95; a q50 JPEG of a few flat shapes on 256 px, 0.33 over all quiet pixels, 6.7. Clean
+#: rasters of 68 SVGs (the 48, the corner shapes, the bundled; 128-1024 px, with alpha and over
+#: white: 476 of at least 64 x 64) measure at most 0.23; 4:4:4 JPEGs of a few large flat shapes
+#: ring least, 0.45-1.8 at q50-q75 (benchmarks/data/corners: chevrons, curved-leaf-on-square,
+#: star-on-square; 300 other JPEGs of the shapes and half the 48 at q50-q95, 4:2:0 or 4:4:4, over
+#: 2), and went the clean way under 2 (18 colours and 361 regions where the PNG gives 3). A clean
+#: source taken for a lossy one loses a little sharpness; a JPEG taken for clean art, 10-15 dB.
+EDGE_NOISE_LEVEL = 0.4
 #: Pixels from an edge within which :func:`compression_noise` counts for :data:`EDGE_NOISE_LEVEL`
 #: (one JPEG block beyond the antialiasing).
 EDGE_NOISE_REACH = 8

@@ -189,6 +189,22 @@ def test_a_jpeg_of_a_few_flat_shapes_is_judged_lossy_by_the_noise_near_its_edges
     assert np.count_nonzero(flat.labels[46:210, 46:210] == white) == 0
 
 
+@pytest.mark.parametrize("name", ["curved-leaf-on-square", "chevrons"])
+def test_a_444_jpeg_of_large_flat_shapes_is_judged_lossy(name):
+    # A 4:4:4 JPEG of a few large flat shapes rings least (1.6 % and 0.45 % of the pixels near
+    # their edges wobble at q50, under the 2 % this took before; clean rasters measure at most
+    # 0.23): they went the clean way, 18 colours and 361 regions, 9 and 314, where the PNG gives 3.
+    import io
+
+    corners = Path(__file__).resolve().parents[1] / "benchmarks" / "data" / "corners"
+    white = _over_white(mcdf.load_image(corners / f"{name}.svg", input_size=512))
+    buf = io.BytesIO()
+    Image.fromarray(white).save(buf, "JPEG", quality=50, subsampling=0)
+    buf.seek(0)
+    flat = flatten_colours(np.array(Image.open(buf).convert("RGBA")))
+    assert flat.settings and len(flat.palette) == 3
+
+
 def test_clean_art_measures_no_noise_near_its_edges():
     import cv2
 
