@@ -274,19 +274,20 @@ def render_cpu(
     margins = None
     if (not whole and kept is None and corners is None and width % 2 == 0 and (o_rows is None or level is None)
             and width >= image.width and height >= image.height and min(image.width, image.height) >= 5):
-        margins = _Margins(image.region_fields, image.region_indices, tables[3], width, height, bg)
+        margins = _Margins(image.region_fields, image.region_indices, tables[3], width, height, bg,
+                           None if o_rows is None else image.outline)
     for rows in _strips(height, rows_per_strip):
         ink_rows = ink
         if ink_index is not None:
             ink_texels = ink_index(rows)
             ink_rows = [cv2.LUT(ink_texels, tables[c]) for c in range(4)]
-        o_strip = None if o_rows is None else o_rows(rows)
         if margins is not None:
-            span = margins.span(rows, o_strip)
+            span = margins.span(rows)
             if span != (0, width):
-                margins.shade(result, rows, span, fields, packed(rows), tables, ink_rows, o_strip, level,
+                margins.shade(result, rows, span, fields, packed(rows), tables, ink_rows, o_rows, level,
                               field_unit, bg)
                 continue
+        o_strip = None if o_rows is None else o_rows(rows)
         strip = colour[:, rows] if whole else colour[:, : rows.stop - rows.start]
         _shade(strip, fields[:, rows], packed(rows), tables, ink_rows, o_strip,
                level, None if kept is None else tuple(a[rows] for a in kept), field_unit,
@@ -324,20 +325,23 @@ class _Margins:
     A pixel is clear when, over the 5 x 5 texels around its own (every tap of it and of its
     fwidth neighbours, at magnifications of 1 or more), one field ``k`` is at its maximum and
     the other three at most half of it, and field ``k``'s index is a colour of alpha 0; and,
-    for RelSDF 3 outlines, ``o <= -0.5``. Field ``k`` then wins (strictly), its numerator is
+    for RelSDF 3 outlines, every outline tap is at its maximum (:func:`relsdf3_far_texels`: ``o``
+    is exactly -0.5). Field ``k`` then wins (strictly), its numerator is
     flat (fwidth 0) and the gap to the runner-up is at least half a maximum, while the
     runner-up's fwidth is at most a maximum: ``t = box(gap, dx, dy) = 1`` exactly (the gap is
     at least ``(dx + dy) / 2``), the colour ``c2 + (0 - c2) 1`` is 0, the outline's coverage
     ``clamp(0.5 + o)`` is 0, and the pixel is 0, or the
     background over 0, whatever else its samples say. The columns of a strip left and right
     of its other pixels (from even columns, as fwidth pairs them) are filled with that pixel's
-    bytes, and the columns between shaded as a strip of their own: every pixel the same bytes
-    as the whole strip's (each step is per pixel, fwidth's quads are the same, and the 8-bit
-    conversion divides by alpha = 1 or not at all, which is the same).
+    bytes, and the columns between shaded as a strip of their own, the outline computed for
+    those columns alone: every pixel the same bytes as the whole strip's (each step is per
+    pixel, fwidth's quads are the same, and the 8-bit conversion divides by alpha = 1 or not
+    at all, which is the same). The test is made on texels (each output pixel reads its
+    nearest one), so a strip's span comes from its few texel rows, not from its pixels.
     """
 
     def __init__(self, fields: np.ndarray, indices: np.ndarray, alpha_table: np.ndarray, width: int, height: int,
-                 bg) -> None:
+                 bg, outline: np.ndarray | None = None) -> None:
         transparent = (alpha_table == 0).view(np.uint8)  # per LUT index (indices past the LUT read 0 too)
         top = np.iinfo(fields.dtype).max
         low = [(f <= top // 2).view(np.uint8) for f in fields]
@@ -348,45 +352,51 @@ class _Margins:
                 if j != k:
                     wins &= low[j]
             clear |= cv2.erode(wins, np.ones((5, 5), np.uint8), borderType=cv2.BORDER_REPLICATE)
-        self.occupied = _nearest_strips(clear ^ np.uint8(1), width, height)
+        if outline is not None:
+            clear &= relsdf3_far_texels(outline).view(np.uint8)
+        self.occupied = clear ^ np.uint8(1)  # per texel
+        h, w = clear.shape
+        # each output row's and column's nearest texel (as _sample_nearest), nondecreasing
+        self.texel_rows = np.minimum(_grid_position(height, h) // WEIGHT_ONE, h - 1)
+        self.texel_cols = np.minimum(_grid_position(width, w) // WEIGHT_ONE, w - 1)
         self.width = width
         blank = np.zeros((4, 2, 2), np.float32)
         if bg is not None:
             _over(blank, bg)
         pixel = np.empty((2, 2, 4), np.uint8)
         _straight_rgba8_strip(blank, pixel)
-        self.pixel = pixel[0, 0].copy()
-        self.buffer = np.empty(0, np.float32)
+        self.pixel = pixel[0, 0].view(np.uint32)[0]  # its 4 bytes as one word: fills write words
+        self.scratch = {}
 
-    def span(self, rows: slice, o) -> tuple[int, int] | None:
+    def span(self, rows: slice) -> tuple[int, int] | None:
         """The even-aligned columns ``(x0, x1)`` of the strip's pixels that are not clear, None if none are."""
-        occupied = self.occupied(rows)
-        if o is not None:
-            occupied = occupied | ~(o <= np.float32(-0.5))  # NaN counts as covered
-        cols = np.flatnonzero(occupied.any(axis=0))
-        if cols.size == 0:
+        first, last = self.texel_rows[rows.start], self.texel_rows[rows.stop - 1]
+        texels = np.flatnonzero(self.occupied[first : last + 1].any(axis=0))
+        if texels.size == 0:
             return None
-        return int(cols[0]) & ~1, min((int(cols[-1]) + 2) & ~1, self.width)
+        x0 = int(np.searchsorted(self.texel_cols, texels[0], "left"))  # the first pixel reading that texel
+        x1 = int(np.searchsorted(self.texel_cols, texels[-1], "right"))  # one past the last
+        return x0 & ~1, min((x1 + 1) & ~1, self.width)
 
-    def shade(self, result, rows, span, fields, packed, tables, ink, o, level, field_unit, bg) -> None:
-        """Strip ``rows`` of ``result``: the clear pixel outside ``span``, the columns inside shaded."""
+    def shade(self, result, rows, span, fields, packed, tables, ink, o_rows, level, field_unit, bg) -> None:
+        """Strip ``rows`` of ``result``: the clear pixel outside ``span``, the columns inside shaded
+        (``o_rows``: the RelSDF 3 outline's function of rows and columns, or None)."""
         out = result[rows]
+        words = out.view(np.uint32)[..., 0]  # (rows, W): one word a pixel
         if span is None:
-            out[...] = self.pixel
+            words[...] = self.pixel
             return
         x0, x1 = span
-        out[:, :x0] = self.pixel
-        out[:, x1:] = self.pixel
+        words[:, :x0] = self.pixel
+        words[:, x1:] = self.pixel
         n, cols = rows.stop - rows.start, slice(x0, x1)
-        if self.buffer.size < 4 * n * (x1 - x0):
-            self.buffer = np.empty(4 * n * self.width, np.float32)
-        strip = self.buffer[: 4 * n * (x1 - x0)].reshape(4, n, x1 - x0)
+        strip = _reused(self.scratch, "colour", (4, n, x1 - x0))
 
         def part(a):
             return a if np.ndim(a) == 0 else np.ascontiguousarray(a[..., cols])
 
         _shade(strip, part(fields[:, rows]), part(packed), tables, [part(v) for v in ink],
-               None if o is None else part(o), level, None, field_unit, None)
+               None if o_rows is None else o_rows(rows, cols), level, None, field_unit, None)
         if bg is not None:
             _over(strip, bg)
         _straight_rgba8_strip(strip, out[:, cols])
@@ -421,6 +431,16 @@ def _strips(height: int, rows: int = STRIP_ROWS):
         starts.pop()
     for i, start in enumerate(starts):
         yield slice(start, starts[i + 1] if i + 1 < len(starts) else height)
+
+
+def _reused(scratch: dict, key: str, shape: tuple[int, ...]) -> np.ndarray:
+    """A float32 array of ``shape`` kept in ``scratch[key]`` from call to call, grown when too small:
+    strips of changing sizes (the last one, clear margins) reuse one block of memory."""
+    size = math.prod(shape)
+    block = scratch.get(key)
+    if block is None or block.size < size:
+        block = scratch[key] = np.empty(size, np.float32)
+    return block[:size].reshape(shape)
 
 
 def _shade(out, fields, packed, tables, ink, o, cutoff, kept=None, field_unit=None, corners=None) -> None:
@@ -977,9 +997,7 @@ def box_coverage_offset(d: np.ndarray, gx: np.ndarray, gy: np.ndarray, out: np.n
         f = (u - e * e / np.maximum(n + n, np.float32(1e-30))) / m
         return np.copysign(np.minimum(f, np.float32(0.5)), d, out=out)
     buffers = {} if scratch is None else scratch
-    if buffers.get("shape") != d.shape:
-        buffers.update(shape=d.shape, arrays=[np.empty(d.shape, np.float32) for _ in range(5)])
-    m, n, u, e, a = buffers["arrays"]
+    m, n, u, e, a = (_reused(buffers, key, d.shape) for key in "mnuea")
     if signed:
         gx, gy = cv2.absdiff(gx, 0.0, dst=m), cv2.absdiff(gy, 0.0, dst=n)
     cv2.max(gx, gy, dst=u)
@@ -1017,10 +1035,11 @@ def relsdf3_coverage_offset(channel: np.ndarray, width: int, height: int, k: flo
 
 
 def relsdf3_offset_rows(channel: np.ndarray, width: int, height: int, k: float, corners=None):
-    """:func:`relsdf3_coverage_offset` by rows: a function of a row slice giving those rows, the
-    same float32 values, computed for that slice alone, so that a strip's temporaries stay in
-    cache (the renderer's loop). The array it returns is reused by the next call. ``corners``,
-    the outline corners (:class:`_StrokeCorners`): ``x`` becomes ``median(X1, X2, x)`` (spec
+    """:func:`relsdf3_coverage_offset` by rows: a function of a row slice (and, without
+    ``corners``, a column slice) giving those pixels, the same float32 values, computed for
+    them alone, so that a strip's temporaries stay in cache (the renderer's loop) and its clear
+    margins cost nothing. The array it returns is reused by the next call. ``corners``, the
+    outline corners (:class:`_StrokeCorners`): ``x`` becomes ``median(X1, X2, x)`` (spec
     #chunk-crnr, version 1.7)."""
     n_rows = _relsdf3_bicubic_rows(channel, width, height)
     h, w = channel.shape
@@ -1047,10 +1066,11 @@ def relsdf3_offset_rows(channel: np.ndarray, width: int, height: int, k: float, 
     g_u = _sample_linear(du, width, height, 1.0)
     g_v = _sample_linear(dv, width, height, 1.0)
     inside = float(k * np.float32(_RELSDF3_INSIDE))  # a float32 value (exact as OpenCV's double scalar)
-    scratch = {}
+    scratch = {"box": {}}
 
-    def rows(strip: slice) -> np.ndarray:
-        x = n_rows(strip)
+    def rows(strip: slice, cols: slice = slice(None)) -> np.ndarray:
+        x = n_rows(strip, cols)
+        gx, gy = g_u[strip, cols], g_v[strip, cols]
         if x.size == 1:  # OpenCV takes a (1, 1) array for a scalar: numpy's same operations
             np.sqrt(np.maximum(x, np.float32(0.0), out=x), out=x)
             if corners is not None:
@@ -1059,20 +1079,32 @@ def relsdf3_offset_rows(channel: np.ndarray, width: int, height: int, k: float, 
             np.subtract(k, x, out=x)
             x *= reach
             x += x
-            return box_coverage_offset(x, g_u[strip], g_v[strip], out=x)
+            return box_coverage_offset(x, gx, gy, out=x)
         cv2.sqrt(cv2.max(x, 0.0, dst=x), dst=x)
         if corners is not None:  # outline corners: median(X1, X2, x)
             corners.median(x, strip)
-        if scratch.get("shape") != x.shape:
-            scratch.update(shape=x.shape, reach=np.empty(x.shape, np.float32), box={})
-        reach = scratch["reach"]
+        reach = _reused(scratch, "reach", x.shape)
         cv2.max(x, inside, dst=reach)  # max(x, k / 4)
         cv2.subtract(float(k), x, dst=x)
         cv2.multiply(x, reach, dst=x)
         cv2.add(x, x, dst=x)  # 2 (k - x) max(x, k / 4)
-        return box_coverage_offset(x, g_u[strip], g_v[strip], out=x, scratch=scratch["box"])
+        return box_coverage_offset(x, gx, gy, out=x, scratch=scratch["box"])
 
     return rows if corners is None else corners.ramped(rows, k)
+
+
+def relsdf3_far_texels(channel: np.ndarray) -> np.ndarray:
+    """The RelSDF 3 texels whose every output pixel has the outline offset exactly -0.5
+    (:func:`relsdf3_offset_rows`; no outline corners): (h, w) bool, each pixel reading its nearest texel.
+
+    Those are the texels whose 5 x 5 neighbours (clamped to the edge) are all at the channel's
+    maximum, the far field ``f / w = R``. A pixel's bicubic taps and the central differences
+    under its bilinear gradient taps lie within two texels of its nearest one, so there ``N`` is
+    about ``R^2`` (``x`` above every ``k``: ``d`` < 0), the gradient exactly 0, and the box
+    coverage the step ``-0.5`` exactly (``m`` = 1e-6, ``n`` = 0).
+    """
+    top = (channel == np.iinfo(channel.dtype).max).view(np.uint8)
+    return cv2.erode(top, np.ones((5, 5), np.uint8), borderType=cv2.BORDER_REPLICATE).view(bool)
 
 
 def _relsdf3_squares(channel: np.ndarray) -> np.ndarray:
@@ -1095,9 +1127,10 @@ _PHASE_ROWS = 8
 
 
 def _relsdf3_bicubic_rows(channel: np.ndarray, width: int, height: int, shift=None):
-    """:func:`_relsdf3_bicubic` by rows: a function of a row slice giving those rows of ``N``
-    (the x pass done once, on the small (h, W) array; the y pass per slice, the same float32
-    operations on every pixel). The array it returns is reused by the next call."""
+    """:func:`_relsdf3_bicubic` by rows: a function of a row slice (and a column slice) giving
+    those pixels of ``N`` (the x pass done once, on the small (h, W) array; the y pass per
+    slice, the same float32 operations on every pixel). The array it returns is reused by the
+    next call."""
     taps = _relsdf3_squares(channel)
     h, w = channel.shape
     dx, dy = (0.0, 0.0) if shift is None else shift
@@ -1107,35 +1140,34 @@ def _relsdf3_bicubic_rows(channel: np.ndarray, width: int, height: int, shift=No
     period = height // math.gcd(height, h)  # output rows after which the y taps' weights repeat
     buffer = {}
 
-    def out(count: int) -> np.ndarray:
-        if buffer.get("rows", -1) < count:
-            buffer.update(rows=count, n=np.empty((count, width), np.float32))
-        return buffer["n"][:count]
+    def out(strip: slice, cols: slice) -> np.ndarray:
+        return _reused(buffer, "n", (len(range(*strip.indices(height))), len(range(*cols.indices(width)))))
 
     if shift is None and height // period >= _PHASE_ROWS and width > 1:
         phases = _YPhases(across, height, yw, period)
         whole = None
 
-        def rows(strip: slice) -> np.ndarray:
+        def rows(strip: slice, cols: slice = slice(None)) -> np.ndarray:
             nonlocal whole
             start, stop, _ = strip.indices(height)
             if (stop - start) // period >= _PHASE_ROWS:  # each phase a long enough run of rows
-                return phases.into(out(stop - start), start, stop)
+                return phases.into(out(strip, cols), start, stop, cols)
             if whole is None:  # short strips, long periods: every row once, then slices
                 whole = phases.into(np.empty((height, width), np.float32), 0, height)
-            n = out(stop - start)
-            n[...] = whole[strip]
+            n = out(strip, cols)
+            n[...] = whole[strip, cols]
             return n
 
         return rows
 
-    def rows(strip: slice) -> np.ndarray:
+    def rows(strip: slice, cols: slice = slice(None)) -> np.ndarray:
         # along y: rows of the (h, W) array times per-row weights
-        n = out(len(range(*strip.indices(height))))
-        np.take(across, yt[0][strip], axis=0, out=n)
+        n = out(strip, cols)
+        part = across[:, cols]
+        np.take(part, yt[0][strip], axis=0, out=n)
         n *= yw[0][strip][:, None]
         for j in (1, 2, 3):
-            taken = across[yt[j][strip]]
+            taken = part[yt[j][strip]]
             taken *= yw[j][strip][:, None]
             n += taken
         return n
@@ -1176,9 +1208,9 @@ class _YPhases:
         bottom = max(0, int(self.first.max()) + 3 + self.q * (count - 1) - (h + 2) + 1)
         self.pad = np.pad(across, ((2, bottom), (0, 0)), mode="edge")
 
-    def into(self, n: np.ndarray, start: int, stop: int) -> np.ndarray:
-        """Output rows ``start:stop`` into ``n`` (stop - start, W)."""
-        period, q, pad, yw = self.period, self.q, self.pad, self.yw
+    def into(self, n: np.ndarray, start: int, stop: int, cols: slice = slice(None)) -> np.ndarray:
+        """Output rows ``start:stop`` (of the columns ``cols``) into ``n`` (stop - start, columns)."""
+        period, q, pad, yw = self.period, self.q, self.pad[:, cols], self.yw
         for p in range(period):
             r = start + (p - start) % period  # the first row of phase p in the slice
             if r >= stop:

@@ -247,3 +247,25 @@ def test_transparent_sprite_stays_transparent(smiley):
     out = mcdf.render(mcdf.encode(smiley, size=64), width=128)
     assert out[0, 0, 3] == 0 and out[64, 64, 3] == 255
     assert np.mean(np.abs(out[..., 3].astype(int) - smiley[..., 3])) < 4
+
+
+@pytest.mark.parametrize("bits", [8, 16])
+@pytest.mark.parametrize("size", [(1024, 1024), (700, 333), (97, 64), (40, 40)])
+def test_relsdf3_far_texels_have_no_outline_and_columns_compute_alone(smiley, bits, size):
+    """The clear margins' outline test (pixels whose nearest texel is far get offset -0.5 exactly,
+    whatever the cutoff), and the outline by rows and columns is the whole image's."""
+    from mcdf.plugins.render_cpu import (outline_level, relsdf3_coverage_offset, relsdf3_far_texels,
+                                         relsdf3_offset_rows)
+
+    image = mcdf.encode(smiley, size=64, bits=bits)
+    width, height = size
+    far = _sample_nearest(relsdf3_far_texels(image.outline), width, height)
+    assert 0.1 < far.mean() < 0.9
+    for cutoff in (0.27, 0.5, 0.8):
+        k = -outline_level(image.params, cutoff)
+        whole = relsdf3_coverage_offset(image.outline, width, height, k)
+        assert (whole[far] == -0.5).all() and (whole[~far] > -0.5).any()
+        rows = relsdf3_offset_rows(image.outline, width, height, k)
+        for strip, cols in [(slice(0, height), slice(0, width)), (slice(6, 38), slice(10, 36)),
+                            (slice(height - 2, height), slice(width // 3, width))]:
+            assert np.array_equal(rows(strip, cols), whole[strip, cols])
