@@ -156,6 +156,7 @@ def subpixel_signed_distance(
     tangent: float = 0.0,
     with_points: bool = False,
     tangent_where: np.ndarray | None = None,
+    memo: dict | None = None,
 ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """Signed distance to the edge of ``mask``, placed with sub-pixel accuracy from antialiasing.
 
@@ -203,13 +204,19 @@ def subpixel_signed_distance(
     tangent_where : (H, W) ndarray of bool, optional
         With ``tangent``: only these pixels measure to the segments (the others keep the
         nearest point's distance, and cost nothing).
+    memo : dict, optional
+        A dict the caller keeps over the masks of one image (a new one per image). Where a
+        mask has no edge pixel (an outline covers all its boundaries) its distances are
+        exact ones, from two EDTs; they are kept there, and a later mask that is the
+        complement of such a mask gets their negation (the same numbers) without the EDTs.
 
     Returns
     -------
     (H, W) ndarray of float32, positive inside (a pair with ``with_points``).
     """
     keep = {} if with_points else None
-    sd = _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit, tangent, keep, tangent_where)
+    sd = _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit, tangent, keep, tangent_where,
+                                   memo)
     if not with_points:
         return sd
     points = sd.copy()
@@ -219,7 +226,8 @@ def subpixel_signed_distance(
     return sd, points
 
 
-def _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit, tangent, keep, tangent_where):
+def _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit, tangent, keep, tangent_where,
+                              memo=None):
     """:func:`subpixel_signed_distance`; ``keep`` (a dict, or None) receives what the tangent step changed."""
     if not mask.any() or mask.all():
         return signed_distance(mask)
@@ -263,7 +271,7 @@ def _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit,
     partner_sharp = coverage[partner] <= 0.0  # the pixel across holds none of the edge
     is_edge = ((alpha > 0.0) & (alpha < 1.0)) | (inside & (~trusted | ((alpha >= 1.0) & partner_sharp)))
     if not is_edge.any():
-        return signed_distance(mask)
+        return _exact_signed_distance(mask, band, limit, memo)
     coverage = coverage.reshape(h, w)
     e = band[is_edge]  # in raster order, as band is
     edge = np.zeros(h * w, bool)
@@ -327,6 +335,40 @@ def _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit,
         sd[box] = dist
     sd.ravel()[e] = -offset  # edge pixels know their side from their coverage
     return sd.astype(np.float32, copy=False)
+
+
+def _exact_signed_distance(mask, band, limit, memo):
+    """:func:`signed_distance` of a mask with no edge pixels, whose boundary pixels are ``band``.
+
+    With ``limit``, only on the bounding box of ``band`` grown by ``2 * ceil(limit) + 2``
+    (beyond, ``FAR`` with the sign), where an EDT of the box gives the whole image's
+    numbers: every pixel's nearest pixel across lies in ``band``. A box grown by twice the
+    limit keeps every distance up to ``2 * limit`` exact, for callers that read that far
+    (the corners stage clamps at 8 with limit 4). With ``memo``, the complement of a mask
+    done before gets its negation.
+    """
+    if memo is not None:
+        for done, sd in memo.setdefault("exact", []):
+            if np.array_equal(mask, ~done):
+                return -sd
+    h, w = mask.shape
+    if limit is None:
+        sd = signed_distance(mask)
+    else:
+        margin = 2 * int(np.ceil(limit)) + 2
+        rows, cols = np.divmod(band, w)
+        y0, y1 = max(int(rows[0]) - margin, 0), min(int(rows[-1]) + margin + 1, h)
+        x0, x1 = max(int(cols.min()) - margin, 0), min(int(cols.max()) + margin + 1, w)
+        if y0 == 0 and x0 == 0 and y1 == h and x1 == w:
+            sd = signed_distance(mask)
+        else:
+            sd = mask.astype(np.float32)  # FAR inside, -FAR outside (exact in float32)
+            sd *= np.float32(2 * FAR)
+            sd -= FAR
+            sd[y0:y1, x0:x1] = signed_distance(mask[y0:y1, x0:x1])
+    if memo is not None:
+        memo["exact"].append((mask, sd))
+    return sd
 
 
 #: Pixels at most this far (chamfer distance, pixels) from an edge pixel measure their distance to

@@ -59,12 +59,13 @@ def region_channels(
     fields = np.zeros((N_REGION_IDS, height, width), np.float32)
     indices = np.zeros((N_REGION_IDS, height, width), np.uint8)
     region_lut_index = np.asarray(region_lut_index)
+    memo = {}  # what one ID's distances leave for another's (the complement of an ID covered by outlines)
     for k in range(N_REGION_IDS):
         mask = id_map == k + 1
         if not mask.any():
             continue  # unused ID: field 0 everywhere, index 0
         # The field saturates `spread` pixels from the edge: only distances up to there count.
-        sd = layer.signed_distance(mask, limit=spread)
+        sd = layer.signed_distance(mask, limit=spread, memo=memo)
         n = np.divide(sd, np.float32(2.0 * spread), dtype=np.float32)  # 0.5 + sd / (2 spread), clipped,
         n += np.float32(0.5)  # in float32 and in place
         np.clip(n, 0.0, 1.0, out=n)
