@@ -491,7 +491,8 @@ def _shade_outline(out, o, cutoff, ink, scratch=None) -> None:
         return
     c1 = np.empty_like(o) if scratch is None else scratch
     if cutoff is None:
-        coverage = _clamp_unit(cv2.add(o, 0.5))
+        # o is a box coverage less 0.5 (box_coverage_offset), within +-0.5: no clamp needed
+        coverage = cv2.add(o, 0.5)
     else:
         coverage = fwidth(o)
         cv2.max(coverage, 1e-6, dst=coverage)
