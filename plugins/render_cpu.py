@@ -982,9 +982,11 @@ def box_coverage_offset(d: np.ndarray, gx: np.ndarray, gy: np.ndarray, out: np.n
     least)``, ``n = min(|gx|, |gy|)``, ``h = (m + n) / 2``, ``u = min(|d|, h)`` and ``e = max(u -
     (h - n), 0)`` the offset is ``sign(d) min((u - e^2 / (2 n)) / m, 0.5)`` (``e`` = 0 where
     ``n`` = 0): linear, ``d / m``, while the edge crosses two opposite sides of the pixel,
-    quadratic where it cuts off a corner, and exactly ``sign(d) / 2`` from ``|d| = h`` on
-    (spec's ``box``: ``min(s, p) + e`` there is ``u`` here). Axis-aligned (``n`` = 0) it is the
-    linear ramp ``clamp(d / m, -0.5, 0.5)``. ``gx``, ``gy`` are not changed (``signed`` False:
+    quadratic where it cuts off a corner, and ``sign(d) / 2`` from ``|d| = h`` on (spec's
+    ``box``: ``min(s, p) + e`` there is ``u`` here): exactly where ``n`` = 0, else up to a few
+    float32 steps less (the rounding of ``h - n``, ``e^2 / (2 n)``), so that a pixel's ramp
+    cannot be skipped as saturated unless its gradient is 0 along one axis. Axis-aligned (``n``
+    = 0) it is the linear ramp ``clamp(d / m, -0.5, 0.5)``. ``gx``, ``gy`` are not changed (``signed`` False:
     they are >= 0 already, and their absolute values are not taken); ``scratch``, a dict that
     keeps the temporaries from call to call.
     """
