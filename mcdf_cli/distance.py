@@ -169,7 +169,12 @@ def subpixel_signed_distance(
     a straight edge of that direction), and every pixel measures its distance to the
     edge point of the nearest edge pixel. Where a pixel is no such two-colour mix (a
     third colour covers the edge, as an outline does over region boundaries) its
-    coverage is taken as binary.
+    coverage is taken as binary, except on a conflation seam: between two opaque colours
+    a pixel that lets the background through (two shapes antialiased along the same edge,
+    one over the other) is ``a c_in + b c_out`` with ``a + b < 1``, and the inside's share
+    is ``a`` where the inside lies on top (``b = (1 - a)^2``) or ``1 - b`` where the outside
+    does (``a = (1 - b)^2``), whichever fits better (OpenMoji 1F6B7's black ring over red:
+    the edge points' RMS error against a 4x raster 0.14 -> 0.10 px).
 
     Parameters
     ----------
@@ -263,6 +268,31 @@ def _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit,
     by_alpha = ~trusted & (np.abs(opacity) >= 0.5)
     alpha = np.where(by_alpha, np.clip((obs[:, 3] - c_out[:, 3]) / np.where(by_alpha, opacity, 1.0), 0.0, 1.0), alpha)
     trusted |= by_alpha
+    # Between two opaque colours a pixel that lets the background through is a conflation seam
+    # (two shapes antialiased along the same edge, one drawn over the other): its colour is
+    # ``a c_in + b c_out`` with ``a + b < 1``, which no two-colour mix fits (it was taken as binary,
+    # its edge point half a pixel or more off). The colour drawn on top keeps its share of the
+    # pixel, the one under it keeps its share of the rest: ``b = (1 - a)^2`` with the inside on top,
+    # ``a = (1 - b)^2`` with the outside on top; the better fit says which, and the inside's share
+    # of the pixel is ``a`` or ``1 - b``.
+    seam = ~trusted & (c_in[:, 3] >= 0.99) & (c_out[:, 3] >= 0.99) & (obs[:, 3] < 0.99) & (norm2 > 0.01)
+    if seam.any():
+        si, so, sv = c_in[seam], c_out[seam], obs[seam]
+        gii = np.einsum("ij,ij->i", si, si)
+        gio = np.einsum("ij,ij->i", si, so)
+        goo = np.einsum("ij,ij->i", so, so)
+        ri = np.einsum("ij,ij->i", si, sv)
+        ro = np.einsum("ij,ij->i", so, sv)
+        det = np.maximum(gii * goo - gio * gio, 1e-12)
+        a = np.clip((goo * ri - gio * ro) / det, 0.0, 1.0)
+        b = np.clip((gii * ro - gio * ri) / det, 0.0, 1.0)
+        rest = sv - a[:, None] * si - b[:, None] * so
+        fits = np.sqrt(np.einsum("ij,ij->i", rest, rest)) <= tolerance
+        inside_on_top = np.abs(b - (1 - a) ** 2) <= np.abs(a - (1 - b) ** 2)
+        share = np.where(inside_on_top, a, 1 - b)
+        at = np.flatnonzero(seam)[fits]
+        alpha[at] = share[fits]
+        trusted[at] = True
     alpha = np.where(trusted, alpha, inside.astype(np.float32)).astype(np.float32)
     coverage = mask.astype(np.float32).ravel()
     coverage[band] = alpha
@@ -373,7 +403,10 @@ def _exact_signed_distance(mask, band, limit, memo):
 
 #: Pixels at most this far (chamfer distance, pixels) from an edge pixel measure their distance to
 #: tangent segments (``subpixel_signed_distance(tangent=...)``); farther ones keep the nearest point's.
-TANGENT_REACH = 16
+#: Beyond a few pixels the nearest point's error (``e^2 / 2d``) is negligible: 6 measured the same
+#: as 16 on 19 OpenMoji (``benchmarks/artefacts.py --zooms 2,8``: PSNR and edge band within 0.02
+#: dB / 0.03 levels) at 4 EDTs less of the outline's tangent distances on every line.
+TANGENT_REACH = 6
 #: The segments measured: those of the edge pixels within this many pixels (a square) of a pixel's
 #: nearest edge pixel.
 TANGENT_NEIGHBOURS = 2

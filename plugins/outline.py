@@ -496,73 +496,32 @@ def nearest_within(qy: np.ndarray, qx: np.ndarray, py: np.ndarray, px: np.ndarra
 #: Half length (pixels) of the tangent segments the outline's sub-pixel distance measures to
 #: (``mcdf.distance.subpixel_signed_distance(tangent=...)``).
 EDGE_TANGENT = 0.7
-#: Lines up to this half width (pixels) take the tangent-segment distances, lines from
-#: ``TANGENT_LINES[1]`` up the nearest-point ones, blended between (:func:`outline_distance`).
-TANGENT_LINES = (2.5, 3.5)
 
 
 def outline_distance(flat: FlatImage, mask: np.ndarray) -> np.ndarray:
     """Signed distance to the outline's edge (positive inside), sub-pixel from the source's antialiasing.
 
-    As ``flat.signed_distance`` (the regions' distance), but inside and around thin lines every
-    pixel near the edge measures its distance to the edge's tangent segments rather than to the
-    nearest edge pixel's point (:data:`EDGE_TANGENT`). The points lie about a pixel apart along
-    the edge, so the nearest one is off to the side and its distance too long, 0.1-0.3 px next to
-    the edge pixels: inside a line 3.5 px wide its half width came out 0.1-0.3 px too wide and
-    ``f / w`` too low, which a cutoff of 0.65 (eq. 2's ``f / w = 0.35``) drew a quarter too thin.
+    As ``flat.signed_distance`` (the regions' distance), but every pixel near the edge measures
+    its distance to the edge's tangent segments rather than to the nearest edge pixel's point
+    (:data:`EDGE_TANGENT`, ``subpixel_signed_distance(tangent=...)``). The points lie about a
+    pixel apart along the edge, so the nearest one is off to the side and its distance too long,
+    0.1-0.3 px next to the edge pixels: inside a line 3.5 px wide its half width came out
+    0.1-0.3 px too wide and ``f / w`` too low, which a cutoff of 0.65 (eq. 2's ``f / w = 0.35``)
+    drew a quarter too thin; on thick lines the too-long distances steepen the field.
 
-    Thick lines keep the nearest-point distances: their edges are drawn by the renderers' ramp,
-    ``clamp(0.5 + distance / (|d/dx| + |d/dy|))``, which is softer than a box filter's coverage
-    across diagonal edges (at 45 degrees its slope is half the box filter's at the edge), and
-    the nearest points' too-long distances beside the edge pixels steepen the sampled field
-    there by about as much: with the tangent distances on every line, 8 shared OpenMoji at 2x
-    (512 from 256 fields) lost 0.28 dB PSNR over white while the 8x edge band gained 4 %. A
-    pixel's line width here is the largest distance within ``ceil(TANGENT_LINES[1]) + 1`` px of its
-    nearest outline pixel (a dilation; a thin line near a thick one counts as thick).
+    Until format 1.8 only thin lines took them: the renderers' linear ramp, softer than a box
+    filter across diagonal edges, was made up for by the nearest points' steeper fields. With
+    the box-filter ramp, and conflation seams read as such (``subpixel_signed_distance``), the
+    tangents on every line measured better than on thin lines only (``benchmarks/artefacts.py
+    --zooms 2,8``, 19 OpenMoji, means): 2x PSNR 43.19 -> 44.83 dB over white, 45.58 -> 46.88
+    over black; 8x edge band median 7.18 -> 6.60 / 3.76 -> 3.47 levels. They lose where the
+    nearest points' bias hid the input's own: 1F966 and 1F409, whose 512 rasters hold 0.4-0.5 %
+    more ink than the SVG at 2048 (1.4 / 1.0 dB at 8x over white), and 1F3F7 at 8x over black
+    (1.7 dB, in windows at 44-50 dB).
     """
     if flat.source is None or EDGE_TANGENT <= 0 or not mask.any() or mask.all():
         return flat.signed_distance(mask)
-    thin, thick = TANGENT_LINES
-    if not np.isfinite(thick):  # every line thin: the tangent distances everywhere
-        return flat.signed_distance(mask, tangent=EDGE_TANGENT)
-    # The width of a pixel's nearest line: the largest distance within reach of the nearest
-    # outline pixel (a dilation; a thin line near a thick one counts as thick).
-    reach = 2 * int(np.ceil(thick)) + 3
-    kernel = np.ones((reach, reach), np.uint8)
-    # Near lines that may be thin (the binary mask's distance is within a pixel of the sub-pixel
-    # one): the outline pixels with no pixel within reach whose binary distance to the outside,
-    # less half a pixel, is thick + 1 or more (that exact EDT's inside, clipped at 2 thick,
-    # dilated: the same pixels). Those are the pixels whose disc of radius thick + 1.5 lies in
-    # the outline: one erosion by that disc (the image's outside counts as outline, as it does
-    # for the EDT), a fraction of the EDT's time.
-    thin_lines = _thin_lines(mask, np.float32(thick + 1.0), kernel)
-    if not thin_lines.any():  # no pixel's nearest line is thin: the nearest points' distances alone
-        return flat.signed_distance(mask)
-    nearest_line = nearest_source(mask).ravel()
-
-    def line_width(d):
-        return cv2.dilate(np.clip(d, 0.0, 2.0 * thick), kernel).ravel()[nearest_line].reshape(mask.shape)
-
-    near_thin = thin_lines.ravel()[nearest_line].reshape(mask.shape)
-    sd, points = flat.signed_distance(mask, tangent=EDGE_TANGENT, with_points=True, tangent_where=near_thin)
-    points_share = np.clip((line_width(sd) - np.float32(thin)) / np.float32(thick - thin), 0.0, 1.0)
-    sd += points_share * (points - sd)
-    return sd
-
-
-def _thin_lines(mask: np.ndarray, level: np.float32, kernel: np.ndarray) -> np.ndarray:
-    """The outline pixels with no pixel within ``kernel`` that lies ``level`` + 0.5 px or more inside.
-
-    The same pixels as ``mask & (dilate(clip(EDT(~mask) - 0.5, 0, 2 thick), kernel) < level)``
-    (for ``level`` up to 2 thick): ``EDT - 0.5 >= level`` holds where every pixel nearer than
-    ``level + 0.5`` lies in the mask, a disc erosion of the mask.
-    """
-    radius = float(level) + 0.5
-    r = int(np.ceil(radius))
-    yy, xx = np.mgrid[-r : r + 1, -r : r + 1]
-    disc = (yy * yy + xx * xx < radius * radius).astype(np.uint8)
-    core = cv2.erode(mask.view(np.uint8), disc, borderType=cv2.BORDER_CONSTANT, borderValue=1)
-    return mask & (cv2.dilate(core, kernel) == 0)
+    return flat.signed_distance(mask, tangent=EDGE_TANGENT)
 
 
 def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02, line_colours: str = "dark",

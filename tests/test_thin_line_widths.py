@@ -13,7 +13,7 @@ import pytest
 
 import mcdf
 from mcdf.distance import premultiplied, subpixel_signed_distance
-from mcdf.plugins.outline import extract_outline
+from mcdf.plugins.outline import EDGE_TANGENT, extract_outline
 from mcdf.stages import FlatImage
 
 SIZE = 160
@@ -87,14 +87,45 @@ def test_distances_beside_an_edge_reach_the_edge_not_the_nearest_edge_point():
     assert np.array_equal(both[0], segments) and np.array_equal(both[1], points)
 
 
-def test_thick_lines_keep_the_nearest_point_distances():
-    """The renderers' ramp is tuned to them (plugins/outline.py, outline_distance)."""
-    rgba, u, along = _line(14.0, 30)
+def test_thick_lines_take_the_tangent_distances_too():
+    """Since format 1.8's box-filter ramp every line does (plugins/outline.py, outline_distance)."""
+    rgba, u, along = _line(14.0, 30)  # edges 7 px either side of the centre line
     flat = _flat(rgba)
     mask = flat.labels == 1
-    points = subpixel_signed_distance(mask, premultiplied(rgba).reshape(-1, 4), flat.labels, premultiplied(PALETTE))
-    near = np.ones_like(points, bool)
-    assert np.array_equal(extract_outline(flat).signed_distance[near], points[near])
+    args = (mask, premultiplied(rgba).reshape(-1, 4), flat.labels, premultiplied(PALETTE))
+    sd = extract_outline(flat).signed_distance
+    assert np.array_equal(sd, subpixel_signed_distance(*args, tangent=EDGE_TANGENT))
+    truth = 7.0 - np.abs(u)
+    beside = (np.abs(along) < SIZE / 2 - 30) & (np.abs(truth) > 0.75) & (np.abs(truth) < 3.0)
+    assert np.abs(sd[beside] - truth[beside]).mean() < 0.02
+
+
+def test_a_conflation_seam_between_two_opaque_colours_keeps_its_edge():
+    """A black ring drawn over a red disc, each antialiased on its own along their shared edge,
+    lets the background through there (OpenMoji 1F6B7): no two-colour mix fits those pixels.
+    Read as binary, their edge points were 0.32 px off on average."""
+    size, radius, width = 96, 30.3, 8.0
+    centre = size / 2
+    sub = (np.arange(SAMPLES) + 0.5) / SAMPLES
+    pos = np.arange(size, dtype=np.float64)
+    red, black = np.zeros((size, size)), np.zeros((size, size))
+    for sy in sub:
+        for sx in sub:
+            r = np.hypot(pos[None, :] + sx - centre, pos[:, None] + sy - centre)
+            red += r < radius
+            black += (r >= radius) & (r < radius + width)
+    red, black = red / SAMPLES ** 2, black / SAMPLES ** 2
+    alpha = black + (1 - black) * red  # black over (red over transparency)
+    rgb = (1 - black) * red / np.maximum(alpha, 1e-9)  # straight red
+    rgba = np.round(np.dstack([rgb * 255, 0 * rgb, 0 * rgb, alpha * 255])).astype(np.uint8)
+    palette = np.array([[0, 0, 0, 0], [255, 0, 0, 255], [0, 0, 0, 255]], np.uint8)
+    labels = np.where(black >= 0.5, 2, np.where(red >= 0.5, 1, 0)).astype(np.int32)
+    sd = subpixel_signed_distance(labels == 2, premultiplied(rgba).reshape(-1, 4), labels, premultiplied(palette))
+    r = np.hypot(pos[None, :] + 0.5 - centre, pos[:, None] + 0.5 - centre)
+    truth = np.minimum(r - radius, radius + width - r)
+    seam = (np.abs(r - radius) < 0.7) & (alpha < 0.99)
+    assert seam.sum() > 50
+    assert np.abs(sd[seam] - truth[seam]).mean() < 0.1
 
 
 def _ring(width: float, radius: float, size: int):
