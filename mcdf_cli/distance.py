@@ -403,10 +403,11 @@ def _exact_signed_distance(mask, band, limit, memo):
 
 #: Pixels at most this far (chamfer distance, pixels) from an edge pixel measure their distance to
 #: tangent segments (``subpixel_signed_distance(tangent=...)``); farther ones keep the nearest point's.
-#: Beyond a few pixels the nearest point's error (``e^2 / 2d``) is negligible: 6 measured the same
-#: as 16 on 19 OpenMoji (``benchmarks/artefacts.py --zooms 2,8``: PSNR and edge band within 0.02
-#: dB / 0.03 levels) at 4 EDTs less of the outline's tangent distances on every line.
-TANGENT_REACH = 6
+#: Beyond a few pixels the nearest point's error (``e^2 / 2d``) is negligible: 4 and 6 measured the
+#: same as 16 on 19 OpenMoji (``benchmarks/artefacts.py --zooms 2,8``: PSNR and edge band medians
+#: within 0.04 dB / 0.05 levels), and the outline's tangent distances on every line cost 2.7 exact
+#: EDTs more than nearest points at 4, 3.5 at 6 and 6.6 at 16 (``benchmarks/speed.py``).
+TANGENT_REACH = 4
 #: The segments measured: those of the edge pixels within this many pixels (a square) of a pixel's
 #: nearest edge pixel.
 TANGENT_NEIGHBOURS = 2
