@@ -39,16 +39,8 @@ uniform float mcdf_relsdf3_range;  // R of RelSDF 3 (metric 5); 0 for every othe
 in vec2 v_uv;
 out vec4 mcdf_frag_colour;
 
-// fwidth with fine (per 2x2 quad row and column) derivatives, spec section 9.3.
-float mcdf_fwidth(float v) {
-#ifdef GL_ARB_derivative_control
-    return abs(dFdxFine(v)) + abs(dFdyFine(v));
-#else
-    return abs(dFdx(v)) + abs(dFdy(v));
-#endif
-}
-
-// The two terms of fwidth apart, of four values: (abs(dFdx(v)), abs(dFdy(v))), spec section 9.3.
+// The two terms of fwidth apart, of four values: (abs(dFdx(v)), abs(dFdy(v))), with fine (per
+// 2x2 quad row and column) derivatives where the driver has them, spec section 9.3.
 vec4 mcdf_dx(vec4 v) {
 #ifdef GL_ARB_derivative_control
     return abs(dFdxFine(v));
@@ -63,6 +55,11 @@ vec4 mcdf_dy(vec4 v) {
 #else
     return abs(dFdy(v));
 #endif
+}
+
+// fwidth from the same two terms.
+float mcdf_fwidth(float v) {
+    return mcdf_dx(vec4(v)).x + mcdf_dy(vec4(v)).x;
 }
 
 // BEGIN mcdf-shading

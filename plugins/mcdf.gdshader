@@ -36,18 +36,19 @@ uniform vec2 mcdf_relsdf = vec2(2.0, 10.0);                  // (b, r) for RelSD
 uniform float mcdf_relsdf2_range = 3.0;                      // R of RelSDF 2 (metric 4); 0 for every other metric
 uniform float mcdf_relsdf3_range = 5.0;                      // R of RelSDF 3 (metric 5, the default); 0 for every other metric
 
-// fwidth with fine (per 2x2 quad row and column) derivatives, spec section 9.3.
-float mcdf_fwidth(float v) {
-    return abs(dFdxFine(v)) + abs(dFdyFine(v));
-}
-
-// The two terms of fwidth apart, of four values: (abs(dFdx(v)), abs(dFdy(v))), spec section 9.3.
+// The two terms of fwidth apart, of four values: (abs(dFdx(v)), abs(dFdy(v))), with fine (per
+// 2x2 quad row and column) derivatives, spec section 9.3.
 vec4 mcdf_dx(vec4 v) {
     return abs(dFdxFine(v));
 }
 
 vec4 mcdf_dy(vec4 v) {
     return abs(dFdyFine(v));
+}
+
+// fwidth from the same two terms.
+float mcdf_fwidth(float v) {
+    return mcdf_dx(vec4(v)).x + mcdf_dy(vec4(v)).x;
 }
 
 // BEGIN mcdf-shading
