@@ -6,8 +6,6 @@ pixel from its centre, which :func:`signed_distance` accounts for.
 
 from __future__ import annotations
 
-from functools import lru_cache
-
 import cv2
 import numpy as np
 
@@ -599,10 +597,3 @@ def _edge_offset(ux: np.ndarray, uy: np.ndarray, a: np.ndarray) -> np.ndarray:
     middle = (0.5 - a) * hi
     near_in = -0.5 * (hi + lo) + np.sqrt(2.0 * hi * lo * (1.0 - a))
     return np.where(a < a1, near_out, np.where(a < 1.0 - a1, middle, near_in)).astype(np.float32)
-
-
-@lru_cache(maxsize=8)
-def _grid(h: int, w: int) -> tuple[np.ndarray, np.ndarray]:
-    yy, xx = np.divmod(np.arange(h * w, dtype=np.float32), np.float32(w))
-    yy.flags.writeable = xx.flags.writeable = False
-    return yy, xx
