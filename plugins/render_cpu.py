@@ -87,67 +87,30 @@ def _grid_position(n_out: int, n_in: int) -> np.ndarray:
 def fwidth(v: np.ndarray) -> np.ndarray:
     """``abs(dFdx(v)) + abs(dFdy(v))`` with fine derivatives over 2x2 pixel quads, as a GPU.
 
-    Works on the last two axes of ``v``.
+    Works on the last two axes of ``v``: the sum of :func:`_quad_differences`.
     """
-    if v.ndim == 2 and min(v.shape) >= 2:
-        if v.dtype == np.float32 and v.shape[0] % 2 == 0 and v.shape[1] % 2 == 0 and v.flags.c_contiguous:
-            return _fwidth_even(v)
-        return _fwidth_2d(v)
-    return _quad_difference(v, axis=-1) + _quad_difference(v, axis=-2)
-
-
-def _fwidth_2d(v: np.ndarray) -> np.ndarray:
-    """:func:`fwidth` of one (H, W) array, H, W >= 2, in place of moveaxis's bookkeeping (the renderer's strips)."""
-    h, w = v.shape
-    out = np.empty_like(v)
-    even = w - w % 2
-    d = np.abs(v[:, 1:even:2] - v[:, 0:even:2])
-    out[:, 0:even:2] = d
-    out[:, 1:even:2] = d
-    if w % 2:  # a lone last column pairs with its neighbour
-        out[:, -1] = np.abs(v[:, -1] - v[:, -2])
-    even = h - h % 2
-    d = np.abs(v[1:even:2] - v[0:even:2])
-    out[0:even:2] += d
-    out[1:even:2] += d
-    if h % 2:
-        out[-1] += np.abs(v[-1] - v[-2])
-    return out
+    across, down = _quad_differences(v)
+    across += down
+    return across
 
 
 #: Each column pair (a, b) of a 2-channel view to (a - b, a - b): the horizontal quad difference in one pass.
 _PAIR_DIFFERENCE = np.float32([[1, -1], [1, -1]])
 
 
-def _fwidth_even(v: np.ndarray) -> np.ndarray:
-    """:func:`fwidth` of a float32 (H, W) array with H and W even, with OpenCV (the same values, exact).
-
-    Column pairs are the two channels of a 2-channel view, so one ``cv2.transform`` writes
-    each pair's difference to both of its pixels; row pairs are the two halves of a
-    (H / 2, 2 W) view.
-    """
-    h, w = v.shape
-    out = cv2.transform(v.reshape(h, w // 2, 2), _PAIR_DIFFERENCE).reshape(h, w)
-    cv2.absdiff(out, 0.0, dst=out)
-    pairs = v.reshape(h // 2, 2 * w)
-    d = cv2.absdiff(pairs[:, w:], pairs[:, :w])
-    both = out.reshape(h // 2, 2 * w)
-    for half in (both[:, :w], both[:, w:]):
-        if cv2.add(half, d, dst=half) is not half:  # OpenCV wrote elsewhere: do it with numpy
-            half += d
-    return out
-
-
 def _quad_differences(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(abs(dFdx(v)), abs(dFdy(v)))`` of an (H, W) array, quad differences as :func:`fwidth`'s."""
+    """``(abs(dFdx(v)), abs(dFdy(v)))`` over the last two axes of ``v``, differences within 2x2
+    pixel quads (a lone last row or column pairs with its neighbour)."""
     if v.dtype == np.float32 and v.ndim == 2 and v.shape[0] % 2 == 0 and v.shape[1] % 2 == 0 and v.flags.c_contiguous:
         return _quad_differences_even(v)
     return _quad_difference(v, axis=-1), _quad_difference(v, axis=-2)
 
 
 def _quad_differences_even(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(abs(dFdx(v)), abs(dFdy(v)))`` of a float32 (H, W) array with H and W even, with
-    OpenCV as :func:`_fwidth_even` (the same values, exact): their sum is its fwidth."""
+    """:func:`_quad_differences` of a float32 (H, W) array with H and W even, with OpenCV (the
+    same values, exact): column pairs are the two channels of a 2-channel view, so one
+    ``cv2.transform`` writes each pair's difference to both of its pixels; row pairs are the two
+    halves of a (H / 2, 2 W) view."""
     h, w = v.shape
     across = cv2.transform(v.reshape(h, w // 2, 2), _PAIR_DIFFERENCE).reshape(h, w)
     cv2.absdiff(across, 0.0, dst=across)
