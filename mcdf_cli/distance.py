@@ -426,9 +426,13 @@ def _tangent_distance(dist, to_edge, labels, edge, origin, ex, ey, qx, qy, ux, u
 
     The work follows the segments that exist: each edge pixel lists the edge pixels of its
     square (a thin curve: a few of its 25 places), and the pixels, sorted by how many their
-    nearest edge pixel lists, measure the j-th of them as one prefix of that order; a pixel
-    trying a neighbour's best segment skips it when it is its own best already. Each pixel
-    measures the same segments in the same order as one step per place of the square would.
+    nearest edge pixel lists, measure the j-th of them as one prefix of that order. Then each
+    pixel tries its 8 neighbours' best segments, twice; a segment it has measured already
+    cannot lower its distance (a segment gives the same float32 distance each time, and only a
+    smaller one replaces the best), so only segments outside its square are measured, and the
+    second round only those of the neighbours whose best segment the first round changed (a
+    few dozen pixels an image). Every pixel ends with the distance, and the segment, that
+    measuring each candidate in turn gives.
     """
     bh, bw = edge.shape
     todo = (to_edge <= TANGENT_REACH) & ~edge
@@ -441,91 +445,120 @@ def _tangent_distance(dist, to_edge, labels, edge, origin, ex, ey, qx, qy, ux, u
     # Edge pixel indices as a box-sized plane framed by r (len(e): none).
     fw = bw + 2 * r
     n = len(ex)
-    plane = np.full((bh + 2 * r) * fw, n, np.intp)
+    plane = np.full((bh + 2 * r) * fw, n, np.int32)
     at = (ey - origin[0] + r) * fw + (ex - origin[1] + r)
-    plane[at] = np.arange(n)
-    # Each edge pixel's segments (x, y, normal x, normal y), one row each, the last one far away: none.
+    plane[at] = np.arange(n, dtype=np.int32)
+    # Each edge pixel's segment (point x, y and unit normal x, y), the last one far away: none.
     far = np.float32(1e7)
-    segment = np.empty((n + 1, 4), np.float32)
-    segment[:n, 0], segment[:n, 1], segment[:n, 2], segment[:n, 3] = qx, qy, ux, uy
-    segment[n] = (far, far, 1.0, 0.0)
-    # The edge pixels in each edge pixel's square, in raster order, those that exist first.
+    segment = tuple(np.append(v, end).astype(np.float32) for v, end in ((qx, far), (qy, far), (ux, 1.0), (uy, 0.0)))
+    h = np.float32(half)
+    # The edge pixels in each edge pixel's square, in raster order: members[first[i]:][:listed[i]].
     square = np.array([dy * fw + dx for dy in range(-r, r + 1) for dx in range(-r, r + 1)], np.intp)
     around = plane[at[:, None] + square[None, :]]
     found = around != n
-    around = np.take_along_axis(around, np.argsort(~found, axis=1, kind="stable"), axis=1)
-    listed = found.sum(axis=1)
-    # The pixels by decreasing count of their nearest edge pixel's segments.
+    listed = found.sum(axis=1)  # at least 1: an edge pixel lies in its own square
+    members = around[found].astype(np.intp)
+    first = np.cumsum(listed) - listed
+    del around, found
     nearest = labels.ravel()[todo]
-    order = np.argsort(-listed[nearest], kind="stable")
-    todo, nearest = todo[order], nearest[order]
-    prefix = np.searchsorted(-listed[nearest], -np.arange(around.shape[1]), side="left")  # count with > j
     ty, tx = np.divmod(todo, bw)
     fx = (tx + origin[1]).astype(np.float32)
     fy = (ty + origin[0]).astype(np.float32)
-    best = dist.ravel()[todo]  # a copy (fancy indexing)
-    h = np.float32(half)
-    best_k = nearest.copy()  # whose point gave the distance so far
 
-    def measure(k, sel=None):
-        """Lower best (at sel, or the first len(k) pixels) to the distances to segments k."""
-        s = segment[k]
-        m = len(k)
-        x, y = (fx[:m], fy[:m]) if sel is None else (fx[sel], fy[sel])
-        vx = np.subtract(x, s[:, 0])
-        vy = np.subtract(y, s[:, 1])
-        nx, ny = s[:, 2], s[:, 3]
-        across = vx * nx
-        across += vy * ny
-        along = vy * nx
-        along -= vx * ny
-        # past the segment's end the rest is along the edge: |along| - half, as along - clip(along)
-        np.abs(along, out=along)
-        along -= h
-        np.maximum(along, 0.0, out=along)
-        across *= across
-        along *= along
-        across += along
-        np.sqrt(across, out=across)
-        b = best[:m] if sel is None else best[sel]
-        better = across < b
-        if sel is None:
-            np.minimum(b, across, out=b)  # in place: best's first m
-            np.copyto(best_k[:m], k, where=better)
-        else:
-            best[sel] = np.minimum(b, across)
-            best_k[sel] = np.where(better, k, best_k[sel])
-
-    for j in range(around.shape[1]):
-        if prefix[j] == 0:
+    # The square: the pixels by decreasing count of their nearest edge pixel's segments (a radix
+    # sort of small integers), so that the j-th segments are measured on one prefix.
+    count = listed[nearest]
+    order = np.argsort(np.uint8(len(square)) - count.astype(np.uint8), kind="stable")
+    prefix = np.searchsorted(-count[order], -np.arange(len(square)), side="left")  # how many have > j
+    sorted_x, sorted_y = fx[order], fy[order]
+    best = dist.ravel()[todo[order]]
+    best_k = nearest[order]  # whose point gave the distance so far
+    base = first[best_k]
+    for j in range(len(square)):
+        m = int(prefix[j])
+        if m == 0:
             break
-        measure(around[:, j][nearest[: prefix[j]]])
+        k = members[base[:m] + j]
+        d = _segment_distance(sorted_x[:m], sorted_y[:m], k, segment, h)
+        b = best[:m]
+        better = d < b
+        np.minimum(b, d, out=b)  # in place: best's first m
+        np.copyto(best_k[:m], k, where=better)
+    del members, first, base, sorted_x, sorted_y
+    best[order], best_k[order] = best.copy(), best_k.copy()  # back to raster order: neighbours lie near in memory
+
+    def measure(k, sel):
+        """Lower best at the pixels sel to their distances to the segments k."""
+        d = _segment_distance(fx[sel], fy[sel], k, segment, h)
+        b = best[sel]
+        better = d < b
+        best[sel] = np.minimum(b, d)
+        best_k[sel] = np.where(better, k, best_k[sel])
+
     # Then each pixel tries its 8 neighbours' best segments (twice): in a line a few pixels
     # thick the nearest edge pixel by centre distance can lie on the far side (a tie), and
     # none of the segments around it is the near side's.
-    # A segment measured already (one in the square around the pixel's nearest edge pixel, or
-    # its best so far) cannot do better: only the others are measured.
     here = (ty + r) * fw + (tx + r)
     ky = np.append(ey, np.int64(-4 * r - 4)).astype(np.int32)  # none: outside every square
     kx = np.append(ex, np.int64(-4 * r - 4)).astype(np.int32)
     cy, cx = ky[nearest] + np.int32(r), kx[nearest] + np.int32(r)  # the square's far corner
     side = np.uint32(2 * r)
-    for _ in range(2):
-        plane[here] = best_k
-        for dy in (-1, 0, 1):
-            for dx in (-1, 0, 1):
-                if dy or dx:
-                    k = plane[here + (dy * fw + dx)]
-                    # (far corner - coordinate) as unsigned is at most 2r exactly inside the square
-                    new = ((cy - ky[k]).view(np.uint32) > side) | ((cx - kx[k]).view(np.uint32) > side)
-                    new &= k != best_k
-                    new &= k != n
-                    sel = np.flatnonzero(new)
-                    if sel.size:
-                        measure(k[sel], sel)
+    offsets = [dy * fw + dx for dy in (-1, 0, 1) for dx in (-1, 0, 1) if dy or dx]
+    plane[here] = best_k
+    before = best_k.copy()
+    # The coordinates of the edge pixel whose segment each place of the plane offers.
+    py = np.full(plane.size, -4 * r - 4, np.int32)
+    px = py.copy()
+    py[at], px[at] = ey, ex
+    py[here], px[here] = ky[best_k], kx[best_k]
+    for offset in offsets:
+        g = here + offset
+        # (far corner - coordinate) as unsigned is at most 2r exactly inside the square
+        new = (cy - py[g]).view(np.uint32) > side
+        new |= (cx - px[g]).view(np.uint32) > side
+        sel = np.flatnonzero(new)
+        if sel.size:
+            k = plane[g[sel]].astype(np.intp)
+            sel, k = sel[k != n], k[k != n]
+            if sel.size:
+                measure(k, sel)
+    # The second round: a neighbour whose best segment the first round left alone offers the one
+    # measured then; only the moved ones' new bests are tried, direction by direction as before.
+    moved = np.flatnonzero(best_k != before)
+    if moved.size:
+        plane[here] = np.arange(n + 1, n + 1 + len(todo))  # the pixels' places, as n + 1 + index
+        offered, at_moved = best_k[moved], here[moved]
+        for offset in offsets:
+            p = plane[at_moved - offset].astype(np.intp) - (n + 1)  # the pixels whose neighbour there moved
+            ok = p >= 0
+            p, k = p[ok], offered[ok]
+            new = ((cy[p] - ky[k]).view(np.uint32) > side) | ((cx[p] - kx[k]).view(np.uint32) > side)
+            if new.any():
+                measure(k[new], p[new])
     if keep is not None:
         keep["changed"] = (ty + origin[0], tx + origin[1]), dist.ravel()[todo].copy()
     dist.ravel()[todo] = best
+
+
+def _segment_distance(x, y, k, segment, half):
+    """Distances (float32) from the points ``(x, y)`` to the tangent segments ``k`` (:func:`_tangent_distance`)."""
+    sx, sy, snx, sny = segment
+    vx = np.subtract(x, sx[k])
+    vy = np.subtract(y, sy[k])
+    nx, ny = snx[k], sny[k]
+    across = vx * nx
+    across += vy * ny
+    along = vy * nx
+    along -= vx * ny
+    # past the segment's end the rest is along the edge: |along| - half, as along - clip(along)
+    np.abs(along, out=along)
+    along -= half
+    np.maximum(along, 0.0, out=along)
+    across *= across
+    along *= along
+    across += along
+    np.sqrt(across, out=across)
+    return across
 
 
 def _hypot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
