@@ -20,7 +20,7 @@ import cv2
 import numpy as np
 
 from mcdf import hookimpl
-from mcdf.distance import _edge_offset, nearest_source, premultiplied
+from mcdf.distance import _edge_offset, premultiplied
 from mcdf.errors import InputImageError
 from mcdf.stages import FlatImage
 
@@ -189,14 +189,18 @@ def compression_noise(spread: np.ndarray, within: int | None = None, wobble: int
     most of them: the share of all quiet pixels can be as low as clean art's); ``wobble``:
     the largest spread counted (ringing beside an edge is larger than a flat area's wobble).
     """
-    widest = cv2.max(cv2.max(spread[..., 0], spread[..., 1]), cv2.max(spread[..., 2], spread[..., 3]))
-    edges = (widest > QUIET_SPREAD).view(np.uint8)
+    spread = np.ascontiguousarray(spread)
+
+    def any_above(level: int) -> np.ndarray:  # per pixel: some channel spreads over ``level`` (4 bytes as one word)
+        return cv2.threshold(spread, level, 255, cv2.THRESH_BINARY)[1].view(np.uint32)[..., 0] != 0
+
+    edges = any_above(QUIET_SPREAD).view(np.uint8)
     # Antialiasing beside an edge spreads over a few levels too: only pixels 3 or more away count.
     away = cv2.dilate(edges, np.ones((5, 5), np.uint8)) == 0
     if within is not None:
         away &= cv2.dilate(edges, np.ones((2 * within + 1, 2 * within + 1), np.uint8)) > 0
     quiet = int(np.count_nonzero(away))
-    wobbling = int(np.count_nonzero(away & (widest >= 1) & (widest <= wobble)))
+    wobbling = int(np.count_nonzero(away & (spread.view(np.uint32)[..., 0] != 0) & ~any_above(wobble)))
     return 100.0 * wobbling / quiet if quiet else 0.0
 
 
@@ -563,7 +567,11 @@ def _lossy_edges(known: np.ndarray, observed: np.ndarray, palette: np.ndarray, *
     """
     chroma_weight, reach, smoothing = LOSSY_CHROMA_WEIGHT, LOSSY_REACH, LOSSY_SMOOTHING
     h, w = known.shape
-    cells = known if known.min() >= 0 else known.ravel()[nearest_source(known >= 0)].reshape(h, w)
+    cells = known
+    if known.min() < 0:
+        cells = known.copy()
+        unknown, nearest = _nearest_seeds(known)
+        cells.ravel()[unknown] = nearest
     straight = premultiplied(palette)
     weights = np.diag(np.array([1.0, chroma_weight, chroma_weight, 1.0], np.float32)) @ _YCBCR
     colours = straight @ weights.T
@@ -726,22 +734,32 @@ def _three_colour_fit(observed: np.ndarray, nearest: np.ndarray, palette: np.nda
 
 def _by_frequency(keys: np.ndarray):
     """Distinct colour keys by decreasing count (ties by value), their counts, and each key's rank."""
-    # np.unique(return_inverse=True) argsorts every pixel. One plain sort finds the few
-    # distinct keys, and each pixel's is looked up through a collision-free hash.
-    ordered = np.sort(keys)
+    # np.unique(return_inverse=True) argsorts every pixel. Flat colour comes in runs along the
+    # rows, so only each run's key is sorted (a few thousand of a 512 emoji's 250,000 flat
+    # pixels), its distinct keys found, and each run's looked up through a collision-free hash.
+    keys = np.ascontiguousarray(keys)
+    starts = np.flatnonzero(keys[1:] != keys[:-1]) + 1
+    if 4 * starts.size < keys.size:
+        starts = np.concatenate(([0], starts))
+        run_keys = keys[starts]
+        lengths = np.diff(np.append(starts, keys.size))
+    else:  # no runs to speak of (noise): every key on its own
+        run_keys, lengths = keys, None
+    ordered = np.sort(run_keys)
     unique = ordered[np.concatenate(([True], ordered[1:] != ordered[:-1]))]
     lookup = _perfect_hash(unique)
     if lookup is None:
-        inverse = np.searchsorted(unique, keys)
+        inverse = np.searchsorted(unique, run_keys)
     else:
         multiplier, table = lookup
-        slot = _hash(keys, multiplier).astype(np.intp)  # (np.take and uint32 indices: a slow path)
-        inverse = table[slot]
-    counts = np.bincount(inverse, minlength=len(unique))
+        inverse = table[_hash(run_keys, multiplier).astype(np.intp)]  # (np.take and uint32 indices: a slow path)
+    counts = np.bincount(inverse, lengths, minlength=len(unique))
+    if lengths is not None:
+        counts = counts.astype(np.int64)  # sums of run lengths: exact in float64
     order = np.lexsort((unique, -counts))
     rank = np.empty_like(order)
     rank[order] = np.arange(len(order))
-    ranks = rank[inverse] if lookup is None else rank[table][slot]
+    ranks = rank[inverse] if lengths is None else np.repeat(rank[inverse], lengths)
     return unique[order], counts[order], ranks
 
 
@@ -773,6 +791,21 @@ def _perfect_hash(unique: np.ndarray):
     return None
 
 
+def _nearest_seeds(seeds: np.ndarray):
+    """The flat indices of the pixels of ``seeds`` below 0, and the value of ``seeds`` at the nearest pixel at 0 or more of each.
+
+    Nearest by OpenCV's 5x5 chamfer metric (:func:`mcdf.distance.nearest_source`'s), looked up
+    for those pixels alone: OpenCV numbers the source pixels 1..N in raster order, so a
+    source's seed is the N + 1 seeds of the sources (after a -1) at its label.
+    """
+    assigned = seeds >= 0
+    _, nearest = cv2.distanceTransformWithLabels((~assigned).view(np.uint8), cv2.DIST_L2, 5,
+                                                 labelType=cv2.DIST_LABEL_PIXEL)
+    blends = np.flatnonzero(~assigned)
+    of_source = np.concatenate((np.array([-1], seeds.dtype), seeds[assigned]))
+    return blends, of_source[nearest.ravel()[blends].astype(np.intp)]
+
+
 def _label_blends(seeds: np.ndarray, observed: np.ndarray, palette: np.ndarray, tolerance: float = UNMIX_TOLERANCE,
                   reach: int | None = None):
     """Give every unlabelled pixel of ``seeds`` a label (see module notes).
@@ -783,25 +816,36 @@ def _label_blends(seeds: np.ndarray, observed: np.ndarray, palette: np.ndarray, 
     grey). Returns the labels and the flat indices of pixels no blend of two or three palette
     colours explains.
     """
-    assigned = seeds >= 0
-    if assigned.all():
+    if (seeds >= 0).all():
         return seeds, np.zeros(0, np.int64)
-    labels = seeds.ravel()[nearest_source(assigned)].reshape(seeds.shape)
-    blends = np.flatnonzero(~assigned.ravel())
-    nearest = labels.ravel()[blends]
+    blends, nearest = _nearest_seeds(seeds)
+    labels = seeds.copy()
     pm = premultiplied(palette)
     present = None
     if reach is not None:
         k = np.ones((2 * reach + 1, 2 * reach + 1), np.uint8)
         present = np.stack([cv2.dilate((seeds == p).view(np.uint8), k).ravel()[blends] for p in range(len(palette))],
                            axis=1).astype(bool)
-    labels.ravel()[blends], explained = _unmix(observed[blends], nearest, pm, tolerance=tolerance, present=present)
+    labels.ravel()[blends], explained = _unmix(np.take(observed, blends, axis=0), nearest, pm, tolerance=tolerance,
+                                               present=present)
     # Three colours meet where a stroke's edge crosses a fill's: such a pixel takes the
     # colour with the largest share, and is no sign of a colour missing from the palette.
     rest, rest_nearest = blends[~explained], nearest[~explained]
-    fits, dominant = _three_colour_fit(observed[rest], rest_nearest, pm, tolerance=tolerance)
+    fits, dominant = _three_colour_fit(np.take(observed, rest, axis=0), rest_nearest, pm, tolerance=tolerance)
     labels.ravel()[rest[fits]] = dominant[fits]
     return labels, rest[~fits]
+
+
+def _first_minimum(planes: np.ndarray):
+    """``(np.argmin(planes, axis=0), planes.min(axis=0))`` of a (P, m) array without NaNs, row by row (no transposed copy)."""
+    best = np.zeros(planes.shape[1], np.intp)
+    value = planes[0].copy()
+    lower = np.empty(planes.shape[1], bool)
+    for p in range(1, len(planes)):
+        np.less(planes[p], value, out=lower)  # strictly: ties keep the first, as argmin does
+        np.copyto(best, p, where=lower)
+        np.minimum(value, planes[p], out=value)
+    return best, value
 
 
 def _palette_keys(pixel_keys: np.ndarray) -> np.ndarray:
@@ -827,53 +871,108 @@ def _palette_rgba(keys: np.ndarray) -> np.ndarray:
 
 
 def _unmix(observed: np.ndarray, nearest: np.ndarray, palette: np.ndarray, *, tolerance: float = UNMIX_TOLERANCE,
-           chunk: int = 8192, present: np.ndarray | None = None) -> np.ndarray:
+           chunk: int = 1 << 16, present: np.ndarray | None = None) -> np.ndarray:
     """Label blend pixels: B if the pixel is best explained as a mix of A (its nearest flat colour) and B, over half B.
 
     ``observed`` and ``palette`` are premultiplied RGBA in [0, 1]; ``tolerance`` is the
     largest distance from the A-B mixing line for B to count. ``present`` (n, P) bool, optional:
     the colours near each pixel, whose best fit is taken where it is within ``tolerance``.
     Returns the labels and whether any blend (or A alone) explains each pixel.
+
+    The pixels are taken by their colour A, so that the P lines from A are one (P, 4) table
+    and every step is a (P, m) plane: no (n, P, 4) temporaries. Dot products over the four
+    channels are summed pairwise, ``(x0 + x1) + (x2 + x3)``, as ``np.einsum`` sums them, and
+    the residual's squares in the channels' order, as ``np.linalg.norm`` does (the labels and
+    fits are those of the (n, P, 4) formulation bit for bit: ``test_unmix_is_the_first_one``).
     """
     out = nearest.copy()
     explained = np.zeros(len(observed), bool)
-    for start in range(0, len(observed), chunk):
-        c = observed[start : start + chunk]
-        a = palette[nearest[start : start + chunk]]
-        towards = palette[None, :, :] - a[:, None, :]  # (n, P, 4): from A to each B
-        norm2 = np.einsum("npk,npk->np", towards, towards)
-        offset = c - a
-        alpha = np.clip(np.einsum("nk,npk->np", offset, towards) / np.maximum(norm2, 1e-12), 0.0, 1.0)
-        residual = _residual(offset, alpha, towards)
-        np.copyto(residual, np.linalg.norm(offset, axis=1)[:, None], where=norm2 < 1e-6)
-        best = np.argmin(residual, axis=1)
-        rows = np.arange(len(c))
-        if present is not None:  # the best of the colours near it where one of them explains it
-            near = np.where(present[start : start + chunk], residual, np.inf)
-            best_near = np.argmin(near, axis=1)
-            best = np.where(near[rows, best_near] <= tolerance, best_near, best)
-        fits = residual[rows, best] <= tolerance
-        # Even a pixel no two-colour mix fits well (a stroke's edge over a fill's edge)
-        # goes to the side its best fit says it is more than half of.
-        take = alpha[rows, best] > 0.5
-        out[start : start + chunk] = np.where(take, best, nearest[start : start + chunk])
-        explained[start : start + chunk] = fits
+    if not len(observed):
+        return out, explained
+    n_colours = len(palette)
+    if n_colours > 16:
+        order = np.argsort(nearest, kind="stable")
+        bounds = np.concatenate(([0], np.cumsum(np.bincount(nearest, minlength=n_colours))))
+        groups = {colour: order[bounds[colour] : bounds[colour + 1]] for colour in range(n_colours)}
+    else:
+        groups = {colour: np.flatnonzero(nearest == colour) for colour in range(n_colours)}
+    step = max(chunk // n_colours, 256)  # pixels per (P, m) plane
+    for colour, members in groups.items():
+        if not members.size:
+            continue
+        a = palette[colour]
+        towards = palette - a  # (P, 4): from A to each B
+        t = [np.ascontiguousarray(towards[:, k, None]) for k in range(4)]
+        norm2 = (t[0] * t[0] + t[1] * t[1]) + (t[2] * t[2] + t[3] * t[3])
+        scale = np.maximum(norm2, 1e-12)
+        # B = A, or a repeat of it: no line, the residual is |c - A|, which is A's own row (its
+        # line from A to A is 0, so its alpha is 0 and its squares are the offset's).
+        repeats = np.flatnonzero(norm2[:, 0] < 1e-6)
+        for start in range(0, members.size, step):
+            index = members[start : start + step]
+            # (4, m): c - A, one row per channel (np.take: a row gather several times as fast as indexing)
+            o = np.ascontiguousarray(np.take(observed, index, axis=0).T) - a[:, None]
+            alpha = np.add(np.add(t[0] * o[0], t[1] * o[1]), np.add(t[2] * o[2], t[3] * o[3]))
+            alpha /= scale
+            np.clip(alpha, 0.0, 1.0, out=alpha)
+            residual = None
+            for k in range(4):  # the squares summed in the channels' order, as the norm does
+                d = np.multiply(alpha, t[k])
+                np.subtract(o[k], d, out=d)
+                d *= d
+                residual = d if residual is None else np.add(residual, d, out=residual)
+            np.sqrt(residual, out=residual)
+            residual[repeats] = residual[colour]
+            best, fit = _first_minimum(residual)
+            if present is not None:  # the best of the colours near it where one of them explains it
+                near = np.where(present[index].T, residual, np.inf)
+                best_near, fit_near = _first_minimum(near)
+                take = fit_near <= tolerance
+                best, fit = np.where(take, best_near, best), np.where(take, fit_near, fit)
+            explained[index] = fit <= tolerance
+            # Even a pixel no two-colour mix fits well (a stroke's edge over a fill's edge)
+            # goes to the side its best fit says it is more than half of.
+            best[alpha[best, np.arange(index.size)] <= 0.5] = colour
+            out[index] = best
     return out, explained
-
-
-def _residual(offset: np.ndarray, alpha: np.ndarray, towards: np.ndarray) -> np.ndarray:
-    """``np.linalg.norm(offset[:, None] - alpha[..., None] * towards, axis=2)``, bit for bit, a quarter of the time.
-
-    One (n, P) plane per channel, squares summed in the channels' order as the norm does,
-    instead of a reduction over a 4-long axis.
-    """
-    total = None
-    for k in range(offset.shape[1]):
-        d = np.multiply(alpha, towards[:, :, k])
-        np.subtract(offset[:, k, None], d, out=d)
-        d *= d
-        total = d if total is None else np.add(total, d, out=total)
-    return np.sqrt(total, out=total)
+    n_colours = len(palette)
+    order = np.argsort(nearest, kind="stable")
+    bounds = np.concatenate(([0], np.cumsum(np.bincount(nearest, minlength=n_colours))))
+    step = max(chunk // max(n_colours, 1), 256)  # pixels per (P, m) plane
+    for colour in np.flatnonzero(bounds[1:] > bounds[:-1]):
+        a = palette[colour]
+        towards = palette - a  # (P, 4): from A to each B
+        t = [np.ascontiguousarray(towards[:, k, None]) for k in range(4)]
+        norm2 = (t[0] * t[0] + t[1] * t[1]) + (t[2] * t[2] + t[3] * t[3])
+        scale = np.maximum(norm2, 1e-12)
+        degenerate = np.flatnonzero(norm2[:, 0] < 1e-6)  # B = A (or a repeat of A): no line
+        for start in range(bounds[colour], bounds[colour + 1], step):
+            index = order[start : min(start + step, bounds[colour + 1])]
+            offset = observed[index] - a  # (m, 4)
+            o = np.ascontiguousarray(offset.T)  # (4, m): one row per channel
+            alpha = np.add(np.add(t[0] * o[0], t[1] * o[1]), np.add(t[2] * o[2], t[3] * o[3]))
+            alpha /= scale
+            np.clip(alpha, 0.0, 1.0, out=alpha)
+            residual = None
+            for k in range(4):  # the squares summed in the channels' order, as the norm does
+                d = np.multiply(alpha, t[k])
+                np.subtract(o[k], d, out=d)
+                d *= d
+                residual = d if residual is None else np.add(residual, d, out=residual)
+            np.sqrt(residual, out=residual)
+            if degenerate.size:
+                residual[degenerate] = np.linalg.norm(offset, axis=1)
+            columns = np.arange(len(index))
+            best = np.argmin(residual, axis=0)
+            if present is not None:  # the best of the colours near it where one of them explains it
+                near = np.where(present[index].T, residual, np.inf)
+                best_near = np.argmin(near, axis=0)
+                best = np.where(near[best_near, columns] <= tolerance, best_near, best)
+            explained[index] = residual[best, columns] <= tolerance
+            # Even a pixel no two-colour mix fits well (a stroke's edge over a fill's edge)
+            # goes to the side its best fit says it is more than half of.
+            out[index] = np.where(alpha[best, columns] > 0.5, best, colour)
+    return out, explained
 
 
 #: For a lossy source's wide merge threshold: a colour is a peak of the colour histogram if
