@@ -95,7 +95,7 @@ WEDGE_SVG = """<svg xmlns="http://www.w3.org/2000/svg" width="256" height="256" 
 @pytest.mark.parametrize("reach", [2, 0])
 def test_a_region_that_tapers_to_the_line_keeps_its_tip(monkeypatch, reach):
     # A mid grey wedge ends at the line, in a light grey fill whose edge row is a mid grey strip
-    # as above. The wedge's last pixels (row 180, x 128-131) are as much a light grey and black
+    # as above. The wedge's last pixels (row 180, x 129-130) are as much a light grey and black
     # mix as the strip's, but the wedge goes on behind them: they stay the wedge's, as does the
     # strip within STRIP_REACH of it; the rest of the strip is the fill's. (With no reach, as a
     # check that the rule is what keeps them, the tip would go.)
@@ -110,5 +110,5 @@ def test_a_region_that_tapers_to_the_line_keeps_its_tip(monkeypatch, reach):
     assert set(rows.tolist()) == {180}
     strip = set(cols.tolist())
     assert set(range(41, 120)) <= strip and set(range(141, 214)) <= strip
-    tip = {128, 129, 130, 131}
+    tip = {129, 130}  # the two 117 pixels (mid grey, a quarter black) at the wedge's end
     assert (strip & tip == set()) if reach == 2 else tip <= strip
