@@ -340,60 +340,6 @@ _RELAX_STEPS = ((cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3)), np.float32(
                 (np.eye(3, dtype=np.uint8) | np.eye(3, dtype=np.uint8)[::-1], np.float32(np.hypot(1, 1))))
 
 
-def relaxed_distance_at(sd: np.ndarray, at: np.ndarray, *, passes: int = 2) -> np.ndarray:
-    """``relaxed_distance(sd, passes=passes).ravel()[at]``, bit for bit, from the pixels near ``at`` alone.
-
-    A pass reads each pixel's 3x3 neighbours, so the values at ``at`` (flat indices) come
-    from the pixels within ``passes`` of them: each pass runs on ``at`` grown by the passes
-    still to come, as gathers of the 8 neighbours (a same-side neighbour's magnitude, else
-    infinity; infinity off the image, OpenCV's erosion border). The least over the neighbours
-    plus the step is the erosions' answer: the centre a kernel also holds never wins, and
-    ``min(a, b) + s`` rounds as ``min(a + s, b + s)``. For :func:`line_half_widths`, which reads
-    the skeleton and its 4-neighbours only (a tenth of the image or less).
-    """
-    h, w = sd.shape
-    at = np.asarray(at, np.intp)
-    f = max(passes, 1)  # a frame off the image: +inf, which is on neither side's side (|inf| either way)
-    fw = w + 2 * f
-    framed = np.full((h + 2 * f, fw), np.inf, np.float32)
-    framed[f:-f, f:-f] = sd
-    framed = framed.ravel()
-    # The pixels each pass computes: `at` grown by one pixel per pass still to come.
-    sets = [at]
-    if passes > 1:
-        grown = np.zeros(h * w, np.uint8)
-        grown[at] = 1
-        grown = grown.reshape(h, w)
-        for _ in range(passes - 1):
-            grown = cv2.dilate(grown, np.ones((3, 3), np.uint8))
-            sets.insert(0, np.flatnonzero(grown.ravel()))
-    (_, one), (_, root2) = _RELAX_STEPS
-    far = np.float32(np.inf)
-    for pixels in sets:
-        y, x = np.divmod(pixels, w)
-        index = (y + f) * fw + (x + f)
-        centre = framed[index]
-        inside = centre > 0
-
-        def least(steps):
-            best = None
-            for step in steps:
-                s = framed[index + step]
-                same = np.greater(s, 0) == inside  # the other side's pixels count as infinitely far
-                s = np.where(same, np.abs(s), far)
-                best = s if best is None else np.minimum(best, s, out=best)
-            return best
-
-        near = least((-1, 1, -fw, fw))
-        near += one
-        near_diagonal = least((-fw - 1, -fw + 1, fw - 1, fw + 1))
-        near_diagonal += root2
-        np.minimum(near, near_diagonal, out=near)
-        np.minimum(np.abs(centre), near, out=near)
-        framed[index] = np.where(inside, near, -near)  # after all the pass's reads, as a whole-array pass
-    return framed[index]  # -mag outside (-0.0 at 0, as relaxed_distance)
-
-
 def line_half_widths(sd: np.ndarray, skeleton: np.ndarray, *, smoothing: float = WIDTH_SMOOTHING,
                      bump_reach: float = BUMP_REACH) -> np.ndarray:
     """Half thickness *w* of the line at the skeleton pixel nearest to each pixel, sub-pixel and smoothed.
@@ -443,15 +389,17 @@ def line_half_widths(sd: np.ndarray, skeleton: np.ndarray, *, smoothing: float =
     """
     h, w = skeleton.shape
     ys, xs = np.divmod(np.flatnonzero(skeleton), w)  # (np.nonzero's order, a fraction of its time)
-    # Only the skeleton pixels and their 4-neighbours are read (off the image: the pixel on
-    # its border), so the relaxed distance is computed there alone.
-    read = np.flatnonzero(cv2.dilate(skeleton.view(np.uint8), _RELAX_STEPS[0][0]).ravel())
-    relaxed = np.empty(h * w, np.float32)
-    relaxed[read] = relaxed_distance_at(sd, read)
-    relaxed = relaxed.reshape(h, w)
-    across = np.maximum(np.abs(relaxed[ys, np.minimum(xs + 1, w - 1)] - relaxed[ys, np.maximum(xs - 1, 0)]),
-                        np.abs(relaxed[np.minimum(ys + 1, h - 1), xs] - relaxed[np.maximum(ys - 1, 0), xs]))
-    widths = np.maximum(relaxed[ys, xs] + np.minimum(0.5 * across, 0.75), 0.5).astype(np.float32)
+    # Only the skeleton pixels and their 4-neighbours are read, and each of relaxed_distance's
+    # two passes looks one pixel further: on the skeleton's box grown by 3 (or the image
+    # border, where both see the same border) it gives the same bits there as on the image.
+    by0, by1 = max(int(ys[0]) - 3, 0), min(int(ys[-1]) + 4, h)
+    bx0, bx1 = max(int(xs.min()) - 3, 0), min(int(xs.max()) + 4, w)
+    framed = np.pad(relaxed_distance(sd[by0:by1, bx0:bx1]), 1, mode="edge")
+    ys, xs = ys - by0, xs - bx0  # box coordinates for the reads below
+    across = np.maximum(np.abs(framed[ys + 1, xs + 2] - framed[ys + 1, xs]),
+                        np.abs(framed[ys + 2, xs + 1] - framed[ys, xs + 1]))
+    widths = np.maximum(framed[ys + 1, xs + 1] + np.minimum(0.5 * across, 0.75), 0.5).astype(np.float32)
+    ys, xs = ys + by0, xs + bx0
     owner = np.arange(len(ys))  # whose width each skeleton pixel hands out
     if bump_reach > 0 and len(widths) > 1:
         level = 0.5  # the least width

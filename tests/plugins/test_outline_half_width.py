@@ -120,29 +120,3 @@ def test_bumps_take_their_widths_from_the_exact_nearest_wide_pixel(monkeypatch):
         monkeypatch.setattr(outline_module, "nearest_within", all_pairs)
         slow = line_half_widths(outline.signed_distance, outline.skeleton)
         assert np.array_equal(fast.view(np.uint32), slow.view(np.uint32)), svg.stem
-
-
-def test_relaxed_distance_at_some_pixels_is_the_whole_image_ones():
-    # the sparse passes give relaxed_distance's bits at the pixels asked for, at the image border,
-    # on zeros (-0.0 outside) and for 1-3 passes; and on a real outline's skeleton and 4-neighbours
-    from pathlib import Path
-
-    import cv2
-
-    from mcdf.plugins.outline import relaxed_distance, relaxed_distance_at
-
-    rng = np.random.default_rng(3)
-    for _ in range(40):
-        h, w = (int(v) for v in rng.integers(1, 30, 2))
-        sd = (rng.normal(size=(h, w)) * 3).astype(np.float32)
-        sd[rng.random((h, w)) < 0.1] = 0.0
-        at = np.flatnonzero(rng.random(h * w) < rng.uniform(0.05, 1.0))
-        for passes in (1, 2, 3):
-            expected = relaxed_distance(sd, passes=passes).ravel()[at]
-            assert np.array_equal(relaxed_distance_at(sd, at, passes=passes).view(np.uint32), expected.view(np.uint32))
-    svg = sorted((Path(__file__).resolve().parents[2] / "examples" / "openmoji").glob("*.svg"))[0]
-    outline = _outline(mcdf.load_image(svg, input_size=512))
-    cross = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
-    at = np.flatnonzero(cv2.dilate(outline.skeleton.view(np.uint8), cross).ravel())
-    expected = relaxed_distance(outline.signed_distance).ravel()[at]
-    assert np.array_equal(relaxed_distance_at(outline.signed_distance, at).view(np.uint32), expected.view(np.uint32))
