@@ -57,7 +57,8 @@ def signed_distance(mask: np.ndarray) -> np.ndarray:
     return np.where(mask, inside - 0.5, 0.5 - outside).astype(np.float32)
 
 
-def nearest_source(mask: np.ndarray, *, at: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+def nearest_source(mask: np.ndarray, *, at: tuple[np.ndarray, np.ndarray] | None = None,
+                   of: np.ndarray | None = None) -> np.ndarray:
     """Flat index (into ``mask.ravel()``) of the nearest True pixel of ``mask``, per pixel.
 
     Uses OpenCV's 5x5 chamfer approximation of the Euclidean metric, which can pick a
@@ -69,10 +70,13 @@ def nearest_source(mask: np.ndarray, *, at: tuple[np.ndarray, np.ndarray] | None
     at : (rows, cols) of int arrays, optional
         Only the pixels ``np.ix_(rows, cols)`` (texel centres, say): the answer for them,
         without the full-size lookup.
+    of : 1-D int array, optional
+        Only these pixels (flat indices): ``nearest_source(mask).ravel()[of]``, without the
+        full-size map (the outline's pixels, say, where the sources are everything else).
 
     Returns
     -------
-    (H, W) ndarray of int64, or (len(rows), len(cols)) with ``at``.
+    (H, W) ndarray of int64, or (len(rows), len(cols)) with ``at``, or (len(of),) with ``of``.
 
     Examples
     --------
@@ -89,6 +93,8 @@ def nearest_source(mask: np.ndarray, *, at: tuple[np.ndarray, np.ndarray] | None
     if open_rows.size == 0:
         if not mask.any():
             raise ValueError("nearest_source needs at least one True pixel")
+        if of is not None:
+            return np.asarray(of, np.int64).copy()
         nearest = np.arange(h * w, dtype=np.int64).reshape(h, w)  # every pixel is a source
         return nearest if at is None else nearest[np.ix_(*at)]
     open_cols = np.flatnonzero(~mask.all(axis=0))
@@ -104,12 +110,21 @@ def nearest_source(mask: np.ndarray, *, at: tuple[np.ndarray, np.ndarray] | None
     # OpenCV numbers the source pixels 1..N in raster order. (Gathers run fastest with
     # intp indices; np.take with int32 ones takes a slow path, several times slower.)
     cropped = (y1 - y0, x1 - x0) != (h, w)
+    cw = x1 - x0
+    if of is not None:  # off the box every pixel is a source; in it, a source's label is its own
+        of = np.asarray(of, np.intp)
+        oy, ox = np.divmod(of, w)
+        in_box = (oy >= y0) & (oy < y1) & (ox >= x0) & (ox < x1)
+        found = of.astype(np.int64)
+        where = np.flatnonzero(in_box)
+        near = sources[labels.ravel()[(oy[where] - y0) * cw + (ox[where] - x0)].astype(np.intp) - 1]
+        found[where] = (near // cw + y0) * w + (near % cw + x0)
+        return found
     if at is not None:  # a source's label is its own: look up the pixels asked for alone
         rows, cols = (np.asarray(v, np.intp) for v in at)
         in_rows, in_cols = (rows >= y0) & (rows < y1), (cols >= x0) & (cols < x1)
         found = sources[labels[np.ix_(np.where(in_rows, rows - y0, 0), np.where(in_cols, cols - x0, 0))]
                         .astype(np.intp) - 1]
-        cw = x1 - x0
         found = (found // cw + y0) * w + (found % cw + x0)
         outside = ~(in_rows[:, None] & in_cols[None, :])  # off the box: every pixel there is a source
         if outside.any():
@@ -123,13 +138,43 @@ def nearest_source(mask: np.ndarray, *, at: tuple[np.ndarray, np.ndarray] | None
     others = np.flatnonzero(~crop)
     found = sources[labels.ravel()[others].astype(np.intp) - 1]
     if cropped:  # box indices to image ones
-        cw = x1 - x0
         others = (others // cw + y0) * w + (others % cw + x0)
         found = (found // cw + y0) * w + (found % cw + x0)
     nearest = np.arange(h * w, dtype=np.int64)
     nearest[others] = found
     nearest = nearest.reshape(h, w)
     return nearest if at is None else nearest[np.ix_(*at)]
+
+
+def nearest_value(mask: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Per pixel, the value of the nearest True pixel of ``mask`` (the one :func:`nearest_source` picks).
+
+    ``values`` holds one value per True pixel, in raster order (``values[i]`` belongs to the
+    i-th of ``np.flatnonzero(mask)``). The same numbers as ``image.ravel()[nearest_source(mask)]``
+    with ``image[mask] = values``; for sparse masks on OpenCV's labels directly (a source's
+    label is its rank), without the index map. ``mask`` must not be empty.
+
+    Examples
+    --------
+    >>> m = np.zeros((1, 5), bool); m[0, 0] = m[0, 4] = True
+    >>> nearest_value(m, np.array([1.5, 7.0])).tolist()
+    [[1.5, 1.5, 1.5, 7.0, 7.0]]
+    """
+    values = np.asarray(values)
+    count = int(np.count_nonzero(mask))
+    if count == 0:
+        raise ValueError("nearest_value needs at least one True pixel")
+    if len(values) != count:
+        raise ValueError(f"nearest_value needs one value per True pixel ({count}), got {len(values)}")
+    h, w = mask.shape
+    # nearest_source labels the whole image when its box of non-sources is the image (sparse sources)
+    whole = 2 * count < h * w and not mask.all(axis=1).any() and not mask.all(axis=0).any()
+    if not whole:
+        image = np.zeros(h * w, values.dtype)
+        image[np.flatnonzero(mask)] = values
+        return image[nearest_source(mask)]
+    _, labels = cv2.distanceTransformWithLabels((~mask).view(np.uint8), cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL)
+    return np.concatenate((values[:1], values))[labels.astype(np.intp)]  # labels 1..N (0 never: a source exists)
 
 
 def premultiplied(rgba: np.ndarray) -> np.ndarray:
@@ -247,10 +292,11 @@ def _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit,
 
     # Coverage of the boundary pixels, from the two colours either side.
     flat_labels = labels.ravel()
-    obs = observed[band]
+    # (np.take along axis 0 gathers whole rows: several times faster than indexing with an array)
+    obs = np.take(observed, band, axis=0)
     own, other = flat_labels[band], flat_labels[partner]
-    c_in = palette[np.where(inside, own, other)]
-    c_out = palette[np.where(inside, other, own)]
+    c_in = np.take(palette, np.where(inside, own, other), axis=0)
+    c_out = np.take(palette, np.where(inside, other, own), axis=0)
     axis = c_in - c_out
     norm2 = np.einsum("ij,ij->i", axis, axis)
     seen = obs - c_out
@@ -506,17 +552,22 @@ def _tangent_distance(dist, to_edge, labels, edge, origin, ex, ey, qx, qy, ux, u
     offsets = [dy * fw + dx for dy in (-1, 0, 1) for dx in (-1, 0, 1) if dy or dx]
     plane[here] = best_k
     before = best_k.copy()
-    # The coordinates of the edge pixel whose segment each place of the plane offers.
-    py = np.full(plane.size, -4 * r - 4, np.int32)
-    px = py.copy()
-    py[at], px[at] = ey, ex
-    py[here], px[here] = ky[best_k], kx[best_k]
+    # The coordinates (y, x) of the edge pixel whose segment each place of the plane offers, as
+    # one pair of int16 (int32 past 2^14 pixels) read as one number: one gather and one
+    # subtraction test both axes.
+    small = max(origin[0] + bh, origin[1] + bw) + 4 * r + 8 < 2**14
+    coordinate, pair, unsigned = (np.int16, np.int32, np.uint16) if small else (np.int32, np.int64, np.uint32)
+    yx = np.full((plane.size, 2), -4 * r - 4, coordinate)
+    yx[at, 0], yx[at, 1] = ey, ex
+    yx[here, 0], yx[here, 1] = ky[best_k], kx[best_k]
+    yx = yx.view(pair).ravel()
+    corner = np.empty((len(todo), 2), coordinate)
+    corner[:, 0], corner[:, 1] = cy, cx
     for offset in offsets:
         g = here + offset
         # (far corner - coordinate) as unsigned is at most 2r exactly inside the square
-        new = (cy - py[g]).view(np.uint32) > side
-        new |= (cx - px[g]).view(np.uint32) > side
-        sel = np.flatnonzero(new)
+        outside = (corner - yx[g].view(coordinate).reshape(-1, 2)).view(unsigned) > unsigned(2 * r)
+        sel = np.flatnonzero(outside.view(np.uint16).ravel())  # either axis
         if sel.size:
             k = plane[g[sel]].astype(np.intp)
             sel, k = sel[k != n], k[k != n]

@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 
 from mcdf import hookimpl
-from mcdf.distance import nearest_source
+from mcdf.distance import nearest_source, nearest_value
 from mcdf.stages import FlatImage, Outline
 
 
@@ -26,7 +26,8 @@ def luminance(rgb: np.ndarray) -> np.ndarray:
     return linear @ np.array([0.2126, 0.7152, 0.0722])
 
 
-def zhang_suen_skeleton(mask: np.ndarray, *, nearest_outside: np.ndarray | None = None) -> np.ndarray:
+def zhang_suen_skeleton(mask: np.ndarray, *, nearest_outside: np.ndarray | None = None,
+                        outside_of_pixels: np.ndarray | None = None) -> np.ndarray:
     """Zhang-Suen skeleton (:func:`zhang_suen_thinning`), completed with the medial axis where thinning loses lines.
 
     Zhang-Suen thinning erases some shapes entirely (short or two-pixel-thick diagonal
@@ -42,6 +43,9 @@ def zhang_suen_skeleton(mask: np.ndarray, *, nearest_outside: np.ndarray | None 
     mask : (H, W) ndarray of bool
     nearest_outside : (H, W) ndarray of int, optional
         ``nearest_source(~mask)`` when the caller has it already (it is computed otherwise).
+    outside_of_pixels : 1-D ndarray of int, optional
+        Or only what is read of it: ``nearest_source(~mask, of=np.flatnonzero(mask))``, the
+        nearest non-mask pixel of each mask pixel in raster order.
 
     Returns
     -------
@@ -53,13 +57,14 @@ def zhang_suen_skeleton(mask: np.ndarray, *, nearest_outside: np.ndarray | None 
     if mask.all():
         return thin
     h, w = mask.shape
-    if nearest_outside is None:
-        nearest_outside = nearest_source(~mask)
     # Only pairs of outline pixels can straddle the axis: work on those, not the image.
     flat = mask.ravel()
     pixels = np.flatnonzero(flat)
+    if outside_of_pixels is None:
+        outside_of_pixels = (nearest_source(~mask, of=pixels) if nearest_outside is None
+                             else nearest_outside.ravel()[pixels])
     py, px = np.divmod(pixels, w)
-    fy, fx = np.divmod(nearest_outside.ravel()[pixels], w)  # nearest non-outline pixel
+    fy, fx = np.divmod(outside_of_pixels, w)  # nearest non-outline pixel
     vy, vx = fy - py, fx - px  # integers: the dot products below are exact
     position = np.empty(h * w, np.int64)
     position[pixels] = np.arange(len(pixels))
@@ -435,9 +440,7 @@ def line_half_widths(sd: np.ndarray, skeleton: np.ndarray, *, smoothing: float =
         widths = np.maximum(summed[at] / np.maximum(total[at], 1e-12), 0.5).astype(np.float32)
     else:
         widths = widths[owner]
-    at_skeleton = np.zeros(skeleton.shape, np.float32)
-    at_skeleton[ys, xs] = widths
-    return at_skeleton.ravel()[nearest_source(skeleton)].reshape(skeleton.shape)
+    return nearest_value(skeleton, widths)  # (ys, xs in raster order, as nearest_value's values)
 
 
 def nearest_within(qy: np.ndarray, qx: np.ndarray, py: np.ndarray, px: np.ndarray, reach: float,
@@ -579,8 +582,10 @@ def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02, line_colour
         mask |= thin_strokes(flat, others, max_half_width=limit, min_elongation=min_line_elongation, outline=mask,
                              max_contact=max_line_contact)
     # The nearest non-outline pixel serves the skeleton's medial-axis test and the colour layer.
-    nearest_outside = nearest_source(~mask) if mask.any() and not mask.all() else None
-    skeleton = zhang_suen_skeleton(mask, nearest_outside=nearest_outside)
+    # (at the outline's pixels only: everywhere else it is the pixel itself)
+    pixels = np.flatnonzero(mask)
+    nearest_outside = nearest_source(~mask, of=pixels) if mask.any() and not mask.all() else None
+    skeleton = zhang_suen_skeleton(mask, outside_of_pixels=nearest_outside)
     sd = outline_distance(flat, mask)
     def half_width():  # only RelSDF 2 reads the smoothed sub-pixel widths: computed when it does
         return line_half_widths(sd, skeleton) if skeleton.any() else np.full(mask.shape, 0.5, np.float32)
@@ -593,7 +598,8 @@ def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02, line_colour
         colour = tuple(int(c) for c in palette[int(np.argmax(counts))])
         rest = ~mask
         if rest.any():
-            labels = flat.labels.ravel()[nearest_outside].reshape(flat.labels.shape)
+            labels = flat.labels.copy()
+            labels.ravel()[pixels] = flat.labels.ravel()[nearest_outside]
             regions = FlatImage(labels=labels, palette=palette, source=flat.source, observed=flat.observed)
         else:  # outline only: the colour layer is transparent background (entry 0), then the outline colours
             regions = FlatImage(labels=np.zeros_like(flat.labels),

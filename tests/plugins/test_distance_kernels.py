@@ -47,13 +47,24 @@ def nearest_source_masks(seed: int, count: int):
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_nearest_source_is_the_whole_image_one(seed):
-    from mcdf.distance import nearest_source
+    from mcdf.distance import nearest_source, nearest_value
 
+    rng_of = np.random.default_rng(seed + 100)
     for mask, at in nearest_source_masks(seed, 400):
         ours, reference = nearest_source(mask, at=at), reference_nearest_source(mask, at)
         assert ours.dtype == reference.dtype and np.array_equal(ours, reference)
+        # of=: the whole map's answers at the pixels asked for (any order, repeats, sources too)
+        of = rng_of.integers(0, mask.size, int(rng_of.integers(0, 2 * mask.size + 1)))
+        some = nearest_source(mask, of=of)
+        assert some.dtype == np.int64 and np.array_equal(some, reference_nearest_source(mask, None).ravel()[of])
+        # nearest_value: the nearest source's value, as looked up through the whole map
+        values = rng_of.random(int(mask.sum())).astype(np.float32)
+        image = np.zeros(mask.size, np.float32)
+        image[mask.ravel()] = values
+        assert np.array_equal(nearest_value(mask, values), image[reference_nearest_source(mask, None)])
     everywhere = np.ones((5, 7), bool)
     assert np.array_equal(nearest_source(everywhere), np.arange(35).reshape(5, 7))
+    assert np.array_equal(nearest_source(everywhere, of=np.array([3, 0, 34])), [3, 0, 34])
     with pytest.raises(ValueError):
         nearest_source(np.zeros((5, 7), bool))
 
@@ -147,3 +158,84 @@ def test_unmix_is_the_first_one():
                     + rng.normal(0, 0.03, (n, 4))).astype(np.float32)
         for ours, reference in zip(_unmix(observed, nearest, palette), reference_unmix(observed, nearest, palette)):
             assert ours.dtype == reference.dtype and np.array_equal(ours, reference)
+
+
+def reference_tangent_distance(dist, to_edge, labels, edge, origin, ex, ey, qx, qy, ux, uy, half, keep=None,
+                               where=None):
+    """_tangent_distance as first specified, one pixel and one segment at a time: the segments of the
+    square around the pixel's nearest edge pixel in raster order, then two rounds of its 8
+    neighbours' best segments (as they stood at the round's start), each measured unless it lies in
+    that square, is the pixel's best already or is none; a segment replaces the best only when nearer."""
+    from mcdf.distance import TANGENT_NEIGHBOURS, TANGENT_REACH
+
+    bh, bw = edge.shape
+    r = TANGENT_NEIGHBOURS
+    todo = (to_edge <= TANGENT_REACH) & ~edge
+    if where is not None:
+        todo &= where
+    index = {(int(y), int(x)): i for i, (y, x) in enumerate(zip(ey - origin[0], ex - origin[1]))}
+    h32 = np.float32(half)
+
+    def distance(y, x, k):
+        vx = np.float32(x + origin[1]) - np.float32(qx[k])
+        vy = np.float32(y + origin[0]) - np.float32(qy[k])
+        nx, ny = np.float32(ux[k]), np.float32(uy[k])
+        across = vx * nx + vy * ny
+        along = max(abs(vy * nx - vx * ny) - h32, np.float32(0.0))
+        return np.sqrt(across * across + along * along)
+
+    pixels = [(int(y), int(x)) for y, x in zip(*np.nonzero(todo))]
+    best, best_k = {}, {}
+    for y, x in pixels:
+        near = int(labels[y, x])
+        b, bk = dist[y, x], near
+        ny, nx = int(ey[near] - origin[0]), int(ex[near] - origin[1])
+        for dy in range(-r, r + 1):
+            for dx in range(-r, r + 1):
+                k = index.get((ny + dy, nx + dx))
+                if k is not None and distance(y, x, k) < b:
+                    b, bk = distance(y, x, k), k
+        best[y, x], best_k[y, x] = b, bk
+    for _ in range(2):
+        offered = dict(best_k)
+        for dy in (-1, 0, 1):
+            for dx in (-1, 0, 1):
+                if not (dy or dx):
+                    continue
+                for y, x in pixels:
+                    q = (y + dy, x + dx)
+                    k = offered.get(q, index.get(q))
+                    if k is None or k == best_k[y, x]:
+                        continue
+                    near = int(labels[y, x])
+                    if abs(int(ey[k]) - int(ey[near])) <= r and abs(int(ex[k]) - int(ex[near])) <= r:
+                        continue
+                    d = distance(y, x, k)
+                    if d < best[y, x]:
+                        best[y, x], best_k[y, x] = d, k
+    for (y, x), b in best.items():
+        dist[y, x] = b
+
+
+@pytest.mark.parametrize("wide", [False, True])
+def test_tangent_distances_are_the_one_at_a_time_ones(monkeypatch, wide):
+    # the batched kernel measures the same segments as the one-at-a-time reference, bit for bit, on
+    # antialiased drawn lines and rings; wide: an image past 2^14 pixels (int32 coordinate pairs)
+    import mcdf.distance as distance
+    from mcdf import testing
+    from mcdf.distance import premultiplied, subpixel_signed_distance
+    from mcdf.plugins.flatten import flatten_colours
+
+    shapes = [testing.line((6, 10), (58, 40), 3, testing.BLACK), testing.line((8, 60), (60, 8), 7, testing.BLACK),
+              testing.line((30, 4), (31, 60), 2, testing.BLACK)]
+    rgba = testing.draw((64, 64), shapes, background=testing.WHITE)
+    if wide:
+        rgba = np.concatenate([np.full((64, 16400, 4), 255, np.uint8), rgba], axis=1)
+    flat = flatten_colours(rgba)
+    mask = flat.labels == np.argmin(flat.palette[:, :3].sum(axis=1))
+    args = (mask, premultiplied(rgba).reshape(-1, 4), flat.labels, premultiplied(flat.palette))
+    ours = subpixel_signed_distance(*args, tangent=0.7, with_points=True)
+    monkeypatch.setattr(distance, "_tangent_distance", reference_tangent_distance)
+    reference = subpixel_signed_distance(*args, tangent=0.7)
+    assert np.array_equal(ours[0].view(np.uint32), reference.view(np.uint32))
+    assert not np.array_equal(ours[0], ours[1])  # the segments changed something
