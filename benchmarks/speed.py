@@ -1,7 +1,7 @@
 """Speed and memory: encode 512 -> 256 and render 1024, against OpenCV building blocks in the same run.
 
     python benchmarks/speed.py [--data ../shared/data/openmoji/color] [--images 8] [--repeats 15] [--check] [--stages]
-                               [--outline-metric relsdf3]
+                               [--parts] [--outline-metric relsdf3]
 
 Prints medians in milliseconds of CPU time (``time.process_time``: on a shared machine the
 wall clock counts the other processes' turns too; everything runs on one thread), and each step's time as a multiple of one OpenCV exact EDT
@@ -11,7 +11,9 @@ medians over images against the targets (:data:`TARGETS`, in EDTs) with peak mem
 (tracemalloc: numpy arrays, OpenCV's own scratch not counted). ``--check`` exits 1 when
 a target is missed. ``--stages`` adds where the encode's time goes, per stage, from separate
 timed runs (the stages through a timing view of the registry, the encoder's own work between
-them from its progress steps), in ms and in EDTs.
+them from its progress steps), in ms and in EDTs. ``--parts`` adds the outline's kernels
+(:data:`OUTLINE_PARTS`: thinning, skeleton, distances, half widths, the encoder's RelSDF 3 steps),
+each one's own time inside the encode.
 """
 
 from __future__ import annotations
@@ -118,6 +120,71 @@ def stage_times(rgba: np.ndarray, repeats: int, **encode) -> dict[str, float]:
     return {key: statistics.median(values) for key, values in samples.items()}
 
 
+#: The outline's kernels ``--parts`` times inside the encodes of ``--stages`` (module, function):
+#: each part's own time, the parts it calls taken out (line_half_widths runs where the encoder
+#: first reads ``Outline.half_width``, inside relsdf3_widths).
+OUTLINE_PARTS = (("mcdf.plugins.outline", "zhang_suen_thinning"), ("mcdf.plugins.outline", "zhang_suen_skeleton"),
+                 ("mcdf.plugins.outline", "nearest_source"), ("mcdf.plugins.outline", "outline_distance"),
+                 ("mcdf.distance", "_tangent_distance"), ("mcdf.plugins.outline", "line_half_widths"),
+                 ("mcdf.plugins.outline", "relaxed_distance"), ("mcdf.plugins.outline", "nearest_value"),
+                 ("mcdf.plugins.outline", "nearest_within"),
+                 ("mcdf.api", "relsdf3_widths"), ("mcdf.api", "_relsdf2_centre_values"),
+                 ("mcdf.api", "_least_relative_distance"), ("mcdf.api", "connected_regions"))
+
+
+class PartTimes:
+    """While active, the functions of :data:`OUTLINE_PARTS` add their own CPU time (their callees'
+    taken out) to ``times["part <name>"]``; a part that calls another part pays for its own work only."""
+
+    def __init__(self):
+        import importlib
+
+        self.times: dict[str, float] = {}
+        self._stack: list[float] = []  # time spent in parts called by each running part
+        self._patched = []
+        for module_name, name in OUTLINE_PARTS:
+            module = importlib.import_module(module_name)
+            if hasattr(module, name):
+                self._patched.append((module, name, getattr(module, name)))
+
+    def _wrap(self, name, function):
+        def timed(*args, **kwargs):
+            self._stack.append(0.0)
+            start = clock()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                spent = clock() - start
+                inner = self._stack.pop()
+                self.times[f"part {name}"] = self.times.get(f"part {name}", 0.0) + spent - inner
+                if self._stack:
+                    self._stack[-1] += spent
+
+        return timed
+
+    def __enter__(self):
+        for module, name, function in self._patched:
+            setattr(module, name, self._wrap(name, function))
+        return self
+
+    def __exit__(self, *exc):
+        for module, name, function in self._patched:
+            setattr(module, name, function)
+
+
+def part_times(rgba: np.ndarray, repeats: int, **encode) -> dict[str, float]:
+    """Median ms of each of :data:`OUTLINE_PARTS` over ``repeats`` encodes (after one to warm up)."""
+    samples: dict[str, list[float]] = {}
+    with PartTimes() as parts:
+        for run in range(repeats + 1):
+            parts.times.clear()
+            mcdf.encode(rgba, size=256, **encode)
+            if run:
+                for key, value in parts.times.items():
+                    samples.setdefault(key, []).append(1000 * value)
+    return {key: statistics.median(values) for key, values in samples.items()}
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data" / "openmoji" / "color")
@@ -125,6 +192,8 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=15)
     parser.add_argument("--check", action="store_true", help="exit 1 when encode or render misses its target")
     parser.add_argument("--stages", action="store_true", help="also time each stage of the encode")
+    parser.add_argument("--parts", action="store_true",
+                        help="also time the outline's kernels inside the encode (their own time, separate runs)")
     parser.add_argument("--outline-metric", help="encode with this outline metric (default: mcdf's)")
     args = parser.parse_args(argv)
     encode = {"outline_metric": args.outline_metric} if args.outline_metric else {}
@@ -148,6 +217,7 @@ def main(argv=None) -> int:
             "encode_mib": peak_mib(lambda: mcdf.encode(rgba, size=256, **encode)),
             "render_mib": peak_mib(lambda: mcdf.render(image, width=1024)),
             "stages": stage_times(rgba, args.repeats, **encode) if args.stages else {},
+            "parts": part_times(rgba, args.repeats, **encode) if args.parts else {},
         })
     print(f"{len(rows)} images, 512x512 input, 256x256 fields, 1024x1024 render, 1 thread, "
           f"outline metric {image.params.outline_metric}, "
@@ -179,6 +249,15 @@ def main(argv=None) -> int:
         for key in sorted(keys, key=lambda k: (k == "total", -statistics.median(r["stages"].get(k, 0.0) for r in rows))):
             ms = statistics.median(r["stages"].get(key, 0.0) for r in rows)
             print(f"| {key} | {ms:.1f} | {ms / med['edt']:.1f} | {100 * ms / total:.0f} % |")
+    if args.parts:
+        keys = list(dict.fromkeys(k for r in rows for k in r["parts"]))
+        print(f"\nthe outline's kernels inside the encode (own time, separate runs, median over images of the "
+              f"median of {args.repeats})\n")
+        print("| part | ms | EDTs |")
+        print("|---|---|---|")
+        for key in sorted(keys, key=lambda k: -statistics.median(r["parts"].get(k, 0.0) for r in rows)):
+            ms = statistics.median(r["parts"].get(key, 0.0) for r in rows)
+            print(f"| {key[5:]} | {ms:.1f} | {ms / med['edt']:.2f} |")
     return 1 if args.check and missed else 0
 
 
