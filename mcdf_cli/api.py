@@ -471,9 +471,14 @@ def touching_conflicts(regions: np.ndarray, ids: np.ndarray, colours: np.ndarray
     id_map = per_pixel(_small_codes(ids), regions)
     colour_map = per_pixel(_small_codes(colours), regions)
     pairs = []
+    small = id_map.dtype == np.uint8 and colour_map.dtype == np.uint8 and id_map.ndim == 2 and h > 1 and w > 2
     for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):
         a = (slice(0, h - dy), slice(max(0, -dx), w - max(0, dx)))
         b = (slice(dy, h), slice(max(0, dx), w - max(0, -dx)))
+        if small:  # bytes: OpenCV's compares on the shifted views, and most often no pair at all
+            same_id = cv2.compare(id_map[a], id_map[b], cv2.CMP_EQ)
+            if not cv2.countNonZero(cv2.bitwise_and(same_id, cv2.compare(colour_map[a], colour_map[b], cv2.CMP_NE))):
+                continue
         bad = (id_map[a] == id_map[b]) & (colour_map[a] != colour_map[b])
         if bad.any():
             pa, pb = regions[a][bad].astype(np.int64), regions[b][bad].astype(np.int64)

@@ -67,8 +67,15 @@ def _as_graph(n_regions: int, lo: np.ndarray, hi: np.ndarray, counts: np.ndarray
     return graph
 
 
-def near_pairs(regions: np.ndarray, region_colours: np.ndarray, *, reach: float):
-    """The edges of :func:`region_graph` as arrays: ``(R, lo, hi, weight)``, pairs ``lo < hi`` in increasing order."""
+def near_pairs(regions: np.ndarray, region_colours: np.ndarray, *, reach: float, weights: bool = True):
+    """The edges of :func:`region_graph` as arrays: ``(R, lo, hi, weight)``, pairs ``lo < hi`` in increasing order.
+
+    With ``weights=False``: the same pairs, weight None, searched from fewer pixels. Of two
+    regions within ``reach``, the closest two pixels both lie on a region boundary (a pixel with an
+    8-neighbour of another region: were one of them inside, its 8-neighbour towards the other
+    would be closer), so only boundary pixels are searched from. (Not with the sampled offsets
+    past a reach of 12, where the closest pair may fall between the samples.)
+    """
     n_regions = int(regions.max()) + 1 if regions.size else 0
     region_colours = np.asarray(region_colours)
     reach = max(float(reach), 1.5)
@@ -76,7 +83,7 @@ def near_pairs(regions: np.ndarray, region_colours: np.ndarray, *, reach: float)
     h, w = regions.shape
     empty = np.zeros(0, np.int64)
     if n_regions < 2:
-        return n_regions, empty, empty, empty
+        return n_regions, empty, empty, empty if weights else None
     # Offsets past the image's own extent meet only padding: clip them per axis, so a strip
     # (65535x1, whose reach in pixels is huge along it) pads and loops over its length alone,
     # not over a (2r + 1)^2 square (before: 1.1 GB and 30 s for a 65535x1 PNG at --size 64).
@@ -93,7 +100,7 @@ def near_pairs(regions: np.ndarray, region_colours: np.ndarray, *, reach: float)
     probe = colour if code_type is np.uint8 else colour.astype(np.float32)  # exact below 2**24
     near = np.flatnonzero((cv2.dilate(probe, kernel) != cv2.erode(probe, kernel)).ravel())
     if near.size == 0:
-        return n_regions, empty, empty, empty
+        return n_regions, empty, empty, empty if weights else None
     y, x = np.divmod(near, w)
     # Flat indices into the padded maps: one 1-D gather per offset (2-D fancy indexing costs several times that).
     padded_width = w + 2 * rx
@@ -105,9 +112,16 @@ def near_pairs(regions: np.ndarray, region_colours: np.ndarray, *, reach: float)
     padded[ry : ry + h, rx : rx + w] = regions
     padded = padded.ravel()
     a = regions.ravel()[near].astype(np.int64)
+    step = max(1, int(reach // 6)) if reach > 12 else 1
+    if not weights and step == 1:
+        # Only boundary pixels (padding reads as region 0: a few more pixels at the image's
+        # border, which find nothing but true pairs).
+        edge = np.zeros(near.size, bool)
+        for dy, dx in ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)):
+            edge |= padded[base + (dy * padded_width + dx)] != a
+        near, base, a = near[edge], base[edge], a[edge]
     ca = colour.ravel()[near]
     keys = []
-    step = max(1, int(reach // 6)) if reach > 12 else 1
     for dy in range(0, ry + 1):
         for dx in range(-rx, rx + 1):
             if (dy == 0 and dx <= 0) or dx * dx + dy * dy > reach * reach:
@@ -121,8 +135,16 @@ def near_pairs(regions: np.ndarray, region_colours: np.ndarray, *, reach: float)
                 pa, pb = a[pair], padded[at[pair]]
                 keys.append(np.minimum(pa, pb) * n_regions + np.maximum(pa, pb))
     if not keys:
-        return n_regions, empty, empty, empty
+        return n_regions, empty, empty, empty if weights else None
     keys = np.concatenate(keys)
+    if not weights:  # which pairs, not how many pixel pairs each
+        if n_regions * n_regions <= 1 << 24:
+            seen = np.zeros(n_regions * n_regions, bool)
+            seen[keys] = True
+            pairs = np.flatnonzero(seen)
+        else:
+            pairs = np.unique(keys)
+        return n_regions, pairs // n_regions, pairs % n_regions, None
     if n_regions * n_regions <= 1 << 22:  # counting beats sorting while the table is small
         counts = np.bincount(keys, minlength=n_regions * n_regions)
         pairs = np.flatnonzero(counts)
@@ -161,12 +183,14 @@ def colour_regions(regions: np.ndarray, region_colours: np.ndarray, *, reach: fl
     pairs' arrays (:func:`dsatur`, networkx's order exactly); networkx is imported and the graph
     built only when it needs more than four IDs.
     """
-    n_regions, lo, hi, counts = near_pairs(regions, region_colours, reach=reach)
+    n_regions, lo, hi, _ = near_pairs(regions, region_colours, reach=reach, weights=False)
     if n_regions == 0:
         return Colouring(ids=np.zeros(0, np.uint8), method="empty")
-    colours = dsatur(n_regions, lo, hi)
+    colours = dsatur(n_regions, lo, hi)  # DSATUR reads the pairs alone
     if colours.max() < N_REGION_IDS:
         return Colouring(ids=(colours + 1).astype(np.uint8), method=f"greedy {_STRATEGIES[0]}")
+    # the other strategies, the search and the fallback weigh the pairs: counted in full
+    n_regions, lo, hi, counts = near_pairs(regions, region_colours, reach=reach)
     return colour_graph(_as_graph(n_regions, lo, hi, counts))
 
 

@@ -107,3 +107,26 @@ def test_encoder_refuses_an_unreported_invalid_colouring():
     pm.register(Lazy(), name="lazy")
     with pytest.raises(StageError, match="all-ones.*touching regions"):
         mcdf.encode(testing.smiley(64), size=32, colouring="all-ones", registry=build_registry(pm))
+
+
+def test_pairs_without_weights_are_the_weighted_pairs_on_real_region_maps():
+    # colour_regions searches the pairs from region boundary pixels only (near_pairs
+    # weights=False): the same pairs as every pixel gives, on the bundled emoji's region maps
+    # (with the outline taken out, as the encoder cuts them) at reaches from the 8-neighbours
+    # to the sampled offsets' threshold
+    from pathlib import Path
+
+    from mcdf.api import connected_regions
+    from mcdf.plugins.colouring import near_pairs
+
+    examples = Path(__file__).resolve().parents[2] / "examples" / "openmoji"
+    for name, size in (("1F409", 512), ("1F34D", 384), ("1F6D1", 256)):
+        flat = mcdf.stage("flatten", "default")(mcdf.load_image(examples / f"{name}.svg", input_size=size))
+        for layer in (flat, mcdf.stage("outline", "dark")(flat).regions):
+            regions, region_colour = connected_regions(layer.labels)
+            _, lut = np.unique(region_colour, return_inverse=True)
+            for reach in (1.5, 2.5, 4.0, 7.0, 12.0):
+                n, lo, hi, counts = near_pairs(regions, lut, reach=reach)
+                n2, lo2, hi2, none = near_pairs(regions, lut, reach=reach, weights=False)
+                assert none is None and n2 == n and len(lo) > 0, (name, reach)
+                assert np.array_equal(lo2, lo) and np.array_equal(hi2, hi), (name, reach)
