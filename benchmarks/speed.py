@@ -120,7 +120,7 @@ def stage_times(rgba: np.ndarray, repeats: int, **encode) -> dict[str, float]:
     return {key: statistics.median(values) for key, values in samples.items()}
 
 
-#: The outline's kernels ``--parts`` times inside the encodes of ``--stages`` (module, function):
+#: The outline's kernels ``--parts`` times inside whole encodes of their own (module, function):
 #: each part's own time, the parts it calls taken out (line_half_widths runs where the encoder
 #: first reads ``Outline.half_width``, inside relsdf3_widths).
 OUTLINE_PARTS = (("mcdf.plugins.outline", "zhang_suen_thinning"), ("mcdf.plugins.outline", "zhang_suen_skeleton"),

@@ -379,27 +379,36 @@ def _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit,
     # ones as e's, so OpenCV's label - 1 indexes qx, qy directly.
     to_edge, labels = cv2.distanceTransformWithLabels((~crop).view(np.uint8), cv2.DIST_L2, 5,
                                                       labelType=cv2.DIST_LABEL_PIXEL)
-    labels = np.subtract(labels, 1, dtype=np.intp)
-    # Both coordinates of the edge points in one gather (as complex64: x real, y imaginary).
-    q = np.empty(len(e), np.complex64)
-    q.real, q.imag = qx, qy
-    near = q[labels]
-    dx = np.subtract(np.arange(x0, x1, dtype=np.float32), near.real)
-    dy = np.subtract(np.arange(y0, y1, dtype=np.float32)[:, None], near.imag)
-    del near
-    if limit is None:
-        dist = _hypot(dx, dy)
-    else:
-        # Beyond the limit any distance past it will do: a cheap one (within 1e-6 of the
-        # true one) everywhere, then libm's exact hypot (4x slower) where it may count.
-        dist = np.multiply(dx, dx)
-        dist += np.square(dy)
-        np.sqrt(dist, out=dist)
-        np.hypot(dx, dy, out=dist, where=dist < limit * 1.001 + 0.01)
+    # Both coordinates of the edge points in one gather (as complex64: x real, y imaginary), the
+    # first one twice: OpenCV's labels count from 1.
+    q = np.empty(len(e) + 1, np.complex64)
+    q.real[1:], q.imag[1:] = qx, qy
+    q[0] = q[1]
+    # In strips of rows, so that the gathered points and their float64 squares stay in cache.
+    dist = np.empty(labels.shape, np.float32)
+    columns = np.arange(x0, x1, dtype=np.float32)
+    rows = np.arange(y0, y1, dtype=np.float32)[:, None]
+    strip = max(1, _STRIP_PIXELS // max(x1 - x0, 1))
+    for r0 in range(0, y1 - y0, strip):
+        near = q[labels[r0 : r0 + strip].astype(np.intp)]
+        dx = np.subtract(columns, near.real)
+        dy = np.subtract(rows[r0 : r0 + strip], near.imag)
+        if limit is None:
+            dist[r0 : r0 + strip] = _hypot(dx, dy)
+        else:
+            # Beyond the limit any distance past it will do: a cheap one (within 1e-6 of the
+            # true one) everywhere, then libm's exact hypot (4x slower) where it may count.
+            part = dist[r0 : r0 + strip]
+            np.multiply(dx, dx, out=part)
+            part += np.square(dy)
+            np.sqrt(part, out=part)
+            np.hypot(dx, dy, out=part, where=part < limit * 1.001 + 0.01)
     if tangent > 0:
         where = None if tangent_where is None else tangent_where[box]
-        _tangent_distance(dist, to_edge, labels, crop, (y0, x0), ex, ey, qx, qy, ux, uy, tangent, keep, where)
-    np.negative(dist, out=dist, where=~mask[box])  # positive inside
+        _tangent_distance(dist, to_edge, labels, crop, (y0, x0), ex, ey, qx, qy, ux, uy, tangent, keep, where,
+                          label_base=1)
+    # positive inside: times +1 inside and -1 outside (-0.0 at 0, as np.negative), by a table of the mask
+    np.multiply(dist, cv2.LUT(np.ascontiguousarray(mask[box]).view(np.uint8), _SIGN), out=dist)
     if y0 == 0 and x0 == 0 and y1 == h and x1 == w:
         sd = dist
     else:
@@ -457,7 +466,16 @@ TANGENT_REACH = 4
 TANGENT_NEIGHBOURS = 2
 
 
-def _tangent_distance(dist, to_edge, labels, edge, origin, ex, ey, qx, qy, ux, uy, half, keep=None, where=None):
+#: By whether a pixel is inside (0, 1): the sign of its distance.
+_SIGN = np.full(256, 1.0, np.float32)
+_SIGN[0] = -1.0
+#: Pixels a strip of the nearest-point distances of :func:`subpixel_signed_distance` holds (its temporaries, a few
+#: hundred kB, stay in cache).
+_STRIP_PIXELS = 1 << 14
+
+
+def _tangent_distance(dist, to_edge, labels, edge, origin, ex, ey, qx, qy, ux, uy, half, keep=None, where=None,
+                      label_base=0):
     """Lower ``dist`` (unsigned, on the box at ``origin``) to the distance to the nearest tangent segment.
 
     Each edge pixel's segment runs through its edge point ``(qx, qy)`` along the edge
@@ -468,7 +486,8 @@ def _tangent_distance(dist, to_edge, labels, edge, origin, ex, ey, qx, qy, ux, u
     a pixel or two, along the edge, of the one whose segment is nearest. The result never
     exceeds the nearest-point distance it replaces. With ``keep`` (a dict), the image indices and
     old values of the pixels measured go to ``keep["changed"]``. ``where`` (box-sized bool,
-    optional): only those pixels are measured.
+    optional): only those pixels are measured. ``label_base``: the label of the first edge pixel
+    (OpenCV's labels count from 1).
 
     The work follows the segments that exist: each edge pixel lists the edge pixels of its
     square (a thin curve: a few of its 25 places), and the pixels, sorted by how many their
@@ -506,7 +525,9 @@ def _tangent_distance(dist, to_edge, labels, edge, origin, ex, ey, qx, qy, ux, u
     members = around[found].astype(np.intp)
     first = np.cumsum(listed) - listed
     del around, found
-    nearest = labels.ravel()[todo]
+    nearest = labels.ravel()[todo].astype(np.intp)
+    if label_base:
+        nearest -= label_base
     ty, tx = np.divmod(todo, bw)
     fx = (tx + origin[1]).astype(np.float32)
     fy = (ty + origin[0]).astype(np.float32)

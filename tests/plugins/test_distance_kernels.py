@@ -161,7 +161,7 @@ def test_unmix_is_the_first_one():
 
 
 def reference_tangent_distance(dist, to_edge, labels, edge, origin, ex, ey, qx, qy, ux, uy, half, keep=None,
-                               where=None):
+                               where=None, label_base=0):
     """_tangent_distance as first specified, one pixel and one segment at a time: the segments of the
     square around the pixel's nearest edge pixel in raster order, then two rounds of its 8
     neighbours' best segments (as they stood at the round's start), each measured unless it lies in
@@ -187,7 +187,7 @@ def reference_tangent_distance(dist, to_edge, labels, edge, origin, ex, ey, qx, 
     pixels = [(int(y), int(x)) for y, x in zip(*np.nonzero(todo))]
     best, best_k = {}, {}
     for y, x in pixels:
-        near = int(labels[y, x])
+        near = int(labels[y, x]) - label_base
         b, bk = dist[y, x], near
         ny, nx = int(ey[near] - origin[0]), int(ex[near] - origin[1])
         for dy in range(-r, r + 1):
@@ -207,7 +207,7 @@ def reference_tangent_distance(dist, to_edge, labels, edge, origin, ex, ey, qx, 
                     k = offered.get(q, index.get(q))
                     if k is None or k == best_k[y, x]:
                         continue
-                    near = int(labels[y, x])
+                    near = int(labels[y, x]) - label_base
                     if abs(int(ey[k]) - int(ey[near])) <= r and abs(int(ex[k]) - int(ex[near])) <= r:
                         continue
                     d = distance(y, x, k)
