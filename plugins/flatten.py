@@ -935,44 +935,6 @@ def _unmix(observed: np.ndarray, nearest: np.ndarray, palette: np.ndarray, *, to
             best[alpha[best, np.arange(index.size)] <= 0.5] = colour
             out[index] = best
     return out, explained
-    n_colours = len(palette)
-    order = np.argsort(nearest, kind="stable")
-    bounds = np.concatenate(([0], np.cumsum(np.bincount(nearest, minlength=n_colours))))
-    step = max(chunk // max(n_colours, 1), 256)  # pixels per (P, m) plane
-    for colour in np.flatnonzero(bounds[1:] > bounds[:-1]):
-        a = palette[colour]
-        towards = palette - a  # (P, 4): from A to each B
-        t = [np.ascontiguousarray(towards[:, k, None]) for k in range(4)]
-        norm2 = (t[0] * t[0] + t[1] * t[1]) + (t[2] * t[2] + t[3] * t[3])
-        scale = np.maximum(norm2, 1e-12)
-        degenerate = np.flatnonzero(norm2[:, 0] < 1e-6)  # B = A (or a repeat of A): no line
-        for start in range(bounds[colour], bounds[colour + 1], step):
-            index = order[start : min(start + step, bounds[colour + 1])]
-            offset = observed[index] - a  # (m, 4)
-            o = np.ascontiguousarray(offset.T)  # (4, m): one row per channel
-            alpha = np.add(np.add(t[0] * o[0], t[1] * o[1]), np.add(t[2] * o[2], t[3] * o[3]))
-            alpha /= scale
-            np.clip(alpha, 0.0, 1.0, out=alpha)
-            residual = None
-            for k in range(4):  # the squares summed in the channels' order, as the norm does
-                d = np.multiply(alpha, t[k])
-                np.subtract(o[k], d, out=d)
-                d *= d
-                residual = d if residual is None else np.add(residual, d, out=residual)
-            np.sqrt(residual, out=residual)
-            if degenerate.size:
-                residual[degenerate] = np.linalg.norm(offset, axis=1)
-            columns = np.arange(len(index))
-            best = np.argmin(residual, axis=0)
-            if present is not None:  # the best of the colours near it where one of them explains it
-                near = np.where(present[index].T, residual, np.inf)
-                best_near = np.argmin(near, axis=0)
-                best = np.where(near[best_near, columns] <= tolerance, best_near, best)
-            explained[index] = residual[best, columns] <= tolerance
-            # Even a pixel no two-colour mix fits well (a stroke's edge over a fill's edge)
-            # goes to the side its best fit says it is more than half of.
-            out[index] = np.where(alpha[best, columns] > 0.5, best, colour)
-    return out, explained
 
 
 #: For a lossy source's wide merge threshold: a colour is a peak of the colour histogram if
