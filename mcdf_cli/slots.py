@@ -41,12 +41,40 @@ def slot_order(fields: np.ndarray, hidden: np.ndarray | None = None) -> np.ndarr
     hidden : (2h, 2w) bool array, optional
         Samples the outline covers: a flip there is never seen.
     """
+    k = fields.shape[0]
+    costs = order_costs(fields, hidden)
+    identity = tuple(range(k))
+    if not costs:
+        return np.arange(k)
+    best = min(costs, key=lambda order: (costs[order], order != identity, order))
+    if costs[identity] - costs[best] < max(MIN_GAIN, 0.1 * costs[identity]):
+        best = identity  # no file changes for a few samples' worth
+    return np.array(best)
+
+
+def order_costs(fields: np.ndarray, hidden: np.ndarray | None = None) -> dict[tuple, float]:
+    """The flip weight of every order of the classes over the slots (see :func:`slot_order`).
+
+    Empty where nothing can flip (fields smaller than 2 x 2 texels, or no texel where two
+    fields are above 0 or the leading class changes): every order's weight is 0 there.
+    """
     k, h, w = fields.shape
     if h < 2 or w < 2:
-        return np.arange(k)
-    sampled = [cv2.resize(np.asarray(f, np.float32), (2 * w, 2 * h), interpolation=cv2.INTER_LINEAR) for f in fields]
-    if hidden is not None and hidden.shape != sampled[0].shape:
+        return {}
+    fields = np.asarray(fields, np.float32)
+    if hidden is not None and hidden.shape != (2 * h, 2 * w):
         hidden = None
+    # Only the box where a flip can be (_active_box) is sampled: the same samples there as from
+    # the whole planes (a 2x bilinear sample reads the texels within one of it; the box's own
+    # border samples, clamped, lie where nothing flips), in the same order.
+    box = _active_box(fields)
+    if box is None:
+        return {}
+    y0, y1, x0, x1 = box
+    sampled = [cv2.resize(np.ascontiguousarray(f[y0:y1, x0:x1]), (2 * (x1 - x0), 2 * (y1 - y0)),
+                          interpolation=cv2.INTER_LINEAR) for f in fields]
+    if hidden is not None:
+        hidden = hidden[2 * y0 : 2 * y1, 2 * x0 : 2 * x1]
     # Which class leads and which classes tie for second place do not depend on the order, nor
     # does G: only the orientation does. So the flipping pairs are gathered once, by the pair of
     # (leader, runners-up) keys either side with their summed weight, and each order is a lookup.
@@ -77,12 +105,36 @@ def slot_order(fields: np.ndarray, hidden: np.ndarray | None = None) -> np.ndarr
     member = (runners[:, None] >> np.arange(k)) & 1 == 1  # (n_keys, k)
     runner_slot = np.where(member[None], slot[:, None, :], k).min(axis=2)  # (orders, n_keys)
     ahead = member.any(axis=1)[None] & (slot[:, leader] < runner_slot)
-    costs = {order: float(weights[ahead[i][:, None] != ahead[i][None, :]].sum()) for i, order in enumerate(orders)}
-    identity = tuple(range(k))
-    best = min(costs, key=lambda order: (costs[order], order != identity, order))
-    if costs[identity] - costs[best] < max(MIN_GAIN, 0.1 * costs[identity]):
-        best = identity  # no file changes for a few samples' worth
-    return np.array(best)
+    return {order: float(weights[ahead[i][:, None] != ahead[i][None, :]].sum()) for i, order in enumerate(orders)}
+
+
+#: Texels of margin around the active texels (:func:`_active_box`).
+_BOX_MARGIN = 2
+
+
+def _active_box(fields: np.ndarray) -> tuple[int, int, int, int] | None:
+    """The texels ``(y0, y1, x0, x1)`` outside which no two samples flip, or None where none can.
+
+    A texel where one field alone is above 0, with the same leading class as its 8 neighbours,
+    is quiet: a sample that reads only quiet texels (the 2 x 2 around it) has that one class
+    above 0, the others tied at 0, so the same key as its neighbours that do too (adjacent
+    samples share a texel, so a leader too). A flip needs a sample that reads a texel that is
+    not quiet, within one texel of it: the box of those texels, grown by
+    :data:`_BOX_MARGIN`, holds every flipping pair away from its own (clamped) border samples.
+    """
+    k, h, w = fields.shape
+    above = np.zeros((h, w), np.uint8)
+    for plane in fields:
+        above += plane > 0
+    leader = np.argmax(fields, axis=0).astype(np.uint8)
+    kernel = np.ones((3, 3), np.uint8)
+    loud = (above != 1) | (cv2.dilate(leader, kernel) != cv2.erode(leader, kernel))
+    rows = np.flatnonzero(loud.any(axis=1))
+    if rows.size == 0:
+        return None
+    cols = np.flatnonzero(loud.any(axis=0))
+    m = _BOX_MARGIN
+    return max(int(rows[0]) - m, 0), min(int(rows[-1]) + m + 1, h), max(int(cols[0]) - m, 0), min(int(cols[-1]) + m + 1, w)
 
 
 def _keys(f) -> tuple[np.ndarray, np.ndarray]:
