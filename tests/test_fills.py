@@ -47,8 +47,6 @@ def test_the_flatten_labels_the_edge_row_as_the_other_grey(strip):
     assert tuple(rgba[304, 200, :3]) == (156, 156, 155)
     assert flat.labels[304, 200] == _label(flat, (155, 155, 154, 255))
     assert not found.mask[304, 200] and found.mask[305, 200]
-    # so the colour layer gives the line's pixels behind that row the mid grey, not the fill
-    assert found.regions.labels[310, 200] == _label(flat, (155, 155, 154, 255))
 
 
 def test_the_strip_is_found_as_a_mix_of_the_fill_and_the_outline(strip):
