@@ -106,20 +106,21 @@ def _quad_differences(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return _quad_difference(v, axis=-1), _quad_difference(v, axis=-2)
 
 
-def _quad_differences_even(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _quad_differences_even(v: np.ndarray, scratch: dict | None = None) -> tuple[np.ndarray, np.ndarray]:
     """:func:`_quad_differences` of a float32 (H, W) array with H and W even, with OpenCV (the
     same values, exact): column pairs are the two channels of a 2-channel view, so one
     ``cv2.transform`` writes each pair's difference to both of its pixels; row pairs are the two
-    halves of a (H / 2, 2 W) view."""
+    halves of a (H / 2, 2 W) view. ``scratch`` keeps the two arrays from call to call."""
     h, w = v.shape
-    across = cv2.transform(v.reshape(h, w // 2, 2), _PAIR_DIFFERENCE).reshape(h, w)
-    cv2.absdiff(across, 0.0, dst=across)
+    buffers = {} if scratch is None else scratch
+    across = _reused(buffers, "across", (h, w))
+    down = _reused(buffers, "down", (h, w))
+    cv2.transform(v.reshape(h, w // 2, 2), _PAIR_DIFFERENCE, dst=across.reshape(h, w // 2, 2))
+    np.abs(across, out=across)
     pairs = v.reshape(h // 2, 2 * w)
-    d = cv2.absdiff(pairs[:, w:], pairs[:, :w])
-    down = np.empty_like(v)
     both = down.reshape(h // 2, 2 * w)
-    both[:, :w] = d
-    both[:, w:] = d
+    cv2.absdiff(pairs[:, w:], pairs[:, :w], dst=both[:, :w])
+    both[:, w:] = both[:, :w]
     return across, down
 
 
@@ -186,7 +187,7 @@ def render_cpu(
     if outline_colour is not None or shadow is not None or palette is not None:
         effects = resolve_effects(image, outline_colour=outline_colour, shadow=shadow, palette=palette)
     rows_per_strip = strip_rows(width)
-    fields = field_numerators(image.region_fields, width, height)
+    fields = field_numerator_rows(image.region_fields, width, height)  # rows, columns -> their numerators
     # a numerator's value as a field sample in [0, 1] (spec #render-sampling)
     field_unit = np.float32((2.0**24 if fields.dtype == np.float32 else 1.0)
                             / (WEIGHT_ONE * WEIGHT_ONE * np.iinfo(image.region_fields.dtype).max))
@@ -205,12 +206,16 @@ def render_cpu(
     corners = stroke_corners = None
     if image.corners is not None:  # spec #chunk-crnr: region corners, and outline corners (1.7)
         corners, stroke_corners = _corner_strips(image, width, height, field_unit)
-    o = o_rows = None
+    o = o_rows = squares = gradient = None
     level = outline_level(p, cutoff)  # where o is drawn: the cutoff, or -k for RelSDF 2
     if image.outline is not None and p.outline_metric == "relsdf3":
         # RelSDF 3: o is already the coverage less 0.5 (the box coverage of the distance from
         # the drawn edge, from the gradient), computed strip by strip in the loop below
-        o_rows, level = relsdf3_offset_rows(image.outline, width, height, -level, corners=stroke_corners), None
+        squares = _relsdf3_squares(image.outline)
+        gradient = _relsdf3_gradient_taps(squares, width, height)
+        o_rows = relsdf3_offset_rows(image.outline, width, height, -level, corners=stroke_corners,
+                                     taps=(squares, gradient))
+        level = None
     elif image.outline is not None:
         o = outline_samples(image.outline, p, width, height)
         o_rows = o.__getitem__
@@ -234,11 +239,12 @@ def render_cpu(
     # 4-wide broadcast per pixel) and goes by strips of rows whose temporaries stay in cache.
     # A strip's columns where every pixel is clear (deep in a transparent region, no outline
     # over it) come out as one constant pixel: only the columns between are shaded (_Margins).
+    scratch = {}  # the strips' temporaries, reused from strip to strip
     margins = None
     if (not whole and kept is None and corners is None and width % 2 == 0 and (o_rows is None or level is None)
             and width >= image.width and height >= image.height and min(image.width, image.height) >= 5):
         margins = _Margins(image.region_fields, image.region_indices, tables[3], width, height, bg,
-                           None if o_rows is None else image.outline)
+                           None if o_rows is None else image.outline, -outline_level(p, cutoff), (squares, gradient))
     for rows in _strips(height, rows_per_strip):
         ink_rows = ink
         if ink_index is not None:
@@ -252,13 +258,13 @@ def render_cpu(
                 continue
         o_strip = None if o_rows is None else o_rows(rows)
         strip = colour[:, rows] if whole else colour[:, : rows.stop - rows.start]
-        _shade(strip, fields[:, rows], packed(rows), tables, ink_rows, o_strip,
+        _shade(strip, fields(rows), packed(rows), tables, ink_rows, o_strip,
                level, None if kept is None else tuple(a[rows] for a in kept), field_unit,
-               None if corners is None else corners(rows))
+               None if corners is None else corners(rows), scratch)
         if not whole:
             if bg is not None:
                 _over(strip, bg)
-            _straight_rgba8_strip(strip, result[rows])
+            _straight_rgba8_strip(strip, result[rows], scratch=scratch)
     del fields, packed, corners
     if not whole:
         return result
@@ -289,12 +295,17 @@ class _Margins:
     fwidth neighbours, at magnifications of 1 or more), one field ``k`` is at its maximum and
     the other three at most half of it, and field ``k``'s index is a colour of alpha 0; and,
     for RelSDF 3 outlines, every outline tap is at its maximum (:func:`relsdf3_far_texels`: ``o``
-    is exactly -0.5). Field ``k`` then wins (strictly), its numerator is
+    is exactly -0.5), or, without a background, the outline's coverage is below 1e-6 at every
+    pixel of the texel (:func:`_faint_relsdf3`: beyond about a pixel outside the drawn edge, not
+    only five half widths out), so that the pixel's alpha, below 2e-6, rounds to 0 and it is
+    (0, 0, 0, 0) however its colour is rounded. Field ``k`` then wins (strictly), its numerator is
     flat (fwidth 0) and the gap to the runner-up is at least half a maximum, while the
-    runner-up's fwidth is at most a maximum: ``t = box(gap, dx, dy) = 1`` exactly (the gap is
-    at least ``(dx + dy) / 2``), the colour ``c2 + (0 - c2) 1`` is 0, the outline's coverage
-    ``clamp(0.5 + o)`` is 0, and the pixel is 0, or the
-    background over 0, whatever else its samples say. The columns of a strip left and right
+    runner-up's fwidth is at most a maximum: ``t = box(gap, dx, dy)`` is in ``box``'s flat
+    part (the gap is at least ``(dx + dy) / 2``; 1 exactly where ``n`` = 0, else a few float32
+    steps below it, see :func:`box_coverage_offset`), the colour ``c2 + (0 - c2) t`` is 0 or
+    below 1e-6, the outline's coverage ``clamp(0.5 + o)`` is 0 (or below 1e-6, as above), and
+    the pixel's bytes are those of 0, or of the background over 0 (whose straight colour is
+    that of an 8-bit one, half a level from any rounding), whatever else its samples say. The columns of a strip left and right
     of its other pixels (from even columns, as fwidth pairs them) are filled with that pixel's
     bytes, and the columns between shaded as a strip of their own, the outline computed for
     those columns alone: every pixel the same bytes as the whole strip's (each step is per
@@ -304,7 +315,7 @@ class _Margins:
     """
 
     def __init__(self, fields: np.ndarray, indices: np.ndarray, alpha_table: np.ndarray, width: int, height: int,
-                 bg, outline: np.ndarray | None = None) -> None:
+                 bg, outline: np.ndarray | None = None, level: float | None = None, taps=None) -> None:
         transparent = (alpha_table == 0).view(np.uint8)  # per LUT index (indices past the LUT read 0 too)
         top = np.iinfo(fields.dtype).max
         low = [(f <= top // 2).view(np.uint8) for f in fields]
@@ -315,7 +326,9 @@ class _Margins:
                 if j != k:
                     wins &= low[j]
             clear |= cv2.erode(wins, np.ones((5, 5), np.uint8), borderType=cv2.BORDER_REPLICATE)
-        if outline is not None:
+        if outline is not None and bg is None:  # an outline too faint for 8 bits (_faint_relsdf3)
+            clear &= _faint_relsdf3(outline, width, height, level, taps).view(np.uint8)
+        elif outline is not None:
             clear &= relsdf3_far_texels(outline).view(np.uint8)
         self.occupied = clear ^ np.uint8(1)  # per texel
         h, w = clear.shape
@@ -358,11 +371,46 @@ class _Margins:
         def part(a):
             return a if np.ndim(a) == 0 else np.ascontiguousarray(a[..., cols])
 
-        _shade(strip, part(fields[:, rows]), part(packed), tables, [part(v) for v in ink],
-               None if o_rows is None else o_rows(rows, cols), level, None, field_unit, None)
+        _shade(strip, fields(rows, cols), part(packed), tables, [part(v) for v in ink],
+               None if o_rows is None else o_rows(rows, cols), level, None, field_unit, None, self.scratch)
         if bg is not None:
             _over(strip, bg)
-        _straight_rgba8_strip(strip, out[:, cols])
+        _straight_rgba8_strip(strip, out[:, cols], scratch=self.scratch)
+
+
+#: The texels around a pixel's nearest one that hold its bicubic taps and its bilinear ones (5 x 5,
+#: at magnifications of 1 or more).
+_TAPS5 = np.ones((5, 5), np.uint8)
+#: Catmull-Rom's negative weights sum to at most (a - a^2) / 2 <= 1/8 along an axis, so over the
+#: 4 x 4 taps to at most 2 (1/8) (9/8): a bicubic sample is at least min - this (max - min).
+_CUBIC_UNDERSHOOT = 0.28125
+
+
+def _faint_relsdf3(channel: np.ndarray, width: int, height: int, k: float, taps=None) -> np.ndarray:
+    """The RelSDF 3 texels whose every output pixel (reading it as its nearest texel,
+    magnification >= 1, no outline corners) has an outline coverage below 1e-6: (h, w) bool.
+
+    A pixel's bicubic taps lie in the 5 x 5 texels around its nearest one, so ``N >= min -
+    0.28125 (max - min)`` of their squared taps (:data:`_CUBIC_UNDERSHOOT`; 1e-3 less for
+    float32's rounding) and ``x = sqrt(N)`` is at least the root of that; its gradient samples
+    are convex combinations of the 3 x 3 gradient taps, so ``(|gx| + |gy|) / 2`` is at most the
+    half sum of their largest magnitudes. Where ``x > k`` and ``-d = 2 (x - k) x`` exceeds that
+    (1 % and 1e-3 more for rounding), ``box`` is in its flat part: the offset is -0.5 plus a few
+    float32 steps, the coverage ``0.5 + offset`` below 1e-6. Includes :func:`relsdf3_far_texels`.
+    ``taps``: ``(q, (du, dv))`` of :func:`_relsdf3_squares` and :func:`_relsdf3_gradient_taps`,
+    if the caller has them.
+    """
+    if taps is None or taps[0] is None:
+        q = _relsdf3_squares(channel)
+        taps = q, _relsdf3_gradient_taps(q, width, height)
+    q, (du, dv) = taps
+    low = cv2.erode(q, _TAPS5, borderType=cv2.BORDER_REPLICATE)
+    high = cv2.dilate(q, _TAPS5, borderType=cv2.BORDER_REPLICATE)
+    x = np.sqrt(np.maximum(low - np.float32(_CUBIC_UNDERSHOOT) * (high - low) - np.float32(1e-3), 0))
+    slope = (cv2.dilate(np.abs(du), _TAPS5, borderType=cv2.BORDER_REPLICATE)
+             + cv2.dilate(np.abs(dv), _TAPS5, borderType=cv2.BORDER_REPLICATE)) * np.float32(0.5)
+    k = np.float32(k)
+    return (x > k) & (2 * (x - k) * x >= np.float32(1.01) * slope + np.float32(1e-3))
 
 
 def _over(colour: np.ndarray, bg: np.ndarray) -> None:
@@ -396,30 +444,41 @@ def _strips(height: int, rows: int = STRIP_ROWS):
         yield slice(start, starts[i + 1] if i + 1 < len(starts) else height)
 
 
-def _reused(scratch: dict, key: str, shape: tuple[int, ...]) -> np.ndarray:
-    """A float32 array of ``shape`` kept in ``scratch[key]`` from call to call, grown when too small:
-    strips of changing sizes (the last one, clear margins) reuse one block of memory."""
+def _reused(scratch: dict, key: str, shape: tuple[int, ...], dtype=np.float32) -> np.ndarray:
+    """An array of ``shape`` (float32 unless ``dtype``) kept in ``scratch[key]`` from call to call,
+    grown when too small: strips of changing sizes (the last one, clear margins) reuse one block
+    of memory, which stays in cache. The views of each shape are kept too (a strip asks for
+    dozens of arrays, mostly of the shapes it asked for before)."""
+    entry = scratch.get(key)
+    if entry is not None:
+        view = entry[1].get(shape)
+        if view is not None:
+            return view
     size = math.prod(shape)
-    block = scratch.get(key)
-    if block is None or block.size < size:
-        block = scratch[key] = np.empty(size, np.float32)
-    return block[:size].reshape(shape)
+    if entry is None or entry[0].size < size or entry[0].dtype != dtype:
+        entry = scratch[key] = (np.empty(size, dtype), {})
+    view = entry[1][shape] = entry[0][:size].reshape(shape)
+    return view
 
 
-def _shade(out, fields, packed, tables, ink, o, cutoff, kept=None, field_unit=None, corners=None) -> None:
+def _shade(out, fields, packed, tables, ink, o, cutoff, kept=None, field_unit=None, corners=None,
+           scratch: dict | None = None) -> None:
     """Premultiplied colour of a strip of pixels into ``out`` (4, rows, W): regions, then outline.
 
     ``fields`` are the strip's bilinear numerators (:func:`field_numerators`); ``ink`` is the
     outline colour, per channel a scalar or a (rows, W) array; ``kept``, when given, receives
     the strip's (gap, i1, i2) for the glow, the gap in field units (``field_unit`` each);
-    ``corners``, the strip's two corner samples ``P`` in numerator units (spec #chunk-crnr).
+    ``corners``, the strip's two corner samples ``P`` in numerator units (spec #chunk-crnr);
+    ``scratch``, a dict that keeps the temporaries from strip to strip.
     """
     if out.shape[1:] == (1, 1):  # OpenCV takes a (1, 1) array for a scalar
         _shade_lone_pixel(out, fields, packed, tables, ink, o, cutoff, kept, field_unit, corners)
         return
-    gap, i1, i2, first_lower, unit, slot1, slot2 = _first_two(fields, packed, slots=True)
+    buffers = {} if scratch is None else scratch
+    gap, i1, i2, first_lower, unit, code1, code2 = _first_two(fields, packed, slots=True, scratch=buffers)
     if corners is not None:
-        _shade_corners(out, gap, i1, i2, first_lower, unit, _ramp_axes(fields, slot1, slot2), tables, corners)
+        _shade_corners(out, gap, i1, i2, first_lower, unit, _ramp_axes(fields, code1, code2, buffers), tables,
+                       corners)
         _shade_outline(out, o, cutoff, ink)
         if kept is not None:
             kept[0][...], kept[1][...], kept[2][...] = gap * field_unit, i1, i2
@@ -430,18 +489,19 @@ def _shade(out, fields, packed, tables, ink, o, cutoff, kept=None, field_unit=No
     # pixel), summed for the two slots this pixel chose. Numerators are whole numbers of units,
     # so the sums are 0 or at least 1 unit (spec #render-shading). The float32 steps are the
     # spec's, one IEEE operation each; OpenCV's run them in place, about twice as fast as
-    # numpy's on these strips.
-    dx, dy = _ramp_axes(fields, slot1, slot2)
-    t = box_coverage_offset(gap, dx, dy, out=dx, least=float(unit), signed=False)
-    cv2.add(t, 0.5, dst=t)  # in [0, 1]: box_coverage_offset is within +-0.5
-    c1, c2 = np.empty_like(t), np.empty_like(t)
+    # numpy's on these strips. gap >= 0: box_coverage_offset's sign steps are skipped.
+    dx, dy = _ramp_axes(fields, code1, code2, buffers)
+    t = box_coverage_offset(gap, dx, dy, out=dx, least=float(unit), scratch=buffers.setdefault("box", {}),
+                            signed=False, nonnegative=True)
+    np.add(t, _HALF, out=t)  # in [0, 1]: box_coverage_offset is within +-0.5
+    c1, c2 = _reused(buffers, "c1", t.shape), _reused(buffers, "c2", t.shape)
     for c in range(4):  # c2 + (c1 - c2) t
         cv2.LUT(i1, tables[c], dst=c1)
         cv2.LUT(i2, tables[c], dst=c2)
         cv2.add(c2, cv2.multiply(cv2.subtract(c1, c2, dst=c1), t, dst=c1), dst=out[c])
-    _shade_outline(out, o, cutoff, ink, c1)
     if kept is not None:
         kept[0][...], kept[1][...], kept[2][...] = gap * field_unit, i1, i2
+    _shade_outline(out, o, cutoff, ink, c1)
 
 
 def _shade_outline(out, o, cutoff, ink, scratch=None) -> None:
@@ -455,7 +515,7 @@ def _shade_outline(out, o, cutoff, ink, scratch=None) -> None:
     c1 = np.empty_like(o) if scratch is None else scratch
     if cutoff is None:
         # o is a box coverage less 0.5 (box_coverage_offset), within +-0.5: no clamp needed
-        coverage = cv2.add(o, 0.5)
+        coverage = np.add(o, _HALF)
     else:
         coverage = fwidth(o)
         cv2.max(coverage, 1e-6, dst=coverage)
@@ -558,39 +618,43 @@ def _shade_corners(out, gap, i1, i2, first_lower, unit, axes, tables, corners) -
         np.add(c_hi, (cv2.LUT(lower, tables[c]) - c_hi) * t, out=out[c])
 
 
-def _ramp_axes(fields: np.ndarray, slot1: np.ndarray, slot2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _ramp_axes(fields: np.ndarray, code1: np.ndarray, code2: np.ndarray,
+               scratch: dict | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``(|dFdx(N_s1)| + |dFdx(N_s2)|, |dFdy(N_s1)| + |dFdy(N_s2)|)`` per pixel (spec
     #render-shading): the two chosen fields' change over a pixel along x and along y, float32
     in numerator units.
 
-    ``fields`` are a strip's (4, rows, W) numerators; ``slot1``, ``slot2`` the codes ``3 - s``
-    of :func:`_first_two`. The quad differences are taken of each of the four fields, then
-    each pixel adds the two it chose (exact integers for u8 fields; u16 ones in int64, then
-    float32). Their sum is :func:`fwidth`'s ``fwidth(N_s1) + fwidth(N_s2)``.
+    ``fields`` are a strip's (4, rows, W) numerators; ``code1``, ``code2`` the uint8 codes
+    ``3 - s`` of :func:`_first_two`. The quad differences are taken of each of the four fields,
+    then each pixel adds the two it chose (exact integers for u8 fields; u16 ones in int64, then
+    float32): the first's and the second's are gathered by masked copies (each pixel has one of
+    each), then added, ``a + b``, the same sum in either order. Their sum is :func:`fwidth`'s
+    ``fwidth(N_s1) + fwidth(N_s2)``. ``scratch`` keeps the arrays from call to call.
     """
+    buffers = {} if scratch is None else scratch
     n, rows, w = fields.shape
     if fields.dtype == np.float32 and rows % 2 == 0 and w % 2 == 0 and rows * w > 1:
         # the four fields stacked as one image: its row pairs and column pairs are each field's
-        across, down = _quad_differences_even(fields.reshape(n * rows, w))
+        across, down = _quad_differences_even(fields.reshape(n * rows, w), buffers)
         across, down = across.reshape(n, rows, w), down.reshape(n, rows, w)
     else:
         wide = [f if fields.dtype == np.float32 else f.astype(np.int64) for f in fields]
         across = [_quad_difference(f, -1).astype(np.float32, copy=False) for f in wide]
         down = [_quad_difference(f, -2).astype(np.float32, copy=False) for f in wide]
-    # bit 3 - k set where field k is one of the two chosen (the two codes differ): one byte a
-    # pixel, and an AND per field for OpenCV's mask, which takes any nonzero byte
-    chosen = (np.left_shift(_ONE, slot1) | np.left_shift(_ONE, slot2)).astype(np.uint8)
-    mask = np.empty_like(chosen)
-    dx = np.zeros(slot1.shape, np.float32)
-    dy = np.zeros(slot1.shape, np.float32)
+    plane = code1.shape
+    mask = _reused(buffers, "mask", plane, np.uint8)
+    dx, dy = _reused(buffers, "dx", plane), _reused(buffers, "dy", plane)
+    dx2, dy2 = _reused(buffers, "dx2", plane), _reused(buffers, "dy2", plane)
     for k in range(n):
-        np.bitwise_and(chosen, np.uint8(1 << (3 - k)), out=mask)
-        cv2.add(dx, across[k], dst=dx, mask=mask)
-        cv2.add(dy, down[k], dst=dy, mask=mask)
+        cv2.compare(code1, 3 - k, cv2.CMP_EQ, dst=mask)
+        cv2.copyTo(across[k], mask, dx)
+        cv2.copyTo(down[k], mask, dy)
+        cv2.compare(code2, 3 - k, cv2.CMP_EQ, dst=mask)
+        cv2.copyTo(across[k], mask, dx2)
+        cv2.copyTo(down[k], mask, dy2)
+    cv2.add(dx, dx2, dst=dx)
+    cv2.add(dy, dy2, dst=dy)
     return dx, dy
-
-
-_ONE = np.uint32(1)
 
 
 def _shade_lone_pixel(out, fields, packed, tables, ink, o, cutoff, kept, field_unit, corners=None) -> None:
@@ -677,22 +741,71 @@ def field_numerators(fields: np.ndarray, width: int, height: int) -> np.ndarray:
     return out
 
 
+def field_numerator_rows(fields: np.ndarray, width: int, height: int):
+    """:func:`field_numerators` by blocks: a function of a row slice (and a column slice) giving
+    those pixels' numerators, (4, rows, columns), the same values (C-contiguous for a column
+    slice; in an array the next call may reuse); ``.dtype`` the numerators' type.
+
+    u8 fields at whole power-of-two magnifications (every weight a whole 1/256th, every sum an
+    integer below 2^24: OpenCV's float32 filter is exact there, whatever order or vector width it
+    adds in) are filtered block by block, from the texels under the block and one more on each
+    side, so that no tap is clamped that the whole image does not clamp: only the pixels drawn
+    are computed (not the clear margins), right before they are shaded. Other sizes take the
+    whole image's numerators once and slice them.
+    """
+    h, w = fields.shape[-2:]
+    if not (fields.dtype == np.uint8 and width % w == 0 and height % h == 0
+            and _on_grid(width, w) and _on_grid(height, h)):
+        whole = field_numerators(fields, width, height)
+
+        def sliced(rows: slice, cols: slice = slice(None)) -> np.ndarray:
+            return whole[:, rows] if cols == slice(None) else np.ascontiguousarray(whole[:, rows, cols])
+
+        sliced.dtype = whole.dtype
+        return sliced
+    kx, ky = width // w, height // h
+    data = [f.astype(np.float32) * np.float32(1.0 / WEIGHT_ONE) for f in fields]  # as _sample_linear
+    buffer = {}
+
+    def texels(start: int, stop: int, k: int, n: int) -> tuple[int, int]:
+        # output pixels start..stop-1 tap texels (p + 0.5) / k - 0.5 and one up: within these
+        return max(0, start // k - 1), min(n, (stop - 1) // k + 2)
+
+    def block(rows: slice, cols: slice = slice(None)) -> np.ndarray:
+        y0, y1, _ = rows.indices(height)
+        x0, x1, _ = cols.indices(width)
+        t0, t1 = texels(y0, y1, ky, h)
+        c0, c1 = texels(x0, x1, kx, w)
+        out = _reused(buffer, "numerators", (len(fields), y1 - y0, x1 - x0))
+        for k, f in enumerate(data):
+            sampled = cv2.resize(f[t0:t1, c0:c1], ((c1 - c0) * kx, (t1 - t0) * ky), interpolation=cv2.INTER_LINEAR)
+            out[k] = sampled[y0 - t0 * ky : y1 - t0 * ky, x0 - c0 * kx : x1 - c0 * kx]
+        return out
+
+    block.dtype = np.dtype(np.float32)
+    return block
+
+
 def _packed(indices: np.ndarray) -> np.ndarray:
     """(4, h, w) uint8 index channels as one (h, w) uint32 per texel: channel k in byte 3 - k.
 
     So that a pixel's index for field slot ``3 - k`` (see :func:`_first_two`) is
     ``packed >> (8 * slot) & 255``, with one nearest-texel lookup for all four.
     """
-    return np.ascontiguousarray(indices[::-1].transpose(1, 2, 0)).view("<u4")[..., 0].astype(np.uint32, copy=False)
+    interleaved = cv2.merge(list(indices[::-1])) if len(indices) == 4 and indices.shape[1:] != (1, 1) else \
+        np.ascontiguousarray(indices[::-1].transpose(1, 2, 0))  # cv2.merge: the same bytes, faster
+    return interleaved.view("<u4")[..., 0].astype(np.uint32, copy=False)
 
 
-def _first_two(numerators: np.ndarray, packed: np.ndarray, *, slots: bool = False):
+def _first_two(numerators: np.ndarray, packed: np.ndarray, *, slots: bool = False, scratch: dict | None = None):
     """The two largest of four bilinear numerators (:func:`field_numerators`), ties to the lower slot.
 
     ``key << 2 | (3 - k)`` orders by numerator, ties to the lower slot, exactly as spec
     #render-shading selects (the key: N itself, or for u8 fields the bits of the float32
     ``N / 2^24``, which order as N does), and the largest and second largest of the four keys
-    take 6 max/min operations. No rounding anywhere: nothing can flip a tie.
+    take 6 max/min operations. No rounding anywhere: nothing can flip a tie. ``scratch``, a
+    dict that keeps the arrays from call to call (the results are then overwritten by the next
+    call with it).
 
     Returns
     -------
@@ -704,35 +817,47 @@ def _first_two(numerators: np.ndarray, packed: np.ndarray, *, slots: bool = Fals
         Whether s1 is lower than s2.
     unit : float32
         One numerator unit in ``gap``'s scale.
-    slot1, slot2 : (H, W) uint32
+    code1, code2 : (H, W) uint8
         Only with ``slots``: ``3 - s`` of the largest and second largest slot (0-based ``s``).
     """
     floating = numerators.dtype == np.float32
     kind = np.uint32 if floating else np.uint64
-    keys = np.left_shift(numerators.view(np.uint32) if floating else numerators, kind(2))
-    keys |= _SLOT_CODES.astype(kind, copy=False)  # 3 - k into plane k, in one pass
-    hi1, lo1 = np.maximum(keys[0], keys[1]), np.minimum(keys[0], keys[1])
-    hi2, lo2 = np.maximum(keys[2], keys[3]), np.minimum(keys[2], keys[3])
-    first = np.maximum(hi1, hi2)
+    buffers = {} if scratch is None else scratch
+    plane = numerators.shape[1:]
+    keys = _reused(buffers, "keys", numerators.shape, kind)
+    np.left_shift(numerators.view(np.uint32) if floating else numerators, kind(2), out=keys)
+    np.bitwise_or(keys[:3], _SLOT_CODES[:3].astype(kind, copy=False), out=keys[:3])  # plane 3's code is 0
+    k0, k1, k2, k3 = keys  # the tournament, in place: (k0, k1) -> (lo1, hi2), k3 -> first
+    hi1 = np.maximum(k0, k1, out=_reused(buffers, "hi1", plane, kind))
+    lo1 = np.minimum(k0, k1, out=k0)
+    hi2 = np.maximum(k2, k3, out=k1)
+    lo2 = np.minimum(k2, k3, out=k2)
+    first = np.maximum(hi1, hi2, out=k3)
     second = np.minimum(hi1, hi2, out=hi1)
     np.maximum(second, np.maximum(lo1, lo2, out=lo1), out=second)
-    slot1 = (first & kind(3)).astype(np.uint32, copy=False)
-    slot2 = (second & kind(3)).astype(np.uint32, copy=False)
+    code1 = np.bitwise_and(first, kind(3), out=_reused(buffers, "code1", plane, np.uint8), casting="unsafe")
+    code2 = np.bitwise_and(second, kind(3), out=_reused(buffers, "code2", plane, np.uint8), casting="unsafe")
 
-    def index(slot):  # byte `slot` of packed: the cast to uint8 keeps the low byte (modulo 256)
-        return (packed >> (slot << np.uint32(3))).astype(np.uint8)
+    def index(code, key):  # byte `code` of packed: the cast to uint8 keeps the low byte (modulo 256)
+        shift = np.left_shift(code, np.uint8(3), out=_reused(buffers, "shift", plane, np.uint8))
+        return np.right_shift(packed, shift, out=_reused(buffers, key, plane, np.uint8), casting="unsafe")
 
+    i1, i2 = index(code1, "i1"), index(code2, "i2")
+    gap = _reused(buffers, "gap", plane)
     if floating:  # multiples of 2^-24 below 1: their difference is exact
         first >>= kind(2)
         second >>= kind(2)
-        gap = np.subtract(first.view(np.float32), second.view(np.float32))
+        np.subtract(first.view(np.float32), second.view(np.float32), out=gap)
         unit = np.float32(2.0**-24)
     else:
-        gap = ((first >> kind(2)) - (second >> kind(2))).astype(np.float32)
+        first >>= kind(2)
+        second >>= kind(2)
+        np.subtract(first, second, out=gap, casting="unsafe")
         unit = np.float32(1.0)
+    first_lower = np.greater(code1, code2, out=_reused(buffers, "lower", plane, bool))
     if slots:
-        return gap, index(slot1), index(slot2), slot1 > slot2, unit, slot1, slot2
-    return gap, index(slot1), index(slot2), slot1 > slot2, unit
+        return gap, i1, i2, first_lower, unit, code1, code2
+    return gap, i1, i2, first_lower, unit
 
 
 #: Plane k of the keys of :func:`_first_two` carries 3 - k in its two low bits.
@@ -758,38 +883,49 @@ def _straight_rgba8_planar(colour: np.ndarray) -> np.ndarray:
     return out
 
 
-def _straight_rgba8_strip(colour: np.ndarray, out: np.ndarray, opaque: bool | None = None) -> None:
+def _straight_rgba8_strip(colour: np.ndarray, out: np.ndarray, opaque: bool | None = None,
+                          scratch: dict | None = None) -> None:
     """:func:`_straight_rgba8_planar` of a (4, rows, W) strip (overwritten) into ``out`` (rows, W, 4).
 
     ``opaque`` None: whether the strip's alpha is all 1. Where it is, the division by alpha
     changes nothing, so a strip may decide alone as long as no alpha exceeds 1 (true of
     :func:`_shade`'s blends, ``a + (b - a) t`` of values in [0, 1] with t in [0, 1], and of
-    compositing over a background: rounded to nearest, neither passes 1).
+    compositing over a background: rounded to nearest, neither passes 1). ``scratch``, a dict
+    that keeps the temporaries from strip to strip.
     """
     if colour.shape[1:] == (1, 1):  # OpenCV takes a (1, 1) array for a scalar
         out[...] = _straight_rgba8_planar(colour.copy())
         return
     if opaque is None:
         opaque = colour[3].min() >= 1.0
+    buffers = {} if scratch is None else scratch
     alpha = colour[3]
     if not opaque:
         # Alpha below 2^-20 rounds to 0, and such pixels become (0, 0, 0, 0) below: the
         # floor only keeps x / 0 out of the division.
-        divisor = cv2.max(alpha, 2.0**-20)
+        divisor = cv2.max(alpha, 2.0**-20, dst=_reused(buffers, "divisor", alpha.shape))
     planes = []
     for c in range(4):  # alpha last: the colour channels divide by it first
         value = colour[c]
         if c < 3 and not opaque:
             cv2.divide(value, divisor, dst=value)
-        cv2.add(cv2.multiply(value, 255.0, dst=value), 0.5, dst=value)
+        # v * 255 + 0.5, two float32 operations (numpy's are the faster with a scalar here)
+        np.add(np.multiply(value, _F255, out=value), _HALF, out=value)
         # premultiplied colours lie in [0, alpha], so value > 0 and the cast after the
         # upper clamp is floor(clamp(value)) (np.clip into uint8 runs 3x slower)
-        planes.append(cv2.min(value, 255.0, dst=value).astype(np.uint8))
+        cv2.min(value, 255.0, dst=value)
+        plane = _reused(buffers, f"plane{c}", value.shape, np.uint8)
+        np.copyto(plane, value, casting="unsafe")
+        planes.append(plane)
     if not opaque:  # a pixel whose alpha rounds to 0 is (0, 0, 0, 0) (spec #render-shading)
-        seen = cv2.compare(planes[3], 0, cv2.CMP_NE)  # 255 where alpha > 0
-        planes[:3] = [cv2.bitwise_and(plane, seen) for plane in planes[:3]]
+        seen = cv2.compare(planes[3], 0, cv2.CMP_NE, dst=_reused(buffers, "seen", alpha.shape, np.uint8))
+        for plane in planes[:3]:  # 255 where alpha > 0
+            cv2.bitwise_and(plane, seen, dst=plane)
     if cv2.merge(planes, dst=out) is not out:  # OpenCV wrote elsewhere
         out[...] = cv2.merge(planes)
+
+
+_F255, _HALF = np.float32(255.0), np.float32(0.5)
 
 
 def top_two(fields, *payloads):
@@ -935,7 +1071,8 @@ def outline_samples(channel: np.ndarray, params, width: int, height: int, *, shi
 
 
 def box_coverage_offset(d: np.ndarray, gx: np.ndarray, gy: np.ndarray, out: np.ndarray | None = None,
-                        least: float = 1e-6, scratch: dict | None = None, signed: bool = True) -> np.ndarray:
+                        least: float = 1e-6, scratch: dict | None = None, signed: bool = True,
+                        nonnegative: bool = False) -> np.ndarray:
     """The box filter's coverage of a pixel by a straight edge, less 0.5 (spec #render-shading,
     ``box``): float32 in [-0.5, 0.5], into ``out`` (which may be ``d``).
 
@@ -950,8 +1087,9 @@ def box_coverage_offset(d: np.ndarray, gx: np.ndarray, gy: np.ndarray, out: np.n
     float32 steps less (the rounding of ``h - n``, ``e^2 / (2 n)``), so that a pixel's ramp
     cannot be skipped as saturated unless its gradient is 0 along one axis. Axis-aligned (``n``
     = 0) it is the linear ramp ``clamp(d / m, -0.5, 0.5)``. ``gx``, ``gy`` are not changed (``signed`` False:
-    they are >= 0 already, and their absolute values are not taken); ``scratch``, a dict that
-    keeps the temporaries from call to call.
+    they are >= 0 already, and their absolute values are not taken); ``nonnegative``: ``d`` is
+    >= 0 (or +0), so ``|d| = d`` and the sign is +: the same values without those two passes
+    (2-D arrays); ``scratch``, a dict that keeps the temporaries from call to call.
     """
     if d.size == 1 or d.ndim != 2:  # OpenCV takes a (1, 1) array for a scalar: numpy's same operations
         m = np.maximum(np.abs(gx), np.abs(gy))
@@ -965,17 +1103,19 @@ def box_coverage_offset(d: np.ndarray, gx: np.ndarray, gy: np.ndarray, out: np.n
     buffers = {} if scratch is None else scratch
     m, n, u, e, a = (_reused(buffers, key, d.shape) for key in "mnuea")
     if signed:
-        gx, gy = cv2.absdiff(gx, 0.0, dst=m), cv2.absdiff(gy, 0.0, dst=n)
+        gx, gy = np.abs(gx, out=m), np.abs(gy, out=n)
     cv2.max(gx, gy, dst=u)
     cv2.min(gx, gy, dst=n)
     cv2.max(u, float(least), dst=m)
     cv2.addWeighted(m, 0.5, n, 0.5, 0.0, dst=u)  # h = (m + n) / 2
     cv2.subtract(u, n, dst=e)  # h - n
-    cv2.min(cv2.absdiff(d, 0.0, dst=a), u, dst=u)  # u = min(|d|, h)
+    cv2.min(d if nonnegative else np.abs(d, out=a), u, dst=u)  # u = min(|d|, h)
     cv2.max(cv2.subtract(u, e, dst=e), 0.0, dst=e)
     cv2.multiply(e, e, dst=e)
     cv2.max(n, 0.5e-30, dst=n)  # e = 0 where n = 0: e^2 / (2 n) = 0 there
     cv2.subtract(u, cv2.divide(e, n, dst=e, scale=0.5), dst=u)
+    if nonnegative:
+        return cv2.min(cv2.divide(u, m, dst=u), 0.5, dst=u if out is None else out)
     cv2.min(cv2.divide(u, m, dst=u), 0.5, dst=u)
     return np.copysign(u, d, out=out)
 
@@ -1000,35 +1140,20 @@ def relsdf3_coverage_offset(channel: np.ndarray, width: int, height: int, k: flo
     return relsdf3_offset_rows(channel, width, height, k)(slice(0, height))
 
 
-def relsdf3_offset_rows(channel: np.ndarray, width: int, height: int, k: float, corners=None):
+def relsdf3_offset_rows(channel: np.ndarray, width: int, height: int, k: float, corners=None, taps=None):
     """:func:`relsdf3_coverage_offset` by rows: a function of a row slice (and, without
     ``corners``, a column slice) giving those pixels, the same float32 values, computed for
     them alone, so that a strip's temporaries stay in cache (the renderer's loop) and its clear
     margins cost nothing. The array it returns is reused by the next call. ``corners``, the
     outline corners (:class:`_StrokeCorners`): ``x`` becomes ``median(X1, X2, x)`` (spec
-    #chunk-crnr, version 1.7)."""
-    n_rows = _relsdf3_bicubic_rows(channel, width, height)
-    h, w = channel.shape
+    #chunk-crnr, version 1.7). ``taps``: ``(q, (du, dv))`` of :func:`_relsdf3_squares` and
+    :func:`_relsdf3_gradient_taps`, if the caller has them."""
+    if taps is None:
+        q = _relsdf3_squares(channel)
+        taps = q, _relsdf3_gradient_taps(q, width, height)
+    n_rows = _relsdf3_bicubic_rows(channel, width, height, squares=taps[0])
     k = np.float32(k)
-    q = _relsdf3_squares(channel)
-    du = np.empty_like(q)
-    dv = np.empty_like(q)
-    if w > 1:
-        du[:, 1:-1] = q[:, 2:] - q[:, :-2]
-        du[:, 0] = q[:, 1] - q[:, 0]
-        du[:, -1] = q[:, -1] - q[:, -2]
-    else:
-        du[...] = 0.0
-    if h > 1:
-        dv[1:-1] = q[2:] - q[:-2]
-        dv[0] = q[1] - q[0]
-        dv[-1] = q[-1] - q[-2]
-    else:
-        dv[...] = 0.0
-    # (N_u w / W, N_v h / H): the halves of the central differences and the scales applied on
-    # the texels (a bilinear sample of c D is c times the sample of D)
-    du *= np.float32(0.5 * w / width)
-    dv *= np.float32(0.5 * h / height)
+    du, dv = taps[1]
     g_u = _sample_linear(du, width, height, 1.0)
     g_v = _sample_linear(dv, width, height, 1.0)
     inside = float(k * np.float32(_RELSDF3_INSIDE))  # a float32 value (exact as OpenCV's double scalar)
@@ -1051,12 +1176,37 @@ def relsdf3_offset_rows(channel: np.ndarray, width: int, height: int, k: float, 
             corners.median(x, strip)
         reach = _reused(scratch, "reach", x.shape)
         cv2.max(x, inside, dst=reach)  # max(x, k / 4)
-        cv2.subtract(float(k), x, dst=x)
+        np.subtract(k, x, out=x)
         cv2.multiply(x, reach, dst=x)
         cv2.add(x, x, dst=x)  # 2 (k - x) max(x, k / 4)
         return box_coverage_offset(x, gx, gy, out=x, scratch=scratch["box"])
 
     return rows if corners is None else corners.ramped(rows, k)
+
+
+def _relsdf3_gradient_taps(q: np.ndarray, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+    """The texel values whose bilinear samples are RelSDF 3's gradient ``(N_u w / W, N_v h / H)``
+    (:func:`relsdf3_offset_rows`): the halves of the squared taps' ``q`` central differences
+    (one-sided at the edges) times the scales, applied on the texels (a bilinear sample of
+    ``c D`` is ``c`` times the sample of ``D``)."""
+    h, w = q.shape
+    du = np.empty_like(q)
+    dv = np.empty_like(q)
+    if w > 1:
+        du[:, 1:-1] = q[:, 2:] - q[:, :-2]
+        du[:, 0] = q[:, 1] - q[:, 0]
+        du[:, -1] = q[:, -1] - q[:, -2]
+    else:
+        du[...] = 0.0
+    if h > 1:
+        dv[1:-1] = q[2:] - q[:-2]
+        dv[0] = q[1] - q[0]
+        dv[-1] = q[-1] - q[-2]
+    else:
+        dv[...] = 0.0
+    du *= np.float32(0.5 * w / width)
+    dv *= np.float32(0.5 * h / height)
+    return du, dv
 
 
 def relsdf3_far_texels(channel: np.ndarray) -> np.ndarray:
@@ -1092,12 +1242,12 @@ def _relsdf3_bicubic(channel: np.ndarray, width: int, height: int, shift=None) -
 _PHASE_ROWS = 8
 
 
-def _relsdf3_bicubic_rows(channel: np.ndarray, width: int, height: int, shift=None):
+def _relsdf3_bicubic_rows(channel: np.ndarray, width: int, height: int, shift=None, squares=None):
     """:func:`_relsdf3_bicubic` by rows: a function of a row slice (and a column slice) giving
     those pixels of ``N`` (the x pass done once, on the small (h, W) array; the y pass per
     slice, the same float32 operations on every pixel). The array it returns is reused by the
-    next call."""
-    taps = _relsdf3_squares(channel)
+    next call. ``squares``: :func:`_relsdf3_squares` of the channel, if the caller has them."""
+    taps = _relsdf3_squares(channel) if squares is None else squares
     h, w = channel.shape
     dx, dy = (0.0, 0.0) if shift is None else shift
     xt, xw = _cubic_taps(width, w, dx)

@@ -49,3 +49,37 @@ def test_strips_finished_alone_are_the_whole_render(metric, size, background):
     image = mcdf.encode(rgba, size=128, outline_metric=metric)
     ours = mcdf.render(image, width=size[0], height=size[1], background=background)
     assert np.array_equal(ours, whole_image_render(image, *size, background))
+
+
+@pytest.mark.parametrize("size", [(128, 128), (512, 512), (1024, 512), (512, 97), (300, 200)])
+def test_numerator_blocks_are_the_whole_images(size):
+    """Numerators filtered block by block (the texels under a block and one more around it) are
+    the whole image's, bit for bit, for any block, at every size (exact or sliced)."""
+    image = mcdf.encode(testing.smiley(128), size=128)
+    width, height = size
+    whole = field_numerators(image.region_fields, width, height)
+    blocks = render_cpu.field_numerator_rows(image.region_fields, width, height)
+    assert blocks.dtype == whole.dtype
+    for rows, cols in [(slice(0, 2), slice(None)), (slice(30, 62), slice(6, width - 10)),
+                       (slice(height - 3, height), slice(0, 4)), (slice(0, height), slice(0, width))]:
+        assert np.array_equal(blocks(rows, cols), whole[:, rows, cols])
+
+
+@pytest.mark.parametrize("cutoff", [0.35, 0.5, 0.65])
+def test_faint_outline_texels_have_no_coverage(cutoff):
+    """Every pixel of a texel that the clear margins take as too faint for its RelSDF 3 outline has
+    a coverage below 1e-6 (its alpha then rounds to 0), and those texels include the far ones."""
+    rgba = testing.smiley(128)
+    image = mcdf.encode(rgba, size=64)
+    k = -render_cpu.outline_level(image.params, cutoff)
+    for width, height in [(64, 64), (256, 256), (200, 150)]:
+        faint = render_cpu._faint_relsdf3(image.outline, width, height, k)
+        assert faint.any() and not faint.all()
+        assert not (render_cpu.relsdf3_far_texels(image.outline) & ~faint).any()
+        coverage = render_cpu.relsdf3_coverage_offset(image.outline, width, height, k) + np.float32(0.5)
+        h, w = image.outline.shape
+        rows = np.minimum(render_cpu._grid_position(height, h) // 256, h - 1)
+        cols = np.minimum(render_cpu._grid_position(width, w) // 256, w - 1)
+        at_pixels = faint[rows][:, cols]
+        assert coverage[at_pixels].max() < 1e-6
+        assert coverage[~at_pixels].max() > 0.5  # the outline is drawn elsewhere
