@@ -246,6 +246,11 @@ _YCBCR = np.array([[0.299, 0.587, 0.114, 0.0], [-0.168736, -0.331264, 0.5, 0.0],
 #: Weight of the colour-difference channels against luma when a lossy source's edge pixels are
 #: unmixed: codecs subsample and quantise chroma hardest, so luma places an edge best.
 LOSSY_CHROMA_WEIGHT = 1.0
+#: How far (pixels) the flat pixels of a lossy source's blend's third colour may lie, for a pixel
+#: of three colours to take it (:func:`_label_blends`): a thin band between two others (OpenMoji
+#: 1F31C's orange between black and yellow) has flat pixels somewhere along it, a colour a chroma
+#: smear happens to fit is far away.
+THREE_COLOUR_REACH = 16
 #: How far (pixels) from a boundary between colours a lossy source's pixels count as blends.
 LOSSY_REACH = 4
 #: Smoothing (Gaussian sigma, pixels) of each colour's coverage before its edge is found.
@@ -611,6 +616,11 @@ def _lossy_edges(known: np.ndarray, observed: np.ndarray, palette: np.ndarray, *
     step_y = np.take(colours[:, 0], own) - np.take(colours[:, 0], other)
     luma_valid = np.abs(step_y) >= LUMA_STEP
     luma_cover = np.clip((seen[:, 0] - np.take(colours[:, 0], other)) / np.where(luma_valid, step_y, 1.0), 0.0, 1.0)
+    # Where it is large, luma's is the coverage: 4:2:0 chroma is a quarter of the resolution and
+    # smeared over two pixels or more, and with chroma weighed as much as luma a pixel of lime
+    # beside dark blue read as 0.0 covered where it is 0.9 (a q50 JPEG: RMS of the edge coverage
+    # against the PNG's 0.09 -> 0.04 together with the three-colour rule in _label_blends).
+    cover = np.where(luma_valid & ~by_alpha, luma_cover, cover).astype(np.float32)
     # Each colour's coverage field, smoothed; the edge where it crosses one half.
     sharp = cover.copy()
     by, bx = np.divmod(band, w)
@@ -832,7 +842,20 @@ def _label_blends(seeds: np.ndarray, observed: np.ndarray, palette: np.ndarray, 
     # colour with the largest share, and is no sign of a colour missing from the palette.
     rest, rest_nearest = blends[~explained], nearest[~explained]
     fits, dominant = _three_colour_fit(np.take(observed, rest, axis=0), rest_nearest, pm, tolerance=tolerance)
-    labels.ravel()[rest[fits]] = dominant[fits]
+    take = fits
+    if reach is not None:
+        # A lossy source: the largest share goes to a colour whose flat pixels lie within
+        # THREE_COLOUR_REACH, else the pixel keeps its two-colour label. A 4:2:0 chroma smear
+        # between two colours is no mix of them, and a mix of them and some far colour fits it
+        # (white, 60 px away, for lime beside dark blue: dashes of white along the edge). A
+        # pixel it fits is still explained: it is no sign of a colour missing from the palette.
+        k = np.ones((2 * THREE_COLOUR_REACH + 1, 2 * THREE_COLOUR_REACH + 1), np.uint8)
+        near = np.zeros(len(rest), bool)
+        for colour in np.unique(dominant[fits]):
+            mine = fits & (dominant == colour)
+            near[mine] = cv2.dilate((seeds == colour).view(np.uint8), k).ravel()[rest[mine]] > 0
+        take = fits & near
+    labels.ravel()[rest[take]] = dominant[take]
     return labels, rest[~fits]
 
 
@@ -876,8 +899,9 @@ def _unmix(observed: np.ndarray, nearest: np.ndarray, palette: np.ndarray, *, to
 
     ``observed`` and ``palette`` are premultiplied RGBA in [0, 1]; ``tolerance`` is the
     largest distance from the A-B mixing line for B to count. ``present`` (n, P) bool, optional:
-    the colours near each pixel, whose best fit is taken where it is within ``tolerance``.
-    Returns the labels and whether any blend (or A alone) explains each pixel.
+    the colours near each pixel, whose best fit is taken where it is within ``tolerance`` or where
+    no colour's is (a colour not near a pixel must explain it). Returns the labels and whether
+    any blend (or A alone) explains each pixel.
 
     The pixels are taken by their colour A, so that the P lines from A are one (P, 4) table
     and every step is a (P, m) plane: no (n, P, 4) temporaries. Dot products over the four
@@ -927,7 +951,10 @@ def _unmix(observed: np.ndarray, nearest: np.ndarray, palette: np.ndarray, *, to
             if present is not None:  # the best of the colours near it where one of them explains it
                 near = np.where(present[index].T, residual, np.inf)
                 best_near, fit_near = _first_minimum(near)
-                take = fit_near <= tolerance
+                # ... or where no colour explains it: a colour that is not near the pixel only where it
+                # explains it (a thin stroke's own colour), never as the least bad of poor fits (a
+                # 4:2:0 chroma smear between lime and dark blue fits white better than either)
+                take = (fit_near <= tolerance) | (fit > tolerance)
                 best, fit = np.where(take, best_near, best), np.where(take, fit_near, fit)
             explained[index] = fit <= tolerance
             # Even a pixel no two-colour mix fits well (a stroke's edge over a fill's edge)

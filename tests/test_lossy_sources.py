@@ -4,6 +4,7 @@ Inputs are the bundled OpenMoji, rasterised at 256 here and saved as PNG, q50 JP
 and q60 lossy WebP.
 """
 
+import io
 from pathlib import Path
 
 import numpy as np
@@ -421,3 +422,41 @@ def test_a_codec_colour_between_a_stroke_and_a_thin_colour_goes():
     _, out_labels, out = _drop_codec_colours(seeds, labels, keys, 20.0, 0.24)
     assert list(out) == [keys[0], keys[1], keys[3]]
     assert np.all(out_labels[:, 30:32] == -1)
+
+
+def _disc_on_square_jpeg(inside, outside, quality=50):
+    from mcdf import testing
+
+    clean = testing.draw((256, 256), [testing.polygon([(20, 20), (236, 20), (236, 236), (20, 236)], outside),
+                                      testing.disc(128, 128, 80, inside)], background=testing.WHITE)
+    buf = io.BytesIO()
+    Image.fromarray(clean[..., :3]).save(buf, "JPEG", quality=quality, subsampling=2)  # 4:2:0 chroma
+    return clean, np.array(Image.open(io.BytesIO(buf.getvalue())).convert("RGBA"))
+
+
+@pytest.mark.parametrize("inside, outside", [((163, 230, 53, 255), (30, 58, 138, 255)),  # lime on navy
+                                             ((245, 197, 24, 255), (21, 128, 61, 255)),  # yellow on green
+                                             ((214, 40, 40, 255), (0, 0, 0, 255))])  # red on black
+def test_a_saturated_edge_in_420_chroma_keeps_its_coverage(inside, outside):
+    # 4:2:0 chroma smears the disc's edge over two pixels or more, where luma keeps it sharp: its
+    # coverage is read from luma, and a smeared pixel (a bad fit of the two colours, which a mix
+    # with the white far outside the square fits better) is no third colour (session 8: lime on
+    # navy RMS 0.056 -> 0.028, largest error 0.99 -> 0.31; yellow on green 0.042 -> 0.031, red on
+    # black 0.040 -> 0.034). (Orange on violet, a luma step under LUMA_STEP, stays at 0.060.)
+    from mcdf.distance import premultiplied
+
+    clean, jpeg = _disc_on_square_jpeg(inside, outside)
+    flat = flatten_colours(jpeg)
+    assert flat.settings and len(flat.palette) == 3
+
+    a, b = (np.array(c[:3], np.float32) / 255 for c in (inside, outside))
+
+    def coverage(observed):
+        return np.clip(((observed.reshape(256, 256, 4)[..., :3] - b) @ (a - b)) / float((a - b) @ (a - b)), 0, 1)
+
+    yy, xx = np.mgrid[:256, :256]
+    ring = np.abs(np.hypot(yy + 0.5 - 128, xx + 0.5 - 128) - 80) < 3
+    error = (coverage(flat.observed) - coverage(premultiplied(clean).reshape(-1, 4)))[ring]
+    assert np.sqrt(np.mean(error ** 2)) < 0.037 and np.abs(error).max() < 0.4
+    white = np.flatnonzero((flat.palette == 255).all(axis=1))
+    assert not np.isin(flat.labels[30:226, 30:226], white).any()

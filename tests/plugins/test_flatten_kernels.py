@@ -32,7 +32,8 @@ def reference_unmix(observed, nearest, palette, *, tolerance=0.06, present=None)
     if present is not None:
         near = np.where(present, residual, np.inf)
         best_near = np.argmin(near, axis=1)
-        best = np.where(near[rows, best_near] <= tolerance, best_near, best)
+        # the best near colour where it explains the pixel, or where no colour does
+        best = np.where((near[rows, best_near] <= tolerance) | (residual[rows, best] > tolerance), best_near, best)
     labels = np.where(alpha[rows, best] > 0.5, best, nearest).astype(nearest.dtype)  # the labels keep A's type
     return labels, residual[rows, best] <= tolerance
 
