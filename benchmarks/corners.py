@@ -10,16 +10,19 @@ that size. Per image:
   outer corners of the stroke (miter joins), read from the SVG (polygon elements only);
 - **overall**: PSNR (dB) and mean absolute error of the whole render at 2x and at 8x;
 - the same for the 512 input raster magnified bilinearly (at 2x it is the truth itself);
-- encode and render times (seconds; noisy on a shared machine: ratios in the same run).
+- encode and render times (CPU seconds of the worker, ``time.process_time``; ratios in the same run).
 
 The polygon SVGs (stars, arrows, chevrons, with and without black strokes) and the curved ones
 (a leaf, a crescent, a flame, a pie slice, a leaf over a square: tips where curved sides meet,
-or a curved side meets a straight one; their tips listed in a ``data-vertices`` attribute) are
-written by ``--make-svgs`` to ``benchmarks/data/corners/`` (deterministic; committed). OpenMoji images
+or a curved side meets a straight one; their tips listed in a ``data-vertices`` attribute) and
+the stroked cartoon-style ones (``cusps-stroke``, ``spikes-stroke``, ``crown-stroke``: fills under
+round-joined black strokes, whose visible corners are where curved and straight sides meet; their
+discs found as OpenMoji's, below) are written by ``--make-svgs`` to ``benchmarks/data/corners/``
+(deterministic; committed). OpenMoji images
 (``--data``) have no polygon vertices in their SVGs: their corner discs are found on the truth
 at 2048 by OpenCV (``cv2.goodFeaturesToTrack``, corners of the alpha and colour edges).
 
-    python benchmarks/corners.py [--data DIR]... [--images a,b] [--jobs 1] [--make-svgs] [--crops DIR [--picture PNG]]
+    python benchmarks/corners.py [--data DIR]... [--images a,b] [--jobs 1] [--make-svgs] [--crops DIR [--picture PNG] [--at S:x,y;...]]
 """
 
 from __future__ import annotations
@@ -145,10 +148,52 @@ def svg_set() -> dict[str, str]:
     }
 
 
+def stroked_curved_set() -> dict[str, str]:
+    """Cartoon-style art: fills outlined by round-joined black strokes whose visible corners are
+    where curved and straight sides meet under the stroke (spines, cusps, notches, spikes: OpenMoji's
+    cactus, dragon, pineapple). No ``data-vertices``: the corner discs are Shi-Tomasi corners of
+    the truth, as for OpenMoji."""
+    def svg(paths):
+        body = [f'<path d="{d}" fill="{colour}" stroke="#000000" stroke-width="{width}" stroke-linejoin="round" '
+                f'stroke-linecap="round"/>' for colour, d, width in paths]
+        return ('<svg xmlns="http://www.w3.org/2000/svg" width="512" height="512" viewBox="0 0 512 512">\n'
+                + "\n".join(body) + "\n</svg>\n")
+
+    # a cactus-like arm: a vertical trunk side meeting a curved arm in a cusp (both sides of the trunk)
+    cusps = ("M 200 470 L 200 300 C 160 300 110 280 100 200 L 100 140 C 100 120 130 120 130 140 L 130 200 "
+             "C 140 250 170 262 200 262 L 200 80 C 200 40 300 40 300 80 L 300 200 C 330 200 370 180 380 130 "
+             "L 380 90 C 380 70 410 70 410 90 L 410 130 C 400 210 350 238 300 238 L 300 470 Z")
+    # a dragon-like back: curved spikes (each side a quadratic) along an arc
+    spikes = ["M 40 420"]
+    for k in range(6):
+        x0 = 40 + 72 * k
+        spikes.append(f"Q {x0 + 20} {360 - 8 * k} {x0 + 30} {230 - 10 * k} Q {x0 + 45} {330 - 8 * k} {x0 + 72} {400 - 6 * k}")
+    spikes.append("L 472 470 L 40 470 Z")
+    # a leaf crown: pointed leaves whose sides bend near the base, straight near the tip
+    crown = []
+    for k, angle in enumerate((-50, -25, 0, 25, 50)):
+        import math
+        a = math.radians(angle - 90)
+        tx, ty = 256 + 200 * math.cos(a), 300 + 200 * math.sin(a)
+        nx, ny = -math.sin(a), math.cos(a)
+        bx, by = 256 + 40 * math.cos(a), 300 + 40 * math.sin(a)
+        crown.append(f"M {bx + 30 * nx:.2f} {by + 30 * ny:.2f} "
+                     f"C {bx + 60 * nx + 60 * math.cos(a):.2f} {by + 60 * ny + 60 * math.sin(a):.2f} "
+                     f"{tx + 10 * nx - 60 * math.cos(a):.2f} {ty + 10 * ny - 60 * math.sin(a):.2f} {tx:.2f} {ty:.2f} "
+                     f"C {tx - 10 * nx - 60 * math.cos(a):.2f} {ty - 10 * ny - 60 * math.sin(a):.2f} "
+                     f"{bx - 60 * nx + 60 * math.cos(a):.2f} {by - 60 * ny + 60 * math.sin(a):.2f} "
+                     f"{bx - 30 * nx:.2f} {by - 30 * ny:.2f} Z")
+    return {
+        "cusps-stroke": svg([("#8bc34a", cusps, 10)]),
+        "spikes-stroke": svg([("#2e7d32", " ".join(spikes), 8)]),
+        "crown-stroke": svg([("#5c9e31", d, 8) for d in crown] + [("#f4b400", "M 176 300 A 80 80 0 1 0 336 300 A 80 80 0 1 0 176 300 Z", 8)]),
+    }
+
+
 def make_svgs(folder: Path = DATA) -> list[Path]:
     folder.mkdir(parents=True, exist_ok=True)
     paths = []
-    for name, text in {**svg_set(), **curved_set()}.items():
+    for name, text in {**svg_set(), **curved_set(), **stroked_curved_set()}.items():
         path = folder / f"{name}.svg"
         path.write_text(text)
         paths.append(path)
@@ -218,7 +263,7 @@ def psnr(a: np.ndarray, b: np.ndarray) -> float:
     return float("inf") if mse == 0 else 10 * math.log10(255.0**2 / mse)
 
 
-def evaluate(svg: Path, crops: Path | None = None, curved: bool = True) -> dict:
+def evaluate(svg: Path, crops: Path | None = None, curved: bool = True, at: tuple = ()) -> dict:
     import functools
 
     import mcdf
@@ -233,15 +278,16 @@ def evaluate(svg: Path, crops: Path | None = None, curved: bool = True) -> dict:
     discs = disc_mask((big, big), vertices, DISC)
     row = {"image": svg.stem, "vertices": int(len(vertices)), "results": {}}
     variants = {"today": {}, "corners": {"corners": functools.partial(polygon_corners, curved=curved)}}
+    mcdf.encode(source, size=FIELD_SIZE, fit=False)  # untimed: the worker's first encode loads what it uses
     for name, options in variants.items():
-        start = time.perf_counter()
+        start = time.process_time()  # this worker's CPU time (one thread: pin_threads)
         image = mcdf.encode(source, size=FIELD_SIZE, fit=False, **options)
-        row[f"encode {name}"] = time.perf_counter() - start
+        row[f"encode {name}"] = time.process_time() - start
         for zoom in (2, ZOOM):
             size = zoom * FIELD_SIZE
-            start = time.perf_counter()
+            start = time.process_time()
             pixels = mcdf.render(image, width=size, height=size)
-            row[f"render {name} {zoom}x"] = time.perf_counter() - start
+            row[f"render {name} {zoom}x"] = time.process_time() - start
             row.setdefault("pixels", {})[(name, zoom)] = pixels
     for bg_name, bg in BACKGROUNDS.items():
         for zoom in (2, ZOOM):
@@ -257,8 +303,8 @@ def evaluate(svg: Path, crops: Path | None = None, curved: bool = True) -> dict:
                 row["results"][f"{name} {zoom}x {bg_name}"] = cell
     pixels = row.pop("pixels")
     row["encoded corners"] = bool(image.corners is not None)
-    if crops is not None and len(vertices):
-        row["crop"] = str(crop_picture(svg.stem, truths[ZOOM], pixels, vertices, crops))
+    if crops is not None and (len(vertices) or at):
+        row["crops"] = [str(p) for p in crop_picture(svg.stem, truths[ZOOM], pixels, vertices, crops, at=at)]
     return row
 
 
@@ -267,27 +313,33 @@ CROP_BACKGROUND = (128, 128, 128)
 
 
 def crop_picture(stem: str, truth: np.ndarray, pixels: dict, vertices: np.ndarray, folder: Path,
-                 side: int = 128) -> Path:
+                 side: int = 128, at: tuple = ()) -> list[Path]:
     """Truth | today | with corners, 8x over mid grey, around the vertex whose disc today's render
-    gets most wrong (the most rounded corner; not chosen by the corner channels' result)."""
+    gets most wrong (the most rounded corner; not chosen by the corner channels' result), or around
+    each of the points ``at`` ((x, y) at 8x) if given."""
     parts = [composite(truth, CROP_BACKGROUND)] + [composite(pixels[(n, ZOOM)], CROP_BACKGROUND)
                                                    for n in ("today", "corners")]
     err = np.abs(parts[1].astype(np.int16) - parts[0].astype(np.int16)).mean(-1)
     big = truth.shape[0]
-    worst, best = 0, -1.0
-    for i, (vx, vy) in enumerate(vertices):
-        x0, y0 = max(0, int(vx) - DISC), max(0, int(vy) - DISC)
-        window = err[y0:int(vy) + DISC + 1, x0:int(vx) + DISC + 1]
-        if window.size and float(window.mean()) > best:
-            worst, best = i, float(window.mean())
-    x, y = (int(v) for v in vertices[worst])
-    x0, y0 = min(max(0, x - side // 2), big - side), min(max(0, y - side // 2), big - side)
-    gap = np.full((side, 4, 3), 255, np.uint8)
-    strip = np.concatenate(sum(([p[y0:y0 + side, x0:x0 + side], gap] for p in parts), [])[:-1], axis=1)
+    if not at:
+        worst, best = 0, -1.0
+        for i, (vx, vy) in enumerate(vertices):
+            x0, y0 = max(0, int(vx) - DISC), max(0, int(vy) - DISC)
+            window = err[y0:int(vy) + DISC + 1, x0:int(vx) + DISC + 1]
+            if window.size and float(window.mean()) > best:
+                worst, best = i, float(window.mean())
+        at = [tuple(vertices[worst])]
     folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"corners-{stem}-8x.png"
-    cv2.imwrite(str(path), strip[..., ::-1])
-    return path
+    paths = []
+    for k, (x, y) in enumerate(at):
+        x, y = int(x), int(y)
+        x0, y0 = min(max(0, x - side // 2), big - side), min(max(0, y - side // 2), big - side)
+        gap = np.full((side, 4, 3), 255, np.uint8)
+        strip = np.concatenate(sum(([p[y0:y0 + side, x0:x0 + side], gap] for p in parts), [])[:-1], axis=1)
+        path = folder / (f"corners-{stem}-8x.png" if len(at) == 1 else f"corners-{stem}-{k}-8x.png")
+        cv2.imwrite(str(path), strip[..., ::-1])
+        paths.append(path)
+    return paths
 
 
 def stack_pictures(paths: list[Path], out: Path, scale: int = 2) -> Path:
@@ -312,6 +364,9 @@ def main(argv=None) -> int:
     parser.add_argument("--crops", type=Path, help="write 8x crops over grey (truth | today | corners) here")
     parser.add_argument("--picture", type=Path,
                         help="with --crops: also stack the crops, in the order of --images, into this PNG")
+    parser.add_argument("--at", default="",
+                        help="with --crops: crop around these points (at 8x) instead of each image's worst "
+                             "vertex: 'STEM:x,y;STEM:x,y;...'; the picture follows their order")
     parser.add_argument("--no-curved", action="store_true",
                         help="corners of straight sides only (polygon_corners(curved=False)), to compare")
     args = parser.parse_args(argv)
@@ -326,7 +381,12 @@ def main(argv=None) -> int:
         return 2
     start = time.perf_counter()
     with ProcessPoolExecutor(args.jobs, initializer=pin_threads) as pool:
-        rows = list(pool.map(evaluate, svgs, [args.crops] * len(svgs), [not args.no_curved] * len(svgs)))
+        points: dict[str, list] = {}
+        for item in filter(None, args.at.split(";")):
+            stem, xy = item.split(":")
+            points.setdefault(stem, []).append(tuple(float(v) for v in xy.split(",")))
+        rows = list(pool.map(evaluate, svgs, [args.crops] * len(svgs), [not args.no_curved] * len(svgs),
+                             [tuple(points.get(s.stem, ())) for s in svgs]))
     wall = time.perf_counter() - start
     print(f"{len(rows)} images, fields {FIELD_SIZE} from {INPUT_SIZE}; corner discs of {DISC} px at {ZOOM}x "
           f"({wall:.0f} s)\n")
@@ -350,12 +410,14 @@ def main(argv=None) -> int:
     ren = statistics.fmean(r[f"render corners {ZOOM}x"] / r[f"render today {ZOOM}x"] for r in rows)
     print(f"encode time with corners / without: {enc:.2f}x; render at {ZOOM}x: {ren:.2f}x (mean of per-image ratios)")
     for r in rows:
-        if "crop" in r:
-            print("wrote", r["crop"])
+        for path in r.get("crops", ()):
+            print("wrote", path)
     if args.picture and args.crops:
         order = args.images.split(",") if args.images else [r["image"] for r in rows]
-        crops = {r["image"]: Path(r["crop"]) for r in rows if "crop" in r}
-        print("wrote", stack_pictures([crops[n] for n in order if n in crops], args.picture))
+        if points:  # the order of --at
+            order = list(dict.fromkeys(item.split(":")[0] for item in filter(None, args.at.split(";"))))
+        crops = {r["image"]: [Path(p) for p in r.get("crops", ())] for r in rows}
+        print("wrote", stack_pictures([p for n in order for p in crops.get(n, ())], args.picture))
     return 0
 
 

@@ -67,8 +67,15 @@ colour between the colours on the two sides of the edge, its error weighted by t
 difference); a corner that draws them worse is left out, and the channels written again. Each
 outline corner has candidates, tried at once and the best kept: its edges' ``X_i`` with the
 drawn edge on the fitted edge line (``a_i`` = 1) or where the stored field puts it (``a_i``
-fitted), and for a bent corner the same for its straight lines. Zone texels are rounded to
-8 bits so that the filtered edge stays on the line (:func:`_rounded`).
+fitted), and for a bent corner the same for its straight lines; a tip of curves is also refitted
+from its sides' edge points near the tip (:data:`SHORT_REACH`: a curve and its tangents), a model
+that is kept only where it beats the corner's own by :data:`PREFERENCE` (:func:`_pick`). Zone
+texels are rounded to 8 bits so that the filtered edge stays on the line (:func:`_rounded`).
+
+**Small features** (a letter's corners): a side too short for the fit's margins (a texel and a
+half and a pixel from either end: about 5.5 texels of side at 2 input pixels a texel) is fitted
+with less left out where it turns at both its ends, and makes a corner with its neighbour where
+no other corner is (:func:`_contour_corners`).
 """
 
 from __future__ import annotations
@@ -93,6 +100,12 @@ STROKE_MIN_TURN = 50.0
 RING = 1.5
 #: Texels along each side of a curved tip whose edge points the side's parabola is fitted to.
 CURVED_REACH = 6.0
+#: Texels along each side of an outline corner's tip of curves whose edge points are fitted again,
+#: for the check's other candidates (:func:`_curved_tips`): a side that runs straight into the tip
+#: and bends further on (OpenMoji 1F335's spines, 1F409's holes) is a parabola over
+#: :data:`CURVED_REACH` texels whose curvature and tangent at the tip are the far bend's, and the tip
+#: came out thin and bent.
+SHORT_REACH = 3.0
 #: Smallest radius of curvature (texels) of a curved tip's side near the tip: three times the
 #: fitting reach, so that the side turns by at most some 20 degrees where its parabola is
 #: fitted. Tighter curves (lettering, small rounded parts at 256 texels: OpenMoji 1F6D1's "STOP",
@@ -129,6 +142,9 @@ TIP_REACH = 0.8
 #: Rounds of the check at input resolution (:func:`_costly`): corners that cost are left out,
 #: and the channels of the others written again (their zones and rings change), then checked again.
 CHECK_ROUNDS = 2
+#: Share of a corner's score without the channels by which a model other than its own (a refit
+#: near the tip, a bent corner's lines) must beat it at input resolution to be kept (:func:`_pick`).
+PREFERENCE = 0.1
 #: Half widths beyond a concave outline corner that the stroke must cover (:func:`_pinched`).
 PINCH = 1.6
 
@@ -192,7 +208,7 @@ def polygon_corners(
     height, width = slot_map.shape
     sx, sy = width / w, height / h  # input pixels per texel
     px = 0.5 * (sx + sy)
-    corners = []
+    corners, smaller = [], []  # corners, and those of short sides (small features')
     distances = {}  # each slot's sub-pixel signed distance, for the check at input resolution
     for k in range(4):
         mask = slot_map == k
@@ -203,16 +219,18 @@ def polygon_corners(
         gy, gx = np.gradient(np.where(np.abs(sd) < 8, sd, np.sign(sd) * 8).astype(np.float32))
         contours, _ = cv2.findContours(mask.view(np.uint8), cv2.RETR_LIST, cv2.CHAIN_APPROX_NONE)
         for contour in contours:
+            small = []
             found = _contour_corners(contour[:, 0, :], sd, gx, gy, px, min_turn, min_side * px, straightness,
-                                     curved)
-            for vertex, lines in found:
-                other = _slot_outside(slot_map, vertex, lines, k)
-                if other is None:
-                    continue
-                if other < k:  # orient towards the lower slot: positive inside it
-                    lines = tuple(_flipped(edge) for edge in lines)
-                corners.append((vertex, lines, min(k, other), max(k, other)))
-    corners = _distinct(corners, px)
+                                     curved, small=small)
+            for group, kept in ((found, corners), (small, smaller)):
+                for vertex, lines in group:
+                    other = _slot_outside(slot_map, vertex, lines, k)
+                    if other is None:
+                        continue
+                    if other < k:  # orient towards the lower slot: positive inside it
+                        lines = tuple(_flipped(edge) for edge in lines)
+                    kept.append((vertex, lines, min(k, other), max(k, other)))
+    corners = _distinct(corners + smaller, px)  # a small feature's corner where no other slot's is
     strokes = []
     original = None
     if outline_field is not None:
@@ -224,6 +242,7 @@ def polygon_corners(
     if not corners and not strokes:
         return None
     scale = (sx, sy)
+    pairs = _pair_codes(fields)
     clear = None
     observed = None
     if check and layer.source is not None:  # premultiplied RGBA of the antialiased input, float32
@@ -233,25 +252,32 @@ def polygon_corners(
         clear = cv2.dilate((np.asarray(layer.palette)[layer.labels][..., 3] == 0).view(np.uint8),
                            np.ones((7, 7), np.uint8)).astype(bool)
     checking = (slot_map, distances, None if outline is None else outline.signed_distance, scale)
+    memo = {}  # the source's coverage of each corner's window, for every call of the check
     # each outline corner's candidates: its fits with the offset 1 or fitted, for each of its lines
     options = [[(v, lines, fit, alt), (v, lines, alt, fit)]
                + [c for v2, l2, f2, a2 in others for c in ((v2, l2, f2, a2), (v2, l2, a2, f2))]
                for v, lines, fit, alt, others in strokes]
     strokes = [o[0] for o in options]
-    if check and strokes:  # the best candidate of each at input resolution (all tried at once, by rank)
+    if check and strokes:  # the best candidate of each at input resolution (all tried at once, by rank;
+        # the channels rounded to the nearest step: the rounding for the filtered edge is for the result)
         margins = []
         for rank in range(max(len(o) for o in options)):
             candidate = [o[min(rank, len(o) - 1)] for o in options]
-            channels, stored = _channels(corners, candidate, fields, spread, scale, original)
+            channels, stored = _channels(corners, candidate, fields, spread, scale, original, pairs, rounding=False)
+            new = {len(corners) + i for i, o in enumerate(options) if len(o) > rank}  # the others' are scored
             got = {} if channels is None else _scores(channels, corners, candidate, fields, stored, *checking,
-                                                       clear=clear, observed=observed)
+                                                       clear=clear, observed=observed, only=new, memo=memo)
             margins.append([np.subtract(*got.get(len(corners) + i, (0.0, 0.0))[::-1]) for i in range(len(strokes))])
-        strokes = [o[int(np.argmin([margins[r][i] for r in range(len(o))]))] for i, o in enumerate(options)]
+            if rank == 0:
+                without = [got.get(len(corners) + i, (0.0, 0.0))[0] for i in range(len(strokes))]
+        strokes = [o[_pick([margins[r][i] for r in range(len(o))], without[i])] for i, o in enumerate(options)]
+    current = None  # the channels of the corners as they are, once drawn
     for _ in range(CHECK_ROUNDS if check else 0):
-        channels, stored = _channels(corners, strokes, fields, spread, scale, original)
+        current = channels, stored = _channels(corners, strokes, fields, spread, scale, original, pairs)
         if channels is None:
             break
-        worse = _costly(channels, corners, strokes, fields, stored, *checking, clear=clear, observed=observed)
+        worse = _costly(channels, corners, strokes, fields, stored, *checking, clear=clear, observed=observed,
+                        memo=memo)
         if DEBUG:
             print("costly", len(corners), len(strokes), sorted(worse))
         if not worse:
@@ -259,19 +285,40 @@ def polygon_corners(
         count = len(corners)
         corners = [c for i, c in enumerate(corners) if i not in worse]
         strokes = [c for i, c in enumerate(strokes) if count + i not in worse]
-    channels, stored = _channels(corners, strokes, fields, spread, scale, original)
+        current = None
+    channels, stored = _channels(corners, strokes, fields, spread, scale, original, pairs) if current is None else current
     if outline_field is not None and channels is not None:
         outline_field[...] = stored
     return channels
 
 
+def _pick(margins, without) -> int:
+    """The candidate of an outline corner to keep, from each one's margin at input resolution (score
+    with the channels less score without, ``without``): the better of the corner's own two fits
+    (ranks 0 and 1), unless another model of it (its tip refitted near the tip, its straight lines:
+    ranks 2 on) is better by :data:`PREFERENCE` of the score without: the check at 2x tells the
+    models apart by a few per cent where their tips differ at 8x (OpenMoji 1F34D's leaves: a short
+    fit 2 % better at 2x, 55 % worse in the disc at 8x)."""
+    best = int(np.argmin(margins[:2]))
+    if len(margins) > 2:
+        other = 2 + int(np.argmin(margins[2:]))
+        if margins[other] < margins[best] - PREFERENCE * without:
+            return other
+    return best
+
+
 def _costly(*args, **options) -> set[int]:
-    """The corners whose channels cost (:func:`_scores`): worse than the fields alone."""
+    """The corners whose channels cost (:func:`_scores`): worse than the fields alone.
+
+    (Keeping slightly costly corners, up to 25 % worse at 2x, while the others' gains paid for
+    them was tried: the acute tips cost a little at 2x where their lines are right. On OpenMoji
+    1F409 the discs at 8x fell 0.69x -> 0.68x, on 1F335 they rose 0.87x -> 0.89x and the 2x PSNR
+    over white fell under the fields' alone: not taken.)"""
     return {i for i, (before, after) in _scores(*args, **options).items() if after > before + 1e-6}
 
 
 def _scores(channels, corners, strokes, fields, stored, slot_map, distances, outline_sd, scale, clear=None,
-            observed=None) -> dict:
+            observed=None, only=None, memo=None) -> dict:
     """How far from the source each corner (numbered region corners first, then outline corners)
     draws the pixels around it at input resolution: {number: (without, with the channels)}.
 
@@ -284,7 +331,9 @@ def _scores(channels, corners, strokes, fields, stored, slot_map, distances, out
     channels than without (a vertex placed off, a corner the art rounds, a tip that the fitted
     lines overshoot) costs PSNR at 2x and draws a wrong tip at 8x. An outline corner's score
     with the channels is the worse of those over all pixels and over the pixels away from
-    transparency (``clear``, bool (H, W)): over a background as dark as the ink only those show."""
+    transparency (``clear``, bool (H, W)): over a background as dark as the ink only those show.
+    ``only``: the numbers of the corners to score (default all); ``memo``: a dict that keeps the
+    source's coverage of each window between calls (it depends on the window alone)."""
     if not corners and not strokes:
         return {}
     sx, sy = scale
@@ -294,6 +343,8 @@ def _scores(channels, corners, strokes, fields, stored, slot_map, distances, out
     mode = None if stored is None else outline_mode(stored)
     scores = {}
     for i, (vertex, _, low, high) in enumerate(corners):
+        if only is not None and i not in only:
+            continue
         got = _pixels(vertex, (ZONE + RING + 1.0) * px, scale, width, height)
         if got is None:
             continue
@@ -305,13 +356,15 @@ def _scores(channels, corners, strokes, fields, stored, slot_map, distances, out
         m = np.maximum(np.minimum(p1, p2), np.minimum(np.maximum(p1, p2), s))
         if mode is not None:
             m = np.where(_remap(mode.view(np.uint8), u, v, cv2.INTER_NEAREST) > 0, s, m)
-        truth, weight = _observed_coverage(observed, distances[low], rows, cols)
+        truth, weight = _memo_coverage(memo, ("region", low), observed, distances[low], rows, cols)
         sel = near & ((slot_map[rows, cols] == low) | (slot_map[rows, cols] == high))
         scores[i] = (_error(_coverage(s, ramp), truth, sel, weight), _error(_coverage(m, ramp), truth, sel, weight))
     if strokes:
         top = float(np.iinfo(stored.dtype).max)
         squares = (stored.astype(np.float32) * np.float32(OUTLINE_RANGE / top)) ** 2
         for i, (vertex, *_) in enumerate(strokes, len(corners)):
+            if only is not None and i not in only:
+                continue
             got = _pixels(vertex, (STROKE_ZONE + RING + 1.0) * px, scale, width, height)
             if got is None:
                 continue
@@ -322,7 +375,7 @@ def _scores(channels, corners, strokes, fields, stored, slot_map, distances, out
             sharp = np.where(_remap(mode.view(np.uint8), u, v, cv2.INTER_NEAREST) > 0, sharp, x)
             before = _coverage(1.0 - x, _gradient(x))
             after = np.where(sharp != x, _coverage(1.0 - sharp, _gradient(sharp)), before)
-            truth, weight = _observed_coverage(observed, outline_sd, rows, cols)
+            truth, weight = _memo_coverage(memo, ("outline",), observed, outline_sd, rows, cols)
             # over a light background every pixel counts, over a dark one (as dark as the ink)
             # those away from transparency (``clear``): costly if worse over either
             score = (_error(before, truth, near, weight), _error(after, truth, near, weight))
@@ -339,6 +392,16 @@ def _error(coverage, truth, sel, weight=None) -> float:
     """The squared error of ``coverage`` from ``truth`` over ``sel``, each pixel's times ``weight``."""
     e = (coverage[sel] - truth[sel]) ** 2
     return float(np.sum(e if weight is None else weight[sel] * e))
+
+
+def _memo_coverage(memo, key, observed, sd, rows, cols):
+    """:func:`_observed_coverage` of a window, kept in ``memo`` (a dict, or None) under ``key`` and the window."""
+    if memo is None:
+        return _observed_coverage(observed, sd, rows, cols)
+    key = (*key, rows.start, rows.stop, cols.start, cols.stop)
+    if key not in memo:
+        memo[key] = _observed_coverage(observed, sd, rows, cols)
+    return memo[key]
 
 
 def _observed_coverage(observed, sd, rows, cols, reach: float = 1.5):
@@ -453,8 +516,10 @@ def _rounded(channel, zone, owner, edge, bits: int = 8):
     gy = 0.5 * (corners4[1][0] - corners4[0][0] + corners4[1][1] - corners4[0][1])
     band = 0.75 * np.hypot(gx, gy)[:, None]
     near = np.abs(exact - edge[cy, cx][:, None] * top) < band
-    if not near.any():
+    crossed = near.any(axis=1)  # cells the edge crosses: the others' weights are all 0
+    if not crossed.any():
         return (q / top).astype(np.float32)
+    cy, cx, near = cy[crossed], cx[crossed], near[crossed]
     weights = near[None, None] * _CELL_WEIGHTS[:, :, None, :]  # (2, 2, cells, 16)
     # the texels of the cells, numbered 0..n-1: each cell's four as indices into them
     texels, inverse = np.unique(np.concatenate([(cy + dy) * w + cx + dx for dy in (0, 1) for dx in (0, 1)]),
@@ -500,13 +565,15 @@ def _lowered(outline_field, strokes, scale):
     return out
 
 
-def _channels(corners, strokes, fields, spread, scale, original):
-    """The corner channels of these corners and the outline samples they go with (or None, None)."""
+def _channels(corners, strokes, fields, spread, scale, original, pairs=None, rounding=True):
+    """The corner channels of these corners and the outline samples they go with (or None, None);
+    ``pairs`` the fields' :func:`_pair_codes`, if known; ``rounding`` as :func:`_rasterise`'s."""
     if original is None:
-        return _rasterise(corners, fields, spread, scale), None
+        return _rasterise(corners, fields, spread, scale, pairs=pairs, rounding=rounding), None
     stored = _lowered(original, strokes, scale)
     normalised = stored.astype(np.float32) / np.float32(np.iinfo(stored.dtype).max)
-    return _rasterise(corners, fields, spread, scale, outline_mode(stored), strokes, normalised), stored
+    return _rasterise(corners, fields, spread, scale, outline_mode(stored), strokes, normalised, pairs=pairs,
+                      rounding=rounding), stored
 
 
 def outline_mode(outline: np.ndarray) -> np.ndarray:
@@ -550,13 +617,16 @@ def _distinct(corners, px):
     return kept
 
 
-def _contour_corners(points, sd, gx, gy, px, min_turn, min_side, straightness, curved=False, min_radius=None):
+def _contour_corners(points, sd, gx, gy, px, min_turn, min_side, straightness, curved=False, min_radius=None,
+                     small=None):
     """[(vertex (x, y), (edge1, edge2))] of one closed contour, in input pixel coordinates.
 
     Edges are lines ``(n, c)``, ``n . x = c`` with ``n`` the outward unit normal (``c - n . x``
     is the signed distance, positive inside), or for curved tips ``(n, c, t, a, V)``: the
     tangent line at the vertex ``V``, the unit direction ``t`` along it into the side, and the
-    curve's inward offset ``a u^2`` from it (:func:`_pseudo_distance`).
+    curve's inward offset ``a u^2`` from it (:func:`_pseudo_distance`). Corners of a short side
+    (too short for :func:`_fit_side`'s margins: a small feature's, OpenMoji 1F6D1's letters) come
+    after the others, or go to the list ``small`` if one is given.
     """
     n = len(points)
     if n < 8:
@@ -573,6 +643,9 @@ def _contour_corners(points, sd, gx, gy, px, min_turn, min_side, straightness, c
     m = len(approx)
     for j in range(m):  # the side from vertex j to vertex j + 1
         a, b = at[j], at[(j + 1) % m]
+        if float(np.hypot(*(approx[(j + 1) % m] - approx[j]).astype(np.float64))) + 1.5 < min_side:
+            lines.append(None)  # too short to be a corner's side (its chain is shorter than its chord + 1.5)
+            continue
         idx = np.arange(a, b + (n if b <= a else 0)) % n
         lines.append(_fit_side(points[idx], sd, gx, gy, px))
     chord = [float(np.hypot(*(approx[(j + 1) % m] - approx[j]).astype(np.float64))) for j in range(m)]
@@ -584,30 +657,77 @@ def _contour_corners(points, sd, gx, gy, px, min_turn, min_side, straightness, c
         # a blunt tip: the simplification may cut it with one short side, which belongs to the corner
         if len(good) < 2 or between > 1 or (between == 1 and chord[(j + 1) % m] > 2 * min_side):
             continue
+        got = _side_pair(points, approx, at, lines[j], lines[k], j, between, chord, sd, gx, gy, px, min_turn)
+        if got is None:
+            continue
+        vertex, first, last = got
         (n1, c1, _, _), (n2, c2, _, _) = lines[j], lines[k]
-        cross = n1[0] * n2[1] - n1[1] * n2[0]
-        turn = np.degrees(np.arccos(np.clip(float(n1 @ n2), -1.0, 1.0)))
-        if turn < min_turn or abs(cross) < 1e-6:
-            continue
-        vertex = np.linalg.solve(np.array([n1, n2]), np.array([c1, c2]))
-        near = [approx[(j + 1 + q) % m].astype(np.float64) + 0.5 for q in range(between + 1)]
-        if min(np.hypot(*(vertex - v)) for v in near) > 2.0 * px + (chord[(j + 1) % m] if between else 0.0):
-            continue
-        # the edge around the vertex must follow the two lines to their crossing: a short side of
-        # its own (a bevel) or a rounded corner is left as the fields draw it
-        first, last = at[(j + 1) % m], at[(j + 1 + between) % m]
-        reach = int(round(1.5 * px)) + 1
-        if not _on_wedge(points, (first - reach) % n, (last + reach) % n, sd, gx, gy, (n1, c1), (n2, c2),
-                         tolerance=(0.25, 0.75)):
-            continue
         if curved and min_radius is not None and _bent(points, first, last, sd, gx, gy, px):
             bent.append((vertex, ((n1, c1), (n2, c2))))  # an outline corner's curved side: also a tip of curves
             continue
         out.append((vertex, ((n1, c1), (n2, c2))))
     if curved:
         out = _curved_tips(points, approx, at, sd, gx, gy, px, min_turn, straightness, out,
-                           MIN_RADIUS if min_radius is None else min_radius)
+                           MIN_RADIUS if min_radius is None else min_radius, alternatives=min_radius is not None)
+    # corners of a small feature (a letter's): a side too short for the fit's margins, that turns by
+    # 0.6 min_turn or more at both its ends (not a curve's chord by a tip), is fitted with less left
+    # out at its ends, and makes a corner with its neighbour where no other corner is
+    short = {}
+    step = [(approx[(j + 1) % m] - approx[j]).astype(np.float64) for j in range(m)]
+
+    def chord_turn(i, k):
+        cos = float(step[i] @ step[k]) / max(float(np.hypot(*step[i]) * np.hypot(*step[k])), 1e-9)
+        return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+    for j in range(m):
+        if m < 4 or min(chord_turn((j - 1) % m, j), chord_turn(j, (j + 1) % m)) < 0.6 * min_turn:
+            continue
+        if lines[j] is None and chord[j] + 1.5 >= min_side:
+            a, b = at[j], at[(j + 1) % m]
+            fit = _fit_side(points[np.arange(a, b + (n if b <= a else 0)) % n], sd, gx, gy, px, short=True)
+            if fit is not None and fit[2] >= min_side and fit[3] <= straightness:
+                short[j] = fit
+    taken = [v for v, _ in out + bent]
+    kept = set(good)
+    for j in short:
+        for first, second in ((j - 1) % m, j), (j, (j + 1) % m):
+            if first not in short and first not in kept or second not in short and second not in kept:
+                continue
+            if first in short and second in short and first != j:
+                continue  # two short sides: tried once, from the first
+            side1, side2 = short.get(first, lines[first]), short.get(second, lines[second])
+            got = _side_pair(points, approx, at, side1, side2, first, 0, chord, sd, gx, gy, px, min_turn)
+            if got is None or any(np.hypot(*(got[0] - v)) < 2.0 * px for v in taken):
+                continue
+            (out if small is None else small).append((got[0], ((side1[0], side1[1]), (side2[0], side2[1]))))
+            taken.append(got[0])
     return out + bent  # a bent corner after the tip of curves at its vertex, if one was found
+
+
+def _side_pair(points, approx, at, side1, side2, j, between, chord, sd, gx, gy, px, min_turn):
+    """Where the straight sides ``side1`` (side ``j`` of the simplified contour) and ``side2`` (the
+    next one after ``between`` skipped sides) make a corner: ``(vertex, first, last)``, the crossing
+    of their lines and the contour's indices of the tip, or None: they turn by less than
+    ``min_turn`` degrees, cross away from the simplified vertex, or the edge around it does not
+    follow the two lines to their crossing (a bevel, a corner rounded in the art)."""
+    n, m = len(points), len(approx)
+    (n1, c1, _, _), (n2, c2, _, _) = side1, side2
+    cross = n1[0] * n2[1] - n1[1] * n2[0]
+    turn = np.degrees(np.arccos(np.clip(float(n1 @ n2), -1.0, 1.0)))
+    if turn < min_turn or abs(cross) < 1e-6:
+        return None
+    vertex = np.linalg.solve(np.array([n1, n2]), np.array([c1, c2]))
+    near = [approx[(j + 1 + q) % m].astype(np.float64) + 0.5 for q in range(between + 1)]
+    if min(np.hypot(*(vertex - v)) for v in near) > 2.0 * px + (chord[(j + 1) % m] if between else 0.0):
+        return None
+    # the edge around the vertex must follow the two lines to their crossing: a short side of
+    # its own (a bevel) or a rounded corner is left as the fields draw it
+    first, last = at[(j + 1) % m], at[(j + 1 + between) % m]
+    reach = int(round(1.5 * px)) + 1
+    if not _on_wedge(points, (first - reach) % n, (last + reach) % n, sd, gx, gy, (n1, c1), (n2, c2),
+                     tolerance=(0.25, 0.75)):
+        return None
+    return vertex, first, last
 
 
 def _bent(points, first, last, sd, gx, gy, px) -> bool:
@@ -645,7 +765,8 @@ def _wedge_offsets(chain, edges):
     return np.minimum(np.abs(np.minimum(q1, q2)), np.abs(np.maximum(q1, q2)))
 
 
-def _curved_tips(points, approx, at, sd, gx, gy, px, min_turn, straightness, straight, min_radius=MIN_RADIUS):
+def _curved_tips(points, approx, at, sd, gx, gy, px, min_turn, straightness, straight, min_radius=MIN_RADIUS,
+                 alternatives=False):
     """``straight`` (the contour's straight corners) and the tips of curved sides at the simplified
     vertices that are none of them (module docstring). (Putting curves in place of straight
     corners whose edge points follow the curves better was tried: on the polygons of
@@ -668,28 +789,46 @@ def _curved_tips(points, approx, at, sd, gx, gy, px, min_turn, straightness, str
         if chord_turn < 0.6 * min_turn:
             continue
         t0 = at[j]
-        sides = []
-        for step in (1, -1):
-            idx = (t0 + step * np.arange(skip, reach + 1)) % n
-            sides.append(_fit_curve(edge[idx], inward[idx], edge[t0], straightness, px))
-        if sides[0] is None or sides[1] is None:
+        tip = _tip_of_curves(points, edge, inward, t0, skip, reach, straightness, px, min_turn, min_radius)
+        if tip is None:
             continue
-        vertex = _curves_cross(sides, edge[t0])
-        if vertex is None or np.hypot(*(vertex - edge[t0])) > px + 1.0:
-            continue
-        lines = tuple(_tangent_edge(side, vertex) for side in sides)
-        n1, n2 = lines[0][0], lines[1][0]
-        if np.degrees(np.arccos(np.clip(float(n1 @ n2), -1.0, 1.0))) < min_turn:
-            continue
-        if any(abs(e[3]) * 2.0 * min_radius * px > 1.0 for e in lines):
-            continue
-        near = int(round(1.5 * px)) + 1
-        off = _wedge_offsets(edge[(t0 + np.arange(-near, near + 1)) % n], lines)
-        if not (np.median(off) < 0.25 and off.max() < 0.75):
-            continue
-        out.append((vertex, lines))
-        taken.append(vertex)
+        out.append(tip)
+        taken.append(tip[0])
+        if alternatives:  # the same tip from the sides' ends near it: a curve and its tangent
+            short = _tip_of_curves(points, edge, inward, t0, skip, int(round(SHORT_REACH * px)), straightness, px,
+                                   min_turn, min_radius)
+            if short is not None:
+                out.append(short)
+                out.append((short[0], tuple(e[:2] for e in short[1])))
     return out
+
+
+def _tip_of_curves(points, edge, inward, t0, skip, reach, straightness, px, min_turn, min_radius):
+    """(vertex, (curve1, curve2)) of the tip at contour index ``t0`` from the parabolas fitted to
+    each side's edge points ``skip`` to ``reach`` pixels along the contour, or None where the sides
+    are no smooth curves, turn by less than ``min_turn``, bend tighter than ``min_radius`` texels
+    or the edge points around the tip do not follow the two curves to their crossing."""
+    n = len(points)
+    sides = []
+    for step in (1, -1):
+        idx = (t0 + step * np.arange(skip, reach + 1)) % n
+        sides.append(_fit_curve(edge[idx], inward[idx], edge[t0], straightness, px))
+    if sides[0] is None or sides[1] is None:
+        return None
+    vertex = _curves_cross(sides, edge[t0])
+    if vertex is None or np.hypot(*(vertex - edge[t0])) > px + 1.0:
+        return None
+    lines = tuple(_tangent_edge(side, vertex) for side in sides)
+    n1, n2 = lines[0][0], lines[1][0]
+    if np.degrees(np.arccos(np.clip(float(n1 @ n2), -1.0, 1.0))) < min_turn:
+        return None
+    if any(abs(e[3]) * 2.0 * min_radius * px > 1.0 for e in lines):
+        return None
+    near = int(round(1.5 * px)) + 1
+    off = _wedge_offsets(edge[(t0 + np.arange(-near, near + 1)) % n], lines)
+    if not (np.median(off) < 0.25 and off.max() < 0.75):
+        return None
+    return vertex, lines
 
 
 def _fit_curve(pts, inward, origin, straightness, px):
@@ -707,10 +846,25 @@ def _fit_curve(pts, inward, origin, straightness, px):
     u, v = (pts - origin) @ d, (pts - origin) @ w
     if np.any(np.diff(u) <= 0):  # the side doubles back: not a curve of u
         return None
-    coeffs = np.polyfit(u, v, 2)
-    if float(np.sqrt(np.mean((np.polyval(coeffs, u) - v) ** 2))) > straightness:
+    coeffs = _parabola(u, v)
+    if coeffs is None or float(np.sqrt(np.mean((coeffs[0] + u * (coeffs[1] + u * coeffs[2]) - v) ** 2))) > straightness:
         return None
-    return origin, d, w, coeffs[::-1]  # c0, c1, c2
+    return origin, d, w, coeffs  # c0, c1, c2
+
+
+def _parabola(u, v):
+    """Least-squares ``(c0, c1, c2)`` of ``v = c0 + c1 u + c2 u^2`` (normal equations of ``u`` scaled
+    to [-1, 1]: a 3 x 3 solve, a tenth of ``np.polyfit``'s time on a side's few points), or None."""
+    scale = max(float(np.max(np.abs(u))), 1e-9)
+    t = u / scale
+    t2 = t * t
+    m = np.array([[len(t), t.sum(), t2.sum()], [0.0, t2.sum(), (t2 * t).sum()], [0.0, 0.0, (t2 * t2).sum()]])
+    m[1, 0], m[2, 0], m[2, 1] = m[0, 1], m[0, 2], m[1, 2]
+    try:
+        c = np.linalg.solve(m, np.array([v.sum(), (t * v).sum(), (t2 * v).sum()]))
+    except np.linalg.LinAlgError:
+        return None
+    return np.array([c[0], c[1] / scale, c[2] / (scale * scale)])
 
 
 def _curve_tangent(side, u):
@@ -779,15 +933,18 @@ def _on_wedge(points, a, b, sd, gx, gy, line1, line2, *, tolerance: tuple[float,
     return bool(np.median(off) < tolerance[0] and off.max() < tolerance[1])
 
 
-def _fit_side(chain, sd, gx, gy, px):
+def _fit_side(chain, sd, gx, gy, px, short=False):
     """The line of one side: (outward normal, offset, length, RMS residual), or None if too short.
 
     ``chain`` are the contour's pixels (inside the mask) from one vertex to the next; those
-    within a texel and a half of either end are left out (the corner bends the edge there).
-    Each pixel's centre moved outward by its sub-pixel signed distance is a point of the edge.
+    within a texel and a half of either end are left out (the corner bends the edge there; with
+    ``short``, less on a side too short for that). Each pixel's centre moved outward by its
+    sub-pixel signed distance is a point of the edge.
     """
     ends = np.hypot(*(chain[-1] - chain[0]).astype(np.float64))
     margin = 1.5 * px + 1.0
+    if short:  # a side too short for that: as much as leaves 3 points, at least 2 px
+        margin = min(margin, max(2.0, 0.5 * (ends - 3.0)))
     centres = chain.astype(np.float64) + 0.5
     keep = (np.hypot(*(centres - centres[0]).T) > margin) & (np.hypot(*(centres - centres[-1]).T) > margin)
     if keep.sum() < 3:
@@ -856,8 +1013,8 @@ def _outline_corners(outline, field, px, min_turn, min_side, straightness, curve
         for vertex, lines in _contour_corners(points, sd, gx, gy, px, min_turn, min_side, straightness, curved,
                                               STROKE_MIN_RADIUS):
             twin = [k for k in found if np.hypot(*(k[0] - vertex)) < px]
-            if twin and (len(lines[0]) == 5 or len(twin[0][1][0]) == 2):
-                continue  # found already (the contour of each side finds it), not a bent corner's lines
+            if twin and len(lines[0]) == 2 and len(twin[0][1][0]) == 2:
+                continue  # found already (the contour of each side finds it)
             # the edge must reach the vertex: a corner rounded in the art whose contour follows
             # the two lines on both sides of its arc passes _on_wedge, but stops short of the tip
             edge = _edge_points(points, sd, gx, gy)[0] if edge is None else edge
@@ -944,22 +1101,29 @@ def _relative(x):
     return np.clip((x + 1.0) / (OUTLINE_RANGE + 1.0), 0.0, 1.0)
 
 
-def _rasterise(corners, fields, spread, scale, mode=None, strokes=(), outline_field=None):
+def _pair_codes(fields):
+    """Each texel's pair of slots whose fields are the two largest, as a bit mask (0 where a tie for
+    the third place makes the pair ambiguous)."""
+    order = np.argsort(-fields, axis=0, kind="stable")
+    top = np.take_along_axis(fields, order[:3], axis=0)
+    return np.where(top[1] > top[2], (1 << order[0]) | (1 << order[1]), 0)
+
+
+def _rasterise(corners, fields, spread, scale, mode=None, strokes=(), outline_field=None, pairs=None, rounding=True):
     """The two channels from the corners: zone, ring and neutral texels (module docstring).
 
     ``corners`` are region corners, ``strokes`` outline corners (:func:`_outline_corners`);
     ``mode`` the outline-mode texels (None without a RelSDF 3 outline). A region corner takes
     only texels whose eight neighbours are all out of outline mode, an outline corner only
     texels whose eight neighbours are all in it: a pixel reads its corner samples in the mode
-    of its nearest texel, so it never filters values of the other kind."""
+    of its nearest texel, so it never filters values of the other kind. ``rounding``: zone texels
+    rounded for the filtered edge (:func:`_rounded`), else the values as they are."""
     _, h, w = fields.shape
     sx, sy = scale
     px = 0.5 * (sx + sy)
     # the pair of slots whose fields are the two largest at every texel (a tie for the third
     # place makes the pair ambiguous: none)
-    order = np.argsort(-fields, axis=0, kind="stable")
-    top = np.sort(fields, axis=0)[::-1]
-    pair_code = np.where(top[1] > top[2], (1 << order[0]) | (1 << order[1]), 0)
+    pair_code = _pair_codes(fields) if pairs is None else pairs
     cross = np.ones((3, 3), np.uint8)
     if mode is None:
         region_ok = np.ones((h, w), bool)
@@ -1049,7 +1213,7 @@ def _rasterise(corners, fields, spread, scale, mode=None, strokes=(), outline_fi
     demote = alone & (owner >= 0) & in_zone
     out[0][demote] = out[1][demote] = ring[demote]
     zone = in_zone & ~demote
-    if not zone.any():
+    if not zone.any() or not rounding:
         return out
     # the drawn edge in each zone texel's units: P = 0 (region corners), X = 1 (outline corners)
     edge = np.where(owner > len(corners), np.float32(2.0 / (OUTLINE_RANGE + 1.0)), np.float32(0.5))

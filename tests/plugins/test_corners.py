@@ -198,9 +198,9 @@ def found_corners(source, size, **options):
     found = []
     original = corners._rasterise
 
-    def spy(found_corners, fields, spread, scale, *rest):
+    def spy(found_corners, fields, spread, scale, *rest, **named):
         found[:] = found_corners  # the last call's: the corners the check at input resolution kept
-        return original(found_corners, fields, spread, scale, *rest)
+        return original(found_corners, fields, spread, scale, *rest, **named)
 
     corners._rasterise = spy
     try:
@@ -300,3 +300,26 @@ def test_zone_texels_are_rounded_to_keep_the_filtered_edge_on_its_line():
         return float(np.sqrt(np.mean((sampled - truth)[near] ** 2)))
 
     assert edge_error(rounded) < 0.95 * edge_error(nearest)
+
+
+def test_the_corners_of_small_letters_are_sharpened():
+    """OpenMoji 1F6D1's "STOP": sides of 4-5 texels, too short for the side fit's margins of a
+    texel and a half and a pixel at each end, fitted with less left out (``_fit_side(short=True)``)."""
+    from mcdf.evaluation.metrics import render_region
+
+    stop = ROOT / "examples" / "openmoji" / "1F6D1.svg"
+    source = mcdf.load_image(stop, input_size=512)
+    plain = mcdf.encode(source, size=256, fit=False)
+    sharp = mcdf.encode(source, size=256, fit=False, corners=corners.polygon_corners)
+    truth = mcdf.load_image(stop, input_size=2048).astype(float)
+    for x, y in [(1333.0, 955.0), (869.0, 955.0)]:  # corners of the T's bar and of the S (at 2048)
+        box = (int(x) - 16, int(y) - 16, 32, 32)
+        yy, xx = np.mgrid[:32, :32] + 0.5
+        disc = np.hypot(xx - 16 - x % 1, yy - 16 - y % 1) <= 8
+        want = truth[box[1]:box[1] + 32, box[0]:box[0] + 32]
+        errors = []
+        for image in (plain, sharp):
+            got = render_region(image, 2048, 2048, box).astype(float)
+            over = [p[..., :3] * p[..., 3:] / 255 + 255 * (1 - p[..., 3:] / 255) for p in (got, want)]
+            errors.append(float(np.abs(over[0] - over[1])[disc].mean()))
+        assert errors[1] < 0.5 * errors[0], ((x, y), errors)  # 8.4 -> 0.9, 8.5 -> 2.3 measured

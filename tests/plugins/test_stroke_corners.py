@@ -169,3 +169,37 @@ def test_the_shipped_shader_draws_the_outline_corners_as_the_cpu_renderer(gl, en
     drawn = render_gl.render_gl(sharp, width=1024, height=1024, layout=layout)
     difference = np.abs(cpu.astype(int) - drawn).max(-1)
     assert difference.max() <= 1 and difference.mean() < 0.01, (difference.max(), difference.mean())
+
+
+CACTUS = ROOT / "examples" / "openmoji" / "1F335.svg"
+#: Cusps of OpenMoji 1F335 (at 2048) where a spine's side runs straight into its tip and bends
+#: further on: a parabola over the side's 6 texels took the far bend for the tip's, and drew the
+#: tip thin and bent, costly at 2x (left out).
+CUSPS = [(888.0, 209.0), (1590.0, 753.0), (853.0, 1581.0)]
+
+
+def test_tips_whose_sides_bend_away_from_them_are_sharpened():
+    from mcdf.evaluation.metrics import render_region
+
+    source = mcdf.load_image(CACTUS, input_size=512)
+    plain = mcdf.encode(source, size=256, fit=False)
+    sharp = mcdf.encode(source, size=256, fit=False, corners=corners.polygon_corners)
+    truth = mcdf.load_image(CACTUS, input_size=2048)
+    for x, y in CUSPS:
+        box = (int(x) - 16, int(y) - 16, 32, 32)
+        crop = truth[box[1]:box[1] + 32, box[0]:box[0] + 32]
+        centre = [(16.0 + x - int(x), 16.0 + y - int(y))]
+        before = disc_error(render_region(plain, 2048, 2048, box), crop, centre)
+        after = disc_error(render_region(sharp, 2048, 2048, box), crop, centre)
+        assert after < 0.75 * before, ((x, y), before, after)  # 16.1 -> 8.2, 13.9 -> 10.1, 11.1 -> 7.9 measured
+
+
+def test_the_parabola_fit_is_numpys_least_squares():
+    mask = mcdf.load_image(ROOT / "benchmarks" / "data" / "corners" / "curved-crescent.svg", input_size=256)[..., 3] > 127
+    import cv2
+
+    contour = cv2.findContours(mask.view(np.uint8), cv2.RETR_LIST, cv2.CHAIN_APPROX_NONE)[0][0][:, 0, :].astype(float)
+    for start in range(0, len(contour) - 12, 37):
+        u = np.cumsum(np.r_[0.5, np.hypot(*np.diff(contour[start:start + 12], axis=0).T)])
+        v = contour[start:start + 12, 1] - contour[start, 1]
+        assert np.allclose(corners._parabola(u, v), np.polyfit(u, v, 2)[::-1], rtol=1e-7, atol=1e-9)
