@@ -61,10 +61,21 @@ def edge_mix_fills(flat: FlatImage, mask: np.ndarray) -> tuple[np.ndarray, np.nd
     if flat.observed is None:
         flat.observed = premultiplied(flat.source).reshape(-1, 4)
     m8 = mask.view(np.uint8)
-    near = (cv2.dilate(m8, np.ones((3, 3), np.uint8)) > m8).ravel()  # outside, next to the outline
-    p = np.flatnonzero(near)
-    py, px = np.divmod(p, w)
+    kernel = np.ones((3, 3), np.uint8)
+    near = (cv2.dilate(m8, kernel) > m8).ravel()  # outside, next to the outline
     labels = flat.labels.ravel()
+    if labels.size > 64 and 0 <= flat.labels.min() and flat.labels.max() < 255:
+        # Only a pixel with a non-outline 8-neighbour of another label can qualify (``p - d``):
+        # the labels' largest and least over the non-outline neighbours, where byte labels allow.
+        own = flat.labels.astype(np.uint8)
+        off_line = cv2.compare(m8, 0, cv2.CMP_EQ)  # 255 off the outline
+        largest = cv2.dilate(cv2.bitwise_and(own, off_line), kernel)  # the line's pixels as 0
+        least = cv2.erode(cv2.bitwise_or(own, cv2.bitwise_not(off_line)), kernel)  # ... as 255
+        other = cv2.bitwise_or(cv2.compare(largest, own, cv2.CMP_NE), cv2.compare(least, own, cv2.CMP_NE))
+        p = np.flatnonzero(near & (other.ravel() > 0))
+    else:
+        p = np.flatnonzero(near)
+    py, px = np.divmod(p, w)
     flat_mask = mask.ravel()
     palette = premultiplied(flat.palette)
     obs = flat.observed[p]
@@ -99,12 +110,15 @@ def edge_mix_fills(flat: FlatImage, mask: np.ndarray) -> tuple[np.ndarray, np.nd
     # within STRIP_REACH (the label's own area: the tip of a region that ends at the line) keeps it.
     if found.size:
         r = STRIP_REACH
-        own_area = np.where(near.reshape(h, w) | mask, -1, flat.labels).astype(np.int64)
-        padded = np.pad(own_area, r, constant_values=-1).ravel()
-        pw = w + 2 * r
-        at = (py[found] + r) * pw + (px[found] + r)
-        ring = np.array([dy * pw + dx for dy in range(-r, r + 1) for dx in range(-r, r + 1) if dy or dx], np.intp)
-        thick = (padded[at[:, None] + ring] == own[found][:, None]).any(axis=1)
+        fy, fx, label = py[found], px[found], own[found]
+        edge_or_line = near | flat_mask  # the pixels that are no region's own area here
+        thick = np.zeros(found.size, bool)
+        for dy in range(-r, r + 1):
+            for dx in range(-r, r + 1):
+                y, x = fy + dy, fx + dx
+                inside = (y >= 0) & (y < h) & (x >= 0) & (x < w)
+                q = np.where(inside, y * w + x, 0)
+                thick |= inside & ~edge_or_line[q] & (labels[q] == label)
         found = found[~thick]
     return p[found], fill[found], share[found]
 
