@@ -420,8 +420,11 @@ def _over(colour: np.ndarray, bg: np.ndarray) -> None:
         colour[c] += bg[c] * under
 
 
-#: Output rows shaded at a time at 1024 px wide: a strip's temporaries fit in a core's cache.
-STRIP_ROWS = 32
+#: Output rows shaded at a time at 1024 px wide. A strip's temporaries (some 40 planes) outgrow
+#: a core's 1 MiB L2 at any height that keeps Python's per-strip overhead small, and since the
+#: clear margins shade strips about half as wide, 64 rows ran 10-15 % faster than 32 (and as
+#: fast as 48 or 80) on the OpenMoji at 1024.
+STRIP_ROWS = 64
 #: Pixels a strip holds at any width (:func:`strip_rows`): narrower images take more rows, so
 #: that a 256-pixel-wide render (the encoder's fit) does not pay Python's overhead 4 times over.
 STRIP_PIXELS = STRIP_ROWS * 1024
