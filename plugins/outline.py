@@ -17,6 +17,7 @@ import numpy as np
 
 from mcdf import hookimpl
 from mcdf.distance import nearest_source, nearest_value
+from mcdf.fills import with_edge_fills
 from mcdf.stages import FlatImage, Outline
 
 
@@ -586,7 +587,11 @@ def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02, line_colour
     pixels = np.flatnonzero(mask)
     nearest_outside = nearest_source(~mask, of=pixels) if mask.any() and not mask.all() else None
     skeleton = zhang_suen_skeleton(mask, outside_of_pixels=nearest_outside)
-    sd = outline_distance(flat, mask)
+    # A fill's antialiased edge against the line that reads as a third palette colour is relabelled
+    # as the fill (mcdf.fills): the line's edge then lies inside that pixel, where its mix says, and
+    # the fill runs up to the edge and on beneath the line. The outline's pixels are unchanged.
+    filled = with_edge_fills(flat, mask)
+    sd = outline_distance(filled, mask)
     def half_width():  # only RelSDF 2 reads the smoothed sub-pixel widths: computed when it does
         return line_half_widths(sd, skeleton) if skeleton.any() else np.full(mask.shape, 0.5, np.float32)
 
@@ -598,8 +603,8 @@ def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02, line_colour
         colour = tuple(int(c) for c in palette[int(np.argmax(counts))])
         rest = ~mask
         if rest.any():
-            labels = flat.labels.copy()
-            labels.ravel()[pixels] = flat.labels.ravel()[nearest_outside]
+            labels = filled.labels.copy() if filled is flat else filled.labels  # with_edge_fills' own copy
+            labels.ravel()[pixels] = labels.ravel()[nearest_outside]
             regions = FlatImage(labels=labels, palette=palette, source=flat.source, observed=flat.observed)
         else:  # outline only: the colour layer is transparent background (entry 0), then the outline colours
             regions = FlatImage(labels=np.zeros_like(flat.labels),
