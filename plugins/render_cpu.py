@@ -218,7 +218,7 @@ def render_cpu(
         level = None
     elif image.outline is not None:
         o = outline_samples(image.outline, p, width, height)
-        o_rows = o.__getitem__
+        o_rows = _rows_of(o)
 
     shadow = None if effects is None else effects.shadow
     glow = shadow is not None and shadow[0] == 0 and shadow[1] == 0
@@ -241,10 +241,12 @@ def render_cpu(
     # over it) come out as one constant pixel: only the columns between are shaded (_Margins).
     scratch = {}  # the strips' temporaries, reused from strip to strip
     margins = None
-    if (not whole and kept is None and corners is None and width % 2 == 0 and (o_rows is None or level is None)
+    linear = image.outline is not None and p.outline_metric in _LINEAR_METRICS
+    if (not whole and kept is None and corners is None and width % 2 == 0 and (o_rows is None or level is None or linear)
             and width >= image.width and height >= image.height and min(image.width, image.height) >= 5):
         margins = _Margins(image.region_fields, image.region_indices, tables[3], width, height, bg,
-                           None if o_rows is None else image.outline, -outline_level(p, cutoff), (squares, gradient))
+                           None if o_rows is None else image.outline, level if linear else -outline_level(p, cutoff),
+                           (squares, gradient), linear)
     for rows in _strips(height, rows_per_strip):
         ink_rows = ink
         if ink_index is not None:
@@ -315,7 +317,8 @@ class _Margins:
     """
 
     def __init__(self, fields: np.ndarray, indices: np.ndarray, alpha_table: np.ndarray, width: int, height: int,
-                 bg, outline: np.ndarray | None = None, level: float | None = None, taps=None) -> None:
+                 bg, outline: np.ndarray | None = None, level: float | None = None, taps=None,
+                 linear: bool = False) -> None:
         transparent = (alpha_table == 0).view(np.uint8)  # per LUT index (indices past the LUT read 0 too)
         top = np.iinfo(fields.dtype).max
         low = [(f <= top // 2).view(np.uint8) for f in fields]
@@ -326,7 +329,9 @@ class _Margins:
                 if j != k:
                     wins &= low[j]
             clear |= cv2.erode(wins, np.ones((5, 5), np.uint8), borderType=cv2.BORDER_REPLICATE)
-        if outline is not None and bg is None:  # an outline too faint for 8 bits (_faint_relsdf3)
+        if outline is not None and linear:  # DF, SDF, RelSDF: no outline coverage at all (_faint_linear)
+            clear &= _faint_linear(outline, width, height, level).view(np.uint8)
+        elif outline is not None and bg is None:  # an outline too faint for 8 bits (_faint_relsdf3)
             clear &= _faint_relsdf3(outline, width, height, level, taps).view(np.uint8)
         elif outline is not None:
             clear &= relsdf3_far_texels(outline).view(np.uint8)
@@ -384,6 +389,41 @@ _TAPS5 = np.ones((5, 5), np.uint8)
 #: Catmull-Rom's negative weights sum to at most (a - a^2) / 2 <= 1/8 along an axis, so over the
 #: 4 x 4 taps to at most 2 (1/8) (9/8): a bicubic sample is at least min - this (max - min).
 _CUBIC_UNDERSHOOT = 0.28125
+
+
+#: Outline metrics sampled bilinearly, whose coverage is ``clamp(0.5 + (o - c) / fwidth(o))``.
+_LINEAR_METRICS = ("df", "sdf", "relsdf")
+
+
+def _rows_of(samples: np.ndarray):
+    """The function of a row slice and a column slice that :class:`_Margins` and the strips take."""
+    return lambda rows, cols=slice(None): samples[rows, cols]
+
+
+def _faint_linear(channel: np.ndarray, width: int, height: int, cutoff: float) -> np.ndarray:
+    """The texels of a DF, SDF or RelSDF outline whose every output pixel (reading it as its nearest
+    texel, magnification >= 1) has an outline coverage of exactly 0 at cutoff ``c``: (h, w) bool.
+
+    A pixel's bilinear sample ``o`` is a convex combination of its 3 x 3 texels, and each of its
+    quad differences spans at most ``z = w / W + 1/256`` texels of a piecewise linear sample whose
+    slopes are at most the largest texel step ``S`` of the 5 x 5 texels, so ``fwidth(o) <= z_x
+    S_x + z_y S_y``. Where ``c - max(o)`` is at least half that (1 % and 1e-5 more for rounding),
+    ``0.5 + (o - c) / max(fwidth, 1e-6)`` is below 0 and the clamp makes the coverage 0: the
+    outline's blend leaves the colour as it is, with or without a background.
+    """
+    h, w = channel.shape
+    scale = np.float32(1.0 / np.iinfo(channel.dtype).max)
+    zx, zy = np.float32(w / width + 1 / 256), np.float32(h / height + 1 / 256)
+    reach = np.zeros((h, w), np.float32)
+    for z, axis in ((zx, 1), (zy, 0)):  # |t[i + 1] - t[i]| (0 past the last), the largest over 5 x 5
+        step = np.zeros((h, w), channel.dtype)
+        if axis == 1:
+            cv2.absdiff(channel[:, 1:], channel[:, :-1], dst=step[:, :-1])
+        else:
+            cv2.absdiff(channel[1:], channel[:-1], dst=step[:-1])
+        reach += z * cv2.dilate(step, _TAPS5, borderType=cv2.BORDER_REPLICATE).astype(np.float32)
+    top = cv2.dilate(channel, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_REPLICATE).astype(np.float32)
+    return np.float32(cutoff) - top * scale >= np.float32(0.505) * reach * scale + np.float32(1e-5)
 
 
 def _faint_relsdf3(channel: np.ndarray, width: int, height: int, k: float, taps=None) -> np.ndarray:

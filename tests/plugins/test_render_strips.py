@@ -83,3 +83,20 @@ def test_faint_outline_texels_have_no_coverage(cutoff):
         at_pixels = faint[rows][:, cols]
         assert coverage[at_pixels].max() < 1e-6
         assert coverage[~at_pixels].max() > 0.5  # the outline is drawn elsewhere
+
+
+@pytest.mark.parametrize("metric", ["df", "sdf", "relsdf1"])
+def test_faint_linear_outline_texels_have_no_coverage(metric):
+    """Every pixel of a texel that the clear margins take as outside a bilinear outline (DF, SDF,
+    RelSDF) has a coverage of exactly 0 there, at the file's cutoff and at others."""
+    image = mcdf.encode(testing.smiley(128), size=64, outline_metric=metric)
+    for cutoff in (image.params.cutoff, 0.3, 0.7):
+        for width, height in [(64, 64), (256, 256), (200, 150)]:
+            faint = render_cpu._faint_linear(image.outline, width, height, cutoff)
+            assert faint.any() and not faint.all()
+            o = render_cpu.outline_samples(image.outline, image.params, width, height)
+            coverage = np.clip(0.5 + (o - np.float32(cutoff)) / np.maximum(render_cpu.fwidth(o), np.float32(1e-6)), 0, 1)
+            h, w = image.outline.shape
+            rows = np.minimum(render_cpu._grid_position(height, h) // 256, h - 1)
+            cols = np.minimum(render_cpu._grid_position(width, w) // 256, w - 1)
+            assert np.all(coverage[faint[rows][:, cols]] == 0)
