@@ -26,11 +26,19 @@ from mcdf.errors import InputImageError
 from mcdf.fileio import FileTooLarge, NotRegularFile, open_regular, read_regular
 from mcdf.limits import MAX_INPUT_PIXELS
 
-#: Default limit on input pixels (width x height).
+#: Largest SVG file read, in bytes.
 MAX_SVG_BYTES = 32 * 1024 * 1024
 #: Side of the box a first, small render fits an SVG in to learn its aspect ratio, when the
 #: full render's box alone could exceed ``max_pixels``.
 SVG_PROBE_SIZE = 256
+#: SVGs are drawn at this many times the size asked for, then area-reduced (:func:`_area_reduced`):
+#: resvg's own antialiasing is off from the exact area coverage by up to about a tenth of a pixel
+#: along edges (an inner stroke edge at 512 px: +0.08 px), and the encoder reads edge positions
+#: from coverage. Drawn at 2x, a 512-px input places the edges of the 8x render about a third closer
+#: to the truth (docs/robustness.md, "The SVG rasterisation size").
+SVG_SUPERSAMPLE = 2
+#: ... unless the drawing at that size would exceed this many pixels (then it is drawn at 1x).
+SVG_SUPERSAMPLE_MAX_PIXELS = 4096 * 4096
 
 
 def _check_size(path: Path, width: int, height: int, max_pixels: int) -> None:
@@ -279,8 +287,14 @@ def _to_rgba(img: Image.Image, *, writable: bool = True) -> np.ndarray:
 
 
 def load_svg(path, *, target_size: int | None = 512, max_pixels: int = MAX_INPUT_PIXELS,
-             max_memory: int | None = None, data: bytes | None = None) -> np.ndarray:
+             max_memory: int | None = None, data: bytes | None = None, supersample: int | None = None) -> np.ndarray:
     """Rasterise an SVG with resvg so that its longest side is ``target_size`` pixels.
+
+    It is drawn at ``supersample`` (default :data:`SVG_SUPERSAMPLE`) times that size and
+    area-reduced (premultiplied), so that its antialiasing is nearer the area each shape covers
+    of a pixel, which the encoder reads edge positions from (resvg's own is off by up to about a
+    tenth of a pixel); drawings that would then exceed :data:`SVG_SUPERSAMPLE_MAX_PIXELS`,
+    ``max_pixels`` or the memory budget are drawn at 1x.
 
     External resources resolve only inside the SVG's own folder: a reference to a file
     outside it (an absolute path, ``../``, a link out of the folder) or to a URL is refused
@@ -353,7 +367,27 @@ def load_svg(path, *, target_size: int | None = 512, max_pixels: int = MAX_INPUT
                                                       f"to encode", limit)
         expected = (w, h)
     # width and height together: resvg fits the drawing in the box, keeping its aspect ratio.
-    return rasterise(box, box, expected)
+    k = SVG_SUPERSAMPLE if supersample is None else int(supersample)
+    if k < 1:
+        raise ValueError(f"supersample must be at least 1, got {supersample}")
+    if k == 1 or expected is not None or (k * box) ** 2 > min(max_pixels, SVG_SUPERSAMPLE_MAX_PIXELS) \
+            or 8 * (k * box) ** 2 > limit:
+        return rasterise(box, box, expected)
+    return _area_reduced(rasterise(k * box, k * box), k)
+
+
+def _area_reduced(image: np.ndarray, k: int) -> np.ndarray:
+    """``image`` drawn at ``k`` times the size, as drawn at 1x: each k x k block averaged, premultiplied.
+
+    A side that is not a multiple of ``k`` (the short side of a drawing that is not square:
+    resvg rounds it up) is padded with transparency to the next multiple, as drawing at 1x
+    rounds it up: the drawing keeps its size and place.
+    """
+    h, w = image.shape[:2]
+    out_h, out_w = -(-h // k), -(-w // k)
+    fitted = np.zeros((out_h * k, out_w * k, 4), np.uint8)
+    fitted[:h, :w] = image
+    return _reduce_premultiplied(fitted, max(out_w, out_h))
 
 
 #: The child program that renders an SVG (stdin: a JSON line of options, then the UTF-8 text).
