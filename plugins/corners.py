@@ -28,7 +28,8 @@ today's drawing.
 Corners are found on each slot's region mask at input resolution: OpenCV traces its contours
 (``cv2.findContours``) and simplifies them (``cv2.approxPolyDP``); a vertex whose two sides turn
 by at least ``min_turn`` degrees and are straight (the contour's sub-pixel edge points, from the
-antialiased source, lie within ``straightness`` pixels of the fitted line) and long enough
+antialiased source, lie within ``straightness`` pixels of the fitted line: RMS plus the bow of a
+parabola through them, so that a gently curved side is no straight one) and long enough
 (``min_side`` texels) is a corner; its two lines are least-squares fits to the edge points of
 each side, away from the vertex, and the vertex is where they cross. A blunt tip that the
 simplification cut with one short side is one corner. The edge points around the vertex must
@@ -183,8 +184,8 @@ def polygon_corners(
     min_side : float
         Texels each of the two sides must run straight from the vertex.
     straightness : float
-        Largest RMS distance (input pixels) of a side's edge points from its line (or, for a
-        curved tip, its parabola).
+        Largest distance (input pixels) of a side's edge points from its line, RMS plus bow (or,
+        for a curved tip, RMS from its parabola).
     curved : bool
         Also sharpen tips where curved sides meet (module docstring).
     outline : mcdf.stages.Outline, optional
@@ -934,7 +935,7 @@ def _on_wedge(points, a, b, sd, gx, gy, line1, line2, *, tolerance: tuple[float,
 
 
 def _fit_side(chain, sd, gx, gy, px, short=False):
-    """The line of one side: (outward normal, offset, length, RMS residual), or None if too short.
+    """The line of one side: (outward normal, offset, length, residual: RMS plus bow), or None if too short.
 
     ``chain`` are the contour's pixels (inside the mask) from one vertex to the next; those
     within a texel and a half of either end are left out (the corner bends the edge there; with
@@ -966,7 +967,16 @@ def _fit_side(chain, sd, gx, gy, px, short=False):
         fitted = -fitted
     offsets = edge @ fitted
     offset = float(offsets.mean())
-    return fitted, offset, ends, float(np.sqrt(np.mean((offsets - offset) ** 2)))
+    residual = float(np.sqrt(np.mean((offsets - offset) ** 2)))
+    # A gently curved side's RMS from its line is about a third of its bow, and from edges with
+    # little noise (exact-coverage antialiasing) that alone passes for straight: its chord then
+    # stands in for the tangent at the tip (curved-flame). The bow of the residuals' parabola counts too.
+    along = edge @ np.array([-fitted[1], fitted[0]])
+    coeffs = _parabola(along - along.mean(), offsets - offset) if len(edge) >= 5 else None
+    if coeffs is not None:
+        half = 0.5 * float(np.ptp(along))
+        residual += abs(float(coeffs[2])) * half * half
+    return fitted, offset, ends, residual
 
 
 def _slot_outside(slot_map, vertex, lines, k):

@@ -96,8 +96,12 @@ def test_a_light_colour_beside_white_stays_a_colour(tmp_path):
 @pytest.mark.parametrize("name", ["1F604", "1F409"])
 def test_colours_the_codec_made_are_not_palette_colours(tmp_path, name):
     # Chroma ringing inside black strokes beside yellow or red (blue-black, dark red): thin bands
-    # near another colour in luma, which the PNG of the same art does not have.
-    rgba = mcdf.load_image(EXAMPLES / f"{name}.svg", input_size=512)
+    # near another colour in luma, which the PNG of the same art does not have. (resvg's own
+    # raster, drawn once: from the 2x-drawn one the dragon's red, two shapes of 40 and 200 pixels,
+    # comes out of its q50 JPEG as (193, 100, 87), 41 levels off: docs/lossy.md, session 8.)
+    from mcdf.plugins.sources import load_svg
+
+    rgba = load_svg(EXAMPLES / f"{name}.svg", target_size=512, supersample=1)
     png = flatten_colours(np.dstack([_over_white(rgba), np.full(rgba.shape[:2], 255, np.uint8)]))
     lossy = flatten_colours(np.array(Image.open(_jpeg(rgba, 50, tmp_path, name)).convert("RGBA")))
     assert lossy.settings and len(lossy.palette) == len(png.palette)
