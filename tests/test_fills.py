@@ -13,6 +13,7 @@ from pathlib import Path
 import mcdf
 import numpy as np
 import pytest
+from mcdf.evaluation.metrics import render_region
 from mcdf.fills import edge_mix_fills, with_edge_fills
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples" / "openmoji"
@@ -72,6 +73,42 @@ def test_the_outline_edge_lies_where_the_strip_says(strip):
     assert edged.labels[304, 200] == _label(flat, (208, 207, 206, 255))
     assert np.array_equal(edged.labels[:300], flat.labels[:300])  # nothing else moves
     assert np.array_equal(edged.labels[306:], flat.labels[306:])
+
+
+def test_the_outline_stage_draws_its_edge_inside_the_strip_row(strip):
+    # extract_outline measures its distance on with_edge_fills' result (the row's mix, as above)
+    _, _, found = strip
+    for x in (120, 200, 380):
+        assert np.allclose(found.signed_distance[302:307, x], [-2.25, -1.25, -0.25, 0.75, 1.75], atol=0.01), x
+
+
+def test_the_outline_stage_runs_the_fill_up_to_the_edge_and_beneath_the_line(strip):
+    _, flat, found = strip
+    fill, grey = _label(flat, (208, 207, 206, 255)), _label(flat, (155, 155, 154, 255))
+    layer = found.regions.labels
+    # the strip row and the line's pixels down to its centre (316.75) take the fill
+    assert (layer[304:317, 100:410] == fill).all()
+    assert (layer[:340] != grey).all()
+    # the disc, a region of its own against its outline, keeps its pixels and its half of the line
+    disc = (flat.labels == grey) & ~found.mask
+    disc[:340] = False  # the strip row is labelled grey too
+    assert (layer[disc] == grey).all()
+    assert (layer[362:368, 256] == grey).all()  # the inner half of its line (352-368 at x = 256)
+
+
+@pytest.mark.parametrize("cutoff", [None, 0.7])
+def test_no_mid_grey_shows_between_the_fill_and_the_line_at_16x(strip, cutoff):
+    rgba, _, _ = strip
+    image = mcdf.encode(rgba, size=256)
+    options = {} if cutoff is None else {"cutoff": cutoff}
+    # 16 x 16 input pixels across the edge (y = 304.75 is row 38 of the window), over black
+    window = render_region(image, 4096, 4096, (1500, 2400, 128, 128), background=(0, 0, 0, 255), **options)
+    green = window[..., 1].astype(int)
+    assert (green[:30] >= 200).all() and (green[-40:] == 0).all()
+    # from the fill to the line, each column passes the mid grey in one antialiased pixel at most
+    # (before the outline stage took its layer from with_edge_fills: 8 rows at the file's
+    # cutoff, 56 at 0.7, the mid grey showing through)
+    assert ((np.abs(green - 155) < 25).sum(axis=0) <= 1).all()
 
 
 def test_images_without_strips_are_left_alone():

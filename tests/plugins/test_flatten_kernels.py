@@ -129,23 +129,6 @@ def test_first_minimum_is_argmin_with_ties_and_infinities():
     assert np.array_equal(best, np.argmin(planes, axis=0)) and np.array_equal(value, planes.min(axis=0))
 
 
-def test_colour_frequencies_of_runs_are_np_uniques():
-    from mcdf.plugins.flatten import _by_frequency
-
-    rng = np.random.default_rng(14)
-    for keys in (np.repeat(rng.integers(0, 1 << 24, 60), rng.integers(1, 500, 60)),  # long runs, repeated keys
-                 np.repeat(rng.integers(0, 5, 300), rng.integers(1, 9, 300)),  # short runs of few keys
-                 np.repeat(rng.integers(0, 1 << 31, 5000), 6),  # more distinct keys than the hash takes
-                 np.array([7, 7, 7, 7, 7])):
-        keys = keys.astype(np.uint32)
-        unique, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
-        order = np.lexsort((unique, -counts))
-        rank = np.empty_like(order)
-        rank[order] = np.arange(len(order))
-        for a, b in zip(_by_frequency(keys), (unique[order], counts[order], rank[inverse.ravel()])):
-            assert a.dtype == b.dtype and np.array_equal(a, b)
-
-
 def test_compression_noise_is_the_channel_maximum_one():
     from mcdf.plugins.flatten import QUIET_SPREAD, WOBBLE, compression_noise
 

@@ -73,9 +73,14 @@ def test_colour_frequencies_are_np_uniques():
     from mcdf.plugins.flatten import _by_frequency
 
     rng = np.random.default_rng(5)
-    for keys in (rng.integers(-1, 6, 5000) * 7919, rng.integers(-1, 1 << 24, 5000), rng.choice(rng.integers(-1, 1 << 24, 300), 9000),
-                 np.array([3]), np.array([-1, -1, 65521 * 3 - 1, 5])):
-        keys = keys.astype(np.int32)
+    signed = [k.astype(np.int32) for k in (rng.integers(-1, 6, 5000) * 7919, rng.integers(-1, 1 << 24, 5000),
+                                           rng.choice(rng.integers(-1, 1 << 24, 300), 9000), np.array([3]),
+                                           np.array([-1, -1, 65521 * 3 - 1, 5]))]
+    runs = [k.astype(np.uint32) for k in (np.repeat(rng.integers(0, 1 << 24, 60), rng.integers(1, 500, 60)),  # long runs
+                                          np.repeat(rng.integers(0, 5, 300), rng.integers(1, 9, 300)),  # short, few keys
+                                          np.repeat(rng.integers(0, 1 << 31, 5000), 6),  # more keys than the hash takes
+                                          np.array([7, 7, 7, 7, 7]))]
+    for keys in signed + runs:
         unique, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
         order = np.lexsort((unique, -counts))
         rank = np.empty_like(order)
