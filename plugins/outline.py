@@ -573,10 +573,10 @@ def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02, line_colour
 
     The distance and the colour layer are taken from ``mcdf.fills.with_edge_fills``: a fill's
     antialiased edge row that the flatten read as a third palette colour counts as the fill.
-    On 12 OpenMoji (``benchmarks/artefacts.py --zooms 2,8``; 5 of them have such rows) 2x
-    PSNR over black went 45.10 -> 45.93 dB mean, 8x 33.86 -> 34.62, none lower by more than
-    0.01 dB; at 16x over black the specks per megapixel of 1F39A went 511 -> 0, of 1F3AC
-    114 -> 37 and of 1F6F8 5 -> 15.
+    On 12 OpenMoji (session 8, SVGs drawn once; ``benchmarks/artefacts.py --zooms 2,8``; 5 of
+    them have such rows) 2x PSNR over black went 45.10 -> 45.93 dB mean, 8x 33.86 -> 34.62,
+    none lower by more than 0.01 dB; at 16x over black the specks per megapixel of 1F39A went
+    511 -> 0, of 1F3AC 114 -> 37 and of 1F6F8 5 -> 15.
     """
     check_params(max_luminance=max_luminance, line_colours=line_colours, max_line_half_width=max_line_half_width,
                  min_line_elongation=min_line_elongation, max_line_contact=max_line_contact)
