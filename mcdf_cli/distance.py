@@ -146,13 +146,14 @@ def nearest_source(mask: np.ndarray, *, at: tuple[np.ndarray, np.ndarray] | None
     return nearest if at is None else nearest[np.ix_(*at)]
 
 
-def nearest_value(mask: np.ndarray, values: np.ndarray) -> np.ndarray:
+def nearest_value(mask: np.ndarray, values: np.ndarray, *, of: np.ndarray | None = None) -> np.ndarray:
     """Per pixel, the value of the nearest True pixel of ``mask`` (the one :func:`nearest_source` picks).
 
     ``values`` holds one value per True pixel, in raster order (``values[i]`` belongs to the
     i-th of ``np.flatnonzero(mask)``). The same numbers as ``image.ravel()[nearest_source(mask)]``
     with ``image[mask] = values``; for sparse masks on OpenCV's labels directly (a source's
-    label is its rank), without the index map. ``mask`` must not be empty.
+    label is its rank), without the index map. ``mask`` must not be empty. ``of`` (flat
+    indices): only those pixels' values, a 1-D array (as :func:`nearest_source`'s ``of``).
 
     Examples
     --------
@@ -172,8 +173,9 @@ def nearest_value(mask: np.ndarray, values: np.ndarray) -> np.ndarray:
     if not whole:
         image = np.zeros(h * w, values.dtype)
         image[np.flatnonzero(mask)] = values
-        return image[nearest_source(mask)]
+        return image[nearest_source(mask, of=of)]
     _, labels = cv2.distanceTransformWithLabels((~mask).view(np.uint8), cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL)
+    labels = labels if of is None else labels.ravel()[np.asarray(of, np.intp)]
     return np.concatenate((values[:1], values))[labels.astype(np.intp)]  # labels 1..N (0 never: a source exists)
 
 

@@ -20,7 +20,7 @@ import cv2
 import numpy as np
 
 from mcdf import hookimpl
-from mcdf.distance import _edge_offset, premultiplied
+from mcdf.distance import _edge_offset, nearest_value, premultiplied
 from mcdf.errors import InputImageError
 from mcdf.stages import FlatImage
 
@@ -802,18 +802,13 @@ def _perfect_hash(unique: np.ndarray):
 
 
 def _nearest_seeds(seeds: np.ndarray):
-    """The flat indices of the pixels of ``seeds`` below 0, and the value of ``seeds`` at the nearest pixel at 0 or more of each.
-
-    Nearest by OpenCV's 5x5 chamfer metric (:func:`mcdf.distance.nearest_source`'s), looked up
-    for those pixels alone: OpenCV numbers the source pixels 1..N in raster order, so a
-    source's seed is the N + 1 seeds of the sources (after a -1) at its label.
-    """
+    """The flat indices of the pixels of ``seeds`` below 0, and the value of ``seeds`` at the nearest pixel at 0 or more of each
+    (:func:`mcdf.distance.nearest_value`, looked up for those pixels alone)."""
     assigned = seeds >= 0
-    _, nearest = cv2.distanceTransformWithLabels((~assigned).view(np.uint8), cv2.DIST_L2, 5,
-                                                 labelType=cv2.DIST_LABEL_PIXEL)
     blends = np.flatnonzero(~assigned)
-    of_source = np.concatenate((np.array([-1], seeds.dtype), seeds[assigned]))
-    return blends, of_source[nearest.ravel()[blends].astype(np.intp)]
+    if not assigned.any() or blends.size == 0:  # no pixel to take a seed from, or none to give one
+        return blends, np.full(blends.size, -1, seeds.dtype)
+    return blends, nearest_value(assigned, seeds[assigned], of=blends)
 
 
 def _label_blends(seeds: np.ndarray, observed: np.ndarray, palette: np.ndarray, tolerance: float = UNMIX_TOLERANCE,
