@@ -58,8 +58,7 @@ def edge_mix_fills(flat: FlatImage, mask: np.ndarray) -> tuple[np.ndarray, np.nd
     none = np.zeros(0, np.int64)
     if flat.source is None or not mask.any() or mask.all():
         return none, none, np.zeros(0, np.float32)
-    if flat.observed is None:
-        flat.observed = premultiplied(flat.source).reshape(-1, 4)
+    observed = flat.observed if flat.observed is not None else premultiplied(flat.source).reshape(-1, 4)
     m8 = mask.view(np.uint8)
     kernel = np.ones((3, 3), np.uint8)
     near = (cv2.dilate(m8, kernel) > m8).ravel()  # outside, next to the outline
@@ -78,7 +77,7 @@ def edge_mix_fills(flat: FlatImage, mask: np.ndarray) -> tuple[np.ndarray, np.nd
     py, px = np.divmod(p, w)
     flat_mask = mask.ravel()
     palette = premultiplied(flat.palette)
-    obs = flat.observed[p]
+    obs = observed[p]
     own = labels[p]
     best = np.full(len(p), np.inf, np.float32)
     fill = np.full(len(p), -1, np.int64)

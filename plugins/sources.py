@@ -385,9 +385,11 @@ def _area_reduced(image: np.ndarray, k: int) -> np.ndarray:
     """
     h, w = image.shape[:2]
     out_h, out_w = -(-h // k), -(-w // k)
-    fitted = np.zeros((out_h * k, out_w * k, 4), np.uint8)
-    fitted[:h, :w] = image
-    return _reduce_premultiplied(fitted, max(out_w, out_h))
+    if (h, w) != (out_h * k, out_w * k):
+        fitted = np.zeros((out_h * k, out_w * k, 4), np.uint8)
+        fitted[:h, :w] = image
+        image = fitted
+    return _reduce_premultiplied(image, max(out_w, out_h))
 
 
 #: The child program that renders an SVG (stdin: a JSON line of options, then the UTF-8 text).
