@@ -84,33 +84,25 @@ def nearest_source(mask: np.ndarray, *, at: tuple[np.ndarray, np.ndarray] | None
     >>> nearest_source(m).tolist()
     [[0, 0, 3, 3]]
     """
+    return _nearest_indices(mask, _chamfer_labels(mask), at, of)
+
+
+def _nearest_indices(mask, chamfer, at, of) -> np.ndarray:
+    """:func:`nearest_source` from ``_chamfer_labels(mask)``."""
     h, w = mask.shape
-    # Only the pixels that are no source have an answer other than themselves, and OpenCV's
-    # two chamfer passes reach at most 2 pixels per step: on the bounding box of those
-    # pixels grown by 2 (or the image border) they give the same labels as on the whole
-    # image, the ring of sources around it standing in for everything beyond.
-    open_rows = np.flatnonzero(~mask.all(axis=1))
-    if open_rows.size == 0:
-        if not mask.any():
-            raise ValueError("nearest_source needs at least one True pixel")
+    if chamfer is None:  # every pixel is a source
         if of is not None:
             return np.asarray(of, np.int64).copy()
-        nearest = np.arange(h * w, dtype=np.int64).reshape(h, w)  # every pixel is a source
+        nearest = np.arange(h * w, dtype=np.int64).reshape(h, w)
         return nearest if at is None else nearest[np.ix_(*at)]
-    open_cols = np.flatnonzero(~mask.all(axis=0))
-    y0, y1 = max(int(open_rows[0]) - 2, 0), min(int(open_rows[-1]) + 3, h)
-    x0, x1 = max(int(open_cols[0]) - 2, 0), min(int(open_cols[-1]) + 3, w)
-    crop = np.ascontiguousarray(mask[y0:y1, x0:x1]).ravel()
+    (y0, y1, x0, x1), crop, labels = chamfer
     sources = np.flatnonzero(crop)
-    if sources.size == 0:  # no source in the box, so none anywhere (a source outside would lie on its ring)
-        raise ValueError("nearest_source needs at least one True pixel")
-    _, labels = cv2.distanceTransformWithLabels(
-        (~crop).view(np.uint8).reshape(y1 - y0, x1 - x0), cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL
-    )
     # OpenCV numbers the source pixels 1..N in raster order. (Gathers run fastest with
     # intp indices; np.take with int32 ones takes a slow path, several times slower.)
     cropped = (y1 - y0, x1 - x0) != (h, w)
     cw = x1 - x0
+    if of is not None and not cropped:  # box indices are image ones
+        return sources[labels.ravel()[np.asarray(of, np.intp)].astype(np.intp) - 1].astype(np.int64, copy=False)
     if of is not None:  # off the box every pixel is a source; in it, a source's label is its own
         of = np.asarray(of, np.intp)
         oy, ox = np.divmod(of, w)
@@ -120,6 +112,9 @@ def nearest_source(mask: np.ndarray, *, at: tuple[np.ndarray, np.ndarray] | None
         near = sources[labels.ravel()[(oy[where] - y0) * cw + (ox[where] - x0)].astype(np.intp) - 1]
         found[where] = (near // cw + y0) * w + (near % cw + x0)
         return found
+    if at is not None and not cropped:
+        rows, cols = (np.asarray(v, np.intp) for v in at)
+        return sources[labels[np.ix_(rows, cols)].astype(np.intp) - 1].astype(np.int64, copy=False)
     if at is not None:  # a source's label is its own: look up the pixels asked for alone
         rows, cols = (np.asarray(v, np.intp) for v in at)
         in_rows, in_cols = (rows >= y0) & (rows < y1), (cols >= x0) & (cols < x1)
@@ -131,8 +126,6 @@ def nearest_source(mask: np.ndarray, *, at: tuple[np.ndarray, np.ndarray] | None
             found[outside] = (rows[:, None] * w + cols[None, :])[outside]
         return found.astype(np.int64, copy=False)
     if not cropped and 2 * sources.size < h * w:  # sparse sources: look every pixel up
-        if at is not None:
-            labels = labels[np.ix_(*at)]
         return np.concatenate(([0], sources))[labels.astype(np.intp)]
     # Dense sources, or a box: sources are their own nearest, only the others are looked up.
     others = np.flatnonzero(~crop)
@@ -142,8 +135,36 @@ def nearest_source(mask: np.ndarray, *, at: tuple[np.ndarray, np.ndarray] | None
         found = (found // cw + y0) * w + (found % cw + x0)
     nearest = np.arange(h * w, dtype=np.int64)
     nearest[others] = found
-    nearest = nearest.reshape(h, w)
-    return nearest if at is None else nearest[np.ix_(*at)]
+    return nearest.reshape(h, w)
+
+
+def _chamfer_labels(mask: np.ndarray):
+    """OpenCV's 5x5 chamfer labels of the sources ``mask`` on the box where they can differ from
+    a pixel's own: ``((y0, y1, x0, x1), the box's mask, flat, its labels)``, or None when every
+    pixel is a source. ValueError when none is.
+
+    Only the pixels that are no source have an answer other than themselves, and OpenCV's two
+    chamfer passes reach at most 2 pixels per step: on the bounding box of those pixels grown by
+    2 (or the image border) they give the same labels as on the whole image, the ring of sources
+    around it standing in for everything beyond. The labels number the box's sources 1..N in
+    raster order (a source keeps its own).
+    """
+    h, w = mask.shape
+    open_rows = np.flatnonzero(~mask.all(axis=1))
+    if open_rows.size == 0:
+        if not mask.any():
+            raise ValueError("nearest_source needs at least one True pixel")
+        return None
+    open_cols = np.flatnonzero(~mask.all(axis=0))
+    y0, y1 = max(int(open_rows[0]) - 2, 0), min(int(open_rows[-1]) + 3, h)
+    x0, x1 = max(int(open_cols[0]) - 2, 0), min(int(open_cols[-1]) + 3, w)
+    crop = np.ascontiguousarray(mask[y0:y1, x0:x1]).ravel()
+    if not crop.any():  # no source in the box, so none anywhere (a source outside would lie on its ring)
+        raise ValueError("nearest_source needs at least one True pixel")
+    _, labels = cv2.distanceTransformWithLabels(
+        (~crop).view(np.uint8).reshape(y1 - y0, x1 - x0), cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL
+    )
+    return (y0, y1, x0, x1), crop, labels
 
 
 def nearest_value(mask: np.ndarray, values: np.ndarray, *, of: np.ndarray | None = None) -> np.ndarray:
@@ -151,9 +172,9 @@ def nearest_value(mask: np.ndarray, values: np.ndarray, *, of: np.ndarray | None
 
     ``values`` holds one value per True pixel, in raster order (``values[i]`` belongs to the
     i-th of ``np.flatnonzero(mask)``). The same numbers as ``image.ravel()[nearest_source(mask)]``
-    with ``image[mask] = values``; for sparse masks on OpenCV's labels directly (a source's
-    label is its rank), without the index map. ``mask`` must not be empty. ``of`` (flat
-    indices): only those pixels' values, a 1-D array (as :func:`nearest_source`'s ``of``).
+    with ``image[mask] = values``; on OpenCV's labels directly (a source's label is its rank)
+    where they cover the image, without the index map. ``mask`` must not be empty. ``of``
+    (flat indices): only those pixels' values, a 1-D array (as :func:`nearest_source`'s ``of``).
 
     Examples
     --------
@@ -168,15 +189,14 @@ def nearest_value(mask: np.ndarray, values: np.ndarray, *, of: np.ndarray | None
     if len(values) != count:
         raise ValueError(f"nearest_value needs one value per True pixel ({count}), got {len(values)}")
     h, w = mask.shape
-    # nearest_source labels the whole image when its box of non-sources is the image (sparse sources)
-    whole = 2 * count < h * w and not mask.all(axis=1).any() and not mask.all(axis=0).any()
-    if not whole:
-        image = np.zeros(h * w, values.dtype)
-        image[np.flatnonzero(mask)] = values
-        return image[nearest_source(mask, of=of)]
-    _, labels = cv2.distanceTransformWithLabels((~mask).view(np.uint8), cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL)
-    labels = labels if of is None else labels.ravel()[np.asarray(of, np.intp)]
-    return np.concatenate((values[:1], values))[labels.astype(np.intp)]  # labels 1..N (0 never: a source exists)
+    chamfer = _chamfer_labels(mask)
+    if chamfer is not None and (chamfer[0][1] - chamfer[0][0], chamfer[0][3] - chamfer[0][2]) == (h, w):
+        # labels of the whole image: a label is its source's rank in values, plus 1 (0 never: a source exists)
+        labels = chamfer[2] if of is None else chamfer[2].ravel()[np.asarray(of, np.intp)]
+        return np.concatenate((values[:1], values))[labels.astype(np.intp)]
+    image = np.zeros(h * w, values.dtype)
+    image[mask.ravel()] = values
+    return image[_nearest_indices(mask, chamfer, None, of)]
 
 
 def premultiplied(rgba: np.ndarray) -> np.ndarray:

@@ -126,7 +126,7 @@ def _active_box(fields: np.ndarray) -> tuple[int, int, int, int] | None:
     above = np.zeros((h, w), np.uint8)
     for plane in fields:
         above += plane > 0
-    leader = np.argmax(fields, axis=0).astype(np.uint8)
+    leader = _leader(fields)
     kernel = np.ones((3, 3), np.uint8)
     loud = (above != 1) | (cv2.dilate(leader, kernel) != cv2.erode(leader, kernel))
     rows = np.flatnonzero(loud.any(axis=1))
@@ -135,6 +135,25 @@ def _active_box(fields: np.ndarray) -> tuple[int, int, int, int] | None:
     cols = np.flatnonzero(loud.any(axis=0))
     m = _BOX_MARGIN
     return max(int(rows[0]) - m, 0), min(int(rows[-1]) + m + 1, h), max(int(cols[0]) - m, 0), min(int(cols[-1]) + m + 1, w)
+
+
+def _leader(fields: np.ndarray) -> np.ndarray:
+    """``np.argmax(fields, axis=0)`` as uint8 (the first class holding the largest value; fields hold no NaN).
+
+    On whole planes: a reduction over the first axis of a (k, h, w) array runs k-long inner
+    loops per texel, several times as long as k - 1 comparisons of whole planes.
+    """
+    if len(fields) > 8 or fields.dtype not in (np.float32, np.uint8, np.uint16):
+        return np.argmax(fields, axis=0).astype(np.uint8)
+    top = fields[0].copy()
+    leader = np.zeros(top.shape, np.uint8)
+    above = np.empty(top.shape, np.uint8)
+    for cls in range(1, len(fields)):
+        cv2.compare(fields[cls], top, cv2.CMP_GT, dst=above)  # strictly larger: ties keep the first
+        above &= np.uint8(cls)
+        cv2.max(leader, above, dst=leader)  # cls exceeds every class before it
+        cv2.max(top, fields[cls], dst=top)
+    return leader
 
 
 def _keys(f) -> tuple[np.ndarray, np.ndarray]:
