@@ -512,7 +512,7 @@ def _relsdf2_centre_values(small: np.ndarray, found: Outline, px_per_texel: floa
     variance = max(px_per_texel * px_per_texel - 1.0, 0.0) / 12.0
     if variance == 0.0 or not found.skeleton.any():
         return small
-    inverse = 1.0 / (found.half_width.astype(np.float32) ** 2 * np.float32(scale ** 2))
+    inverse = 1.0 / (np.asarray(found.half_width, np.float32) ** 2 * np.float32(scale ** 2))
     bias = cv2.resize(inverse, size, interpolation=cv2.INTER_AREA) * np.float32(variance)
     saturated = small >= 1.0  # clamped far from lines: no quadratic to correct
     return np.where(saturated, small, np.maximum(small - bias, 0.0)).astype(np.float32)
@@ -587,7 +587,7 @@ def _least_relative_distance(t: np.ndarray, found: Outline, px_per_texel: float,
     if not found.skeleton.any():
         return t
     k = int(np.ceil(px_per_texel)) + 1
-    narrowest = cv2.erode(found.half_width.astype(np.float32), np.ones((k, k), np.uint8))
+    narrowest = cv2.erode(np.asarray(found.half_width, np.float32), np.ones((k, k), np.uint8))
     slope = np.float32(px_per_texel / scale) / cv2.resize(narrowest, size, interpolation=cv2.INTER_AREA)
     h, w = t.shape
     value = np.full((h + 2, w + 2), np.inf, np.float32)  # a frame that never wins

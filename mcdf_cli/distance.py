@@ -308,7 +308,7 @@ def _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit,
     # partner: its nearest 8-neighbour on the other side.
     kernel = np.ones((3, 3), np.uint8)
     m8 = mask.view(np.uint8)
-    band = np.flatnonzero((cv2.dilate(m8, kernel) != cv2.erode(m8, kernel)).ravel())
+    band = np.flatnonzero(cv2.morphologyEx(m8, cv2.MORPH_GRADIENT, kernel))  # dilation less erosion: 0 or 1
     inside = flat_mask[band]
     partner = _neighbour_across(flat_mask, band, h, w)
 
@@ -434,9 +434,7 @@ def _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit,
     if y0 == 0 and x0 == 0 and y1 == h and x1 == w:
         sd = dist
     else:
-        sd = mask.astype(np.float32)  # FAR inside, -FAR outside (exact in float32)
-        sd *= np.float32(2 * FAR)
-        sd -= FAR
+        sd = _far_outside_box(mask)
         sd[box] = dist
     sd.ravel()[e] = -offset  # edge pixels know their side from their coverage
     return sd.astype(np.float32, copy=False)
@@ -467,9 +465,7 @@ def _exact_signed_distance(mask, band, limit, memo):
         if y0 == 0 and x0 == 0 and y1 == h and x1 == w:
             sd = signed_distance(mask)
         else:
-            sd = mask.astype(np.float32)  # FAR inside, -FAR outside (exact in float32)
-            sd *= np.float32(2 * FAR)
-            sd -= FAR
+            sd = _far_outside_box(mask)
             sd[y0:y1, x0:x1] = signed_distance(mask[y0:y1, x0:x1])
     if memo is not None:
         memo["exact"].append((mask, sd))
@@ -488,9 +484,16 @@ TANGENT_REACH = 4
 TANGENT_NEIGHBOURS = 2
 
 
+def _far_outside_box(mask: np.ndarray) -> np.ndarray:
+    """float32 ``FAR`` inside ``mask``, ``-FAR`` outside (one table lookup of the mask's bytes)."""
+    return cv2.LUT(np.ascontiguousarray(mask).view(np.uint8), _FAR_SIGNED)
+
+
 #: By whether a pixel is inside (0, 1): the sign of its distance.
 _SIGN = np.full(256, 1.0, np.float32)
 _SIGN[0] = -1.0
+#: By whether a pixel is inside (0, 1): FAR with that sign.
+_FAR_SIGNED = _SIGN * FAR
 #: Pixels a strip of the nearest-point distances of :func:`subpixel_signed_distance` holds (its temporaries, a few
 #: hundred kB, stay in cache).
 _STRIP_PIXELS = 1 << 14

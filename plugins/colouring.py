@@ -98,7 +98,17 @@ def near_pairs(regions: np.ndarray, region_colours: np.ndarray, *, reach: float,
     colour = per_pixel(colour_code.astype(code_type), regions)
     kernel = np.ones((2 * ry + 1, 2 * rx + 1), np.uint8)
     probe = colour if code_type is np.uint8 else colour.astype(np.float32)  # exact below 2**24
-    near = np.flatnonzero((cv2.dilate(probe, kernel) != cv2.erode(probe, kernel)).ravel())
+    near = cv2.dilate(probe, kernel) != cv2.erode(probe, kernel)
+    step = max(1, int(reach // 6)) if reach > 12 else 1
+    boundary_only = not weights and step == 1
+    if boundary_only and n_regions < 1 << 24:
+        # Only boundary pixels (an 8-neighbour of another region), found on the whole map at once
+        # (region numbers exact in float32).
+        as_float = regions.astype(np.float32)
+        square = np.ones((3, 3), np.uint8)
+        near &= cv2.dilate(as_float, square) != cv2.erode(as_float, square)
+        boundary_only = False
+    near = np.flatnonzero(near.ravel())
     if near.size == 0:
         return n_regions, empty, empty, empty if weights else None
     y, x = np.divmod(near, w)
@@ -112,8 +122,7 @@ def near_pairs(regions: np.ndarray, region_colours: np.ndarray, *, reach: float,
     padded[ry : ry + h, rx : rx + w] = regions
     padded = padded.ravel()
     a = regions.ravel()[near].astype(np.int64)
-    step = max(1, int(reach // 6)) if reach > 12 else 1
-    if not weights and step == 1:
+    if boundary_only:
         # Only boundary pixels (padding reads as region 0: a few more pixels at the image's
         # border, which find nothing but true pairs).
         edge = np.zeros(near.size, bool)
@@ -122,17 +131,19 @@ def near_pairs(regions: np.ndarray, region_colours: np.ndarray, *, reach: float,
         near, base, a = near[edge], base[edge], a[edge]
     ca = colour.ravel()[near]
     keys = []
+    # The maps read at base + offset as views that start at the offset (every offset here is
+    # positive: dy > 0, or dy = 0 and dx > 0), read at base: no index arithmetic per offset.
     for dy in range(0, ry + 1):
         for dx in range(-rx, rx + 1):
             if (dy == 0 and dx <= 0) or dx * dx + dy * dy > reach * reach:
                 continue  # each unordered offset once
             if step > 1 and dx * dx + dy * dy > 2 and (dy % step or dx % step):
                 continue
-            at = base + (dy * padded_width + dx)
-            cb = padded_colour[at]
+            shift = dy * padded_width + dx
+            cb = padded_colour[shift:][base]
             pair = np.flatnonzero((cb != ca) & (cb != pad_code))
             if pair.size:
-                pa, pb = a[pair], padded[at[pair]]
+                pa, pb = a[pair], padded[shift:][base[pair]]
                 keys.append(np.minimum(pa, pb) * n_regions + np.maximum(pa, pb))
     if not keys:
         return n_regions, empty, empty, empty if weights else None

@@ -319,15 +319,18 @@ class _Margins:
     def __init__(self, fields: np.ndarray, indices: np.ndarray, alpha_table: np.ndarray, width: int, height: int,
                  bg, outline: np.ndarray | None = None, level: float | None = None, taps=None,
                  linear: bool = False) -> None:
-        transparent = (alpha_table == 0).view(np.uint8)  # per LUT index (indices past the LUT read 0 too)
-        top = np.iinfo(fields.dtype).max
-        low = [(f <= top // 2).view(np.uint8) for f in fields]
+        # per LUT index, 1 where its colour is transparent (indices past the LUT read 0 too)
+        transparent = (alpha_table == 0).view(np.uint8)
+        top = int(np.iinfo(fields.dtype).max)
+        # OpenCV's compares (0 or 255) and table lookups on the planes (numpy's fancy indexing of
+        # the table by a plane of indices took 1.2 of this method's 5 ms at 256 x 256)
+        low = [cv2.compare(f, top // 2, cv2.CMP_LE) for f in fields]
         clear = np.zeros(fields.shape[1:], np.uint8)
         for k, (f, i) in enumerate(zip(fields, indices)):
-            wins = (f == top).view(np.uint8) & transparent[i]
+            wins = cv2.bitwise_and(cv2.compare(f, top, cv2.CMP_EQ), cv2.LUT(i, transparent))  # 0 or 1
             for j in range(len(fields)):
                 if j != k:
-                    wins &= low[j]
+                    cv2.bitwise_and(wins, low[j], dst=wins)
             clear |= cv2.erode(wins, np.ones((5, 5), np.uint8), borderType=cv2.BORDER_REPLICATE)
         if outline is not None and linear:  # DF, SDF, RelSDF: no outline coverage at all (_faint_linear)
             clear &= _faint_linear(outline, width, height, level).view(np.uint8)

@@ -130,3 +130,22 @@ def test_pairs_without_weights_are_the_weighted_pairs_on_real_region_maps():
                 n2, lo2, hi2, none = near_pairs(regions, lut, reach=reach, weights=False)
                 assert none is None and n2 == n and len(lo) > 0, (name, reach)
                 assert np.array_equal(lo2, lo) and np.array_equal(hi2, hi), (name, reach)
+
+
+def test_pairs_without_weights_on_strips_one_pixel_thick():
+    # 1 x N and N x 1 maps: the boundary search once read past its padding there (a 1 x 40 strip
+    # of two colours failed to encode with an IndexError)
+    from mcdf.api import connected_regions
+    from mcdf.plugins.colouring import near_pairs
+
+    rng = np.random.default_rng(5)
+    for shape in ((1, 40), (40, 1), (1, 7), (2, 33)):
+        labels = np.repeat(rng.integers(0, 3, shape[0] * shape[1] // 4 + 1), 4)[: shape[0] * shape[1]].reshape(shape)
+        regions, region_colour = connected_regions(labels.astype(np.int32), min_area=1)
+        for reach in (1.5, 4.0):
+            n, lo, hi, _ = near_pairs(regions, region_colour, reach=reach)
+            n2, lo2, hi2, _ = near_pairs(regions, region_colour, reach=reach, weights=False)
+            assert n2 == n and np.array_equal(lo2, lo) and np.array_equal(hi2, hi), (shape, reach)
+    strip = np.zeros((1, 40, 4), np.uint8)
+    strip[0, :20], strip[0, 20:] = (255, 0, 0, 255), (0, 0, 255, 255)
+    assert mcdf.encode(strip, size=40).info["regions"] == 2
