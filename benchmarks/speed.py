@@ -12,7 +12,8 @@ medians over images against the targets (:data:`TARGETS`, in EDTs) with peak mem
 a target is missed. ``--stages`` adds where the encode's time goes, per stage, from separate
 timed runs (the stages through a timing view of the registry, the encoder's own work between
 them from its progress steps), in ms and in EDTs. ``--parts`` adds the outline's kernels
-(:data:`OUTLINE_PARTS`: thinning, skeleton, distances, half widths, the encoder's RelSDF 3 steps),
+(:data:`OUTLINE_PARTS`: thinning, skeleton, distances, half widths, the encoder's RelSDF 3 steps, and the
+shared kernels where the regions, flatten, colouring, slot and fit steps call them),
 each one's own time inside the encode.
 """
 
@@ -129,7 +130,12 @@ OUTLINE_PARTS = (("mcdf.plugins.outline", "zhang_suen_thinning"), ("mcdf.plugins
                  ("mcdf.plugins.outline", "relaxed_distance"), ("mcdf.plugins.outline", "nearest_value"),
                  ("mcdf.plugins.outline", "nearest_within"),
                  ("mcdf.api", "relsdf3_widths"), ("mcdf.api", "_relsdf2_centre_values"),
-                 ("mcdf.api", "_least_relative_distance"), ("mcdf.api", "connected_regions"))
+                 ("mcdf.api", "_least_relative_distance"), ("mcdf.api", "connected_regions"),
+                 # the shared kernels where other stages call them (a name that two modules bind
+                 # is timed under "module.name")
+                 ("mcdf.distance", "subpixel_signed_distance"), ("mcdf.plugins.regions", "nearest_source"),
+                 ("mcdf.plugins.flatten", "nearest_value"), ("mcdf.plugins.colouring", "near_pairs"),
+                 ("mcdf.slots", "order_costs"), ("mcdf.fit", "fit_score"))
 
 
 class PartTimes:
@@ -142,10 +148,12 @@ class PartTimes:
         self.times: dict[str, float] = {}
         self._stack: list[float] = []  # time spent in parts called by each running part
         self._patched = []
+        names = [name for _, name in OUTLINE_PARTS]
         for module_name, name in OUTLINE_PARTS:
             module = importlib.import_module(module_name)
             if hasattr(module, name):
-                self._patched.append((module, name, getattr(module, name)))
+                label = name if names.count(name) == 1 else f"{module_name.removeprefix('mcdf.')}.{name}"
+                self._patched.append((module, name, getattr(module, name), label))
 
     def _wrap(self, name, function):
         def timed(*args, **kwargs):
@@ -163,12 +171,12 @@ class PartTimes:
         return timed
 
     def __enter__(self):
-        for module, name, function in self._patched:
-            setattr(module, name, self._wrap(name, function))
+        for module, name, function, label in self._patched:
+            setattr(module, name, self._wrap(label, function))
         return self
 
     def __exit__(self, *exc):
-        for module, name, function in self._patched:
+        for module, name, function, _ in self._patched:
             setattr(module, name, function)
 
 
