@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 
 from mcdf import hookimpl
-from mcdf.distance import nearest_source, nearest_value
+from mcdf.distance import nearest_source, nearest_value, premultiplied
 from mcdf.fills import with_edge_fills
 from mcdf.stages import FlatImage, Outline
 
@@ -502,6 +502,186 @@ def nearest_within(qy: np.ndarray, qx: np.ndarray, py: np.ndarray, px: np.ndarra
 EDGE_TANGENT = 0.7
 
 
+#: A junction pixel's colour is read as a mix of three (:func:`junction_mixes`) only where the
+#: outline's colour lies at least this far (premultiplied RGBA, 0-1 units) from the line through the
+#: two fills: nearer, the ink's share is ill-determined by colour (black, a light and a mid grey all
+#: lie on the grey axis) and the colour of the pixel beyond stands for the fills' mix instead.
+JUNCTION_CONDITION = 0.25
+#: ... and where the mix explains the pixel within this (as the two-colour one must within
+#: ``subpixel_signed_distance``'s tolerance).
+JUNCTION_TOLERANCE = 0.06
+#: ... and, for the mix of three, gives the second fill at least this share (less: the two-colour
+#: reading stands).
+JUNCTION_MIN_SHARE = 0.02
+
+
+def junction_mixes(flat: FlatImage, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """What the outline's distance and colour layer should read where fills meet at the outline's edge.
+
+    ``subpixel_signed_distance`` reads a boundary pixel's ink coverage as a mix of two colours,
+    its own and its partner's across the edge. Where a fill boundary ends at the outline (a
+    green fill beside transparent background, both against a black line) the pixels at the
+    junction hold three: ink, fill and background. Half fill and half background reads as a
+    conflation seam, or by its alpha against the background, either way as half ink: the ink's
+    edge came out half a pixel out on that row (OpenMoji 1F335 at the trunk: a notch at 8x, 16 %
+    of its corner-disc error); a green and a white band meeting the line read as binary; and
+    where the three lie on one line in colour space (black, a light and a mid grey: 1F6F8) the
+    flatten's label says which two were meant, often the wrong ones.
+
+    Each boundary pixel (either side of the outline's edge) whose non-outline 8-neighbours
+    (itself included) hold two labels is read here, against ``O``, the outline colour of the
+    pair ``subpixel_signed_distance`` will read (the pixel's or its partner's), and ``F``, the
+    fill of that pair:
+
+    - as ``a O + b F + c G`` (``a + b + c = 1``, least squares), ``G`` the other neighbour
+      label, where that is well conditioned (:data:`JUNCTION_CONDITION`), fits
+      (:data:`JUNCTION_TOLERANCE`) and gives ``G`` a share (:data:`JUNCTION_MIN_SHARE`);
+    - else, where the pixel faces the ink across a row or a column, as ``a O + (1 - a) X``, ``X``
+      the colour of the first pixel beyond it (straight away from the ink, up to three steps)
+      that touches no outline pixel, where that pixel is of one fill (its label's colour, in
+      straight RGB), not ``F``, and the mix fits, ``X`` that fill's colour (the fill beyond the
+      edge pixel stands for the one in it).
+
+    Returns the pixels whose colour the distance should read otherwise (flat indices) and those
+    colours (premultiplied, ``a O + (1 - a) F``, which it reads as ink coverage ``a``), then the
+    non-outline pixels among them with the label the colour layer should give them: the fill with
+    the larger share, or ``X``'s label.
+    """
+    from mcdf.distance import _neighbour_across
+
+    h, w = mask.shape
+    none = (np.zeros(0, np.int64), np.zeros((0, 4), np.float32), np.zeros(0, np.int64), np.zeros(0, np.int64))
+    if flat.source is None or not mask.any() or mask.all() or flat.labels.max() >= 65535 or flat.labels.min() < 0:
+        return none
+    m8 = mask.view(np.uint8)
+    kernel = np.ones((3, 3), np.uint8)
+    touching = cv2.dilate(m8, kernel)
+    band = cv2.compare(touching, cv2.erode(m8, kernel), cv2.CMP_NE)
+    # The largest and least label among the non-outline pixels of each 3x3 neighbourhood (the
+    # outline's pixels as 0 and as 65535), on 16-bit labels.
+    lab = flat.labels.astype(np.uint16)
+    line16 = m8.astype(np.uint16)
+    line16 *= 65535
+    largest = cv2.dilate(cv2.subtract(lab, line16), kernel)
+    least = cv2.erode(cv2.bitwise_or(lab, line16), kernel)
+    open_ = cv2.bitwise_and(band, cv2.compare(largest, least, cv2.CMP_NE))  # (least 65535: no fill around)
+    p = np.flatnonzero(open_.ravel())
+    p = p[least.ravel()[p] != 65535]
+    if p.size == 0:
+        return none
+    palette = premultiplied(flat.palette)
+    observed = flat.observed if flat.observed is not None else premultiplied(flat.source).reshape(-1, 4)
+    labels = flat.labels.ravel()
+    # A pixel of its own label's colour is no mix: it is read as it is.
+    pure = np.abs(observed[p] - palette[labels[p]]).max(axis=1) <= 2.5 / 255
+    p = p[~pure]
+    if p.size == 0:
+        return none
+    flat_mask = mask.ravel()
+    partner = _neighbour_across(flat_mask, p, h, w)
+    inside = flat_mask[p]
+    in_label = np.where(inside, labels[p], labels[partner])
+    out_label = np.where(inside, labels[partner], labels[p])
+    lo, hi = least.ravel()[p].astype(np.int64), largest.ravel()[p].astype(np.int64)
+    obs = observed[p]
+    c_o, c_f = palette[in_label], palette[out_label]
+    best = np.full(p.size, np.inf, np.float32)
+    share = np.zeros(p.size, np.float32)
+    layer = np.where(inside, -1, labels[p])  # the colour layer's label of each (outline pixels: -1)
+    conditioned_any = np.zeros(p.size, bool)
+    slack = 0.05  # shares a little outside [0, 1] are noise; clipped
+    for g_label in (lo, hi):  # the second fill: whichever of the two is not F (both, with three labels)
+        ok = g_label != out_label
+        if not ok.any():
+            continue
+        c_g = palette[g_label]
+        u, v, r = c_f - c_o, c_g - c_o, obs - c_o
+        uu, uv, vv = (np.einsum("ij,ij->i", x, y) for x, y in ((u, u), (u, v), (v, v)))
+        ur, vr = np.einsum("ij,ij->i", u, r), np.einsum("ij,ij->i", v, r)
+        det = uu * vv - uv * uv
+        # O's distance from the line through F and G: det / |F - G|^2 is its square.
+        fg2 = uu + vv - 2 * uv
+        conditioned = ok & (fg2 > 0.01) & (det >= JUNCTION_CONDITION ** 2 * np.maximum(fg2, 1e-12))
+        conditioned_any |= conditioned
+        safe = np.where(conditioned, det, 1.0)
+        b = (vv * ur - uv * vr) / safe
+        c = (uu * vr - uv * ur) / safe
+        a = 1.0 - b - c
+        rest = r - b[:, None] * u - c[:, None] * v
+        residual = np.sqrt(np.einsum("ij,ij->i", rest, rest))
+        fits = (conditioned & (residual <= JUNCTION_TOLERANCE) & (c >= JUNCTION_MIN_SHARE) & (b >= -slack)
+                & (a >= -slack) & (c <= 1 + slack))
+        better = fits & (residual < best)
+        best[better] = residual[better]
+        share[better] = np.clip(a[better], 0.0, 1.0)
+        layer[better & ~inside] = np.where(c > b, g_label, out_label)[better & ~inside]
+    # Ill-conditioned: the colour beyond, away from the ink along the pair's direction, for the fills'.
+    rest = np.flatnonzero(~conditioned_any)
+    if rest.size:
+        q = p[rest]
+        py, px = np.divmod(q, w)
+        # Away from the ink: against the sum of the offsets to the outline pixels among the 8 neighbours.
+        ny = np.zeros(rest.size, np.int64)
+        nx = np.zeros(rest.size, np.int64)
+        for dy in (-1, 0, 1):
+            for dx in (-1, 0, 1):
+                y, x = py + dy, px + dx
+                on = (y >= 0) & (y < h) & (x >= 0) & (x < w)
+                on[on] = flat_mask[y[on] * w + x[on]]
+                ny -= dy * on
+                nx -= dx * on
+        big = np.maximum(np.abs(ny), np.abs(nx))
+        sy = np.where(2 * np.abs(ny) >= big, np.sign(ny), 0)
+        sx = np.where(2 * np.abs(nx) >= big, np.sign(nx), 0)
+        # Only straight across an edge that runs along a row or a column, and only from an edge
+        # pixel face to face with the ink (the ink's 4-neighbour behind an outside pixel, a
+        # 4-neighbour off the ink ahead of an inside one): a pixel that touches the ink by a corner
+        # alone, beside a slanted fill boundary, is as likely a mix of the two fills with no ink.
+        axial = (big > 0) & ((sy == 0) != (sx == 0))
+        by, bx = np.where(inside[rest], py + sy, py - sy), np.where(inside[rest], px + sx, px - sx)
+        face = axial & (by >= 0) & (by < h) & (bx >= 0) & (bx < w)
+        face[face] = flat_mask[by[face] * w + bx[face]] != inside[rest][face]
+        big = np.where(face, big, 0)
+        fy, fx = py + sy, px + sx
+        far = np.full(rest.size, -1, np.int64)
+        for _ in range(3):  # the first pixel touching no outline pixel, within three steps
+            open_ = (far < 0) & (big > 0) & (fy >= 0) & (fy < h) & (fx >= 0) & (fx < w)
+            at = np.where(open_, fy * w + fx, 0)
+            clear = open_ & (touching.ravel()[at] == 0)
+            far[clear] = at[clear]
+            fy, fx = fy + sy, fx + sx
+        ok = far >= 0
+        # ... a pixel of one fill, another than F (a mix beyond is no guide: the fill boundary may
+        # run slanted from it to the edge pixel)
+        # (its straight colour: a conflation seam along the fill boundary lets a little background
+        # through)
+        straight = flat.source.reshape(-1, 4)
+        ok[ok] = ((labels[far[ok]] != out_label[rest[ok]]) & (straight[far[ok], 3] >= 128)
+                  & (np.abs(straight[far[ok], :3].astype(np.int16)
+                            - flat.palette[labels[far[ok]], :3].astype(np.int16)).max(axis=1) <= 2))
+        if ok.any():
+            k, f = rest[ok], far[ok]
+            x_col = palette[labels[f]]
+            axis = c_o[k] - x_col
+            norm2 = np.einsum("ij,ij->i", axis, axis)
+            seen = obs[k] - x_col
+            a = np.einsum("ij,ij->i", seen, axis) / np.maximum(norm2, 1e-12)
+            seen -= a[:, None] * axis
+            residual = np.sqrt(np.einsum("ij,ij->i", seen, seen))
+            fits = (norm2 > 0.01) & (residual <= JUNCTION_TOLERANCE) & (a >= -slack) & (a <= 1 + slack)
+            k, f = k[fits], f[fits]
+            best[k] = residual[fits]
+            share[k] = np.clip(a[fits], 0.0, 1.0)
+            layer[k[~inside[k]]] = labels[f[~inside[k]]]
+    changed = np.flatnonzero(np.isfinite(best))
+    if changed.size == 0:
+        return none
+    a = share[changed, None]
+    colours = (a * c_o[changed] + (1.0 - a) * c_f[changed]).astype(np.float32)
+    relabel = changed[(~inside[changed]) & (layer[changed] != labels[p[changed]])]
+    return p[changed], colours, p[relabel], layer[relabel]
+
+
 def outline_distance(flat: FlatImage, mask: np.ndarray) -> np.ndarray:
     """Signed distance to the outline's edge (positive inside), sub-pixel from the source's antialiasing.
 
@@ -577,6 +757,14 @@ def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02, line_colour
     them have such rows) 2x PSNR over black went 45.10 -> 45.93 dB mean, 8x 33.86 -> 34.62,
     none lower by more than 0.01 dB; at 16x over black the specks per megapixel of 1F39A went
     511 -> 0, of 1F3AC 114 -> 37 and of 1F6F8 5 -> 15.
+
+    Where fills meet at the line's edge (a fill beside transparency, two bands, two greys) the
+    pixels there are read as mixes of three colours (:func:`junction_mixes`) by the distance, and
+    the colour layer gives them the fill they hold most of. On 16 OpenMoji (session 9, SVGs drawn
+    at 2x; ``benchmarks/artefacts.py --zooms 2,8``) 2x PSNR went 46.57 -> 46.75 dB over black and
+    43.84 -> 44.43 over white, 8x 37.03 -> 37.09 and 33.37 -> 33.54 (over white none lower by
+    0.05 dB; over black 3 images, at most 0.25 dB, where the colour layer's edge against
+    transparency at the junction shows); 1F6F8's 16x specks 47 -> 1 per megapixel.
     """
     check_params(max_luminance=max_luminance, line_colours=line_colours, max_line_half_width=max_line_half_width,
                  min_line_elongation=min_line_elongation, max_line_contact=max_line_contact)
@@ -598,7 +786,21 @@ def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02, line_colour
     # as the fill (mcdf.fills): the line's edge then lies inside that pixel, where its mix says, and
     # the fill runs up to the edge and on beneath the line. The outline's pixels are unchanged.
     filled = with_edge_fills(flat, mask)
-    sd = outline_distance(filled, mask)
+    # Where fills meet at the line's edge the pixels there are read as mixes of three colours: the
+    # distance reads the colours junction_mixes gives them (written into the source's premultiplied
+    # copy for the call, then put back: a copy of it all costs more than the rest).
+    if filled.source is not None and filled.observed is None:  # (which the distance computes otherwise)
+        filled.observed = premultiplied(filled.source).reshape(-1, 4)
+    mixed, mixes, junction_pixels, junction_labels = junction_mixes(filled, mask)
+    if mixed.size:
+        kept = filled.observed[mixed]
+        filled.observed[mixed] = mixes
+        try:
+            sd = outline_distance(filled, mask)
+        finally:
+            filled.observed[mixed] = kept
+    else:
+        sd = outline_distance(filled, mask)
     def half_width():  # only RelSDF 2 reads the smoothed sub-pixel widths: computed when it does
         return line_half_widths(sd, skeleton) if skeleton.any() else np.full(mask.shape, 0.5, np.float32)
 
@@ -611,6 +813,7 @@ def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02, line_colour
         rest = ~mask
         if rest.any():
             labels = filled.labels.copy() if filled is flat else filled.labels  # with_edge_fills' own copy
+            labels.ravel()[junction_pixels] = junction_labels
             labels.ravel()[pixels] = labels.ravel()[nearest_outside]
             regions = FlatImage(labels=labels, palette=palette, source=flat.source, observed=flat.observed)
         else:  # outline only: the colour layer is transparent background (entry 0), then the outline colours

@@ -259,3 +259,27 @@ def test_encode_command_takes_thin_strokes_of_any_colour_on_request(tmp_path):
     dark = CliRunner().invoke(cli, ["encode", str(source), "-o", str(tmp_path / "dark.mcdf"), "--size", "128"])
     assert dark.exit_code == 0 and "outline colours" not in dark.output
     assert mcdf.read_mcdf(tmp_path / "dark.mcdf").outline_indices is None
+
+
+def test_the_colour_layer_continues_a_grey_boundary_that_meets_a_black_line():
+    # A light and a mid grey meet along a slanted boundary that ends at a black line (its edge 0.47
+    # into row 21), drawn with exact area coverage. Black and the two greys lie on one line in
+    # colour space, so the flatten reads the junction's ink and light grey mixes as mid grey; the
+    # colour layer beneath the line took their label and the mid grey reached 2-5 px into the
+    # light one under the line (OpenMoji 1F6F8's 16x specks). The mix is read against the colour
+    # beyond it now, and the light grey reaches the boundary's meeting point within 1.6 px.
+    s, h, w = 16, 64, 64
+    ys, xs = (np.mgrid[0 : h * s, 0 : w * s] + 0.5) / s
+    for slope in (0.3, 0.6):
+        for x0 in (30.2, 30.5, 30.8):
+            light = xs < x0 - slope * (ys - 21.47)
+            colour = np.where(light[..., None], np.array([208.0, 207, 206]), np.array([155.0, 155, 154]))
+            colour[ys < 21.47] = 0.0
+            rgb = np.round(colour.reshape(h, s, w, s, 3).mean(axis=(1, 3)))
+            rgba = np.concatenate([rgb, np.full((h, w, 1), 255.0)], axis=2).astype(np.uint8)
+            flat = mcdf.stage("flatten", "default")(rgba)
+            found = extract_outline(flat)
+            light_label = int(np.argmin(np.abs(flat.palette[:, 0].astype(int) - 208)))
+            for row in (14, 18):  # beneath the line
+                reach = int((found.regions.labels[row] == light_label).sum())
+                assert abs(reach - x0) <= 1.6, (slope, x0, row, reach)
