@@ -20,6 +20,7 @@ Printed: the median and the worst image per zoom and background, mcdf and raster
     python benchmarks/artefacts.py [--data DIR]... [--limit N] [--images 1F409,...] [--zooms 2,4,8,16]
                                   [--jobs 2] [--per-image] [--json OUT.json] [--crops DIR]
                                   [--flip-images 12] [--bits 8|16] [--from-json OUT.json]
+                                  [--input-supersample N] [--truth-supersample N]
 
 Defaults: examples/openmoji and ../shared/data/openmoji/color (an image in both is run once).
 """
@@ -66,7 +67,7 @@ def edge_distance(truth: np.ndarray) -> np.ndarray:
     return cv2.distanceTransform((~edge).view(np.uint8), cv2.DIST_L2, 5)
 
 
-def svg_window(svg: Path, size: int, box) -> np.ndarray:
+def svg_window(svg: Path, size: int, box, supersample: int | None = None) -> np.ndarray:
     """The SVG rasterised at ``size`` (longest side), pixels ``box = (x, y, side)`` (the viewBox cut down)."""
     import re
 
@@ -79,7 +80,7 @@ def svg_window(svg: Path, size: int, box) -> np.ndarray:
     unit = max(vw, vh) / size
     cut = "%.12g %.12g %.12g %.12g" % (vx + x * unit, vy + y * unit, side * unit, side * unit)
     data = data[: m.start(1)] + cut.encode() + data[m.end(1):]
-    return load_svg(svg, target_size=side, data=data)
+    return load_svg(svg, target_size=side, data=data, supersample=supersample)
 
 
 def raster_window(source_rgb: np.ndarray, size: int, box) -> np.ndarray:
@@ -113,26 +114,38 @@ def scores(truth: np.ndarray, test: np.ndarray, dist: np.ndarray, window: bool =
 
 
 def evaluate(svg: Path, zooms=(2, 4, 8, 16), crops: Path | None = None, with_flip: bool = True,
-             encode_options=None) -> dict:
+             encode_options=None, input_supersample: int | None = None,
+             truth_supersample: int | None = None) -> dict:
+    """One image's numbers. ``input_supersample`` / ``truth_supersample``: how many times the size the
+    input / the truth is drawn before it is area-reduced (``load_svg(supersample=)``; None: its default)."""
     import mcdf
     from mcdf.evaluation.metrics import render_region
     from mcdf.evaluation.protocol import detail_windows
+    from mcdf.plugins.sources import load_svg
 
-    source = mcdf.load_image(svg, input_size=INPUT_SIZE)
+    def drawn(size, supersample):
+        if supersample is None:
+            return mcdf.load_image(svg, input_size=size)
+        return load_svg(svg, target_size=size, supersample=supersample)
+
+    source = drawn(INPUT_SIZE, input_supersample)
     image = mcdf.encode(source, size=FIELD_SIZE, fit=False, **(encode_options or {}))
     row = {"image": svg.stem, "results": {}}
     reference = mcdf.load_image(svg, input_size=4 * FIELD_SIZE)  # chooses the windows at 8x and 16x
     for zoom in zooms:
         size = zoom * FIELD_SIZE
         if zoom <= 4:
-            truth_rgba = reference if size == reference.shape[0] else mcdf.load_image(svg, input_size=size)
+            if size == reference.shape[0] and truth_supersample is None:
+                truth_rgba = reference
+            else:
+                truth_rgba = drawn(size, truth_supersample)
             boxes, windows = [(0, 0, size)], [truth_rgba]
         else:
             ratio = size // reference.shape[0]
             boxes = [(x * ratio, y * ratio, WINDOW) for x, y, _ in
                      detail_windows(composite(reference, (255, 255, 255)), WINDOW // ratio, WINDOWS)]
             # (a window of another side than 512 or 1024 comes out of resvg at a slightly other scale)
-            windows = [svg_window(svg, size, box) for box in boxes]
+            windows = [svg_window(svg, size, box, truth_supersample) for box in boxes]
         for bg_name, bg in BACKGROUNDS.items():
             acc: dict[str, list] = {"mcdf": [], "raster": []}
             for box, truth_rgba in zip(boxes, windows):
@@ -188,6 +201,10 @@ def main(argv=None) -> int:
     parser.add_argument("--crops", type=Path, help="write each image's first 8x window over black (truth | mcdf)")
     parser.add_argument("--bits", type=int, default=8, choices=(8, 16), help="field sample precision to encode with")
     parser.add_argument("--from-json", type=Path, help="print the summary of an earlier --json run and stop")
+    parser.add_argument("--input-supersample", type=int,
+                        help="draw the 512 input at N times its size and area-reduce it (default: the loader's)")
+    parser.add_argument("--truth-supersample", type=int,
+                        help="the same for the truth at every zoom (default: the loader's)")
     args = parser.parse_args(argv)
     if args.from_json:
         print(summarise(json.loads(args.from_json.read_text())))
@@ -212,7 +229,8 @@ def main(argv=None) -> int:
     with ProcessPoolExecutor(args.jobs, initializer=pin_threads) as pool:
         flips = [args.flip_images < 0 or i < args.flip_images for i in range(len(svgs))]
         rows = list(pool.map(evaluate, svgs, [zooms] * len(svgs), [args.crops] * len(svgs), flips,
-                             [{"bits": args.bits}] * len(svgs)))
+                             [{"bits": args.bits}] * len(svgs), [args.input_supersample] * len(svgs),
+                             [args.truth_supersample] * len(svgs)))
     wall = time.perf_counter() - start
     if args.per_image:
         for r in rows:
