@@ -308,7 +308,8 @@ def _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit,
     # partner: its nearest 8-neighbour on the other side.
     kernel = np.ones((3, 3), np.uint8)
     m8 = mask.view(np.uint8)
-    band = np.flatnonzero(cv2.morphologyEx(m8, cv2.MORPH_GRADIENT, kernel))  # dilation less erosion: 0 or 1
+    # dilation less erosion, 0 or 1, read as bool: np.nonzero runs about 10 times as fast on bool as on bytes
+    band = np.flatnonzero(cv2.morphologyEx(m8, cv2.MORPH_GRADIENT, kernel).view(bool))
     inside = flat_mask[band]
     partner = _neighbour_across(flat_mask, band, h, w)
 
@@ -613,7 +614,7 @@ def _tangent_distance(dist, to_edge, labels, edge, origin, ex, ey, qx, qy, ux, u
         g = here + offset
         # (far corner - coordinate) as unsigned is at most 2r exactly inside the square
         outside = (corner - yx[g].view(coordinate).reshape(-1, 2)).view(unsigned) > unsigned(2 * r)
-        sel = np.flatnonzero(outside.view(np.uint16).ravel())  # either axis
+        sel = np.flatnonzero(outside.view(np.uint16).ravel() != 0)  # either axis (np.nonzero is fastest on bool)
         if sel.size:
             k = plane[g[sel]].astype(np.intp)
             sel, k = sel[k != n], k[k != n]
@@ -685,11 +686,13 @@ def _neighbour_across(flat_mask: np.ndarray, pixels: np.ndarray, h: int, w: int)
     framed = np.full((h + 2, w + 2), 2, np.uint8)
     framed[1:-1, 1:-1] = flat_mask.reshape(h, w)
     framed = framed.ravel()
-    at = pixels + (2 * (pixels // w) + w + 3)  # (y + 1) * (w + 2) + (x + 1)
+    # (y + 1) * (w + 2) + (x + 1), less w + 3: each direction reads the framed mask from its
+    # offset + w + 3 on (at least 0), with no index sums per direction
+    at = pixels + 2 * (pixels // w)
     other_side = (~flat_mask[pixels]).view(np.uint8)
     code = np.zeros(len(pixels), np.uint8)
     for k, (dy, dx) in enumerate(_NEIGHBOURS):
-        across = framed[at + (dy * (w + 2) + dx)] == other_side
+        across = framed[dy * (w + 2) + dx + w + 3 :][at] == other_side
         code |= across.view(np.uint8) << np.uint8(k)
     return pixels + _FIRST_ACROSS[w][code]
 
