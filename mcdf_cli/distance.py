@@ -420,12 +420,13 @@ def _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit,
             dist[r0 : r0 + strip] = _hypot(dx, dy)
         else:
             # Beyond the limit any distance past it will do: a cheap one (within 1e-6 of the
-            # true one) everywhere, then libm's exact hypot (4x slower) where it may count.
+            # true one) everywhere, then the exact one (np.hypot's bits, from _hypot: faster than
+            # libm's hypot on the quarter or more of the pixels where it may count) there.
             part = dist[r0 : r0 + strip]
             np.multiply(dx, dx, out=part)
             part += np.square(dy)
             np.sqrt(part, out=part)
-            np.hypot(dx, dy, out=part, where=part < limit * 1.001 + 0.01)
+            np.copyto(part, _hypot(dx, dy), where=part < limit * 1.001 + 0.01)
     if tangent > 0:
         where = None if tangent_where is None else tangent_where[box]
         _tangent_distance(dist, to_edge, labels, crop, (y0, x0), ex, ey, qx, qy, ux, uy, tangent, keep, where,
