@@ -793,7 +793,10 @@ def _keyed(rgba: np.ndarray, key_colour, warnings: list[str]) -> tuple[np.ndarra
 
 def _quantise(field: np.ndarray, bits: int) -> np.ndarray:
     top = (1 << bits) - 1
-    return np.clip(np.rint(field * top), 0, top).astype(np.uint8 if bits == 8 else np.uint16)
+    samples = np.rint(field * top)
+    np.maximum(np.float32(0), samples, out=samples)  # np.clip's bits (fields are finite), in half its time
+    np.minimum(samples, np.float32(top), out=samples)
+    return samples.astype(np.uint8 if bits == 8 else np.uint16)
 
 
 def _checked_rgba(stage, rgba) -> np.ndarray:

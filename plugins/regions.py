@@ -68,7 +68,8 @@ def region_channels(
         sd = layer.signed_distance(mask, limit=spread, memo=memo)
         n = np.divide(sd, np.float32(2.0 * spread), dtype=np.float32)  # 0.5 + sd / (2 spread), clipped,
         n += np.float32(0.5)  # in float32 and in place
-        np.clip(n, 0.0, 1.0, out=n)
+        np.maximum(np.float32(0.0), n, out=n)  # np.clip's bits (no NaN here), in half its time
+        np.minimum(n, np.float32(1.0), out=n)
         fields[k] = cv2.resize(n, (width, height), interpolation=cv2.INTER_AREA)
         # One colour among this ID's regions (most IDs): the nearest region's colour is that one.
         # (Regions of this ID absent from the map, if any, change nothing: the lookup below
