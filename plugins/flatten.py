@@ -150,9 +150,16 @@ def flatten_colours(
                                                           2 * unmix_tolerance)
         palette_keys = _median_colours(keyed, seeds, palette_keys)
         seeds, labels, palette_keys = _merge_near_colours(keyed, seeds, labels, palette_keys, merge_threshold)
-        labels = _shape_parts(labels, _palette_rgba(palette_keys), 2 * unmix_tolerance)
-        labels, observed = _lossy_edges(labels, observed, _palette_rgba(palette_keys),
-                                        exact_alpha=_alpha_is_exact(spread))
+        known = _shape_parts(labels, _palette_rgba(palette_keys), 2 * unmix_tolerance)
+        exact_alpha = _alpha_is_exact(spread)
+        labels, edges = _lossy_edges(known, observed, _palette_rgba(palette_keys), exact_alpha=exact_alpha)
+        # A colour with few pixels far from its edges has no unbiased flat pixels: it is fitted
+        # to the source through a blur model on these labels, and the edges placed again.
+        fitted = _fitted_colours(observed, labels, palette_keys)
+        if (fitted != palette_keys).any():
+            palette_keys = fitted
+            labels, edges = _lossy_edges(known, observed, _palette_rgba(palette_keys), exact_alpha=exact_alpha)
+        observed = edges
     return FlatImage(labels=labels, palette=_palette_rgba(palette_keys), source=rgba, observed=observed,
                      noise=noise, settings=chosen)
 
@@ -528,6 +535,129 @@ SHARP_RESIDUAL = 0.02
 LUMA_STEP = 0.25
 
 
+#: A lossy source's edge distances are averaged along the edge (:func:`_along_edge`) over the pixels
+#: within this many pixels (0 disables it)...
+ALONG_EDGE_REACH = 4
+#: ... weighted by a Gaussian of this sigma (pixels) in their distance from the pixel...
+ALONG_EDGE_SIGMA = 2.0
+#: ... whose edge normals agree with the pixel's to this cosine (a corner's other side, a thin
+#: stroke's far edge do not count)...
+ALONG_EDGE_COSINE = 0.95
+#: ... and whose centres lie within this many pixels of the edge (farther, the clipped logit says
+#: little about where the edge is).
+ALONG_EDGE_LIMIT = 0.7
+
+
+def _along_edge(inside: np.ndarray, ux: np.ndarray, uy: np.ndarray, ay: np.ndarray, ax: np.ndarray,
+                other: np.ndarray, shape: tuple) -> np.ndarray:
+    """Distances ``inside`` of a lossy source's edge pixels to their edge, each the weighted mean of its neighbours' predictions.
+
+    A codec quantises each 8 x 8 block's frequencies on its own, so an edge pixel's coverage is
+    off by a few hundredths from pixel to pixel (a q50 JPEG of a black chevron on white: 0.05
+    RMS against the clean raster, which the sharp-edge step keeps), while the edge itself is
+    smooth. A neighbour q (within :data:`ALONG_EDGE_REACH`, the same other colour, normals
+    within :data:`ALONG_EDGE_COSINE`, its centre within :data:`ALONG_EDGE_LIMIT` of the edge)
+    predicts the pixel's distance as ``inside_q + (n_p + n_q) / 2 . (p - q)``: exact on a straight
+    edge and, with the mean of the two normals, on a circle to second order. ``ay``, ``ax``
+    are the pixels' rows and columns in a box of ``shape``, ``(ux, uy)`` their unit normals
+    (towards the inside). Pixels farther than :data:`ALONG_EDGE_LIMIT` keep their own.
+    """
+    h, w = shape
+    valid = np.abs(inside) < ALONG_EDGE_LIMIT
+    distance = np.zeros(shape, np.float32)
+    nx = np.zeros(shape, np.float32)
+    ny = np.zeros(shape, np.float32)
+    partner = np.full(shape, -2, np.int64)  # -2: no neighbour to take
+    distance[ay, ax], nx[ay, ax], ny[ay, ax] = inside, ux, uy
+    partner[ay[valid], ax[valid]] = other[valid]
+    # Only the pixels near the edge move (the others keep their own): their rows of everything.
+    index = np.flatnonzero(valid)
+    ay, ax, ux, uy, other = ay[index], ax[index], ux[index], uy[index], other[index]
+    total = np.zeros(index.size, np.float32)
+    weight = np.zeros(index.size, np.float32)
+    reach = ALONG_EDGE_REACH
+    for dy in range(-reach, reach + 1):
+        for dx in range(-reach, reach + 1):
+            if dy * dy + dx * dx > reach * reach:
+                continue
+            g = np.float32(np.exp(-(dy * dy + dx * dx) / (2 * ALONG_EDGE_SIGMA ** 2)))
+            qy, qx = ay + dy, ax + dx
+            there = (qy >= 0) & (qy < h) & (qx >= 0) & (qx < w)
+            qy, qx = np.clip(qy, 0, h - 1), np.clip(qx, 0, w - 1)
+            qnx, qny = nx[qy, qx], ny[qy, qx]
+            there &= (partner[qy, qx] == other) & (qnx * ux + qny * uy >= ALONG_EDGE_COSINE)
+            predicted = distance[qy, qx] - (0.5 * (ux + qnx) * dx + 0.5 * (uy + qny) * dy)
+            total += np.where(there, g * predicted, 0)
+            weight += np.where(there, g, 0)
+    smoothed = inside.astype(np.float32, copy=True)
+    smoothed[index] = np.where(weight > 0, total / np.maximum(weight, 1e-12), inside[index])
+    return smoothed
+
+
+#: A lossy palette entry with fewer than this many pixels at least :data:`LOSSY_REACH` inside its
+#: labels has no flat pixels the codec's blur left alone: its colour is fitted (:func:`_fitted_colours`).
+SHALLOW_PIXELS = 256
+#: The codec's blur in the fit's model (Gaussian sigma, pixels): luma (and alpha), chroma (4:2:0
+#: subsamples it and quantises it harder).
+FIT_BLUR = (0.5, 1.5)
+
+
+def _fitted_colours(observed: np.ndarray, labels: np.ndarray, palette_keys: np.ndarray) -> np.ndarray:
+    """A lossy source's palette keys with each shallow entry's colour fitted to the source through a blur model.
+
+    A small or thin shape (OpenMoji 1F409's red, 300 pixels between black strokes) has flat
+    pixels only near its edges, where a codec's blur mixes in its neighbours' colour (its q50
+    JPEG's median: (193, 100, 87) for (234, 90, 71), its chroma smeared into the black). The
+    source is modelled as each label's mask blurred (:data:`FIT_BLUR`, in YCbCr) times its
+    colour; the colours of the entries with fewer than :data:`SHALLOW_PIXELS` deep pixels are
+    the least-squares solution over the box around them (the others' too, but those keep
+    their medians), except channels whose median is at 0-2 or 253-255 (a codec clips its
+    ringing there, which biases any mean). Premultiplied ``observed`` (H*W, 4) in [0, 1].
+    """
+    h, w = labels.shape
+    keys = palette_keys.copy()
+    cells = labels
+    if labels.min() < 0:
+        cells = labels.copy()
+        unknown, nearest = _nearest_seeds(labels)
+        cells.ravel()[unknown] = nearest
+    counts = np.bincount(cells.ravel(), minlength=len(keys))
+    shallow = []
+    for k in np.flatnonzero((keys >= 0) & (counts > 0)):
+        deep = _inscribed_depths((cells == k).view(np.uint8)) >= LOSSY_REACH
+        if np.count_nonzero(deep) < SHALLOW_PIXELS:
+            shallow.append(k)
+    if not shallow:
+        return keys
+    margin = int(np.ceil(4 * max(FIT_BLUR))) + LOSSY_REACH
+    ys, xs = np.nonzero(np.isin(cells, shallow))
+    y0, y1 = max(int(ys.min()) - margin, 0), min(int(ys.max()) + margin + 1, h)
+    x0, x1 = max(int(xs.min()) - margin, 0), min(int(xs.max()) + margin + 1, w)
+    box = cells[y0:y1, x0:x1]
+    present = np.flatnonzero((np.bincount(box.ravel(), minlength=len(keys)) > 0) & (keys >= 0))
+    seen = observed.reshape(h, w, 4)[y0:y1, x0:x1].reshape(-1, 4).astype(np.float32) @ _YCBCR.T
+    colours = premultiplied(_palette_rgba(keys)).astype(np.float32) @ _YCBCR.T
+    for channels, sigma in (((0, 3), FIT_BLUR[0]), ((1, 2), FIT_BLUR[1])):
+        masks = np.stack([cv2.GaussianBlur((box == k).astype(np.float32), (0, 0), sigma).ravel() for k in present])
+        solution = np.linalg.lstsq((masks @ masks.T).astype(np.float64), (masks @ seen[:, channels]).astype(np.float64),
+                                   rcond=None)[0]
+        colours[np.ix_(present, channels)] = solution
+    fitted = np.clip(colours @ np.linalg.inv(_YCBCR).T, 0.0, 1.0)
+    alpha = fitted[:, 3:4]
+    straight = np.where(alpha > 0, fitted[:, :3] / np.maximum(alpha, 1e-6), 0.0)
+    fitted = np.round(np.clip(np.concatenate([straight, alpha], axis=1), 0, 1) * 255).astype(np.int64)
+    median = _palette_rgba(keys).astype(np.int64)
+    for k in shallow:
+        r, g, b, a = np.where((median[k] <= 2) | (median[k] >= 253), median[k], fitted[k])
+        keys[k] = int(a) << 24 | int(r) << 16 | int(g) << 8 | int(b)
+    return keys
+
+
+def _inscribed_depths(mask: np.ndarray) -> np.ndarray:
+    """Each pixel's distance (pixels, L2) from the outside of the uint8 ``mask`` (the image's border counts as outside)."""
+    return cv2.distanceTransform(cv2.copyMakeBorder(mask, 1, 1, 1, 1, cv2.BORDER_CONSTANT, 0), cv2.DIST_L2, 5)[1:-1, 1:-1]
+
+
 def _alpha_is_exact(spread: np.ndarray) -> bool:
     """Whether a source's alpha channel is free of a codec's noise (a lossy WebP's alpha is lossless by default).
 
@@ -665,6 +795,8 @@ def _lossy_edges(known: np.ndarray, observed: np.ndarray, palette: np.ndarray, *
                 by_luma = ~agree & luma_valid[mine] & (np.abs(at_luma - inside) < SHARP_AGREEMENT)
                 inside = np.where(by_luma, at_luma, inside)
             inside = np.where(agree, at_pixel, inside)
+        if ALONG_EDGE_REACH:
+            inside = _along_edge(inside, ux, uy, ay, ax, other[mine], coverage.shape)
         sharp[mine] = _box_coverage(inside, ux, uy)
     sharp = np.where(other == own, 1.0, np.where(by_alpha, cover, sharp)).astype(np.float32)
     cleaned[band] = straight[other] + sharp[:, None] * (straight[own] - straight[other])

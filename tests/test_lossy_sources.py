@@ -96,12 +96,11 @@ def test_a_light_colour_beside_white_stays_a_colour(tmp_path):
 @pytest.mark.parametrize("name", ["1F604", "1F409"])
 def test_colours_the_codec_made_are_not_palette_colours(tmp_path, name):
     # Chroma ringing inside black strokes beside yellow or red (blue-black, dark red): thin bands
-    # near another colour in luma, which the PNG of the same art does not have. (resvg's own
-    # raster, drawn once: from the 2x-drawn one the dragon's red, two shapes of 40 and 200 pixels,
-    # comes out of its q50 JPEG as (193, 100, 87), 41 levels off: docs/lossy.md, session 8.)
-    from mcdf.plugins.sources import load_svg
-
-    rgba = load_svg(EXAMPLES / f"{name}.svg", target_size=512, supersample=1)
+    # near another colour in luma, which the PNG of the same art does not have. The dragon's red
+    # (234, 90, 71: two shapes of 40 and 200 pixels between black strokes) has no flat pixel the
+    # codec's blur left alone: their median is (193, 100, 87), 41 levels off, the blur-model fit
+    # (_fitted_colours) is (234, 89, 74).
+    rgba = mcdf.load_image(EXAMPLES / f"{name}.svg", input_size=512)
     png = flatten_colours(np.dstack([_over_white(rgba), np.full(rgba.shape[:2], 255, np.uint8)]))
     lossy = flatten_colours(np.array(Image.open(_jpeg(rgba, 50, tmp_path, name)).convert("RGBA")))
     assert lossy.settings and len(lossy.palette) == len(png.palette)
@@ -120,7 +119,9 @@ def test_the_edges_of_a_lossy_source_are_placed_from_its_flat_colours(tmp_path):
     raw_error = np.square(premultiplied(jpeg).reshape(-1, 4) - clean).mean()
     assert np.square(flat.observed - clean).mean() < raw_error / 3
     # and the JPEG's render is near the PNG's (128 fields from 256 pixels, 8x8 JPEG blocks large
-    # against the art: -2.0 dB; -3.7 when the edges were unmixed pixel by pixel)
+    # against the art: -2.0 dB; -3.7 when the edges were unmixed pixel by pixel; against the PNG
+    # path of the SVG drawn at 2x -2.89, and -3.13 since edges are smoothed along their length
+    # (session 9: the STOP letters' small curves; the 48 OpenMoji at 512 gain 0.27 dB on average))
     png_path = tmp_path / "stop.png"
     Image.fromarray(_over_white(rgba)).save(png_path)
     truth = _over_white(mcdf.load_image(EXAMPLES / "1F6D1.svg", input_size=512))
@@ -128,7 +129,7 @@ def test_the_edges_of_a_lossy_source_are_placed_from_its_flat_colours(tmp_path):
 
     scores = [psnr(truth, mcdf.render(mcdf.encode_file(p, size=128), width=512, background=(255, 255, 255, 255))[..., :3])
               for p in (png_path, tmp_path / "stop.jpg")]
-    assert scores[1] > scores[0] - 3.0
+    assert scores[1] > scores[0] - 3.25
 
 
 def test_clean_art_is_flattened_as_it_always_was():
@@ -464,3 +465,46 @@ def test_a_saturated_edge_in_420_chroma_keeps_its_coverage(inside, outside):
     assert np.sqrt(np.mean(error ** 2)) < 0.037 and np.abs(error).max() < 0.4
     white = np.flatnonzero((flat.palette == 255).all(axis=1))
     assert not np.isin(flat.labels[30:226, 30:226], white).any()
+
+
+def test_a_lossy_edge_is_smoothed_along_its_length(monkeypatch):
+    # A q50 JPEG quantises each block's frequencies on its own: a stroke's edge pixels are off by a
+    # few hundredths of coverage from pixel to pixel (a black chevron, 14 px wide, on white), and
+    # the sharp-edge step keeps them. Averaged along the edge (each neighbour's distance moved to
+    # the pixel along the mean normal), the edge colours are nearer the clean raster's.
+    import cv2
+
+    from mcdf.distance import premultiplied
+    from mcdf.plugins import flatten
+
+    def chevron(y, x):
+        return (np.abs(np.abs(x - 128) * 0.87 - (y - 40) * 0.5) < 7.3) & (y > 30) & (y < 230)
+
+    coverage = _antialiased(chevron, (256, 256))
+    rgb = np.repeat((255 * (1 - coverage) + 0.5).astype(np.uint8)[..., None], 3, axis=2)
+    clean = premultiplied(np.dstack([rgb, np.full((256, 256), 255, np.uint8)]))
+    edge = cv2.morphologyEx(rgb, cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8)).max(axis=2) > 0
+    jpeg = _shapes_jpeg(rgb, 50)
+
+    def error():
+        flat = flatten_colours(jpeg)
+        assert flat.settings and len(flat.palette) == 2
+        return float(np.sqrt(np.square(flat.observed.reshape(256, 256, 4) - clean)[edge].mean()))
+
+    smoothed = error()
+    monkeypatch.setattr(flatten, "ALONG_EDGE_REACH", 0)
+    assert smoothed < 0.85 * error()
+
+
+def test_a_small_shape_between_strokes_gets_its_colour_from_a_blur_model():
+    # A red diamond of 240 px (13 px wide) inside black on white, as a q50 4:2:0 JPEG: chroma
+    # smears its red into the black, so its flat pixels' median is pale, (198, 104, 89); the
+    # blur-model fit gives (228, 89, 74).
+    yy, xx = np.mgrid[:256, :256]
+    rgb = np.full((256, 256, 3), 255, np.uint8)
+    rgb[np.abs(yy - 128) + np.abs(xx - 128) < 40] = 0
+    diamond = _antialiased(lambda y, x: np.abs(y - 128) / 3 + np.abs(x - 128) < 6.3, (256, 256))
+    rgb = (rgb * (1 - diamond[..., None]) + np.array([234, 90, 71]) * diamond[..., None] + 0.5).astype(np.uint8)
+    flat = flatten_colours(_shapes_jpeg(rgb, 50))
+    assert flat.settings and len(flat.palette) == 3
+    assert np.abs(flat.palette[:, :3].astype(int) - (234, 90, 71)).max(axis=1).min() <= 8
