@@ -65,7 +65,11 @@ down to :data:`STROKE_MIN_RADIUS`), and a straight outline corner whose side ben
 drawn by the spec's rule (the median, a box-filter ramp) from the channels as they will be
 stored, with and without the corner, and compared with the source's own coverage (each pixel's
 colour between the colours on the two sides of the edge, its error weighted by their
-difference); a corner that draws them worse is left out, and the channels written again. Each
+difference); a corner that draws them worse is left out, and the channels written again. The
+same pixels are also drawn at 8x (:data:`FINE` x :data:`FINE` sub-pixels each, averaged back): a
+corner that costs at 2x and is better at 8x (an acute tip, whose box ramp fades beyond the vertex
+over ``1 / sin(angle / 2)`` pixels at 2x and a quarter of that at 8x) is kept while the gains at 2x
+of the corners that gain there pay for it (:data:`BUDGET`). Each
 outline corner has candidates, tried at once and the best kept: its edges' ``X_i`` with the
 drawn edge on the fitted edge line (``a_i`` = 1) or where the stored field puts it (``a_i``
 fitted), and for a bent corner the same for its straight lines; a tip of curves is also refitted
@@ -140,12 +144,17 @@ FIT_RMS = 0.5
 #: sub-pixel edge point, times the sine of half the corner's angle: sharp tips of the polygon
 #: art 0.05-0.77, a rounded one of OpenMoji 1F53C (radius about 3 pixels) 0.87. A narrow margin.
 TIP_REACH = 0.8
+#: Half the width (pixels) to which an acute tip narrows where its mask ends (:func:`_tip_of_curves`).
+TIP_NARROW = 0.25
 #: Rounds of the check at input resolution (:func:`_costly`): corners that cost are left out,
 #: and the channels of the others written again (their zones and rings change), then checked again.
 CHECK_ROUNDS = 2
 #: Share of a corner's score without the channels by which a model other than its own (a refit
 #: near the tip, a bent corner's lines) must beat it at input resolution to be kept (:func:`_pick`).
 PREFERENCE = 0.1
+#: Share of the gains at input resolution of the corners that gain there which the corners that cost
+#: there but gain at 8x may spend (:func:`_costly`).
+BUDGET = 0.5
 #: Half widths beyond a concave outline corner that the stroke must cover (:func:`_pinched`).
 PINCH = 1.6
 
@@ -273,12 +282,13 @@ def polygon_corners(
                 without = [got.get(len(corners) + i, (0.0, 0.0))[0] for i in range(len(strokes))]
         strokes = [o[_pick([margins[r][i] for r in range(len(o))], without[i])] for i, o in enumerate(options)]
     current = None  # the channels of the corners as they are, once drawn
+    previous = None  # the last round's channels and scores: a corner whose texels did not change keeps its scores
     for _ in range(CHECK_ROUNDS if check else 0):
         current = channels, stored = _channels(corners, strokes, fields, spread, scale, original, pairs)
         if channels is None:
             break
-        worse = _costly(channels, corners, strokes, fields, stored, *checking, clear=clear, observed=observed,
-                        memo=memo)
+        worse, previous = _costly(channels, corners, strokes, fields, stored, *checking, clear=clear,
+                                  observed=observed, memo=memo, previous=previous)
         if DEBUG:
             print("costly", len(corners), len(strokes), sorted(worse))
         if not worse:
@@ -308,18 +318,71 @@ def _pick(margins, without) -> int:
     return best
 
 
-def _costly(*args, **options) -> set[int]:
-    """The corners whose channels cost (:func:`_scores`): worse than the fields alone.
+def _costly(channels, corners, strokes, fields, stored, *checking, previous=None, **options):
+    """The corners whose channels cost (:func:`_scores`), and what the next round needs (``previous``).
 
-    (Keeping slightly costly corners, up to 25 % worse at 2x, while the others' gains paid for
-    them was tried: the acute tips cost a little at 2x where their lines are right. On OpenMoji
-    1F409 the discs at 8x fell 0.69x -> 0.68x, on 1F335 they rose 0.87x -> 0.89x and the 2x PSNR
-    over white fell under the fields' alone: not taken.)"""
-    return {i for i, (before, after) in _scores(*args, **options).items() if after > before + 1e-6}
+    A corner that draws its surroundings at input resolution further from the source than the
+    fields alone is left out where it does so drawn at 8x too (:data:`FINE`: a wrong model, a vertex
+    placed off, a corner the art rounds), and where it is better at 8x (an acute tip, whose box ramp
+    fades beyond the vertex over ``1 / sin(angle / 2)`` pixels at 2x and a quarter of that at 8x)
+    but the gains at input resolution of the corners that gain there do not pay for it: they pay
+    :data:`BUDGET` of theirs, for those with the most gain at 8x for their cost first. (Leaving out
+    the corners that gain at 2x but not at 8x as well cost star8-stroke's sharp tips: 8x differences
+    of 1-10 % there are the model's noise.) ``previous`` (the last call's)
+    lets a corner none of whose texels changed since keep its scores (the same numbers, not drawn again).
+
+    (Session 8 kept corners up to 25 % worse at 2x while the others' gains paid for them, without
+    the test at 8x: on OpenMoji 1F335 the discs at 8x rose 0.87x -> 0.89x and the 2x PSNR over white
+    fell under the fields' alone. The test at 8x leaves out the wrong models among them.)"""
+    everyone = list(corners) + list(strokes)
+    kept, only = {}, None
+    if previous is not None:
+        changed = np.any(channels != previous[0], axis=0)
+        if stored is not None:
+            changed |= stored != previous[1]
+        # a texel reaches the pixels of its bilinear cell, bicubic taps two texels on
+        changed = cv2.dilate(changed.view(np.uint8), np.ones((7, 7), np.uint8)).astype(bool)
+        sx, sy = checking[-1]
+        px = 0.5 * (sx + sy)
+        only = set()
+        for i, corner in enumerate(everyone):
+            reach = ((ZONE if i < len(corners) else STROKE_ZONE) + RING + 1.0) * px
+            (x, y), key = corner[0], id(corner)
+            x0, x1 = max(0, int((x - reach) / sx - 1)), int(np.ceil((x + reach) / sx)) + 1
+            y0, y1 = max(0, int((y - reach) / sy - 1)), int(np.ceil((y + reach) / sy)) + 1
+            if key in previous[2] and not changed[y0:y1, x0:x1].any():
+                kept[i] = previous[2][key]
+            else:
+                only.add(i)
+    fine = {}
+    scores = _scores(channels, corners, strokes, fields, stored, *checking, fine=fine, only=only, **options)
+    for i, (score, fine_score) in kept.items():
+        scores[i] = score
+        if fine_score is not None:
+            fine[i] = fine_score
+    scores = dict(sorted(scores.items()))
+    state = (channels, stored, {id(everyone[i]): (scores[i], fine.get(i)) for i in scores})
+    worse, costly, gains = set(), [], 0.0
+    for i, (before, after) in scores.items():
+        before_f, after_f = fine.get(i, (before, after))
+        if after <= before + 1e-6:
+            gains += before - after
+        elif after_f < before_f - 1e-6:
+            costly.append(i)  # costly at 2x, better at 8x (an acute tip's fade)
+        else:
+            worse.add(i)  # worse at 8x too: a wrong model
+    budget = BUDGET * gains
+    for i in sorted(costly, key=lambda i: -(fine[i][0] - fine[i][1]) / (scores[i][1] - scores[i][0])):
+        cost = scores[i][1] - scores[i][0]
+        if cost <= budget:
+            budget -= cost
+        else:
+            worse.add(i)
+    return worse, state
 
 
 def _scores(channels, corners, strokes, fields, stored, slot_map, distances, outline_sd, scale, clear=None,
-            observed=None, only=None, memo=None) -> dict:
+            observed=None, only=None, memo=None, fine=None) -> dict:
     """How far from the source each corner (numbered region corners first, then outline corners)
     draws the pixels around it at input resolution: {number: (without, with the channels)}.
 
@@ -334,7 +397,8 @@ def _scores(channels, corners, strokes, fields, stored, slot_map, distances, out
     with the channels is the worse of those over all pixels and over the pixels away from
     transparency (``clear``, bool (H, W)): over a background as dark as the ink only those show.
     ``only``: the numbers of the corners to score (default all); ``memo``: a dict that keeps the
-    source's coverage of each window between calls (it depends on the window alone)."""
+    source's coverage of each window between calls (it depends on the window alone); ``fine``: a
+    dict to which the costly corners' scores drawn at 8x are added (:data:`FINE`, :func:`_costly`)."""
     if not corners and not strokes:
         return {}
     sx, sy = scale
@@ -360,6 +424,17 @@ def _scores(channels, corners, strokes, fields, stored, slot_map, distances, out
         truth, weight = _memo_coverage(memo, ("region", low), observed, distances[low], rows, cols)
         sel = near & ((slot_map[rows, cols] == low) | (slot_map[rows, cols] == high))
         scores[i] = (_error(_coverage(s, ramp), truth, sel, weight), _error(_coverage(m, ramp), truth, sel, weight))
+        if fine is not None and scores[i][1] > scores[i][0] + 1e-6:  # costly: drawn at 8x too (FINE), averaged back
+            fu, fv = _fine(rows, cols, scale)
+            s = _remap(fields[low] - fields[high], fu, fv)
+            gl, gh = _gradient(_remap(fields[low], fu, fv)), _gradient(_remap(fields[high], fu, fv))
+            ramp = (np.abs(gl[0]) + np.abs(gh[0]), np.abs(gl[1]) + np.abs(gh[1]))
+            p1, p2 = (2.0 * _remap(c, fu, fv) - 1.0 for c in k)
+            m = np.maximum(np.minimum(p1, p2), np.minimum(np.maximum(p1, p2), s))
+            if mode is not None:
+                m = np.where(_remap(mode.view(np.uint8), fu, fv, cv2.INTER_NEAREST) > 0, s, m)
+            fine[i] = (_error(_blocks(_coverage(s, ramp)), truth, sel, weight),
+                       _error(_blocks(_coverage(m, ramp)), truth, sel, weight))
     if strokes:
         top = float(np.iinfo(stored.dtype).max)
         squares = (stored.astype(np.float32) * np.float32(OUTLINE_RANGE / top)) ** 2
@@ -386,7 +461,43 @@ def _scores(channels, corners, strokes, fields, stored, slot_map, distances, out
                 if after_dark - before_dark > score[1] - score[0]:
                     score = (before_dark, after_dark)
             scores[i] = score
+            if fine is not None and score[1] > score[0] + 1e-6:  # costly: drawn at 8x too
+                fu, fv = _fine(rows, cols, scale)
+                x = np.sqrt(np.maximum(_remap(squares, fu, fv, cv2.INTER_CUBIC), 0.0))
+                x1, x2 = ((OUTLINE_RANGE + 1.0) * _remap(c, fu, fv) - 1.0 for c in k)
+                sharp = np.maximum(np.minimum(x1, x2), np.minimum(np.maximum(x1, x2), x))
+                sharp = np.where(_remap(mode.view(np.uint8), fu, fv, cv2.INTER_NEAREST) > 0, sharp, x)
+                before_f = _coverage(1.0 - x, _gradient(x))
+                after_f = _blocks(np.where(sharp != x, _coverage(1.0 - sharp, _gradient(sharp)), before_f))
+                before_f = _blocks(before_f)
+                got = (_error(before_f, truth, near, weight), _error(after_f, truth, near, weight))
+                if clear is not None:  # over a dark background: the worse of the two where it is worse
+                    dark_f = (_error(before_f, truth, dark, weight), _error(after_f, truth, dark, weight))
+                    if dark_f[1] - dark_f[0] > max(got[1] - got[0], 1e-6):
+                        got = dark_f
+                fine[i] = got
     return scores
+
+
+#: Sub-pixels on a side of an input pixel at which the check also draws the corners (:func:`_costly`):
+#: 8x of the fields from a 2x input, where the box ramp's fade beyond an acute tip is a quarter as long.
+FINE = 4
+
+
+def _fine(rows, cols, scale):
+    """Texel index coordinates (u, v: float32) of the centres of :data:`FINE` x :data:`FINE` sub-pixels
+    of each input pixel of a window."""
+    sx, sy = scale
+    y = rows.start + (np.arange((rows.stop - rows.start) * FINE) + 0.5) / FINE
+    x = cols.start + (np.arange((cols.stop - cols.start) * FINE) + 0.5) / FINE
+    cy, cx = np.meshgrid(y, x, indexing="ij")
+    return (cx / sx - 0.5).astype(np.float32), (cy / sy - 0.5).astype(np.float32)
+
+
+def _blocks(a):
+    """The mean of each input pixel's :data:`FINE` x :data:`FINE` sub-pixels."""
+    h, w = a.shape[0] // FINE, a.shape[1] // FINE
+    return a.reshape(h, FINE, w, FINE).mean(axis=(1, 3))
 
 
 def _error(coverage, truth, sel, weight=None) -> float:
@@ -817,11 +928,16 @@ def _tip_of_curves(points, edge, inward, t0, skip, reach, straightness, px, min_
     if sides[0] is None or sides[1] is None:
         return None
     vertex = _curves_cross(sides, edge[t0])
-    if vertex is None or np.hypot(*(vertex - edge[t0])) > px + 1.0:
+    if vertex is None:
         return None
     lines = tuple(_tangent_edge(side, vertex) for side in sides)
     n1, n2 = lines[0][0], lines[1][0]
     if np.degrees(np.arccos(np.clip(float(n1 @ n2), -1.0, 1.0))) < min_turn:
+        return None
+    # the contour's tip is the mask's: an acute tip's mask ends where the shape narrows to about half
+    # a pixel, 0.25 / tan(half the angle) pixels before the vertex (OpenMoji 1F409's holes: 3 px at 16 degrees)
+    half = max(np.sqrt(max(0.0, 0.5 * (1.0 + float(n1 @ n2)))), 1e-3)  # sin of half the angle
+    if np.hypot(*(vertex - edge[t0])) > px + 1.0 + TIP_NARROW * np.sqrt(max(0.0, 1.0 - half * half)) / half:
         return None
     if any(abs(e[3]) * 2.0 * min_radius * px > 1.0 for e in lines):
         return None

@@ -203,3 +203,46 @@ def test_the_parabola_fit_is_numpys_least_squares():
         u = np.cumsum(np.r_[0.5, np.hypot(*np.diff(contour[start:start + 12], axis=0).T)])
         v = contour[start:start + 12, 1] - contour[start, 1]
         assert np.allclose(corners._parabola(u, v), np.polyfit(u, v, 2)[::-1], rtol=1e-7, atol=1e-9)
+
+
+DRAGON = ROOT / "examples" / "openmoji" / "1F409.svg"
+
+
+@pytest.fixture(scope="module")
+def dragon():
+    source = mcdf.load_image(DRAGON, input_size=512)
+    return source, mcdf.encode(source, size=256, fit=False), mcdf.encode(source, size=256, fit=False,
+                                                                          corners=corners.polygon_corners)
+
+
+def test_acute_tips_are_kept_where_they_gain_at_8x_and_2x_stays_no_worse(dragon):
+    """Two acute tips of holes between the dragon's strokes (16 and about 30 degrees): the first's mask
+    ends 3 px before its tangents cross (``TIP_NARROW``), the second costs at 2x (its box ramp fades
+    beyond the tip) and gains at 8x, and the others' gains at 2x pay for it (``BUDGET``)."""
+    from mcdf.evaluation.metrics import render_region
+
+    source, plain, sharp = dragon
+    truth = mcdf.load_image(DRAGON, input_size=2048)
+    for x, y in [(1077.0, 667.0), (446.0, 880.0)]:  # at 2048
+        box = (int(x) - 16, int(y) - 16, 32, 32)
+        crop = truth[box[1]:box[1] + 32, box[0]:box[0] + 32]
+        centre = [(16.0 + x - int(x), 16.0 + y - int(y))]
+        before = disc_error(render_region(plain, 2048, 2048, box), crop, centre)
+        after = disc_error(render_region(sharp, 2048, 2048, box), crop, centre)
+        assert after < 0.8 * before, ((x, y), before, after)  # 35.4 -> 19.2, 21.8 -> 15.4 measured
+    for bg in (255.0, 0.0):  # the whole image at the input's resolution (2x), over white and black
+        def error(image, bg=bg):
+            p = mcdf.render(image, width=512, height=512).astype(np.float64)
+            over = [q[..., :3] * q[..., 3:] / 255 + bg * (1 - q[..., 3:] / 255) for q in (p, source.astype(np.float64))]
+            return float(np.mean((over[0] - over[1]) ** 2))
+        assert error(sharp) <= error(plain)
+
+
+def test_the_check_keeps_the_scores_of_corners_whose_texels_did_not_change(dragon, monkeypatch):
+    """The check's second round draws again only the corners near texels the first round changed:
+    the same channels as drawing every corner again."""
+    source, _, sharp = dragon
+    costly = corners._costly
+    monkeypatch.setattr(corners, "_costly", lambda *a, previous=None, **k: costly(*a, previous=None, **k))
+    again = mcdf.encode(source, size=256, fit=False, corners=corners.polygon_corners)
+    assert np.array_equal(again.corners, sharp.corners) and np.array_equal(again.outline, sharp.outline)
