@@ -541,8 +541,8 @@ ALONG_EDGE_REACH = 4
 #: ... weighted by a Gaussian of this sigma (pixels) in their distance from the pixel...
 ALONG_EDGE_SIGMA = 2.0
 #: ... whose edge normals agree with the pixel's to this cosine (a corner's other side, a thin
-#: stroke's far edge do not count)...
-ALONG_EDGE_COSINE = 0.95
+#: stroke's far edge do not count; 0.95 cost q90 JPEGs near corners)...
+ALONG_EDGE_COSINE = 0.98
 #: ... and whose centres lie within this many pixels of the edge (farther, the clipped logit says
 #: little about where the edge is).
 ALONG_EDGE_LIMIT = 0.7
@@ -708,6 +708,7 @@ def _lossy_edges(known: np.ndarray, observed: np.ndarray, palette: np.ndarray, *
         unknown, nearest = _nearest_seeds(known)
         cells.ravel()[unknown] = nearest
     straight = premultiplied(palette)
+    translucent = bool((palette[:, 3] < 255).any())  # edges against transparency (exact_alpha means something)
     weights = np.diag(np.array([1.0, chroma_weight, chroma_weight, 1.0], np.float32)) @ _YCBCR
     colours = straight @ weights.T
     cleaned = np.take(straight, cells.ravel(), axis=0)
@@ -795,7 +796,9 @@ def _lossy_edges(known: np.ndarray, observed: np.ndarray, palette: np.ndarray, *
                 by_luma = ~agree & luma_valid[mine] & (np.abs(at_luma - inside) < SHARP_AGREEMENT)
                 inside = np.where(by_luma, at_luma, inside)
             inside = np.where(agree, at_pixel, inside)
-        if ALONG_EDGE_REACH:
+        if ALONG_EDGE_REACH and not (exact_alpha and translucent):
+            # (Not for a lossy WebP with its exact alpha: VP8's loop filter smooths its blocks'
+            # edges already, and averaging cost OpenMoji 1F3F7's q60 WebP 1.5 dB.)
             inside = _along_edge(inside, ux, uy, ay, ax, other[mine], coverage.shape)
         sharp[mine] = _box_coverage(inside, ux, uy)
     sharp = np.where(other == own, 1.0, np.where(by_alpha, cover, sharp)).astype(np.float32)
