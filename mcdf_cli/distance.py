@@ -311,7 +311,7 @@ def _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit,
     # dilation less erosion, 0 or 1, read as bool: np.nonzero runs about 10 times as fast on bool as on bytes
     band = np.flatnonzero(cv2.morphologyEx(m8, cv2.MORPH_GRADIENT, kernel).view(bool))
     inside = flat_mask[band]
-    partner = _neighbour_across(flat_mask, band, h, w)
+    partner = neighbour_across(flat_mask, band, h, w)
 
     # Coverage of the boundary pixels, from the two colours either side.
     flat_labels = labels.ravel()
@@ -678,8 +678,20 @@ def _hypot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
 _NEIGHBOURS = ((0, 1), (0, -1), (1, 0), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1))
 
 
-def _neighbour_across(flat_mask: np.ndarray, pixels: np.ndarray, h: int, w: int) -> np.ndarray:
-    """For each pixel, an 8-neighbour on the other side of the mask (4-neighbours first)."""
+def neighbour_across(flat_mask: np.ndarray, pixels: np.ndarray, h: int, w: int) -> np.ndarray:
+    """For each pixel, an 8-neighbour on the other side of the mask (4-neighbours first).
+
+    Parameters
+    ----------
+    flat_mask : (h * w,) bool array, the mask raveled.
+    pixels : int array of flat indices into it.
+
+    Returns
+    -------
+    int64 array of flat indices: the first neighbour across in the order of ``_NEIGHBOURS``, or the
+    pixel itself where none is. The outline's junction pixels pair with the same neighbours as the
+    sub-pixel distance does through it.
+    """
     # The mask framed by 2s (off the image: on neither side), so that one gather per
     # direction replaces bounds checks and index arithmetic on both axes. Each pixel's
     # neighbours across make an 8-bit code (bit k: direction k), whose lowest set bit

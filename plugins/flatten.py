@@ -724,7 +724,7 @@ def _lossy_edges(known: np.ndarray, observed: np.ndarray, palette: np.ndarray, *
     cover = np.ones(len(band), np.float32)
     other = own.copy()
     for colour in np.unique(own):  # the pixels that have this colour within reach, and are not of it
-        there = np.flatnonzero(cv2.dilate((cells == colour).view(np.uint8), k).ravel()[band] & (own != colour))
+        there = np.flatnonzero((cv2.dilate((cells == colour).view(np.uint8), k).ravel()[band] != 0) & (own != colour))
         if not there.size:
             continue
         axis = a_colour[there] - colours[colour]

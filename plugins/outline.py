@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 
 from mcdf import hookimpl
-from mcdf.distance import nearest_source, nearest_value, premultiplied
+from mcdf.distance import nearest_source, nearest_value, neighbour_across, premultiplied
 from mcdf.fills import with_edge_fills
 from mcdf.stages import FlatImage, Outline
 
@@ -547,8 +547,6 @@ def junction_mixes(flat: FlatImage, mask: np.ndarray) -> tuple[np.ndarray, np.nd
     non-outline pixels among them with the label the colour layer should give them: the fill with
     the larger share, or ``X``'s label.
     """
-    from mcdf.distance import _neighbour_across
-
     h, w = mask.shape
     none = (np.zeros(0, np.int64), np.zeros((0, 4), np.float32), np.zeros(0, np.int64), np.zeros(0, np.int64))
     if flat.source is None or not mask.any() or mask.all() or flat.labels.max() >= 65535 or flat.labels.min() < 0:
@@ -565,7 +563,7 @@ def junction_mixes(flat: FlatImage, mask: np.ndarray) -> tuple[np.ndarray, np.nd
     largest = cv2.dilate(cv2.subtract(lab, line16), kernel)
     least = cv2.erode(cv2.bitwise_or(lab, line16), kernel)
     open_ = cv2.bitwise_and(band, cv2.compare(largest, least, cv2.CMP_NE))  # (least 65535: no fill around)
-    p = np.flatnonzero(open_.ravel())
+    p = np.flatnonzero(open_.ravel() != 0)  # on bool: much faster than on bytes
     p = p[least.ravel()[p] != 65535]
     if p.size == 0:
         return none
@@ -578,7 +576,7 @@ def junction_mixes(flat: FlatImage, mask: np.ndarray) -> tuple[np.ndarray, np.nd
     if p.size == 0:
         return none
     flat_mask = mask.ravel()
-    partner = _neighbour_across(flat_mask, p, h, w)
+    partner = neighbour_across(flat_mask, p, h, w)
     inside = flat_mask[p]
     in_label = np.where(inside, labels[p], labels[partner])
     out_label = np.where(inside, labels[partner], labels[p])

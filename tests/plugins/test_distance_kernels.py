@@ -99,7 +99,7 @@ def test_touching_conflicts_are_the_pixel_ones():
 
 
 def test_neighbour_across_is_the_first_of_the_eight():
-    from mcdf.distance import _NEIGHBOURS, _neighbour_across
+    from mcdf.distance import _NEIGHBOURS, neighbour_across
 
     rng = np.random.default_rng(9)
     for _ in range(40):
@@ -112,7 +112,7 @@ def test_neighbour_across_is_the_first_of_the_eight():
             across = [(y + dy) * w + (x + dx) for dy, dx in _NEIGHBOURS
                       if 0 <= y + dy < h and 0 <= x + dx < w and mask[y + dy, x + dx] != mask[y, x]]
             expected.append(across[0] if across else p)
-        assert np.array_equal(_neighbour_across(mask.ravel(), pixels, h, w), np.array(expected, np.int64))
+        assert np.array_equal(neighbour_across(mask.ravel(), pixels, h, w), np.array(expected, np.int64))
 
 
 def test_float64_hypot_is_numpys():
