@@ -12,6 +12,8 @@ outlines may have several colours; the encoder stores them in the LUT and the
 
 from __future__ import annotations
 
+import dataclasses
+
 import cv2
 import numpy as np
 
@@ -787,18 +789,20 @@ def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02, line_colour
     # Where fills meet at the line's edge the pixels there are read as mixes of three colours: the
     # distance reads the colours junction_mixes gives them (written into the source's premultiplied
     # copy for the call, then put back: a copy of it all costs more than the rest).
+    # A FlatImage of its own for that, so the caller's flat is left as it came.
+    reading = filled
     if filled.source is not None and filled.observed is None:  # (which the distance computes otherwise)
-        filled.observed = premultiplied(filled.source).reshape(-1, 4)
-    mixed, mixes, junction_pixels, junction_labels = junction_mixes(filled, mask)
+        reading = dataclasses.replace(filled, observed=premultiplied(filled.source).reshape(-1, 4))
+    mixed, mixes, junction_pixels, junction_labels = junction_mixes(reading, mask)
     if mixed.size:
-        kept = filled.observed[mixed]
-        filled.observed[mixed] = mixes
+        kept = reading.observed[mixed]
+        reading.observed[mixed] = mixes
         try:
-            sd = outline_distance(filled, mask)
+            sd = outline_distance(reading, mask)
         finally:
-            filled.observed[mixed] = kept
+            reading.observed[mixed] = kept
     else:
-        sd = outline_distance(filled, mask)
+        sd = outline_distance(reading, mask)
     def half_width():  # only RelSDF 2 reads the smoothed sub-pixel widths: computed when it does
         return line_half_widths(sd, skeleton) if skeleton.any() else np.full(mask.shape, 0.5, np.float32)
 

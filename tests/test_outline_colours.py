@@ -283,3 +283,20 @@ def test_the_colour_layer_continues_a_grey_boundary_that_meets_a_black_line():
             for row in (14, 18):  # beneath the line
                 reach = int((found.regions.labels[row] == light_label).sum())
                 assert abs(reach - x0) <= 1.6, (slope, x0, row, reach)
+
+
+def test_extract_outline_leaves_the_flat_image_it_is_given_as_it_was():
+    # The junction reading writes colours into a premultiplied copy of the source for the distance:
+    # a copy of its own, not the caller's FlatImage (which the regions stage reads after it).
+    from pathlib import Path
+
+    svg = Path(__file__).resolve().parent.parent / "examples" / "openmoji" / "1F335.svg"
+    import dataclasses
+
+    flat = flatten_colours(mcdf.load_image(svg, input_size=256))
+    for given in (flat, dataclasses.replace(flat, observed=None)):  # a flatten may leave observed to the distance
+        observed = None if given.observed is None else given.observed.copy()
+        labels = given.labels.copy()
+        extract_outline(given)
+        assert np.array_equal(given.labels, labels)
+        assert (given.observed is None) if observed is None else np.array_equal(given.observed, observed)
