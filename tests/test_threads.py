@@ -42,3 +42,16 @@ def test_pool_workers_see_the_environment_of_the_run(monkeypatch):
         assert pool.submit(os.getenv, "MCDF_TEST_PROBE").result(timeout=60) == "run"
     with ProcessPoolExecutor(max_workers=1, mp_context=context, initializer=_worker_init) as pool:
         assert pool.submit(os.getenv, "MCDF_TEST_PROBE").result(timeout=60) is None  # the server's own
+
+
+@pytest.mark.skipif("forkserver" not in multiprocessing.get_all_start_methods(), reason="no fork server on this OS")
+def test_pool_workers_find_what_an_item_imports_on_first_use_loaded():
+    """The fork server also imports what a first item would (the SVG sandbox, Pillow's PNG decoder, ...)."""
+    from mcdf.pipeline.preload import ON_FIRST_USE
+
+    context = pool_context()
+    wanted = {*ON_FIRST_USE, "PIL.PngImagePlugin", "mcdf.plugins.sources", "mcdf.pipeline.item"}
+    with ProcessPoolExecutor(max_workers=1, mp_context=context, initializer=_worker_init) as pool:
+        loaded = f"__import__('sys').modules.keys() & {sorted(wanted)!r}"
+        assert pool.submit(eval, loaded).result(timeout=60) == wanted
+        assert pool.submit(eval, "__import__('mcdf.pipeline.preload').pipeline.preload.FAILED").result(timeout=60) == []

@@ -6,18 +6,16 @@ Errors are one line on stderr, never a traceback.
 Each command lives in its own module (``mcdf.cli.encode``, ...) and imports numpy, the
 encoder and the plugins only when it runs, so ``mcdf --version`` and ``mcdf --help`` start
 at once. Commands that plugins add (the ``mcdf_register_commands`` hook) are looked up
-only when a name is not one of the built-in commands, or for ``--help``.
+only when a name is not one of the built-in commands, or for ``--help``. The click group
+itself is :mod:`mcdf.cli.app` (``cli`` here, imported on first use): :func:`main` looks at
+its arguments first, so that ``mcdf pipeline run`` starts the process pool's fork server
+before anything else is imported.
 """
 
 from __future__ import annotations
 
 import importlib
 import sys
-
-import click
-
-from mcdf import __version__
-from mcdf.cli.common import CONTEXT, UserError, echo
 
 #: Built-in commands: name -> (module, attribute). Their order is the order of ``--help``.
 COMMANDS = {
@@ -33,76 +31,63 @@ COMMANDS = {
     "eval": ("mcdf.cli.evaluate", "eval_command"),
 }
 
-
-class McdfGroup(click.Group):
-    """The root group: built-in commands imported on first use, plugins' commands on demand."""
-
-    def __init__(self, *args, **kwargs):
-        super().__init__(*args, **kwargs)
-        self._plugins_loaded = False
-
-    def list_commands(self, ctx):
-        self.load_plugin_commands()
-        return list(COMMANDS) + sorted(set(self.commands) - set(COMMANDS))
-
-    def get_command(self, ctx, name):
-        if name in COMMANDS and name not in self.commands:
-            module, attribute = COMMANDS[name]
-            self.add_command(getattr(importlib.import_module(module), attribute), name)
-        if name not in self.commands:
-            self.load_plugin_commands()
-        return self.commands.get(name)
-
-    def load_plugin_commands(self) -> None:
-        """Let plugins add their commands (once); a broken plugin is a one-line error."""
-        if self._plugins_loaded:
-            return
-        self._plugins_loaded = True
-        from mcdf.errors import McdfError
-        from mcdf.pluginmanager import command_plugin_manager
-
-        try:
-            command_plugin_manager().hook.mcdf_register_commands(cli=self)
-        except McdfError as exc:
-            raise UserError(str(exc)) from None
-
-    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
-        """Run; in standalone mode every error, usage errors too, is one line and an exit status."""
-        if not standalone_mode:
-            return super().main(args, prog_name, complete_var, standalone_mode, **extra)
-        try:
-            super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
-        except click.exceptions.Exit as exc:
-            sys.exit(exc.exit_code)
-        except click.Abort:
-            echo("mcdf: interrupted", err=True)
-            sys.exit(130)
-        except click.UsageError as exc:
-            path = exc.ctx.command_path if exc.ctx else "mcdf"
-            echo(f"mcdf: error: {exc.format_message()} (see '{path} --help')", err=True)
-            sys.exit(2)
-        except click.ClickException as exc:
-            exc.show()
-            sys.exit(exc.exit_code)
-        sys.exit(0)
+#: Names resolved on first use from :mod:`mcdf.cli.app` (which imports click).
+_LAZY = ("cli", "McdfGroup", "UserError")
 
 
-@click.group(cls=McdfGroup, context_settings=CONTEXT)
-@click.version_option(__version__, "-V", "--version", prog_name="mcdf")
-def cli():
-    """Multi-colour distance fields for sprites, icons and clip art.
+def runs_process_pool(args: list[str]) -> bool:
+    """Whether ``args`` (without the program name) are a ``pipeline run`` that may use the process pool.
 
-    \b
-    Quick start:
-      mcdf encode sprite.svg -o sprite.mcdf        # RelSDF outline + RegSDF colours
-      mcdf render sprite.mcdf -o big.png --scale 4 # crisp at any zoom
-      mcdf inspect sprite.mcdf --channels sheet.png
+    True unless ``--executor`` names another executor or help is asked for; the config's own
+    ``[run] executor`` is not known yet (a config that runs in process leaves the fork server
+    idle, as :func:`mcdf.pipeline.executors.start_pool_server` says).
+
+    Examples
+    --------
+    >>> runs_process_pool(["pipeline", "run", "batch.toml"])
+    True
+    >>> runs_process_pool(["pipeline", "run", "batch.toml", "--executor=inprocess"])
+    False
     """
+    if args[:2] != ["pipeline", "run"]:
+        return False
+    rest = args[2:]
+    for i, arg in enumerate(rest):
+        if arg == "--":
+            break
+        if arg in ("-h", "--help"):
+            return False
+        value = rest[i + 1] if arg == "--executor" and i + 1 < len(rest) else \
+            arg.partition("=")[2] if arg.startswith("--executor=") else None
+        if value is not None and value != "process":
+            return False
+    return True
 
 
 def main(argv=None):
     """Console entry point (``mcdf``)."""
+    args = sys.argv[1:] if argv is None else list(argv)
+    if runs_process_pool(args):
+        # The fork server imports numpy, OpenCV and the encoder (about 0.7 s of CPU) while
+        # this process imports click and loads the config and the plugins: started before them.
+        from mcdf.pipeline.executors import start_pool_server
+
+        start_pool_server()
+    from mcdf.cli.app import cli
+
     cli.main(args=argv, prog_name="mcdf")
 
 
-__all__ = ["cli", "main", "COMMANDS", "UserError"]
+def __getattr__(name: str):
+    if name not in _LAZY:
+        raise AttributeError(f"module 'mcdf.cli' has no attribute {name!r}")
+    value = getattr(importlib.import_module("mcdf.cli.app"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))
+
+
+__all__ = ["cli", "main", "COMMANDS", "UserError", "runs_process_pool"]

@@ -71,18 +71,14 @@ def _worker_environment():
 
 
 def preload_modules() -> list[str]:
-    """What a fork server imports once for all the pool's workers: the item's code and mcdf's own stages.
+    """What a fork server imports once for all the pool's workers: :mod:`mcdf.pipeline.preload`,
+    which imports the item's code, mcdf's own stages and what an item imports on first use.
 
-    The built-in plugins are the ``mcdf`` entry points of the mcdf distribution itself
-    (third-party plugins are imported by each worker, as it loads the registry).
+    The built-in stages are found by the server itself (third-party plugins are imported by
+    each worker, as it loads the registry): the process that starts the server lists no
+    entry points first, so the server starts as soon as the command is known.
     """
-    from importlib.metadata import entry_points
-
-    from mcdf.pluginmanager import DISTRIBUTION, ENTRY_POINT_GROUP, with_distributions
-
-    built_in = {ep.module for (dist, _), ep in with_distributions(entry_points(group=ENTRY_POINT_GROUP))
-                if dist == DISTRIBUTION}
-    return ["mcdf.pipeline.item", "mcdf.api", *sorted(built_in)]
+    return ["mcdf.pipeline.preload"]
 
 
 def pool_context():
@@ -92,8 +88,8 @@ def pool_context():
     process, which may hold OpenCV's or a BLAS's thread pool). A fork server is one fresh
     process that imports numpy, OpenCV, the encoder and the built-in stages once
     (:func:`preload_modules`) and forks every worker from that state, so workers do not each pay
-    the imports (about 0.5 s of CPU apiece). Each worker still finds the installed plugins
-    itself. Spawn (Windows) imports them in every worker.
+    the imports (about 0.7 s of CPU apiece, and 0.1 s more that a first item imports). Each
+    worker still finds the installed plugins itself. Spawn (Windows) imports them in every worker.
     """
     import multiprocessing
 
