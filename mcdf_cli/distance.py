@@ -222,6 +222,7 @@ def subpixel_signed_distance(
     with_points: bool = False,
     tangent_where: np.ndarray | None = None,
     memo: dict | None = None,
+    boxed: bool = False,
 ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """Signed distance to the edge of ``mask``, placed with sub-pixel accuracy from antialiasing.
 
@@ -279,14 +280,28 @@ def subpixel_signed_distance(
         mask has no edge pixel (an outline covers all its boundaries) its distances are
         exact ones, from two EDTs; they are kept there, and a later mask that is the
         complement of such a mask gets their negation (the same numbers) without the EDTs.
+    boxed : bool
+        With ``limit`` (not with ``with_points``): return ``(sd, (y0, y1, x0, x1))``, the distances
+        on that box of the image only; outside it every pixel's distance is :data:`FAR` with its
+        sign (the same numbers as without ``boxed``), so a caller whose field saturates there need
+        not touch those pixels. The box may be the whole image.
 
     Returns
     -------
     (H, W) ndarray of float32, positive inside (a pair with ``with_points``).
+
+    Notes
+    -----
+    With ``limit`` all the work is done on the window of the image around the mask's boundary
+    pixels that the limit reaches (the boundary's bounding box grown by the limit and a few
+    pixels): the same numbers as on the whole image, at the cost of the window, so the many small
+    masks of a region map (one per region ID) cost what their boundaries need.
     """
+    if boxed and with_points:
+        raise ValueError("subpixel_signed_distance: boxed and with_points do not go together")
     keep = {} if with_points else None
     sd = _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit, tangent, keep, tangent_where,
-                                   memo)
+                                   memo, boxed)
     if not with_points:
         return sd
     points = sd.copy()
@@ -297,27 +312,47 @@ def subpixel_signed_distance(
 
 
 def _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit, tangent, keep, tangent_where,
-                              memo=None):
+                              memo=None, boxed=False):
     """:func:`subpixel_signed_distance`; ``keep`` (a dict, or None) receives what the tangent step changed."""
-    if not mask.any() or mask.all():
-        return signed_distance(mask)
     h, w = mask.shape
-    flat_mask = mask.ravel()
+    if not mask.any() or mask.all():
+        sd = signed_distance(mask)
+        return (sd, (0, h, 0, w)) if boxed else sd
+    # With a limit, the window around the boundary that the work below reads: the bounding box
+    # of the boundary pixels (within a pixel of both the mask's box and its complement's),
+    # grown by the limit's margin and one more pixel. Boundary pixels, their partners, the
+    # coverage gradient's 3x3 reads and the distances' box all lie inside it, away from its
+    # border wherever that is not the image's, so it gives the whole image's numbers.
+    wy0, wy1, wx0, wx1 = 0, h, 0, w
+    if limit is not None:
+        grow = int(np.ceil(limit)) + 4
+        bx, by, bw, bh = cv2.boundingRect(mask.view(np.uint8))
+        cx, cy, cw, ch = cv2.boundingRect(cv2.compare(mask.view(np.uint8), 0, cv2.CMP_EQ))
+        wy0, wy1 = max(max(by, cy) - 1 - grow, 0), min(min(by + bh, cy + ch) + 1 + grow, h)
+        wx0, wx1 = max(max(bx, cx) - 1 - grow, 0), min(min(bx + bw, cx + cw) + 1 + grow, w)
+    windowed = (wy0, wy1, wx0, wx1) != (0, h, 0, w)
+    local = np.ascontiguousarray(mask[wy0:wy1, wx0:wx1]) if windowed else mask
+    lh, lw = local.shape
+    flat_mask = local.ravel()
+
+    def to_image(index):  # window flat indices to image ones
+        return (index // lw + wy0) * w + (index % lw + wx0) if windowed else index
 
     # Boundary pixels (mask pixels next to non-mask pixels and vice versa), each with a
     # partner: its nearest 8-neighbour on the other side.
     kernel = np.ones((3, 3), np.uint8)
-    m8 = mask.view(np.uint8)
+    m8 = local.view(np.uint8)
     # dilation less erosion, 0 or 1, read as bool: np.nonzero runs about 10 times as fast on bool as on bytes
     band = np.flatnonzero(cv2.morphologyEx(m8, cv2.MORPH_GRADIENT, kernel).view(bool))
     inside = flat_mask[band]
-    partner = neighbour_across(flat_mask, band, h, w)
+    partner = neighbour_across(flat_mask, band, lh, lw)
+    band_at, partner_at = to_image(band), to_image(partner)
 
     # Coverage of the boundary pixels, from the two colours either side.
     flat_labels = labels.ravel()
     # (np.take along axis 0 gathers whole rows: several times faster than indexing with an array)
-    obs = np.take(observed, band, axis=0)
-    own, other = flat_labels[band], flat_labels[partner]
+    obs = np.take(observed, band_at, axis=0)
+    own, other = flat_labels[band_at], flat_labels[partner_at]
     c_in = np.take(palette, np.where(inside, own, other), axis=0)
     c_out = np.take(palette, np.where(inside, other, own), axis=0)
     axis = c_in - c_out
@@ -361,22 +396,24 @@ def _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit,
         alpha[at] = share[fits]
         trusted[at] = True
     alpha = np.where(trusted, alpha, inside.astype(np.float32)).astype(np.float32)
-    coverage = mask.astype(np.float32).ravel()
+    coverage = local.astype(np.float32).ravel()
     coverage[band] = alpha
 
     # Edge pixels: partly covered ones, and inside boundary pixels of sharp or untrusted edges.
     partner_sharp = coverage[partner] <= 0.0  # the pixel across holds none of the edge
     is_edge = ((alpha > 0.0) & (alpha < 1.0)) | (inside & (~trusted | ((alpha >= 1.0) & partner_sharp)))
     if not is_edge.any():
-        return _exact_signed_distance(mask, band, limit, memo)
-    coverage = coverage.reshape(h, w)
+        sd = _exact_signed_distance(mask, band_at, limit, memo)
+        return (sd, (0, h, 0, w)) if boxed else sd
+    coverage = coverage.reshape(lh, lw)
     e = band[is_edge]  # in raster order, as band is
-    edge = np.zeros(h * w, bool)
+    edge = np.zeros(lh * lw, bool)
     edge[e] = True
-    ey, ex = np.divmod(e, w)
-    # Coverage gradient (3x3 Sobel) at the edge pixels only, clamped to the image as np.pad(mode="edge").
-    ys = (np.maximum(ey - 1, 0), ey, np.minimum(ey + 1, h - 1))
-    xs = (np.maximum(ex - 1, 0), ex, np.minimum(ex + 1, w - 1))
+    ey, ex = np.divmod(e, lw)
+    # Coverage gradient (3x3 Sobel) at the edge pixels only, clamped to the image as np.pad(mode="edge")
+    # (the window's border is the image's wherever an edge pixel lies next to it).
+    ys = (np.maximum(ey - 1, 0), ey, np.minimum(ey + 1, lh - 1))
+    xs = (np.maximum(ex - 1, 0), ex, np.minimum(ex + 1, lw - 1))
     window = lambda dy, dx: coverage[ys[dy + 1], xs[dx + 1]]  # noqa: E731
     gx = (window(-1, 1) + 2 * window(0, 1) + window(1, 1)) - (window(-1, -1) + 2 * window(0, -1) + window(1, -1))
     gy = (window(1, -1) + 2 * window(1, 0) + window(1, 1)) - (window(-1, -1) + 2 * window(-1, 0) + window(-1, 1))
@@ -384,6 +421,8 @@ def _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit,
     ux = np.divide(gx, length, out=np.zeros_like(length), where=length > 1e-6)
     uy = np.divide(gy, length, out=np.zeros_like(length), where=length > 1e-6)
     offset = _edge_offset(ux, uy, coverage.ravel()[e])  # > 0: the centre lies outside
+    if windowed:  # image coordinates from here on
+        ey, ex = ey + wy0, ex + wx0
     # The point on the true edge nearest each edge pixel's centre (image coordinates, so
     # that a crop below rounds exactly as the whole image does).
     qx = (ex + offset * ux).astype(np.float32)
@@ -397,7 +436,7 @@ def _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit,
         y0, y1 = max(int(ey[0]) - margin, 0), min(int(ey[-1]) + margin + 1, h)
         x0, x1 = max(int(ex.min()) - margin, 0), min(int(ex.max()) + margin + 1, w)
     box = (slice(y0, y1), slice(x0, x1))
-    crop = edge.reshape(h, w)[box]
+    crop = edge.reshape(lh, lw)[y0 - wy0 : y1 - wy0, x0 - wx0 : x1 - wx0]
     # nearest_source numbers crop pixels; the edge pixels in raster order are the same
     # ones as e's, so OpenCV's label - 1 indexes qx, qy directly.
     to_edge, labels = cv2.distanceTransformWithLabels((~crop).view(np.uint8), cv2.DIST_L2, 5,
@@ -433,12 +472,15 @@ def _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit,
                           label_base=1)
     # positive inside: times +1 inside and -1 outside (-0.0 at 0, as np.negative), by a table of the mask
     np.multiply(dist, cv2.LUT(np.ascontiguousarray(mask[box]).view(np.uint8), _SIGN), out=dist)
+    if boxed:
+        dist[ey - y0, ex - x0] = -offset  # edge pixels know their side from their coverage
+        return dist, (y0, y1, x0, x1)
     if y0 == 0 and x0 == 0 and y1 == h and x1 == w:
         sd = dist
     else:
         sd = _far_outside_box(mask)
         sd[box] = dist
-    sd.ravel()[e] = -offset  # edge pixels know their side from their coverage
+    sd.ravel()[ey * w + ex] = -offset  # edge pixels know their side from their coverage
     return sd.astype(np.float32, copy=False)
 
 

@@ -13,11 +13,10 @@ import cv2
 import numpy as np
 
 from mcdf import hookimpl
-from mcdf.distance import nearest_source
+from mcdf.distance import FAR, nearest_source
 from mcdf.geometry import per_pixel, texel_centres
 from mcdf.model import N_REGION_IDS
 from mcdf.stages import FlatImage
-
 
 
 def region_channels(
@@ -64,12 +63,19 @@ def region_channels(
         mask = id_map == k + 1
         if not mask.any():
             continue  # unused ID: field 0 everywhere, index 0
-        # The field saturates `spread` pixels from the edge: only distances up to there count.
-        sd = layer.signed_distance(mask, limit=spread, memo=memo)
-        n = np.divide(sd, np.float32(2.0 * spread), dtype=np.float32)  # 0.5 + sd / (2 spread), clipped,
-        n += np.float32(0.5)  # in float32 and in place
-        np.maximum(np.float32(0.0), n, out=n)  # np.clip's bits (no NaN here), in half its time
-        np.minimum(n, np.float32(1.0), out=n)
+        # The field saturates `spread` pixels from the edge: only distances up to there count,
+        # and only on the box the distance returns (beyond it, FAR with the mask's sign: the
+        # saturated values, one table lookup of the mask).
+        sd = layer.signed_distance(mask, limit=spread, memo=memo, boxed=True)
+        if isinstance(sd, tuple):  # (a layer without a source returns the plain distance)
+            sd, (y0, y1, x0, x1) = sd
+        else:
+            y0, y1, x0, x1 = 0, h, 0, w
+        if (y0, y1, x0, x1) == (0, h, 0, w):
+            n = _normalised(sd, spread)
+        else:
+            n = cv2.LUT(mask.view(np.uint8), _normalised(_FAR_BY_SIDE, spread))
+            n[y0:y1, x0:x1] = _normalised(sd, spread)
         fields[k] = cv2.resize(n, (width, height), interpolation=cv2.INTER_AREA)
         # One colour among this ID's regions (most IDs): the nearest region's colour is that one.
         # (Regions of this ID absent from the map, if any, change nothing: the lookup below
@@ -81,6 +87,19 @@ def region_channels(
         nearest = nearest_source(mask, at=(rows, cols))
         indices[k] = region_lut_index[regions.ravel()[nearest]]
     return fields, indices
+
+
+def _normalised(sd: np.ndarray, spread: float) -> np.ndarray:
+    """``clip(0.5 + sd / (2 spread), 0, 1)`` in float32 (a new array)."""
+    n = np.divide(sd, np.float32(2.0 * spread), dtype=np.float32)
+    n += np.float32(0.5)  # in float32 and in place
+    np.maximum(np.float32(0.0), n, out=n)  # np.clip's bits (no NaN here), in half its time
+    np.minimum(n, np.float32(1.0), out=n)
+    return n
+
+
+#: By whether a pixel is inside (0, 1), the distance beyond the box of ``signed_distance(boxed=True)``, as a byte table.
+_FAR_BY_SIDE = np.where(np.arange(256) == 0, -FAR, FAR).astype(np.float32)
 
 
 @hookimpl

@@ -344,3 +344,43 @@ def test_connected_regions_and_touching_conflicts_are_the_reference(seed):
         for region_colours in (colours, colours * 1000 - 7):
             assert touching_conflicts(regions, ids, region_colours) == reference_touching_conflicts(
                 regions, ids, region_colours)
+
+
+def _antialiased_labels(rng, h, w, colours):
+    """A label map of smooth blobs, its palette and a source with its edges blurred (antialiased)."""
+    f = cv2.GaussianBlur(rng.random((h, w)).astype(np.float32), (0, 0), float(rng.uniform(1, 6)))
+    labels = np.digitize(f, np.quantile(f, np.linspace(0, 1, colours + 1)[1:-1])).astype(np.int32)
+    palette = (rng.random((colours, 4)) * 255).astype(np.uint8)
+    palette[:, 3] = np.where(rng.random(colours) < 0.3, 0, 255)
+    source = cv2.GaussianBlur(palette[labels].astype(np.float32), (3, 3), float(rng.uniform(0.3, 1.0)))
+    return labels, palette, np.clip(np.rint(source), 0, 255).astype(np.uint8)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_limited_subpixel_distance_is_the_whole_images(seed):
+    """With a limit the distance works on a window around the boundary: within the limit the
+    numbers are those of the whole image's distance, beyond it past the limit with their sign,
+    and ``boxed=True`` gives the same numbers on its box (FAR with the sign beyond)."""
+    from mcdf.distance import FAR, premultiplied, subpixel_signed_distance
+
+    rng = np.random.default_rng(seed)
+    for i in range(40):
+        h, w = (int(v) for v in rng.integers(8, 90, 2))
+        labels, palette, source = _antialiased_labels(rng, h, w, int(rng.integers(2, 5)))
+        if i % 4 == 0:  # a small blob far from the image's border: a small window
+            labels[:] = 0
+            y, x = int(rng.integers(0, h)), int(rng.integers(0, w))
+            labels[max(y - 3, 0) : y + 3, max(x - 4, 0) : x + 4] = 1
+        observed, pm = premultiplied(source).reshape(-1, 4), premultiplied(palette)
+        for k in np.unique(labels):
+            mask = labels == k
+            whole = subpixel_signed_distance(mask, observed, labels, pm)
+            for limit in (2.0, 4.0):
+                sd = subpixel_signed_distance(mask, observed, labels, pm, limit=limit)
+                near = np.abs(whole) <= limit
+                assert np.array_equal(sd[near], whole[near])
+                assert (np.sign(sd[~near]) == np.sign(whole[~near])).all() and (np.abs(sd[~near]) > limit).all()
+                boxed, (y0, y1, x0, x1) = subpixel_signed_distance(mask, observed, labels, pm, limit=limit, boxed=True)
+                full = np.where(mask, FAR, -FAR).astype(np.float32)
+                full[y0:y1, x0:x1] = boxed
+                assert np.array_equal(full.view(np.uint32), sd.view(np.uint32))
