@@ -115,12 +115,31 @@ def start_pool_server() -> None:
         multiprocessing.forkserver.ensure_running()
 
 
+def largest_first(todo: list[WorkItem]) -> list[WorkItem]:
+    """The items in the order workers take them: the largest input files first (equal sizes in plan order).
+
+    A batch on N workers ends when its last item does; starting the items likely to take the
+    longest first leaves short ones for the end, so that workers run out of work at about the
+    same time (longest processing time first). A file's size is a rough guess at an item's
+    time (pixels for rasters; an SVG is drawn at the input size whatever its size). Results,
+    the summary and the outputs do not depend on the order.
+    """
+    def size(item: WorkItem) -> int:
+        try:
+            return os.stat(item.source).st_size
+        except OSError:  # the item reports it
+            return 0
+
+    return sorted(todo, key=size, reverse=True)
+
+
 def run_pool(todo: list[WorkItem], config: PipelineConfig, workers: int, finished) -> int:
     from concurrent.futures import ProcessPoolExecutor, as_completed
     from concurrent.futures.process import BrokenProcessPool
 
     from mcdf.pipeline.item import process_item
 
+    todo = largest_first(todo)
     n = min(workers or cpu_count(), len(todo))
     with _worker_environment():
         environment = dict(os.environ)
@@ -165,7 +184,7 @@ def run_dask(todo: list[WorkItem], config: PipelineConfig, address: str | None, 
     futures = {}
     try:
         client.run(_worker_init, os.getpid())
-        for item in todo:
+        for item in largest_first(todo):
             future = client.submit(process_item, item, config, key=f"mcdf-{item.name}-{item.stamp_key[:16]}",
                                    pure=False)
             futures[future] = item
