@@ -330,7 +330,7 @@ def load_svg(path, *, target_size: int | None = 512, max_pixels: int = MAX_INPUT
     folder = path.parent.resolve()
     intrinsic = _check_svg(path, text, folder, max_pixels)
 
-    def rasterise(width: int, height: int, expected: tuple[int, int] | None = None) -> np.ndarray:
+    def rasterise(width: int, height: int, expected: tuple[int, int] | None = None, reduce_by: int = 1) -> np.ndarray:
         # the render's pixels, the PNG and its decoding: about 8 bytes a pixel of what it gives
         w, h = expected or (width, height)
         budget.check(path, 8 * w * h, f"rendering the SVG at {w}x{h}", limit)
@@ -338,9 +338,15 @@ def load_svg(path, *, target_size: int | None = 512, max_pixels: int = MAX_INPUT
         try:
             with Image.open(io.BytesIO(png), formats=["PNG"]) as img:
                 _check_size(path, img.width, img.height, max_pixels)
-                return np.array(img.convert("RGBA"), dtype=np.uint8)
+                bgra = _decode_bgra(png, img)
+                if bgra is None:
+                    rgba = np.array(img.convert("RGBA"), dtype=np.uint8)
         except (OSError, ValueError, SyntaxError) as exc:
             raise InputImageError(f"{path}: SVG renderer returned no image ({exc})") from None
+        if bgra is None:
+            return rgba if reduce_by == 1 else _area_reduced(rgba, reduce_by)
+        # the area filter works on each channel alone: reduced in OpenCV's order, reordered once small
+        return cv2.cvtColor(bgra if reduce_by == 1 else _area_reduced(bgra, reduce_by), cv2.COLOR_BGRA2RGBA)
 
     if target_size is not None:
         box = int(target_size)
@@ -373,7 +379,22 @@ def load_svg(path, *, target_size: int | None = 512, max_pixels: int = MAX_INPUT
     if k == 1 or expected is not None or (k * box) ** 2 > min(max_pixels, SVG_SUPERSAMPLE_MAX_PIXELS) \
             or 8 * (k * box) ** 2 > limit:
         return rasterise(box, box, expected)
-    return _area_reduced(rasterise(k * box, k * box), k)
+    return rasterise(k * box, k * box, reduce_by=k)
+
+
+def _decode_bgra(png: bytes, img: Image.Image) -> np.ndarray | None:
+    """The renderer's RGBA PNG decoded by OpenCV, (H, W, 4) BGRA, the same samples as Pillow's; None to fall back.
+
+    About 15 ms less CPU than Pillow's decoding and its copy into an array for a 1024 x 1024
+    drawing (the quick start's SVGs at 2x), with the colour order swapped once on the reduced image.
+    """
+    if img.mode != "RGBA" or not _decodes_directly(img) or not png.endswith(_PNG_END):
+        return None
+    with _quiet_stderr():  # a damaged PNG is Pillow's to report (the fallback), not libpng's
+        decoded = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_UNCHANGED)
+    if decoded is None or decoded.dtype != np.uint8 or decoded.shape != (img.height, img.width, 4):
+        return None
+    return decoded
 
 
 def _area_reduced(image: np.ndarray, k: int) -> np.ndarray:
