@@ -13,8 +13,8 @@ format the mean and worst (named) loss, on how many images it is within 1 dB,
 gives the PNG's colour count and at most twice its regions, and the encode time (CPU,
 ``time.process_time``) against the PNG's in the same run.
 
-    python benchmarks/lossy.py [--data examples/openmoji] [--every N] [--jpeg-quality 50] [--jpeg-444]
-                               [--webp-quality 60] [--black] [--matte R,G,B]
+    python benchmarks/lossy.py [--data examples/openmoji] [--every N] [--images 1F31C,1F4DA] [--jpeg-quality 50]
+                               [--jpeg-444] [--webp-quality 60] [--black] [--matte R,G,B]
 """
 
 from __future__ import annotations
@@ -81,6 +81,8 @@ def main(argv=None) -> int:
     parser.add_argument("--data", type=Path, default=ROOT / "examples" / "openmoji", help="a folder of SVGs")
     parser.add_argument("--limit", type=int, default=0)
     parser.add_argument("--every", type=int, default=1, help="every Nth SVG of the folder (a spread subset)")
+    parser.add_argument("--images", default="",
+                        help="comma-separated SVG names (without .svg, or a prefix of one: 1F31C) to measure only these")
     parser.add_argument("--jpeg-quality", type=int, default=50)
     parser.add_argument("--jpeg-444", action="store_true", help="JPEG without chroma subsampling (default 4:2:0)")
     parser.add_argument("--webp-quality", type=int, default=60)
@@ -90,7 +92,11 @@ def main(argv=None) -> int:
     parser.add_argument("--matte", default="255,255,255",
                         help="R,G,B the opaque pair (PNG and JPEG) is composited over and judged over (default white)")
     args = parser.parse_args(argv)
-    svgs = sorted(args.data.glob("*.svg"))[:: max(args.every, 1)][: args.limit or None]
+    svgs = sorted(args.data.glob("*.svg"))
+    if args.images:
+        wanted = [name.strip() for name in args.images.split(",") if name.strip()]
+        svgs = [svg for svg in svgs if any(svg.stem.startswith(name) for name in wanted)]
+    svgs = svgs[:: max(args.every, 1)][: args.limit or None]
     if not svgs:
         parser.error(f"no SVGs in {args.data}")
     settings = {} if args.merge_threshold is None else {"merge_threshold": args.merge_threshold}

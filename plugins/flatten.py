@@ -535,6 +535,16 @@ SHARP_RESIDUAL = 0.02
 LUMA_STEP = 0.25
 
 
+#: A lossy source's edge pixel between two colours whose luma differ by :data:`LUMA_STEP` or more keeps
+#: its luma's coverage as it is where either colour is a thin part there: no pixel of it within 2 px
+#: lies deeper than this (pixels) inside it in the pixels' own labels (a line up to 2 px wide, a
+#: wedge's tip). The smoothing and the logit model an edge with one side: a thin part's two edges lie
+#: within the smoothing's reach, its coverage fades below one half and the part is lost. (1.5, parts
+#: up to 3-4 px, gained 0.2 dB more on the shared OpenMoji but drew q50 JPEG rings 2.6 px wide 1.9x
+#: as far off the clean raster as without the rule; at 1.0 they are within 2 %. 0 disables it.)
+THIN_DEPTH = 1.0
+
+
 #: A lossy source's edge distances are averaged along the edge (:func:`_along_edge`) over the pixels
 #: within this many pixels (0 disables it)...
 ALONG_EDGE_REACH = 4
@@ -549,7 +559,7 @@ ALONG_EDGE_LIMIT = 0.7
 
 
 def _along_edge(inside: np.ndarray, ux: np.ndarray, uy: np.ndarray, ay: np.ndarray, ax: np.ndarray,
-                other: np.ndarray, shape: tuple) -> np.ndarray:
+                other: np.ndarray, shape: tuple, fixed: np.ndarray | None = None) -> np.ndarray:
     """Distances ``inside`` of a lossy source's edge pixels to their edge, each the weighted mean of its neighbours' predictions.
 
     A codec quantises each 8 x 8 block's frequencies on its own, so an edge pixel's coverage is
@@ -560,10 +570,13 @@ def _along_edge(inside: np.ndarray, ux: np.ndarray, uy: np.ndarray, ay: np.ndarr
     predicts the pixel's distance as ``inside_q + (n_p + n_q) / 2 . (p - q)``: exact on a straight
     edge and, with the mean of the two normals, on a circle to second order. ``ay``, ``ax``
     are the pixels' rows and columns in a box of ``shape``, ``(ux, uy)`` their unit normals
-    (towards the inside). Pixels farther than :data:`ALONG_EDGE_LIMIT` keep their own.
+    (towards the inside). Pixels farther than :data:`ALONG_EDGE_LIMIT`, and those ``fixed``
+    (bool, thin parts' pixels: :data:`THIN_DEPTH`), keep their own and predict no other's.
     """
     h, w = shape
     valid = np.abs(inside) < ALONG_EDGE_LIMIT
+    if fixed is not None:
+        valid &= ~fixed
     distance = np.zeros(shape, np.float32)
     nx = np.zeros(shape, np.float32)
     ny = np.zeros(shape, np.float32)
@@ -656,6 +669,27 @@ def _fitted_colours(observed: np.ndarray, labels: np.ndarray, palette_keys: np.n
 def _inscribed_depths(mask: np.ndarray) -> np.ndarray:
     """Each pixel's distance (pixels, L2) from the outside of the uint8 ``mask`` (the image's border counts as outside)."""
     return cv2.distanceTransform(cv2.copyMakeBorder(mask, 1, 1, 1, 1, cv2.BORDER_CONSTANT, 0), cv2.DIST_L2, 5)[1:-1, 1:-1]
+
+
+def _thin_edge_pixels(cells: np.ndarray, band: np.ndarray, own: np.ndarray, other: np.ndarray,
+                      cover: np.ndarray) -> np.ndarray:
+    """Which of a lossy source's ``band`` pixels (flat indices) lie on the edge of a thin part of ``own`` or ``other``.
+
+    The pixels' own labels (``own`` where ``cover``, its unmixed coverage, is at least one half,
+    ``other`` else; ``cells`` beyond the band): a pixel on a boundary of them (a 3 x 3 neighbour
+    labelled otherwise) between two colours, either of which lies at most :data:`THIN_DEPTH`
+    inside its part everywhere within 2 px of the pixel (a line up to 2 px wide, a tip).
+    """
+    labels = cells.astype(np.int32)
+    labels.ravel()[band] = np.where(cover >= 0.5, own, other)
+    thin = np.zeros(len(band), bool)
+    window = np.ones((5, 5), np.uint8)
+    for colour in np.unique(np.concatenate([own[other != own], other[other != own]])):
+        deepest = cv2.dilate(_inscribed_depths((labels == colour).view(np.uint8)), window).ravel()[band]
+        thin |= ((own == colour) | (other == colour)) & (deepest > 0) & (deepest <= THIN_DEPTH)
+    edge16 = labels.astype(np.uint16)
+    k3 = np.ones((3, 3), np.uint8)
+    return thin & (other != own) & (cv2.dilate(edge16, k3) != cv2.erode(edge16, k3)).ravel()[band]
 
 
 def _alpha_is_exact(spread: np.ndarray) -> bool:
@@ -752,6 +786,7 @@ def _lossy_edges(known: np.ndarray, observed: np.ndarray, palette: np.ndarray, *
     # beside dark blue read as 0.0 covered where it is 0.9 (a q50 JPEG: RMS of the edge coverage
     # against the PNG's 0.09 -> 0.04 together with the three-colour rule in _label_blends).
     cover = np.where(luma_valid & ~by_alpha, luma_cover, cover).astype(np.float32)
+    thin = _thin_edge_pixels(cells, band, own, other, cover) & luma_valid if THIN_DEPTH else np.zeros(len(band), bool)
     # Each colour's coverage field, smoothed; the edge where it crosses one half.
     sharp = cover.copy()
     by, bx = np.divmod(band, w)
@@ -796,10 +831,15 @@ def _lossy_edges(known: np.ndarray, observed: np.ndarray, palette: np.ndarray, *
                 by_luma = ~agree & luma_valid[mine] & (np.abs(at_luma - inside) < SHARP_AGREEMENT)
                 inside = np.where(by_luma, at_luma, inside)
             inside = np.where(agree, at_pixel, inside)
+        # A thin part's edge pixel: its luma's coverage as it is (OpenMoji 1F496's wedge tips, 1-2 px
+        # wide, faded under the smoothing and came out 2-3 px short).
+        thin_here = thin[mine]
+        if thin_here.any():
+            inside = np.where(thin_here, -_edge_offset(ux, uy, luma_cover[mine]), inside)
         if ALONG_EDGE_REACH and not (exact_alpha and translucent):
             # (Not for a lossy WebP with its exact alpha: VP8's loop filter smooths its blocks'
             # edges already, and averaging cost OpenMoji 1F3F7's q60 WebP 1.5 dB.)
-            inside = _along_edge(inside, ux, uy, ay, ax, other[mine], coverage.shape)
+            inside = _along_edge(inside, ux, uy, ay, ax, other[mine], coverage.shape, fixed=thin_here)
         sharp[mine] = _box_coverage(inside, ux, uy)
     sharp = np.where(other == own, 1.0, np.where(by_alpha, cover, sharp)).astype(np.float32)
     cleaned[band] = straight[other] + sharp[:, None] * (straight[own] - straight[other])

@@ -508,3 +508,71 @@ def test_a_small_shape_between_strokes_gets_its_colour_from_a_blur_model():
     flat = flatten_colours(_shapes_jpeg(rgb, 50))
     assert flat.settings and len(flat.palette) == 3
     assert np.abs(flat.palette[:, :3].astype(int) - (234, 90, 71)).max(axis=1).min() <= 8
+
+
+@pytest.mark.parametrize("colour, ground", [((241, 179, 28), (0, 0, 0)), ((0, 0, 0), (255, 255, 255)),
+                                            ((234, 90, 71), (0, 0, 0)), ((255, 255, 255), (29, 78, 216))])
+def test_a_lossy_sources_thin_tips_keep_their_coverage(monkeypatch, colour, ground):
+    # Three acute wedges (0.18 px wider per px, tips at x = 60, one level, two tilted) in a q50 JPEG:
+    # the smoothing and the logit model an edge with one side, so where a wedge is 1-2 px wide its
+    # coverage faded below one half and its tip came out short. Its pixels keep their luma's coverage
+    # there (THIN_DEPTH): the edge colours are nearer the clean raster's (RMS 10.1 -> 7.7 levels for
+    # orange on black, 7.7 -> 5.5 black on white, 5.6 -> 5.05 red on black, 5.45 -> 4.6 white on blue).
+    import cv2
+
+    from mcdf.distance import premultiplied
+    from mcdf.plugins import flatten
+
+    def wedges(y, x):
+        found = np.zeros(np.broadcast(y, x).shape, bool)
+        for centre, slope in ((60, 0.0), (128, 0.1), (196, -0.07)):
+            found |= (x > 60) & (x < 200) & (np.abs(y - centre - slope * (x - 60)) < 0.09 * (x - 60))
+        return found
+
+    coverage = _antialiased(wedges, (256, 256))[..., None]
+    rgb = (np.array(ground, float) * (1 - coverage) + np.array(colour, float) * coverage + 0.5).astype(np.uint8)
+    rgb[:, :20] = 255 if ground == (0, 0, 0) else 0
+    clean = premultiplied(np.dstack([rgb, np.full((256, 256), 255, np.uint8)]))
+    edge = cv2.morphologyEx(rgb, cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8)).max(axis=2) > 0
+    jpeg = _shapes_jpeg(rgb, 50)
+
+    def error():
+        flat = flatten_colours(jpeg)
+        assert flat.settings
+        return float(np.sqrt(np.square(flat.observed.reshape(256, 256, 4) - clean)[edge].mean()))
+
+    kept = error()
+    monkeypatch.setattr(flatten, "THIN_DEPTH", 0)
+    assert kept < 0.93 * error()
+
+
+@pytest.mark.parametrize("width, gain", [(1.2, 0.8), (2.6, 1.05)])
+@pytest.mark.parametrize("line, ground", [((0, 0, 0), (255, 255, 255)), ((255, 255, 255), (0, 0, 0))])
+def test_a_lossy_thin_ring_keeps_its_coverage_and_a_wider_one_its_smoothing(monkeypatch, width, gain, line, ground):
+    # A ring of radius 90 px, 1.2 or 2.6 px wide, in a q50 JPEG. The thin one's edge colours are
+    # nearer the clean raster's with its pixels' own luma coverage (RMS 14.4 -> 10.2 levels black on
+    # white, 23.0 -> 15.4 white on black); a ring 2.6 px wide is no thin part (its middle lies more than
+    # THIN_DEPTH inside it) and keeps the smoothed edges (4.2 and 4.4 either way, within 2 %; taken as
+    # thin, THIN_DEPTH 1.5, they were 8.3 and 8.4).
+    import cv2
+
+    from mcdf.distance import premultiplied
+    from mcdf.plugins import flatten
+
+    def radius(y, x):
+        return np.hypot(y - 128, x - 128)
+
+    ring = _antialiased(lambda y, x: (radius(y, x) > 90) & (radius(y, x) < 90 + width), (256, 256))[..., None]
+    rgb = (np.array(ground, float) * (1 - ring) + np.array(line, float) * ring + 0.5).astype(np.uint8)
+    clean = premultiplied(np.dstack([rgb, np.full((256, 256), 255, np.uint8)]))
+    edge = cv2.morphologyEx(rgb, cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8)).max(axis=2) > 0
+    jpeg = _shapes_jpeg(rgb, 50)
+
+    def error():
+        flat = flatten_colours(jpeg)
+        assert flat.settings
+        return float(np.sqrt(np.square(flat.observed.reshape(256, 256, 4) - clean)[edge].mean()))
+
+    kept = error()
+    monkeypatch.setattr(flatten, "THIN_DEPTH", 0)
+    assert kept < gain * error()
