@@ -6,8 +6,8 @@ that state. Here it imports the item's code, the library API, mcdf's own stages 
 entry points of the mcdf distribution, found here, in the server, so that the process that
 starts it need not list the entry points first) and the modules an item imports only on first
 use (the SVG sandbox, Pillow's decoders, the encoder's slot order and fit checks), which each
-worker would otherwise import for its first item. Third-party plugins are imported by each
-worker, as it loads the registry, with the run's environment.
+worker would otherwise import for its first item, and builds OpenCV's CIELAB tables (:func:`warm_up`).
+Third-party plugins are imported by each worker, as it loads the registry, with the run's environment.
 
 The server dies on any exception but ImportError in a preloaded module, and every worker with
 it: nothing here may raise. A module that fails to import is left to the workers, which report
@@ -50,7 +50,25 @@ def preload() -> list[str]:
         Image.preinit()
     except Exception:
         failed.append("PIL.Image")
+    try:
+        warm_up()
+    except Exception:
+        failed.append("warm_up")
     return failed
+
+
+def warm_up() -> None:
+    """Pay once here what every worker's first item would: OpenCV's first RGB -> CIELAB conversion
+    builds its tables (about 0.18 s of CPU; the flatten stage converts its palette).
+
+    OpenCV is set to one thread first, as the workers are (:func:`mcdf.threads.pin_threads`): the
+    server must hold no thread pool when it forks them, and with one thread OpenCV starts none.
+    """
+    import cv2
+    import numpy as np
+
+    cv2.setNumThreads(1)
+    cv2.cvtColor(np.zeros((1, 2, 3), np.float32), cv2.COLOR_RGB2Lab)
 
 
 FAILED = preload()
