@@ -267,8 +267,12 @@ def evaluate(svg: Path, crops: Path | None = None, curved: bool = True, at: tupl
     import functools
 
     import mcdf
+    import mcdf.budget
     from mcdf.plugins.corners import polygon_corners
 
+    # the truth at 2048 is drawn at 4096 and reduced: on shared, loaded cores resvg may take longer
+    # than the sandbox's limit for untrusted SVGs (30 s), which is no limit for the benchmark's own art
+    mcdf.budget.MAX_SVG_SECONDS = max(mcdf.budget.MAX_SVG_SECONDS, 600.0)
     source = mcdf.load_image(svg, input_size=INPUT_SIZE)
     truths = {z: mcdf.load_image(svg, input_size=z * FIELD_SIZE) for z in (2, ZOOM)}
     text = svg.read_text()

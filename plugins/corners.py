@@ -155,6 +155,10 @@ PREFERENCE = 0.1
 #: Share of the gains at input resolution of the corners that gain there which the corners that cost
 #: there but gain at 8x may spend (:func:`_costly`).
 BUDGET = 0.5
+#: Share of a corner's score drawn at 8x without the channels within which the 8x drawing, averaged back
+#: to the input's pixels, is no worse with them (:func:`_costly`): the average hides what a sharp tip
+#: changes within a pixel (OpenMoji 1F3F7's tag corner: 0.9 % worse so, 5.8 -> 4.4 levels in its disc at 8x).
+FINE_NOISE = 0.02
 #: Half widths beyond a concave outline corner that the stroke must cover (:func:`_pinched`).
 PINCH = 1.6
 
@@ -281,6 +285,8 @@ def polygon_corners(
             if rank == 0:
                 without = [got.get(len(corners) + i, (0.0, 0.0))[0] for i in range(len(strokes))]
         strokes = [o[_pick([margins[r][i] for r in range(len(o))], without[i])] for i, o in enumerate(options)]
+        strokes = _placed(strokes, corners, fields, spread, scale, original, pairs, checking, clear=clear,
+                          observed=observed, memo=memo)
     current = None  # the channels of the corners as they are, once drawn
     previous = None  # the last round's channels and scores: a corner whose texels did not change keeps its scores
     for _ in range(CHECK_ROUNDS if check else 0):
@@ -301,6 +307,72 @@ def polygon_corners(
     if outline_field is not None and channels is not None:
         outline_field[...] = stored
     return channels
+
+
+def _placed(strokes, corners, fields, spread, scale, original, pairs, checking, **options):
+    """The outline corners with each acute tip's vertex moved along its axis (:data:`TIP_SHIFTS`) to
+    where the tip drawn at 8x (:data:`FINE`), averaged back to the input's pixels, is nearest the
+    source's coverage (:func:`_scores`). An acute tip's vertex is the crossing of two lines or
+    tangents fitted away from it, which magnifies their error along the axis by ``1 / sin(angle / 2)``,
+    and crossings up to :data:`TIP_NARROW` beyond the contour's tip are taken: OpenMoji's gaps between
+    strokes came out up to a pixel too long at 8x. A tip whose moves all draw it further from the
+    source keeps its vertex."""
+    # tips of less than 60 degrees, where the crossing doubles the lines' error or more (a right angle's
+    # vertex moved along its bisector leaves both edges: OpenMoji 1F39A's square corners came out round)
+    acute = [i for i, (_, lines, *_) in enumerate(strokes) if float(lines[0][0] @ lines[1][0]) < -0.5]
+    if not acute:
+        return strokes
+    count = len(corners)
+    sx, sy = checking[-1]
+    # shorter: a convex tip's vertex back along -(n1 + n2), a concave one's (a gap's tip) along +(n1 + n2)
+    inward = {i: -1.0 if _is_convex(strokes[i][0], strokes[i][1], checking[2], 0.5 * (sx + sy)) else 1.0
+              for i in acute}
+    margins = {}  # (shift, corner) -> the 8x drawing's margin over the fields alone
+    for shift in (0.0, *TIP_SHIFTS):
+        candidate = list(strokes)
+        for i in acute:
+            candidate[i] = _shifted(strokes[i], inward[i] * shift)
+        channels, stored = _channels(corners, candidate, fields, spread, scale, original, pairs, rounding=False)
+        if channels is None:
+            return strokes
+        fine = {}
+        _scores(channels, corners, candidate, fields, stored, *checking, only={count + i for i in acute}, fine=fine,
+                every=True, **options)
+        for i in acute:
+            if count + i in fine:
+                margins[shift, i] = fine[count + i][1] - fine[count + i][0]
+    out = list(strokes)
+    for i in acute:
+        tried = [(margins[shift, i], k, shift) for k, shift in enumerate((0.0, *TIP_SHIFTS)) if (shift, i) in margins]
+        if DEBUG:
+            print("placed", strokes[i][0], [(round(float(m), 4), shift) for m, _, shift in tried])
+        if tried:
+            out[i] = _shifted(strokes[i], inward[i] * min(tried)[2])
+    return out
+
+
+#: Moves (input pixels) of an acute outline tip's vertex along its axis, shortening the tip, that
+#: :func:`_placed` tries. (Both ways, 1 and 0.5 px, was tried: on OpenMoji 1F409 the 8x drawing's
+#: score, whose differences there are small, lengthened a gap's tip that was right into a thin spur.)
+TIP_SHIFTS = (0.5, 1.0)
+
+
+def _shifted(stroke, shift):
+    """An outline corner with its vertex and both edges moved by ``shift`` pixels along its bisector
+    (``n1 + n2``, the edges' outward normals): the same angle and curves, the tip further out or in."""
+    if shift == 0.0:
+        return stroke
+    vertex, lines, *rest = stroke
+    axis = lines[0][0] + lines[1][0]
+    axis = shift * axis / max(float(np.hypot(*axis)), 1e-9)
+
+    def moved(edge):
+        n, c = edge[0], edge[1]
+        if len(edge) == 2:
+            return n, c + float(n @ axis)
+        return n, c + float(n @ axis), edge[2], edge[3], edge[4] + axis
+
+    return (vertex + axis, tuple(moved(e) for e in lines), *rest)
 
 
 def _pick(margins, without) -> int:
@@ -347,7 +419,7 @@ def _costly(channels, corners, strokes, fields, stored, *checking, previous=None
         only = set()
         for i, corner in enumerate(everyone):
             reach = ((ZONE if i < len(corners) else STROKE_ZONE) + RING + 1.0) * px
-            (x, y), key = corner[0], id(corner)
+            (x, y), key = corner[0], _corner_key(corner, i >= len(corners))
             x0, x1 = max(0, int((x - reach) / sx - 1)), int(np.ceil((x + reach) / sx)) + 1
             y0, y1 = max(0, int((y - reach) / sy - 1)), int(np.ceil((y + reach) / sy)) + 1
             if key in previous[2] and not changed[y0:y1, x0:x1].any():
@@ -361,14 +433,14 @@ def _costly(channels, corners, strokes, fields, stored, *checking, previous=None
         if fine_score is not None:
             fine[i] = fine_score
     scores = dict(sorted(scores.items()))
-    state = (channels, stored, {id(everyone[i]): (scores[i], fine.get(i)) for i in scores})
+    state = (channels, stored, {_corner_key(everyone[i], i >= len(corners)): (scores[i], fine.get(i)) for i in scores})
     worse, costly, gains = set(), [], 0.0
     for i, (before, after) in scores.items():
         before_f, after_f = fine.get(i, (before, after))
         if after <= before + 1e-6:
             gains += before - after
-        elif after_f < before_f - 1e-6:
-            costly.append(i)  # costly at 2x, better at 8x (an acute tip's fade)
+        elif after_f < before_f * (1.0 + FINE_NOISE) - 1e-6:
+            costly.append(i)  # costly at 2x, better at 8x (an acute tip's fade) or no worse there
         else:
             worse.add(i)  # worse at 8x too: a wrong model
     budget = BUDGET * gains
@@ -381,8 +453,25 @@ def _costly(channels, corners, strokes, fields, stored, *checking, previous=None
     return worse, state
 
 
+def _corner_key(corner, stroke: bool) -> tuple:
+    """What a corner's scores are kept under between rounds of the check (:func:`_costly`): its kind
+    and every number of it (vertex, edges, fits, slots), so that a corner keeps its scores for as
+    long as it is the same corner, whatever its place in the list (the rounds leave corners out)."""
+    numbers = []
+
+    def walk(item):
+        if isinstance(item, (tuple, list)):
+            for part in item:
+                walk(part)
+        else:
+            numbers.append(np.asarray(item, np.float64).ravel())
+
+    walk(corner)
+    return stroke, np.concatenate(numbers).tobytes()
+
+
 def _scores(channels, corners, strokes, fields, stored, slot_map, distances, outline_sd, scale, clear=None,
-            observed=None, only=None, memo=None, fine=None) -> dict:
+            observed=None, only=None, memo=None, fine=None, every=False) -> dict:
     """How far from the source each corner (numbered region corners first, then outline corners)
     draws the pixels around it at input resolution: {number: (without, with the channels)}.
 
@@ -398,7 +487,8 @@ def _scores(channels, corners, strokes, fields, stored, slot_map, distances, out
     transparency (``clear``, bool (H, W)): over a background as dark as the ink only those show.
     ``only``: the numbers of the corners to score (default all); ``memo``: a dict that keeps the
     source's coverage of each window between calls (it depends on the window alone); ``fine``: a
-    dict to which the costly corners' scores drawn at 8x are added (:data:`FINE`, :func:`_costly`)."""
+    dict to which the costly corners' scores drawn at 8x are added (:data:`FINE`, :func:`_costly`), and
+    with ``every`` those of every corner scored (:func:`_placed`)."""
     if not corners and not strokes:
         return {}
     sx, sy = scale
@@ -438,6 +528,7 @@ def _scores(channels, corners, strokes, fields, stored, slot_map, distances, out
     if strokes:
         top = float(np.iinfo(stored.dtype).max)
         squares = (stored.astype(np.float32) * np.float32(OUTLINE_RANGE / top)) ** 2
+        slopes = np.gradient(squares)  # (d/dv, d/du) of the squared taps: the renderer's gradient taps
         for i, (vertex, *_) in enumerate(strokes, len(corners)):
             if only is not None and i not in only:
                 continue
@@ -445,11 +536,10 @@ def _scores(channels, corners, strokes, fields, stored, slot_map, distances, out
             if got is None:
                 continue
             (rows, cols), u, v, near = got
-            x = np.sqrt(np.maximum(_remap(squares, u, v, cv2.INTER_CUBIC), 0.0))
+            x, before = _outline_drawn(squares, slopes, u, v, scale)
             x1, x2 = ((OUTLINE_RANGE + 1.0) * _remap(c, u, v) - 1.0 for c in k)
             sharp = np.maximum(np.minimum(x1, x2), np.minimum(np.maximum(x1, x2), x))
             sharp = np.where(_remap(mode.view(np.uint8), u, v, cv2.INTER_NEAREST) > 0, sharp, x)
-            before = _coverage(1.0 - x, _gradient(x))
             after = np.where(sharp != x, _coverage(1.0 - sharp, _gradient(sharp)), before)
             truth, weight = _memo_coverage(memo, ("outline",), observed, outline_sd, rows, cols)
             # over a light background every pixel counts, over a dark one (as dark as the ink)
@@ -461,13 +551,12 @@ def _scores(channels, corners, strokes, fields, stored, slot_map, distances, out
                 if after_dark - before_dark > score[1] - score[0]:
                     score = (before_dark, after_dark)
             scores[i] = score
-            if fine is not None and score[1] > score[0] + 1e-6:  # costly: drawn at 8x too
+            if fine is not None and (every or score[1] > score[0] + 1e-6):  # costly (or ``every``): drawn at 8x too
                 fu, fv = _fine(rows, cols, scale)
-                x = np.sqrt(np.maximum(_remap(squares, fu, fv, cv2.INTER_CUBIC), 0.0))
+                x, before_f = _outline_drawn(squares, slopes, fu, fv, (sx * FINE, sy * FINE))
                 x1, x2 = ((OUTLINE_RANGE + 1.0) * _remap(c, fu, fv) - 1.0 for c in k)
                 sharp = np.maximum(np.minimum(x1, x2), np.minimum(np.maximum(x1, x2), x))
                 sharp = np.where(_remap(mode.view(np.uint8), fu, fv, cv2.INTER_NEAREST) > 0, sharp, x)
-                before_f = _coverage(1.0 - x, _gradient(x))
                 after_f = _blocks(np.where(sharp != x, _coverage(1.0 - sharp, _gradient(sharp)), before_f))
                 before_f = _blocks(before_f)
                 got = (_error(before_f, truth, near, weight), _error(after_f, truth, near, weight))
@@ -477,6 +566,42 @@ def _scores(channels, corners, strokes, fields, stored, slot_map, distances, out
                         got = dark_f
                 fine[i] = got
     return scores
+
+
+def _catmull_rom(t):
+    """The four Catmull-Rom weights of taps -1, 0, 1, 2 at fractions ``t`` (the renderer's bicubic)."""
+    t2, t3 = t * t, t * t * t
+    return (0.5 * (-t3 + 2.0 * t2 - t), 0.5 * (3.0 * t3 - 5.0 * t2 + 2.0), 0.5 * (-3.0 * t3 + 4.0 * t2 + t),
+            0.5 * (t3 - t2))
+
+
+def _bicubic(taps, u, v):
+    """Catmull-Rom samples of ``taps`` (h, w), clamped to the edge, at the grid of texel index
+    coordinates ``u`` (columns, 1-D) by ``v`` (rows, 1-D): separable, (len(v), len(u))."""
+    h, w = taps.shape
+    u0, v0 = np.floor(u), np.floor(v)
+    wu, wv = _catmull_rom(u - u0), _catmull_rom(v - v0)
+    u0, v0 = u0.astype(np.int64), v0.astype(np.int64)
+    rows = np.clip(v0[None, :] + np.arange(-1, 3)[:, None], 0, h - 1)  # (4, len(v))
+    lo, hi = int(rows.min()), int(rows.max()) + 1
+    part = taps[lo:hi].astype(np.float64)
+    across = sum(wu[i][None, :] * part[:, np.clip(u0 + i - 1, 0, w - 1)] for i in range(4))  # (hi - lo, len(u))
+    return sum(wv[j][:, None] * across[rows[j] - lo] for j in range(4))
+
+
+def _outline_drawn(squares, slopes, u, v, scale):
+    """The outline as the renderer draws it without corners (spec metric 5, ``relsdf3_coverage_offset``)
+    at a grid of pixels centred on texel index coordinates ``u``, ``v`` (2-D, ``u`` the same down each
+    column, ``v`` along each row), ``scale`` = (sx, sy) pixels a texel:
+    ``x = f / w`` (the square root of the Catmull-Rom sample ``N`` of the squared taps) and the
+    pixels' box coverage by the line at cutoff 0.5 (``k`` = 1), from
+    ``2 (k - x) max(x, k / 4)`` and the gradient of ``N`` (bilinear samples of the taps' central
+    differences, ``slopes``). (An OpenCV bicubic of ``x``'s own differences drew the strokes' edges
+    with a ripple of a texel's period, and acute tips that the renderer draws sharp as blunt.)"""
+    x = np.sqrt(np.maximum(_bicubic(squares, u[0], v[:, 0]), 0.0))  # u, v: a grid's (rows of pixels)
+    gv, gu = (_remap(g, u, v) for g in slopes)
+    d = 2.0 * (1.0 - x) * np.maximum(x, 0.25)
+    return x, _coverage(d, (gu / scale[0], gv / scale[1]))
 
 
 #: Sub-pixels on a side of an input pixel at which the check also draws the corners (:func:`_costly`):

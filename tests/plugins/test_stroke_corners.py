@@ -246,3 +246,55 @@ def test_the_check_keeps_the_scores_of_corners_whose_texels_did_not_change(drago
     monkeypatch.setattr(corners, "_costly", lambda *a, previous=None, **k: costly(*a, previous=None, **k))
     again = mcdf.encode(source, size=256, fit=False, corners=corners.polygon_corners)
     assert np.array_equal(again.corners, sharp.corners) and np.array_equal(again.outline, sharp.outline)
+
+
+def test_the_check_draws_the_outline_as_the_cpu_renderer(encoded):
+    """The check at input resolution draws the outline without corners as the CPU renderer does
+    (Catmull-Rom squared taps, the coverage of ``2 (k - x) max(x, k / 4)`` with the taps' gradient),
+    at the input's pixels and at 8x: an OpenCV bicubic of ``f / w`` and its own differences drew the
+    strokes' edges with a ripple and left out acute tips that the renderer draws right."""
+    from mcdf.plugins.render_cpu import relsdf3_coverage_offset
+
+    plain, _ = encoded
+    field = plain.outline
+    top = float(np.iinfo(field.dtype).max)
+    squares = (field.astype(np.float32) * np.float32(corners.OUTLINE_RANGE / top)) ** 2
+    slopes = np.gradient(squares)
+    for zoom in (2, ZOOM):
+        size = zoom * SIZE
+        y, x = np.mgrid[:size, :size] + 0.5
+        u, v = (x / zoom - 0.5).astype(np.float32), (y / zoom - 0.5).astype(np.float32)
+        _, drawn = corners._outline_drawn(squares, slopes, u, v, (zoom, zoom))
+        renderer = relsdf3_coverage_offset(field, size, size, 1.0) + 0.5
+        assert np.abs(drawn - renderer).max() < 1e-3, zoom  # the old model: 0.47 at 2x, 1.0 at 8x
+
+
+def test_a_tip_moved_along_its_axis_is_the_same_tip_shifted():
+    """``_shifted`` (the check's moves of an acute tip's vertex, ``_placed``) moves the vertex and both
+    edges, lines and curves alike, by the same offset along the bisector: the pseudo-distances are the
+    original's, shifted."""
+    half = np.radians(20.0)  # a 40-degree tip pointing along +x
+    n1, n2 = np.array([np.sin(half), np.cos(half)]), np.array([np.sin(half), -np.cos(half)])
+    vertex = np.array([10.0, 5.0])
+    t2 = np.array([-np.cos(half), -np.sin(half)])  # along the second side, into it
+    lines = ((n1, float(n1 @ vertex)), (n2, float(n2 @ vertex), t2, 0.05, vertex))
+    stroke = (vertex, lines, ((1.0, 0.3), (1.0, 0.3)), ((1.0, 0.3), (1.0, 0.3)))
+    moved = corners._shifted(stroke, 0.7)
+    axis = (n1 + n2) / np.hypot(*(n1 + n2))
+    assert np.allclose(moved[0], vertex + 0.7 * axis) and moved[2:] == stroke[2:]
+    x, y = np.random.default_rng(3).uniform(0.0, 20.0, (2, 200))
+    for before, after in zip(lines, moved[1]):
+        assert np.allclose(corners._pseudo_distance(after, x + 0.7 * axis[0], y + 0.7 * axis[1]),
+                           corners._pseudo_distance(before, x, y))
+    assert corners._shifted(stroke, 0.0) is stroke
+
+
+def test_the_check_keys_a_corners_scores_by_what_it_is():
+    """The check's second round finds a corner's scores by its numbers, not by the object's identity."""
+    vertex = np.array([3.0, 4.0])
+    edge = (np.array([0.0, 1.0]), 4.0)
+    corner = (vertex, (edge, edge), 0, 1)
+    copy = (vertex.copy(), ((edge[0].copy(), 4.0), (edge[0].copy(), 4.0)), 0, 1)
+    assert corners._corner_key(corner, False) == corners._corner_key(copy, False)
+    assert corners._corner_key(corner, False) != corners._corner_key(corner, True)
+    assert corners._corner_key(corner, False) != corners._corner_key((vertex + 0.5, (edge, edge), 0, 1), False)
