@@ -223,6 +223,7 @@ def subpixel_signed_distance(
     tangent_where: np.ndarray | None = None,
     memo: dict | None = None,
     boxed: bool = False,
+    nearest: dict | None = None,
 ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """Signed distance to the edge of ``mask``, placed with sub-pixel accuracy from antialiasing.
 
@@ -285,6 +286,13 @@ def subpixel_signed_distance(
         on that box of the image only; outside it every pixel's distance is :data:`FAR` with its
         sign (the same numbers as without ``boxed``), so a caller whose field saturates there need
         not touch those pixels. The box may be the whole image.
+    nearest : dict, optional
+        With ``boxed``, receives ``nearest["mask_pixel"] = (box, pixel)`` where the distances come
+        from edge points: ``pixel`` (box-sized, int64) is, per pixel of the box, the mask pixel
+        (an image flat index) at the edge pixel whose point it measured to (that pixel itself, or
+        its partner across the edge). It is the nearest region of the mask's regions wherever
+        they lie a few pixels or more apart, at no cost beyond the distance's own: the regions
+        stage's index channels read it (left empty where the mask has no edge pixel).
 
     Returns
     -------
@@ -301,7 +309,7 @@ def subpixel_signed_distance(
         raise ValueError("subpixel_signed_distance: boxed and with_points do not go together")
     keep = {} if with_points else None
     sd = _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit, tangent, keep, tangent_where,
-                                   memo, boxed)
+                                   memo, boxed, nearest)
     if not with_points:
         return sd
     points = sd.copy()
@@ -312,7 +320,7 @@ def subpixel_signed_distance(
 
 
 def _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit, tangent, keep, tangent_where,
-                              memo=None, boxed=False):
+                              memo=None, boxed=False, nearest=None):
     """:func:`subpixel_signed_distance`; ``keep`` (a dict, or None) receives what the tangent step changed."""
     h, w = mask.shape
     if not mask.any() or mask.all():
@@ -474,6 +482,9 @@ def _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit,
     np.multiply(dist, cv2.LUT(np.ascontiguousarray(mask[box]).view(np.uint8), _SIGN), out=dist)
     if boxed:
         dist[ey - y0, ex - x0] = -offset  # edge pixels know their side from their coverage
+        if nearest is not None:  # per box pixel, the mask pixel at (or across from) its edge pixel
+            inner = np.where(inside[is_edge], band_at[is_edge], partner_at[is_edge])
+            nearest["mask_pixel"] = (y0, y1, x0, x1), inner[labels.astype(np.intp) - 1]
         return dist, (y0, y1, x0, x1)
     if y0 == 0 and x0 == 0 and y1 == h and x1 == w:
         sd = dist

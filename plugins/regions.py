@@ -3,8 +3,9 @@
 Field k is the signed distance to the union of the regions with ID k, normalised like
 an SDF (0.5 on region boundaries), computed at input resolution and area-downsampled.
 Index channel k holds, at each texel centre, the LUT index of the nearest region with
-ID k. Since nearby regions never share an ID (see the colouring stage), that is the
-region whose field the renderer reads there.
+ID k (read from the edge pixels the field's distance measured to, see
+:func:`_nearest_region_pixel`). Since nearby regions never share an ID (see the colouring
+stage), that is the region whose field the renderer reads there.
 """
 
 from __future__ import annotations
@@ -66,7 +67,8 @@ def region_channels(
         # The field saturates `spread` pixels from the edge: only distances up to there count,
         # and only on the box the distance returns (beyond it, FAR with the mask's sign: the
         # saturated values, one table lookup of the mask).
-        sd = layer.signed_distance(mask, limit=spread, memo=memo, boxed=True)
+        near = {}
+        sd = layer.signed_distance(mask, limit=spread, memo=memo, boxed=True, nearest=near)
         if isinstance(sd, tuple):  # (a layer without a source returns the plain distance)
             sd, (y0, y1, x0, x1) = sd
         else:
@@ -84,9 +86,36 @@ def region_channels(
         if len(colours) == 1:
             indices[k] = colours[0]
             continue
-        nearest = nearest_source(mask, at=(rows, cols))
-        indices[k] = region_lut_index[regions.ravel()[nearest]]
+        indices[k] = region_lut_index[regions.ravel()[_nearest_region_pixel(mask, rows, cols, near)]]
     return fields, indices
+
+
+def _nearest_region_pixel(mask: np.ndarray, rows: np.ndarray, cols: np.ndarray, near: dict) -> np.ndarray:
+    """At the texel centres ``np.ix_(rows, cols)``, a pixel (flat index) of the nearest region of ``mask``.
+
+    Inside the mask the pixel itself. Outside, near the mask's regions (on the distance's box, within
+    its limit and a few pixels of their edges), the mask pixel at the edge pixel the distance
+    measured to (``near["mask_pixel"]``: the regions of one ID lie apart, so the nearest edge pixel
+    is the nearest region's). Beyond the box, where the field is 0 and a renderer reads no index,
+    the answer of the nearest texel that has one (a lookup on the texel grid, a quarter of the
+    pixels' at 2 pixels a texel). Without edge pixels (a mask the outline covers all round),
+    ``nearest_source``'s lookup on the pixels.
+    """
+    h, w = mask.shape
+    if "mask_pixel" not in near:
+        return nearest_source(mask, at=(rows, cols))
+    (y0, y1, x0, x1), pixel = near["mask_pixel"]
+    found = rows[:, None] * w + cols[None, :]  # inside: the texel centre itself
+    known = mask[np.ix_(rows, cols)]
+    in_rows, in_cols = np.flatnonzero((rows >= y0) & (rows < y1)), np.flatnonzero((cols >= x0) & (cols < x1))
+    boxed = np.zeros(known.shape, bool)
+    boxed[np.ix_(in_rows, in_cols)] = True
+    boxed &= ~known
+    found[boxed] = pixel[np.ix_(rows[in_rows] - y0, cols[in_cols] - x0)][boxed[np.ix_(in_rows, in_cols)]]
+    known |= boxed
+    if not known.all():
+        found = found.ravel()[nearest_source(known)]
+    return found
 
 
 def _normalised(sd: np.ndarray, spread: float) -> np.ndarray:

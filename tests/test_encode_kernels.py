@@ -384,3 +384,53 @@ def test_limited_subpixel_distance_is_the_whole_images(seed):
                 full = np.where(mask, FAR, -FAR).astype(np.float32)
                 full[y0:y1, x0:x1] = boxed
                 assert np.array_equal(full.view(np.uint32), sd.view(np.uint32))
+
+
+def test_region_indices_are_the_nearest_regions_where_they_show():
+    """The index channels read the nearest region from the distance's edge pixels: inside an ID's
+    regions each texel keeps its own region's colour, and where the ID's field is above 0 (where a
+    renderer may read the index) all but a few texels on the midlines between two of its regions
+    get the colour ``nearest_source`` (the nearest pixel of the ID's regions) gives."""
+    from mcdf.distance import nearest_source
+    from mcdf.geometry import per_pixel, texel_centres
+    from mcdf.plugins import regions as regsdf
+
+    seen = []
+    fast = regsdf.region_channels
+
+    def checked(layer, regions, ids, lut, *, spread, size):
+        fields, indices = fast(layer, regions, ids, lut, spread=spread, size=size)
+        (h, w), (width, height) = regions.shape, size
+        rows, cols = texel_centres(h, height), texel_centres(w, width)
+        id_map = per_pixel(ids, regions)
+        lut = np.asarray(lut)
+        for k in range(4):
+            mask = id_map == k + 1
+            if not mask.any() or len(np.unique(lut[np.asarray(ids) == k + 1])) < 2:
+                continue
+            expected = lut[regions.ravel()[nearest_source(mask, at=(rows, cols))]]
+            inside = mask[np.ix_(rows, cols)]
+            shown = fields[k] > 0
+            seen.append((np.array_equal(indices[k][inside], expected[inside]),
+                         np.count_nonzero((indices[k] != expected) & shown) / max(np.count_nonzero(shown), 1)))
+        return fields, indices
+
+    import dataclasses
+
+    from mcdf.pluginmanager import default_registry
+
+    class Checking:  # the default registry, its regions stage checked
+        def get(self, kind, name):
+            stage = default_registry().get(kind, name)
+            return dataclasses.replace(stage, function=checked) if kind == "regions" else stage
+
+        def names(self, kind):
+            return default_registry().names(kind)
+
+    registry = Checking()
+    spots = testing.draw((192, 192), [testing.disc(40 + 56 * (i % 3), 40 + 56 * (i // 3), 18,
+                                                   ((60 * i) % 256, 200 - 20 * i, 40 + 25 * i, 255)) for i in range(9)]
+                         + [testing.line((0, 96), (192, 96), 5, (20, 20, 20, 255))])
+    for rgba in (testing.smiley(128), spots):
+        mcdf.encode(rgba, size=96, fit=False, registry=registry)
+    assert seen and all(same for same, _ in seen) and max(share for _, share in seen) <= 0.005
