@@ -370,3 +370,29 @@ def test_every_independent_error_is_reported_at_once(sprites, write_config, mcdf
     result = mcdf_cli("pipeline", "run", path)
     assert result.exit_code == 2 and len(result.output.strip().splitlines()) == len(expected)
     assert not (sprites.parent / "out").exists()
+
+
+def test_the_defaults_examples_pipeline_toml_shows_are_the_defaults():
+    """examples/pipeline.toml comments out each key at its default: uncommented, nothing changes."""
+    import re
+    import tomllib
+
+    text = (ROOT / "examples" / "pipeline.toml").read_text()
+    section, lines, shown = None, [], 0
+    for line in text.splitlines():
+        header = re.match(r"^(?:# )?\[+([\w.]+)\]", line)  # [encode], [[output.render]], # [run]
+        if header:
+            section = header[1]
+            line = "[run]" if section == "run" else line
+        entry = re.match(r"^# (\w+ = .+?)\s+#(.*)$", line)
+        if entry and section in ("encode", "output", "run") and "default:" not in entry[2]:
+            line, shown = entry[1], shown + 1
+        lines.append(line)
+    uncommented = "\n".join(lines)
+    assert shown >= 15, shown
+    kwargs = dict(base_dir=ROOT / "examples", source="examples/pipeline.toml")
+    as_shipped = pipeline.parse_config(tomllib.loads(text), text=text, **kwargs)
+    spelled_out = pipeline.parse_config(tomllib.loads(uncommented), text=uncommented, **kwargs)
+    assert spelled_out.encode == as_shipped.encode
+    assert spelled_out.output == as_shipped.output
+    assert spelled_out.run == as_shipped.run
