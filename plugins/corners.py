@@ -159,6 +159,11 @@ BUDGET = 0.5
 #: to the input's pixels, is no worse with them (:func:`_costly`): the average hides what a sharp tip
 #: changes within a pixel (OpenMoji 1F3F7's tag corner: 0.9 % worse so, 5.8 -> 4.4 levels in its disc at 8x).
 FINE_NOISE = 0.02
+#: The same as an amount (the check's units: a squared coverage error times the colour difference): one
+#: pixel's coverage off by 0.1 at a colour difference of 1. Where the fields alone draw a corner's window
+#: almost right at 2x the share says nothing: star8-stroke's inner corners, 0.0116 -> 0.0124 averaged
+#: back from 8x (7 %), 11.1 -> 4.2 levels in their discs at 8x.
+FINE_FLOOR = 0.01
 #: Half widths beyond a concave outline corner that the stroke must cover (:func:`_pinched`).
 PINCH = 1.6
 
@@ -439,7 +444,7 @@ def _costly(channels, corners, strokes, fields, stored, *checking, previous=None
         before_f, after_f = fine.get(i, (before, after))
         if after <= before + 1e-6:
             gains += before - after
-        elif after_f < before_f * (1.0 + FINE_NOISE) - 1e-6:
+        elif after_f - before_f < max(FINE_NOISE * before_f, FINE_FLOOR):
             costly.append(i)  # costly at 2x, better at 8x (an acute tip's fade) or no worse there
         else:
             worse.add(i)  # worse at 8x too: a wrong model
