@@ -102,6 +102,7 @@ def flatten_colours(
     if merge_threshold is None:
         merge_threshold = MERGE_THRESHOLD
     unmix_tolerance = chosen.get("unmix_tolerance", UNMIX_TOLERANCE)
+    keep = None  # a lossy source's entries that are colours whatever _drop_codec_colours says
     flat = cv2.threshold(spread, flat_tolerance, 255, cv2.THRESH_BINARY)[1].view(np.uint32)[..., 0] == 0
     if not flat.any():  # e.g. noise or a 1x1 image: fall back to every pixel
         flat = np.ones_like(flat)
@@ -136,21 +137,53 @@ def flatten_colours(
         reps, _ = _merge_colours(extra_keys, extra_counts, merge_threshold, min_area, max_colours - len(palette_keys))
         candidates = extra_keys[reps]
         to_known = np.linalg.norm(_to_lab(candidates)[:, None, :] - _to_lab(palette_keys)[None], axis=2)
-        new = candidates[to_known.min(axis=1) > merge_threshold]
+        distinct = to_known.min(axis=1) > merge_threshold
+        edge_lab = _to_lab(_palette_keys(edge_keys))
+        banded = np.zeros_like(distinct)
+        if chosen:
+            # A lossy source: a colour within the merge threshold of a known one is still a colour
+            # if its pixels lie in one connected band, not in the codec's scattered islands.
+            banded = ~distinct & (to_known.min(axis=1) > PEAK_DISTANCE)
+            banded[banded] = _banded_colours(edge_lab, _to_lab(candidates), banded, unexplained, key.shape,
+                                             merge_threshold, min_area)
+        new = candidates[distinct | banded]
         if new.size:
-            near = np.linalg.norm(_to_lab(_palette_keys(edge_keys))[:, None, :] - _to_lab(new)[None], axis=2)
+            near = np.linalg.norm(edge_lab[:, None, :] - _to_lab(new)[None], axis=2)
+            if banded.any():  # a banded colour takes only the pixels nearer it than any known colour
+                to_palette = np.linalg.norm(edge_lab[:, None, :] - _to_lab(palette_keys)[None], axis=2).min(axis=1)
+                mine = banded[distinct | banded]
+                near[:, mine] = np.where(near[:, mine] < to_palette[:, None], near[:, mine], np.inf)
             match = near.min(axis=1) <= merge_threshold
             seeds.ravel()[unexplained[match]] = len(palette_keys) + np.argmin(near[match], axis=1)
+            if banded.any():
+                # The band's flat pixels (where it is wide enough to have some) joined the known
+                # colour near it: those nearer the band's colour than their entry's are the band's.
+                entries = len(palette_keys) + np.flatnonzero(mine)
+                flat_lab = _to_lab(colours)[colour_of_pixel]
+                own = np.linalg.norm(flat_lab - _to_lab(palette_keys)[np.maximum(seeds[flat], 0)], axis=1)
+                to_band = np.linalg.norm(flat_lab[:, None, :] - _to_lab(new[mine])[None], axis=2)
+                moved = (seeds[flat] >= 0) & (to_band.min(axis=1) < own)
+                flat_seeds = seeds[flat]
+                flat_seeds[moved] = entries[np.argmin(to_band[moved], axis=1)]
+                seeds[flat] = flat_seeds
+                keep = np.zeros(len(palette_keys) + len(new), bool)
+                keep[entries] = True
+                first = np.full(len(keep), -1, np.int64)
+                where = np.flatnonzero(np.isin(seeds.ravel(), entries))
+                first[seeds.ravel()[where[::-1]]] = where[::-1]  # the first pixel of each
+                probe = first[entries][first[entries] >= 0]
             palette_keys = np.concatenate([palette_keys, new])
             labels, _ = _label_blends(seeds, observed, _palette_rgba(palette_keys), unmix_tolerance, reach)
     if chosen:
         # A lossy source: its edges are blurred and ring, so neither the blend labels nor the
         # colours the sub-pixel distances read can be taken pixel by pixel (see _lossy_edges).
         seeds, labels, palette_keys = _drop_codec_colours(seeds, labels, palette_keys, merge_threshold,
-                                                          2 * unmix_tolerance)
+                                                          2 * unmix_tolerance, keep)
         palette_keys = _median_colours(keyed, seeds, palette_keys)
         seeds, labels, palette_keys = _merge_near_colours(keyed, seeds, labels, palette_keys, merge_threshold)
-        known = _shape_parts(labels, _palette_rgba(palette_keys), 2 * unmix_tolerance)
+        if keep is not None:  # the banded entries, renumbered: each one's first seed pixel says which it is now
+            keep = np.isin(np.arange(len(palette_keys)), seeds.ravel()[probe])
+        known = _shape_parts(labels, _palette_rgba(palette_keys), 2 * unmix_tolerance, keep)
         exact_alpha = _alpha_is_exact(spread)
         labels, edges = _lossy_edges(known, observed, _palette_rgba(palette_keys), exact_alpha=exact_alpha)
         # A colour with few pixels far from its edges has no unbiased flat pixels: it is fitted
@@ -283,7 +316,7 @@ def _codec_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _drop_codec_colours(seeds: np.ndarray, labels: np.ndarray, palette_keys: np.ndarray, threshold: float,
-                        tolerance: float):
+                        tolerance: float, keep: np.ndarray | None = None):
     """A lossy source's palette without the colours its codec made: ``(seeds, labels, palette_keys)``.
 
     Such a colour covers only a thin band (inscribed radius at most
@@ -294,7 +327,8 @@ def _drop_codec_colours(seeds: np.ndarray, labels: np.ndarray, palette_keys: np.
     premultiplied, of the segment between them: a blurred edge wide enough to have flat
     pixels). A real colour differs from its neighbours in luma too, or covers more than a
     band. Its pixels become unlabelled (-1) in ``seeds`` and ``labels``; the most frequent
-    entry (by labelled pixels, the order "more frequent" means here) always stays.
+    entry (by labelled pixels, the order "more frequent" means here) always stays, and so do the
+    entries ``keep`` marks (bool per entry: colours :func:`_banded_colours` found in one band).
     """
     palette = _palette_rgba(palette_keys)
     pm = premultiplied(palette)
@@ -305,7 +339,7 @@ def _drop_codec_colours(seeds: np.ndarray, labels: np.ndarray, palette_keys: np.
     counts = np.bincount(labels[labels >= 0], minlength=len(palette_keys))
     order = np.lexsort((np.arange(len(palette_keys)), -counts))
     for n, k in enumerate(order[1:], start=1):
-        if palette_keys[k] < 0:
+        if palette_keys[k] < 0 or (keep is not None and keep[k]):
             continue
         earlier = order[:n]
         before = earlier[~drop[earlier] & (palette_keys[earlier] >= 0)]
@@ -329,6 +363,40 @@ def _drop_codec_colours(seeds: np.ndarray, labels: np.ndarray, palette_keys: np.
         return seeds, labels, palette_keys
     remap = np.append(np.where(drop, -1, np.cumsum(~drop) - 1), -1).astype(np.int32)  # [-1] stays -1
     return remap[seeds], remap[labels], palette_keys[~drop]
+
+
+#: A lossy source's edge-only colour within the merge threshold of a known colour is a colour of its
+#: own if at least this share of its pixels lie in connected parts of at least ``min_area`` pixels
+#: (:func:`_banded_colours`).
+BANDED_SHARE = 0.5
+
+
+def _banded_colours(edge_lab: np.ndarray, candidate_lab: np.ndarray, asked: np.ndarray, unexplained: np.ndarray,
+                    shape: tuple, threshold: float, min_area: int) -> np.ndarray:
+    """Which ``asked`` candidate colours (bool per candidate) are a lossy source's real colours, not its codec's.
+
+    A thin band of a colour near another (a white highlight 1-4 px wide between red and a light
+    grey 16.5 delta E from it) has no flat pixels and lies within the lossy merge threshold of the
+    grey; so does the ringing beside an edge. They differ in space: the band is one connected part
+    along its length, the codec's colours are islands a few pixels long, broken by its blocks and
+    its quantisation. A candidate's pixels are the unexplained pixels (indices ``unexplained`` into
+    an image of ``shape``; CIELAB ``edge_lab``) nearest it and within ``threshold``; it is a colour
+    if :data:`BANDED_SHARE` of them lie in 8-connected parts of at least ``min_area`` pixels. On
+    q50 JPEGs and q60 WebPs such bands of white between red and grey keep 82-100 % of their pixels in
+    one part; of 16 shared OpenMoji no codec colour has a part of more than 58 pixels, and none more
+    than 7 % of its pixels in one.
+    """
+    d = np.linalg.norm(edge_lab[:, None, :] - candidate_lab[None], axis=2)
+    owner = d.argmin(axis=1)
+    within = d[np.arange(len(owner)), owner] <= threshold
+    result = []
+    for c in np.flatnonzero(asked):
+        mask = np.zeros(shape[0] * shape[1], np.uint8)
+        mask[unexplained[within & (owner == c)]] = 1
+        n, _, stats, _ = cv2.connectedComponentsWithStats(mask.reshape(shape), connectivity=8)
+        area = stats[1:, cv2.CC_STAT_AREA]
+        result.append(area.sum() > 0 and area[area >= min_area].sum() >= BANDED_SHARE * area.sum())
+    return np.array(result, bool)
 
 
 def _inscribed_radius(mask: np.ndarray) -> float:
@@ -478,7 +546,7 @@ def _interleaved(seeds: np.ndarray, n: int) -> np.ndarray:
     return touching >= INTERLEAVED * np.maximum(smaller, 1)
 
 
-def _shape_parts(labels: np.ndarray, palette: np.ndarray, tolerance: float) -> np.ndarray:
+def _shape_parts(labels: np.ndarray, palette: np.ndarray, tolerance: float, keep: np.ndarray | None = None) -> np.ndarray:
     """``labels`` with -1 on the 8-connected parts of one colour that a codec's ringing made rather than the art.
 
     Such a part is thin (no pixel more than :data:`RINGING_RADIUS` from its edge) and of a
@@ -486,14 +554,16 @@ def _shape_parts(labels: np.ndarray, palette: np.ndarray, tolerance: float) -> n
     premultiplied, up to half the step beyond either: the overshoot beside a black stroke's
     edge on a grey fill is white, a blend between them is a mix). A thin shape of the art
     differs from what surrounds it. (Parts without any flat pixel are kept: at small sizes
-    whole letters of a JPEG have none.)
+    whole letters of a JPEG have none.) The entries ``keep`` marks (bool per entry: colours
+    :func:`_banded_colours` found in one band, such as a white highlight between red and grey, which
+    continues the line from red to grey) keep all their parts.
     """
     known = labels.copy()
     h, w = labels.shape
     pm = premultiplied(palette)
     ring = np.ones((5, 5), np.uint8)
     for colour in np.unique(labels):
-        if colour < 0:
+        if colour < 0 or (keep is not None and keep[colour]):
             continue
         mask = (labels == colour).view(np.uint8)
         count, parts, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)

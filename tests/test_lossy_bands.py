@@ -1,0 +1,82 @@
+"""A thin band of a real colour near a similar one stays a colour in a lossy source.
+
+Art drawn at 2x (supersampled), area-reduced, saved as a q50 JPEG or a q60 WebP: a red disc inside
+a white ring 2-4 px wide on light grey (208). White is 16.5 delta E from the grey, inside the lossy
+merge threshold (20): before ``_banded_colours`` the band had no palette entry of its own and drew
+as grey and red.
+"""
+
+import cv2
+import numpy as np
+import pytest
+from PIL import Image
+
+import mcdf
+from mcdf.plugins.flatten import _to_lab, flatten_colours
+from mcdf.plugins.quality_metrics import psnr
+
+RED, WHITE, GREY = (210, 46, 36), (255, 255, 255), (208, 208, 208)
+SIZE = 256
+
+
+def _coverage(inside, size, supersample=4):
+    yy, xx = np.mgrid[: size * supersample, : size * supersample]
+    mask = inside((yy + 0.5) / supersample, (xx + 0.5) / supersample)
+    return mask.reshape(size, supersample, size, supersample).mean(axis=(1, 3))
+
+
+def _ring_art(width: float):
+    """(rgb, band coverage) at SIZE: drawn at 2x, area-reduced."""
+    big = 2 * SIZE
+    radius = lambda y, x: np.hypot(y - big / 2, x - big / 2)  # noqa: E731
+    disc = _coverage(lambda y, x: radius(y, x) < 0.3 * big, big)[..., None]
+    ring = _coverage(lambda y, x: radius(y, x) < 0.3 * big + 2 * width, big)[..., None]
+    rgb = np.array(GREY, float) * (1 - ring) + np.array(WHITE, float) * ring
+    rgb = rgb * (1 - disc) + np.array(RED, float) * disc
+    band = (ring - disc)[..., 0]
+
+    def reduce(a):
+        return a.reshape(SIZE, 2, SIZE, 2, *a.shape[2:]).mean(axis=(1, 3))
+
+    return (reduce(rgb) + 0.5).astype(np.uint8), reduce(band)
+
+
+def _saved(rgb, tmp_path, fmt, quality):
+    path = tmp_path / f"ring.{fmt.lower()}"
+    extra = {"method": 4} if fmt == "WEBP" else {}
+    Image.fromarray(rgb).save(path, fmt, quality=quality, **extra)
+    return path
+
+
+@pytest.mark.parametrize("width, fmt, quality", [(2.0, "JPEG", 50), (4.0, "JPEG", 50), (2.0, "WEBP", 60),
+                                                 (2.6, "JPEG", 75)])
+def test_a_thin_white_band_beside_light_grey_stays_a_colour(tmp_path, width, fmt, quality):
+    rgb, band = _ring_art(width)
+    lossy = _saved(rgb, tmp_path, fmt, quality)
+    png = tmp_path / "ring.png"
+    Image.fromarray(rgb).save(png)
+    flat = flatten_colours(np.array(Image.open(lossy).convert("RGBA")))
+    assert flat.settings  # judged lossy
+    # the palette has an entry for the band, nearer white than the grey beside it
+    lab = _to_lab(flat.palette.astype(np.int64) @ np.array([1 << 16, 1 << 8, 1, 1 << 24], np.int64))
+    white, grey = (np.linalg.norm(lab - _to_lab(np.array([k]))[0], axis=1)
+                   for k in (0xFFFFFFFF, 0xFFD0D0D0))
+    ours = int(np.argmin(white))
+    assert white[ours] < 10 and grey[ours] > 10, flat.palette.tolist()
+    # and it labels most of the band's pixels that are at least half white
+    assert np.mean(flat.labels[band >= 0.5] == ours) > 0.6
+    # encoded: the colour is in the LUT and regions carry it
+    image = mcdf.encode_file(lossy, size=128)
+    lut_white = np.flatnonzero(np.abs(image.lut[:, :3].astype(int) - 255).max(axis=1) <= 24)
+    assert lut_white.size, image.lut.tolist()
+    assert np.isin(image.region_indices, lut_white).any()
+    # rendered (128 fields), near the band it is within 3 dB of the PNG's render and over 27 dB against
+    # the raster. Measured: 28.4-36.4 dB; before, 20.1-23.1, drawn grey and red (the 4 px band's PNG
+    # 38.6). The PNG path's thin bands score only 23-25 dB here: it takes their blends with red for
+    # colours of their own.
+    near = cv2.dilate((band > 0.02).astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
+    scores = []
+    for path in (png, lossy):
+        render = mcdf.render(mcdf.encode_file(path, size=128), width=SIZE, background=(255, 255, 255, 255))[..., :3]
+        scores.append(psnr(rgb[near][None], render[near][None]))
+    assert scores[1] > scores[0] - 3.0 and scores[1] > 27.0, scores
