@@ -248,16 +248,16 @@ def render_cpu(
                            None if o_rows is None else image.outline, level if linear else -outline_level(p, cutoff),
                            (squares, gradient), linear)
     for rows in _strips(height, rows_per_strip):
+        if margins is not None:
+            span = margins.span(rows)
+            if span != (rows, 0, width):  # clear pixels around the strip's others: fill them, shade the rest
+                margins.shade(result, rows, span, fields, packed, tables, ink, ink_index, o_rows, level,
+                              field_unit, bg)
+                continue
         ink_rows = ink
         if ink_index is not None:
             ink_texels = ink_index(rows)
             ink_rows = [cv2.LUT(ink_texels, tables[c]) for c in range(4)]
-        if margins is not None:
-            span = margins.span(rows)
-            if span != (0, width):
-                margins.shade(result, rows, span, fields, packed(rows), tables, ink_rows, o_rows, level,
-                              field_unit, bg)
-                continue
         o_strip = None if o_rows is None else o_rows(rows)
         strip = colour[:, rows] if whole else colour[:, : rows.stop - rows.start]
         _shade(strip, fields(rows), packed(rows), tables, ink_rows, o_strip,
@@ -352,38 +352,58 @@ class _Margins:
         self.pixel = pixel[0, 0].view(np.uint32)[0]  # its 4 bytes as one word: fills write words
         self.scratch = {}
 
-    def span(self, rows: slice) -> tuple[int, int] | None:
-        """The even-aligned columns ``(x0, x1)`` of the strip's pixels that are not clear, None if none are."""
+    def span(self, rows: slice) -> tuple[slice, int, int] | None:
+        """The strip's pixels that are not clear: the even-aligned rows (a slice of ``rows``) and
+        columns ``x0, x1`` that hold them, None if none are.
+
+        The rows start on an even row and hold at least 2 (or all of ``rows``), so that fwidth's
+        row pairs (and a lone last row's pairing with the one above) are those of the whole strip.
+        """
         first, last = self.texel_rows[rows.start], self.texel_rows[rows.stop - 1]
-        texels = np.flatnonzero(self.occupied[first : last + 1].any(axis=0))
+        block = self.occupied[first : last + 1]
+        texels = np.flatnonzero(block.any(axis=0))
         if texels.size == 0:
             return None
         x0 = int(np.searchsorted(self.texel_cols, texels[0], "left"))  # the first pixel reading that texel
         x1 = int(np.searchsorted(self.texel_cols, texels[-1], "right"))  # one past the last
-        return x0 & ~1, min((x1 + 1) & ~1, self.width)
+        lines = np.flatnonzero(block.any(axis=1))  # the texel rows, likewise
+        y0 = max(rows.start, int(np.searchsorted(self.texel_rows, first + lines[0], "left"))) & ~1
+        y1 = min((int(np.searchsorted(self.texel_rows, first + lines[-1], "right")) + 1) & ~1, rows.stop)
+        if y1 - y0 < 2:  # only where rows end on a lone last row: take its pair too
+            y0 = max(rows.start, y1 - 3) & ~1
+        return slice(y0, y1), x0 & ~1, min((x1 + 1) & ~1, self.width)
 
-    def shade(self, result, rows, span, fields, packed, tables, ink, o_rows, level, field_unit, bg) -> None:
-        """Strip ``rows`` of ``result``: the clear pixel outside ``span``, the columns inside shaded
-        (``o_rows``: the RelSDF 3 outline's function of rows and columns, or None)."""
+    def shade(self, result, rows, span, fields, packed, tables, ink, ink_index, o_rows, level, field_unit,
+              bg) -> None:
+        """Strip ``rows`` of ``result``: the clear pixel outside ``span`` (:meth:`span`), the pixels
+        inside shaded (``packed``, ``ink_index``, ``o_rows``: the functions of rows (and columns) of the
+        render's loop; ``ink`` the outline colour when ``ink_index`` is None)."""
         out = result[rows]
         words = out.view(np.uint32)[..., 0]  # (rows, W): one word a pixel
         if span is None:
             words[...] = self.pixel
             return
-        x0, x1 = span
+        inner, x0, x1 = span
+        top, bottom = inner.start - rows.start, inner.stop - rows.start
+        words[:top] = self.pixel
+        words[bottom:] = self.pixel
+        words = words[top:bottom]
         words[:, :x0] = self.pixel
         words[:, x1:] = self.pixel
-        n, cols = rows.stop - rows.start, slice(x0, x1)
+        n, cols = inner.stop - inner.start, slice(x0, x1)
         strip = _reused(self.scratch, "colour", (4, n, x1 - x0))
 
         def part(a):
             return a if np.ndim(a) == 0 else np.ascontiguousarray(a[..., cols])
 
-        _shade(strip, fields(rows, cols), part(packed), tables, [part(v) for v in ink],
-               None if o_rows is None else o_rows(rows, cols), level, None, field_unit, None, self.scratch)
+        if ink_index is not None:  # the CLUT colours of the pixels' outline colour indices
+            texels = part(ink_index(inner))
+            ink = [cv2.LUT(texels, tables[c]) for c in range(4)]
+        _shade(strip, fields(inner, cols), part(packed(inner)), tables, ink,
+               None if o_rows is None else o_rows(inner, cols), level, None, field_unit, None, self.scratch)
         if bg is not None:
             _over(strip, bg)
-        _straight_rgba8_strip(strip, out[:, cols], scratch=self.scratch)
+        _straight_rgba8_strip(strip, out[top:bottom, cols], scratch=self.scratch)
 
 
 #: The texels around a pixel's nearest one that hold its bicubic taps and its bilinear ones (5 x 5,
@@ -1312,7 +1332,8 @@ def _relsdf3_bicubic_rows(channel: np.ndarray, width: int, height: int, shift=No
         def rows(strip: slice, cols: slice = slice(None)) -> np.ndarray:
             nonlocal whole
             start, stop, _ = strip.indices(height)
-            if (stop - start) // period >= _PHASE_ROWS:  # each phase a long enough run of rows
+            if (stop - start) // period >= _PHASE_ROWS or min(period, stop - start) <= _PHASE_ROWS:
+                # each phase a long enough run of rows, or few phases (the few rows of a clear margin's strip)
                 return phases.into(out(strip, cols), start, stop, cols)
             if whole is None:  # short strips, long periods: every row once, then slices
                 whole = phases.into(np.empty((height, width), np.float32), 0, height)

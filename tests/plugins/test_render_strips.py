@@ -100,3 +100,22 @@ def test_faint_linear_outline_texels_have_no_coverage(metric):
             rows = np.minimum(render_cpu._grid_position(height, h) // 256, h - 1)
             cols = np.minimum(render_cpu._grid_position(width, w) // 256, w - 1)
             assert np.all(coverage[faint[rows][:, cols]] == 0)
+
+
+@pytest.mark.parametrize("metric", ["relsdf", "sdf", "none"])
+@pytest.mark.parametrize("size", [(128, 128), (256, 256), (1024, 1024), (512, 301), (256, 255), (1000, 1000)])
+@pytest.mark.parametrize("background", [None, (255, 255, 255, 255)])
+def test_clear_rows_of_strips_are_the_whole_render(metric, size, background):
+    """A small sprite in a large transparent canvas: the clear margins skip whole rows of the
+    strips above, below and across its edges (starting on even rows, a lone last row with its
+    pair), and the short row spans left are shaded as in the whole image, bit for bit."""
+    import cv2
+
+    rgba = np.zeros((128, 128, 4), np.uint8)
+    cv2.circle(rgba, (72, 62), 26, (220, 180, 40, 255), -1, cv2.LINE_8)
+    cv2.circle(rgba, (72, 62), 26, (0, 0, 0, 255), 3, cv2.LINE_8)  # one outline colour
+    rgba[100:103, 10:118] = (40, 90, 200, 255)  # a thin bar: a few rows of colour below it
+    image = mcdf.encode(rgba, size=128, outline_metric=metric)
+    assert image.outline_indices is None  # one outline colour: whole_image_render's
+    ours = mcdf.render(image, width=size[0], height=size[1], background=background)
+    assert np.array_equal(ours, whole_image_render(image, *size, background))
