@@ -71,11 +71,13 @@ def _sample_nearest(channels: np.ndarray, width: int, height: int) -> np.ndarray
 
 
 def _nearest_strips(channel: np.ndarray, width: int, height: int):
-    """A function of a strip's row slice giving ``_sample_nearest(channel, width, height)[rows]`` of an (h, w) channel."""
+    """A function of a strip's row slice (and a column slice) giving
+    ``_sample_nearest(channel, width, height)[rows, cols]`` of an (h, w) channel, C-contiguous:
+    only those pixels are gathered."""
     h, w = channel.shape
     rows = np.minimum(_grid_position(height, h) // WEIGHT_ONE, h - 1)
     cols = np.minimum(_grid_position(width, w) // WEIGHT_ONE, w - 1)
-    return lambda strip: channel.take(rows[strip], axis=0).take(cols, axis=1)
+    return lambda strip, part=slice(None): channel.take(rows[strip], axis=0).take(cols[part], axis=1)
 
 
 def _grid_position(n_out: int, n_in: int) -> np.ndarray:
@@ -393,13 +395,10 @@ class _Margins:
         n, cols = inner.stop - inner.start, slice(x0, x1)
         strip = _reused(self.scratch, "colour", (4, n, x1 - x0))
 
-        def part(a):
-            return a if np.ndim(a) == 0 else np.ascontiguousarray(a[..., cols])
-
         if ink_index is not None:  # the CLUT colours of the pixels' outline colour indices
-            texels = part(ink_index(inner))
+            texels = ink_index(inner, cols)
             ink = [cv2.LUT(texels, tables[c]) for c in range(4)]
-        _shade(strip, fields(inner, cols), part(packed(inner)), tables, ink,
+        _shade(strip, fields(inner, cols), packed(inner, cols), tables, ink,
                None if o_rows is None else o_rows(inner, cols), level, None, field_unit, None, self.scratch)
         if bg is not None:
             _over(strip, bg)
@@ -491,11 +490,16 @@ STRIP_ROWS = 64
 #: Pixels a strip holds at any width (:func:`strip_rows`): narrower images take more rows, so
 #: that a 256-pixel-wide render (the encoder's fit) does not pay Python's overhead 4 times over.
 STRIP_PIXELS = STRIP_ROWS * 1024
+#: ... but at most this many rows: the clear margins skip a strip's clear rows and columns, and
+#: shorter strips have more of them (the OpenMoji's fit at 256: 2 strips of 128 rows ran 0.87x
+#: the time of one of 256, and as fast as 4 of 64).
+STRIP_ROWS_MAX = 128
 
 
 def strip_rows(width: int) -> int:
-    """Rows of a strip for images ``width`` pixels wide: :data:`STRIP_PIXELS` pixels, an even number, at least 2."""
-    return max(2, STRIP_PIXELS // max(width, 1) // 2 * 2)
+    """Rows of a strip for images ``width`` pixels wide: :data:`STRIP_PIXELS` pixels (at most
+    :data:`STRIP_ROWS_MAX` rows), an even number, at least 2."""
+    return max(2, min(STRIP_PIXELS // max(width, 1), STRIP_ROWS_MAX) // 2 * 2)
 
 
 def _strips(height: int, rows: int = STRIP_ROWS):
