@@ -834,7 +834,8 @@ def field_numerator_rows(fields: np.ndarray, width: int, height: int):
         sliced.dtype = whole.dtype
         return sliced
     kx, ky = width // w, height // h
-    data = [f.astype(np.float32) * np.float32(1.0 / WEIGHT_ONE) for f in fields]  # as _sample_linear
+    # as _sample_linear, in one pass: each u8 value made float32, then times 2^-8 (both exact)
+    data = [np.multiply(f, np.float32(1.0 / WEIGHT_ONE), dtype=np.float32) for f in fields]
     buffer = {}
 
     def texels(start: int, stop: int, k: int, n: int) -> tuple[int, int]:
@@ -1296,8 +1297,7 @@ def relsdf3_far_texels(channel: np.ndarray) -> np.ndarray:
 def _relsdf3_squares(channel: np.ndarray) -> np.ndarray:
     """RelSDF 3's squared taps ``(R t)^2`` of the stored samples ``t`` (float32)."""
     scale = float(np.iinfo(channel.dtype).max)
-    taps = channel.astype(np.float32)
-    taps *= np.float32(RELSDF3_RANGE / scale)
+    taps = np.multiply(channel, np.float32(RELSDF3_RANGE / scale), dtype=np.float32)  # made float32, then scaled
     taps *= taps
     return taps
 
