@@ -328,7 +328,10 @@ def _drop_codec_colours(seeds: np.ndarray, labels: np.ndarray, palette_keys: np.
     pixels). A real colour differs from its neighbours in luma too, or covers more than a
     band. Its pixels become unlabelled (-1) in ``seeds`` and ``labels``; the most frequent
     entry (by labelled pixels, the order "more frequent" means here) always stays, and so do the
-    entries ``keep`` marks (bool per entry: colours :func:`_banded_colours` found in one band).
+    entries ``keep`` marks (bool per entry: colours :func:`_banded_colours` found in one band), and
+    so does a colour of which :data:`BAND_PART_SHARE` of the labelled pixels lie in parts of at least
+    :data:`BAND_PART_PIXELS`: one long band (a white line 4 px wide beside light grey, 225, which is
+    near the grey's end of the mixing line from grey to blue), where a codec's colours are islands.
     """
     palette = _palette_rgba(palette_keys)
     pm = premultiplied(palette)
@@ -359,6 +362,12 @@ def _drop_codec_colours(seeds: np.ndarray, labels: np.ndarray, palette_keys: np.
         # eyebrows, 241, 179, 28, on OpenMoji 1F92F's yellow face, near the yellow-black line) has few
         # flat pixels in a lossy source, but the blends it explains make it as thick as it is drawn.
         drop[k] = all(_inscribed_radius(part) <= CODEC_ARTEFACT_RADIUS for part in (mine, (labels == k).view(np.uint8)))
+        if drop[k]:
+            # One long band of its own is the art's (a pale yellow line on cream, a white one beside
+            # light grey), not the codec's: its ringing and chroma smears break into islands.
+            _, _, stats, _ = cv2.connectedComponentsWithStats((labels == k).view(np.uint8), connectivity=8)
+            area = stats[1:, cv2.CC_STAT_AREA]
+            drop[k] = area[area >= BAND_PART_PIXELS].sum() < BAND_PART_SHARE * area.sum()
     if not drop.any():
         return seeds, labels, palette_keys
     remap = np.append(np.where(drop, -1, np.cumsum(~drop) - 1), -1).astype(np.int32)  # [-1] stays -1
@@ -397,6 +406,12 @@ def _banded_colours(edge_lab: np.ndarray, candidate_lab: np.ndarray, asked: np.n
         area = stats[1:, cv2.CC_STAT_AREA]
         result.append(area.sum() > 0 and area[area >= min_area].sum() >= BANDED_SHARE * area.sum())
     return np.array(result, bool)
+
+
+#: A thin lossy colour that :func:`_drop_codec_colours` would take for the codec's stays if this share of
+#: the pixels it labels lie in 8-connected parts of at least :data:`BAND_PART_PIXELS`.
+BAND_PART_SHARE = 0.9
+BAND_PART_PIXELS = 256
 
 
 def _inscribed_radius(mask: np.ndarray) -> float:

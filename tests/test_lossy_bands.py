@@ -25,14 +25,14 @@ def _coverage(inside, size, supersample=4):
     return mask.reshape(size, supersample, size, supersample).mean(axis=(1, 3))
 
 
-def _ring_art(width: float):
+def _ring_art(width: float, inner=RED, colour=WHITE, ground=GREY):
     """(rgb, band coverage) at SIZE: drawn at 2x, area-reduced."""
     big = 2 * SIZE
     radius = lambda y, x: np.hypot(y - big / 2, x - big / 2)  # noqa: E731
     disc = _coverage(lambda y, x: radius(y, x) < 0.3 * big, big)[..., None]
     ring = _coverage(lambda y, x: radius(y, x) < 0.3 * big + 2 * width, big)[..., None]
-    rgb = np.array(GREY, float) * (1 - ring) + np.array(WHITE, float) * ring
-    rgb = rgb * (1 - disc) + np.array(RED, float) * disc
+    rgb = np.array(ground, float) * (1 - ring) + np.array(colour, float) * ring
+    rgb = rgb * (1 - disc) + np.array(inner, float) * disc
     band = (ring - disc)[..., 0]
 
     def reduce(a):
@@ -48,32 +48,40 @@ def _saved(rgb, tmp_path, fmt, quality):
     return path
 
 
-@pytest.mark.parametrize("width, fmt, quality", [(2.0, "JPEG", 50), (4.0, "JPEG", 50), (2.0, "WEBP", 60),
-                                                 (2.6, "JPEG", 75)])
-def test_a_thin_white_band_beside_light_grey_stays_a_colour(tmp_path, width, fmt, quality):
-    rgb, band = _ring_art(width)
+def _key(rgb):
+    return np.array([0xFF000000 | rgb[0] << 16 | rgb[1] << 8 | rgb[2]], np.int64)
+
+
+@pytest.mark.parametrize("width, fmt, quality, colours", [
+    (2.0, "JPEG", 50, (RED, WHITE, GREY)), (4.0, "JPEG", 50, (RED, WHITE, GREY)), (2.0, "WEBP", 60, (RED, WHITE, GREY)),
+    (2.6, "JPEG", 75, (RED, WHITE, GREY)),
+    # white beside a lighter grey (10.6 delta E): the 4 px band has flat pixels, a peak of its own, and
+    # was dropped as a codec's colour (near the grey end of the line from grey to blue)
+    (4.0, "JPEG", 90, ((40, 90, 200), WHITE, (225, 225, 225))), (4.0, "WEBP", 60, ((40, 90, 200), WHITE, (225, 225, 225)))])
+def test_a_thin_white_band_beside_light_grey_stays_a_colour(tmp_path, width, fmt, quality, colours):
+    inner, colour, ground = colours
+    rgb, band = _ring_art(width, inner, colour, ground)
     lossy = _saved(rgb, tmp_path, fmt, quality)
     png = tmp_path / "ring.png"
     Image.fromarray(rgb).save(png)
     flat = flatten_colours(np.array(Image.open(lossy).convert("RGBA")))
     assert flat.settings  # judged lossy
-    # the palette has an entry for the band, nearer white than the grey beside it
+    # the palette has an entry for the band, nearer its colour than the ground's
     lab = _to_lab(flat.palette.astype(np.int64) @ np.array([1 << 16, 1 << 8, 1, 1 << 24], np.int64))
-    white, grey = (np.linalg.norm(lab - _to_lab(np.array([k]))[0], axis=1)
-                   for k in (0xFFFFFFFF, 0xFFD0D0D0))
-    ours = int(np.argmin(white))
-    assert white[ours] < 10 and grey[ours] > 10, flat.palette.tolist()
-    # and it labels most of the band's pixels that are at least half white
+    to_band, to_ground = (np.linalg.norm(lab - _to_lab(_key(c))[0], axis=1) for c in (colour, ground))
+    ours = int(np.argmin(to_band))
+    assert to_band[ours] < 10 and to_band[ours] < to_ground[ours] / 2, flat.palette.tolist()
+    # and it labels most of the band's pixels that are at least half its colour
     assert np.mean(flat.labels[band >= 0.5] == ours) > 0.6
     # encoded: the colour is in the LUT and regions carry it
     image = mcdf.encode_file(lossy, size=128)
-    lut_white = np.flatnonzero(np.abs(image.lut[:, :3].astype(int) - 255).max(axis=1) <= 24)
-    assert lut_white.size, image.lut.tolist()
-    assert np.isin(image.region_indices, lut_white).any()
+    lut_band = np.flatnonzero(np.abs(image.lut[:, :3].astype(int) - colour).max(axis=1) <= 24)
+    assert lut_band.size, image.lut.tolist()
+    assert np.isin(image.region_indices, lut_band).any()
     # rendered (128 fields), near the band it is within 3 dB of the PNG's render and over 27 dB against
-    # the raster. Measured: 28.4-36.4 dB; before, 20.1-23.1, drawn grey and red (the 4 px band's PNG
-    # 38.6). The PNG path's thin bands score only 23-25 dB here: it takes their blends with red for
-    # colours of their own.
+    # the raster. Measured: 28.4-38.9 dB; before, 20.1-24.1, drawn in the colours beside the band (the
+    # 4 px bands' PNGs 38.6 and 39.7). The PNG path's thinner bands score only 23-25 dB here: it takes
+    # their blends with red for colours of their own.
     near = cv2.dilate((band > 0.02).astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
     scores = []
     for path in (png, lossy):
