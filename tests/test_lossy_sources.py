@@ -518,10 +518,6 @@ def test_a_lossy_sources_thin_tips_keep_their_coverage(monkeypatch, colour, grou
     # coverage faded below one half and its tip came out short. Its pixels keep their luma's coverage
     # there (THIN_DEPTH): the edge colours are nearer the clean raster's (RMS 10.1 -> 7.7 levels for
     # orange on black, 7.7 -> 5.5 black on white, 5.6 -> 5.05 red on black, 5.45 -> 4.6 white on blue).
-    import cv2
-
-    from mcdf.distance import premultiplied
-    from mcdf.plugins import flatten
 
     def wedges(y, x):
         found = np.zeros(np.broadcast(y, x).shape, bool)
@@ -532,18 +528,8 @@ def test_a_lossy_sources_thin_tips_keep_their_coverage(monkeypatch, colour, grou
     coverage = _antialiased(wedges, (256, 256))[..., None]
     rgb = (np.array(ground, float) * (1 - coverage) + np.array(colour, float) * coverage + 0.5).astype(np.uint8)
     rgb[:, :20] = 255 if ground == (0, 0, 0) else 0
-    clean = premultiplied(np.dstack([rgb, np.full((256, 256), 255, np.uint8)]))
-    edge = cv2.morphologyEx(rgb, cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8)).max(axis=2) > 0
-    jpeg = _shapes_jpeg(rgb, 50)
-
-    def error():
-        flat = flatten_colours(jpeg)
-        assert flat.settings
-        return float(np.sqrt(np.square(flat.observed.reshape(256, 256, 4) - clean)[edge].mean()))
-
-    kept = error()
-    monkeypatch.setattr(flatten, "THIN_DEPTH", 0)
-    assert kept < 0.93 * error()
+    kept, smoothed = _edge_errors_with_and_without_the_thin_rule(rgb, monkeypatch)
+    assert kept < 0.93 * smoothed
 
 
 @pytest.mark.parametrize("width, gain", [(1.2, 0.8), (2.6, 1.05)])
@@ -554,25 +540,33 @@ def test_a_lossy_thin_ring_keeps_its_coverage_and_a_wider_one_its_smoothing(monk
     # white, 23.0 -> 15.4 white on black); a ring 2.6 px wide is no thin part (its middle lies more than
     # THIN_DEPTH inside it) and keeps the smoothed edges (4.2 and 4.4 either way, within 2 %; taken as
     # thin, THIN_DEPTH 1.5, they were 8.3 and 8.4).
-    import cv2
-
-    from mcdf.distance import premultiplied
-    from mcdf.plugins import flatten
 
     def radius(y, x):
         return np.hypot(y - 128, x - 128)
 
     ring = _antialiased(lambda y, x: (radius(y, x) > 90) & (radius(y, x) < 90 + width), (256, 256))[..., None]
     rgb = (np.array(ground, float) * (1 - ring) + np.array(line, float) * ring + 0.5).astype(np.uint8)
-    clean = premultiplied(np.dstack([rgb, np.full((256, 256), 255, np.uint8)]))
+    kept, smoothed = _edge_errors_with_and_without_the_thin_rule(rgb, monkeypatch)
+    assert kept < gain * smoothed
+
+
+def _edge_errors_with_and_without_the_thin_rule(rgb, monkeypatch):
+    """RMS error of a q50 JPEG's flattened edge colours against the clean raster ``rgb``,
+    with the thin-part rule and with THIN_DEPTH 0 (every edge smoothed)."""
+    import cv2
+
+    from mcdf.distance import premultiplied
+    from mcdf.plugins import flatten
+
+    clean = premultiplied(np.dstack([rgb, np.full(rgb.shape[:2], 255, np.uint8)]))
     edge = cv2.morphologyEx(rgb, cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8)).max(axis=2) > 0
     jpeg = _shapes_jpeg(rgb, 50)
 
     def error():
         flat = flatten_colours(jpeg)
         assert flat.settings
-        return float(np.sqrt(np.square(flat.observed.reshape(256, 256, 4) - clean)[edge].mean()))
+        return float(np.sqrt(np.square(flat.observed.reshape(*rgb.shape[:2], 4) - clean)[edge].mean()))
 
     kept = error()
     monkeypatch.setattr(flatten, "THIN_DEPTH", 0)
-    assert kept < gain * error()
+    return kept, error()
