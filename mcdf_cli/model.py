@@ -182,7 +182,8 @@ class McdfImage:
     region_fields : (4, H, W) ndarray of uint8 or uint16
         RegSDF: one signed distance field per region ID 1-4, 0.5 on region boundaries.
     region_indices : (4, H, W) ndarray of uint8
-        For each region ID, the LUT index of the nearest region with that ID.
+        For each region ID, the LUT index of the nearest region with that ID (where that ID's
+        field is 0 all round a texel, of one near it: spec § 8.4.6).
     lut : (N, 4) ndarray of uint8
         Colour look-up table, sRGB with straight alpha; 1 <= N <= 256.
     params : RenderParameters
