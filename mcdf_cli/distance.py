@@ -480,8 +480,8 @@ def _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit,
                           label_base=1)
     # positive inside: times +1 inside and -1 outside (-0.0 at 0, as np.negative), by a table of the mask
     np.multiply(dist, cv2.LUT(np.ascontiguousarray(mask[box]).view(np.uint8), _SIGN), out=dist)
+    dist[ey - y0, ex - x0] = -offset  # edge pixels know their side from their coverage
     if boxed:
-        dist[ey - y0, ex - x0] = -offset  # edge pixels know their side from their coverage
         if nearest is not None:  # per box pixel, the mask pixel at (or across from) its edge pixel
             inner = np.where(inside[is_edge], band_at[is_edge], partner_at[is_edge])
             nearest["mask_pixel"] = (y0, y1, x0, x1), inner[labels.astype(np.intp) - 1]
@@ -491,7 +491,6 @@ def _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit,
     else:
         sd = _far_outside_box(mask)
         sd[box] = dist
-    sd.ravel()[ey * w + ex] = -offset  # edge pixels know their side from their coverage
     return sd.astype(np.float32, copy=False)
 
 

@@ -365,9 +365,8 @@ def _drop_codec_colours(seeds: np.ndarray, labels: np.ndarray, palette_keys: np.
         if drop[k]:
             # One long band of its own is the art's (a pale yellow line on cream, a white one beside
             # light grey), not the codec's: its ringing and chroma smears break into islands.
-            _, _, stats, _ = cv2.connectedComponentsWithStats((labels == k).view(np.uint8), connectivity=8)
-            area = stats[1:, cv2.CC_STAT_AREA]
-            drop[k] = area[area >= BAND_PART_PIXELS].sum() < BAND_PART_SHARE * area.sum()
+            in_parts, pixels = _pixels_in_large_parts((labels == k).view(np.uint8), BAND_PART_PIXELS)
+            drop[k] = in_parts < BAND_PART_SHARE * pixels
     if not drop.any():
         return seeds, labels, palette_keys
     remap = np.append(np.where(drop, -1, np.cumsum(~drop) - 1), -1).astype(np.int32)  # [-1] stays -1
@@ -402,10 +401,16 @@ def _banded_colours(edge_lab: np.ndarray, candidate_lab: np.ndarray, asked: np.n
     for c in np.flatnonzero(asked):
         mask = np.zeros(shape[0] * shape[1], np.uint8)
         mask[unexplained[within & (owner == c)]] = 1
-        n, _, stats, _ = cv2.connectedComponentsWithStats(mask.reshape(shape), connectivity=8)
-        area = stats[1:, cv2.CC_STAT_AREA]
-        result.append(area.sum() > 0 and area[area >= min_area].sum() >= BANDED_SHARE * area.sum())
+        in_parts, pixels = _pixels_in_large_parts(mask.reshape(shape), min_area)
+        result.append(pixels > 0 and in_parts >= BANDED_SHARE * pixels)
     return np.array(result, bool)
+
+
+def _pixels_in_large_parts(mask: np.ndarray, min_pixels: int) -> tuple[int, int]:
+    """(pixels in 8-connected parts of at least ``min_pixels``, all pixels) of a 0/1 uint8 ``mask``."""
+    _, _, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    area = stats[1:, cv2.CC_STAT_AREA]
+    return int(area[area >= min_pixels].sum()), int(area.sum())
 
 
 #: A thin lossy colour that :func:`_drop_codec_colours` would take for the codec's stays if this share of
