@@ -168,15 +168,10 @@ def _decode_reduced(source, img: Image.Image, longest: int) -> np.ndarray | None
     """
     source.seek(0)
     data = source.read()
-    if not data.endswith(_PNG_END):  # truncated: Pillow says so in one line; libpng would print to stderr
-        return None
-    raw = np.frombuffer(data, np.uint8)
-    with _quiet_stderr():  # a damaged file is Pillow's to report (the fallback), not libpng's
-        decoded = cv2.imdecode(raw, cv2.IMREAD_UNCHANGED)
-    del raw, data
     channels = 4 if img.mode == "RGBA" else 3
-    if (decoded is None or decoded.dtype != np.uint8 or decoded.shape[:2] != (img.height, img.width)
-            or (decoded.shape[2] if decoded.ndim == 3 else 1) != channels):
+    decoded = _decode_png(data, img, channels)
+    del data
+    if decoded is None:
         return None
     if channels == 3:  # opaque: the area filter on colour alone
         small = cv2.resize(decoded, reduced_shape(img.width, img.height, longest), interpolation=cv2.INTER_AREA)
@@ -388,11 +383,23 @@ def _decode_bgra(png: bytes, img: Image.Image) -> np.ndarray | None:
     About 15 ms less CPU than Pillow's decoding and its copy into an array for a 1024 x 1024
     drawing (the quick start's SVGs at 2x), with the colour order swapped once on the reduced image.
     """
-    if img.mode != "RGBA" or not _decodes_directly(img) or not png.endswith(_PNG_END):
+    if img.mode != "RGBA" or not _decodes_directly(img):
         return None
-    with _quiet_stderr():  # a damaged PNG is Pillow's to report (the fallback), not libpng's
-        decoded = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_UNCHANGED)
-    if decoded is None or decoded.dtype != np.uint8 or decoded.shape != (img.height, img.width, 4):
+    return _decode_png(png, img, 4)
+
+
+def _decode_png(data: bytes, img: Image.Image, channels: int) -> np.ndarray | None:
+    """OpenCV's decoding of the PNG bytes ``data`` (BGR or BGRA, ``img``'s samples); None to fall back to Pillow.
+
+    None where the file is truncated or damaged (Pillow reports it in one line; libpng would print
+    to stderr) or OpenCV's array is not ``img``'s size with ``channels`` 8-bit channels.
+    """
+    if not data.endswith(_PNG_END):
+        return None
+    with _quiet_stderr():
+        decoded = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+    if (decoded is None or decoded.dtype != np.uint8 or decoded.shape[:2] != (img.height, img.width)
+            or (decoded.shape[2] if decoded.ndim == 3 else 1) != channels):
         return None
     return decoded
 
