@@ -209,6 +209,30 @@ def default_max_line_half_width(shape: tuple[int, int]) -> float:
     return max(shape) / 48.0
 
 
+def thick_colours(flat: FlatImage, colours: np.ndarray) -> np.ndarray:
+    """Which of the dark palette colours ``colours`` are areas, not lines (a bool per palette entry).
+
+    A colour is thick when its pixels' area over its edge length (half the width, for a
+    line) exceeds :func:`default_max_line_half_width`: a dark background or a large dark
+    fill. Two outline colours meet along a boundary no field stores (the outline's colour is
+    a nearest-texel index), so such an area is better a region beside the dark lines. The
+    thinnest colour always stays.
+    """
+    thick = np.zeros(len(flat.palette), bool)
+    limit = default_max_line_half_width(flat.labels.shape)
+    kernel = np.ones((3, 3), np.uint8)
+    half_widths = []
+    for c in colours:
+        mask = (flat.labels == c).view(np.uint8)
+        area = int(np.count_nonzero(mask))
+        edge = area - int(np.count_nonzero(cv2.erode(mask, kernel, borderType=cv2.BORDER_REPLICATE)))
+        half_widths.append(area / max(edge, 1))
+    half_widths = np.asarray(half_widths)
+    thick[colours] = half_widths > limit
+    thick[colours[np.argmin(half_widths)]] = False
+    return thick
+
+
 def thin_strokes(flat: FlatImage, colours: np.ndarray, *, max_half_width: float, min_elongation: float = 4.0,
                  outline: np.ndarray | None = None, max_contact: float = 0.25) -> np.ndarray:
     """Pixels of the thin, elongated, free-standing connected components of the palette colours ``colours``.
@@ -771,6 +795,8 @@ def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02, line_colour
     palette = flat.palette
     opaque = palette[:, 3] > 0
     is_outline_colour = opaque & (luminance(palette[:, :3]) <= max_luminance)
+    if np.count_nonzero(is_outline_colour) > 1:
+        is_outline_colour &= ~thick_colours(flat, np.flatnonzero(is_outline_colour))
     mask = is_outline_colour[flat.labels]
     if line_colours == "thin":
         limit = default_max_line_half_width(mask.shape) if max_line_half_width is None else max_line_half_width
