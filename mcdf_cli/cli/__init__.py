@@ -8,8 +8,8 @@ encoder and the plugins only when it runs, so ``mcdf --version`` and ``mcdf --he
 at once. Commands that plugins add (the ``mcdf_register_commands`` hook) are looked up
 only when a name is not one of the built-in commands, or for ``--help``. The click group
 itself is :mod:`mcdf.cli.app` (``cli`` here, imported on first use): :func:`main` looks at
-its arguments first, so that ``mcdf pipeline run`` starts the process pool's fork server
-before anything else is imported.
+its arguments first, so that ``mcdf pipeline run`` prepares the process pool
+(:func:`mcdf.pipeline.executors.prepare_pool`) before anything else is imported.
 """
 
 from __future__ import annotations
@@ -68,11 +68,12 @@ def main(argv=None):
     """Console entry point (``mcdf``)."""
     args = sys.argv[1:] if argv is None else list(argv)
     if runs_process_pool(args):
-        # The fork server imports numpy, OpenCV and the encoder (about 0.7 s of CPU) while
-        # this process imports click and loads the config and the plugins: started before them.
-        from mcdf.pipeline.executors import start_pool_server
+        # Before numpy is imported: the pool's workers fork from this process on Linux, with
+        # one BLAS thread each; elsewhere the fork server starts now, its imports (numpy,
+        # OpenCV, the encoder) overlapping this process's (click, the config, the plugins).
+        from mcdf.pipeline.executors import prepare_pool
 
-        start_pool_server()
+        prepare_pool()
     from mcdf.cli.app import cli
 
     cli.main(args=argv, prog_name="mcdf")

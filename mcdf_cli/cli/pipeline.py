@@ -70,7 +70,8 @@ def run_command(config, force, executor, workers, address, progress, verbose):
     """
     if executor in (None, "process"):
         # The pool's fork server imports numpy, OpenCV and the encoder while this process loads
-        # the config and plans (a config that runs in process, or has nothing to do, leaves it idle).
+        # the config and plans (a config that runs in process, or has nothing to do, leaves it idle);
+        # none where mcdf.cli.main has made this process the workers' parent (prepare_pool).
         from mcdf.pipeline.executors import start_pool_server
 
         start_pool_server()

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import os
-from contextlib import contextmanager
+import sys
+from contextlib import contextmanager, nullcontext
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # imported where used: start_pool_server runs before numpy or the config are loaded
@@ -90,6 +91,8 @@ def pool_context():
     (:func:`preload_modules`) and forks every worker from that state, so workers do not each pay
     the imports (about 0.7 s of CPU apiece, and 0.1 s more that a first item imports). Each
     worker still finds the installed plugins itself. Spawn (Windows) imports them in every worker.
+    The ``mcdf`` command on Linux forks its workers from itself instead, when it is safe to
+    (:func:`prepare_pool`, :func:`_fork_context`); this is the context of every other pool.
     """
     import multiprocessing
 
@@ -100,16 +103,73 @@ def pool_context():
     return context
 
 
+#: Set by :func:`prepare_pool` when the ``mcdf`` command itself may be the workers' parent (Linux).
+_FORK_FROM_COMMAND = False
+
+
+def prepare_pool() -> None:
+    """What ``mcdf pipeline run`` does first, before it imports anything else (:func:`mcdf.cli.main`).
+
+    On Linux the pool forks its workers from the command's own process, which by then has
+    imported numpy, OpenCV and the stages and loaded the config and the plugins, as every
+    worker must (:func:`run_pool`): no second interpreter imports them all again (a fork
+    server took about 1.0 s of CPU to start and preload, the command 1.0 s to load the same
+    modules and the config; on two cores shared with other work that CPU was the quick start's
+    to lose). The command is known to be clean: set here, :data:`_WORKER_ENV` keeps numpy's
+    BLAS from starting a thread pool when it is imported (the command does no numeric work
+    while a pool runs; mcdf calls no BLAS routine), and :func:`run_pool` forks only while the
+    process has a single thread. Elsewhere (no safe ``fork``: macOS, Windows) the fork server
+    starts now, as :func:`start_pool_server` says. Programs that call
+    :func:`mcdf.pipeline.run` themselves get the fork server: their process may hold anything.
+    """
+    global _FORK_FROM_COMMAND
+    import multiprocessing
+
+    if sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods():
+        for key, value in _WORKER_ENV.items():
+            os.environ.setdefault(key, value)
+        _FORK_FROM_COMMAND = True
+    else:
+        start_pool_server()
+
+
+def _thread_count() -> int:
+    """Threads of this process, native ones (a BLAS's, OpenCV's) included: Linux's ``/proc/self/task``."""
+    try:
+        return len(os.listdir("/proc/self/task"))
+    except OSError:
+        return 0  # unknown: not safe to fork
+
+
+def _fork_context():
+    """The ``fork`` context, after preloading here what a first item imports, when the command may be
+    the workers' parent (:func:`prepare_pool`) and still has one thread; else None (use :func:`pool_context`).
+
+    The preload (:func:`mcdf.pipeline.preload.preload`) runs here once, not in each worker: about
+    0.2 s of CPU (the SVG sandbox's and the encoder's modules, OpenCV's CIELAB tables). It sets
+    OpenCV to one thread, as the workers are; :func:`run_pool` gives this process its own
+    setting back once the workers are forked.
+    """
+    if not _FORK_FROM_COMMAND or _thread_count() != 1:
+        return None
+    import multiprocessing
+
+    from mcdf.pipeline import preload  # noqa: F401  (importing it is the preload)
+
+    return multiprocessing.get_context("fork") if _thread_count() == 1 else None
+
+
 def start_pool_server() -> None:
     """Start the pool's fork server now, so that its imports (numpy, OpenCV, the encoder: about
     0.5 s of CPU) run while this process loads the config and plans; :func:`run_pool` later
-    forks its workers from it. Nothing where the pool spawns (no fork server). The server
+    forks its workers from it. Nothing where the pool spawns (no fork server) or forks from
+    the ``mcdf`` command's own process (:func:`prepare_pool`). The server
     starts with :data:`_WORKER_ENV` set, as it does when the pool starts it; it stops with
     this process, whether or not a pool used it.
     """
     import multiprocessing.forkserver
 
-    if pool_context().get_start_method() != "forkserver":
+    if _FORK_FROM_COMMAND or pool_context().get_start_method() != "forkserver":  # no server to start
         return
     with _worker_environment():
         multiprocessing.forkserver.ensure_running()
@@ -133,7 +193,13 @@ def largest_first(todo: list[WorkItem]) -> list[WorkItem]:
     return sorted(todo, key=size, reverse=True)
 
 
-def run_pool(todo: list[WorkItem], config: PipelineConfig, workers: int, finished) -> int:
+def run_pool(todo: list[WorkItem], config: PipelineConfig, workers: int, finished, progress=None) -> int:
+    """Run ``todo`` on a local process pool, calling ``finished(item, result)`` as each ends; the number of workers.
+
+    ``progress``, a context manager (the progress bar, which draws from a thread of its own), is
+    entered once the workers have started: a process forked while another thread holds a lock
+    (the terminal's, say) would find it held for ever.
+    """
     from concurrent.futures import ProcessPoolExecutor, as_completed
     from concurrent.futures.process import BrokenProcessPool
 
@@ -143,25 +209,37 @@ def run_pool(todo: list[WorkItem], config: PipelineConfig, workers: int, finishe
     n = min(workers or cpu_count(), len(todo))
     with _worker_environment():
         environment = dict(os.environ)
-    pool = ProcessPoolExecutor(max_workers=n, mp_context=pool_context(), initializer=_worker_init,
+    threads = _opencv_threads()
+    context = _fork_context() or pool_context()
+    pool = ProcessPoolExecutor(max_workers=n, mp_context=context, initializer=_worker_init,
                                initargs=(None, environment))
     try:
         with _worker_environment():  # the fork server and workers start as the first items are submitted
             futures = {pool.submit(process_item, item, config): item for item in todo}
-        for future in as_completed(futures):
-            item = futures[future]
-            try:
-                result = future.result()
-            except BrokenProcessPool as exc:
-                result = lost_item(item, f"worker process died ({exc or 'BrokenProcessPool'})")
-            except Exception as exc:  # e.g. the result could not be pickled
-                result = lost_item(item, f"{type(exc).__name__}: {exc}")
-            finished(item, result)
+        if context.get_start_method() == "fork" and threads is not None:
+            # The first submit forked all n workers (a fork pool starts no more): this process's own again.
+            sys.modules["cv2"].setNumThreads(threads)
+        with progress if progress is not None else nullcontext():
+            for future in as_completed(futures):
+                item = futures[future]
+                try:
+                    result = future.result()
+                except BrokenProcessPool as exc:
+                    result = lost_item(item, f"worker process died ({exc or 'BrokenProcessPool'})")
+                except Exception as exc:  # e.g. the result could not be pickled
+                    result = lost_item(item, f"{type(exc).__name__}: {exc}")
+                finished(item, result)
     except BaseException:
         pool.shutdown(wait=False, cancel_futures=True)
         raise
     pool.shutdown(wait=True)
     return n
+
+
+def _opencv_threads() -> int | None:
+    """OpenCV's thread setting in this process, if OpenCV is loaded (the stages load it, with the config)."""
+    cv2 = sys.modules.get("cv2")
+    return None if cv2 is None else cv2.getNumThreads()
 
 
 def run_dask(todo: list[WorkItem], config: PipelineConfig, address: str | None, workers: int, finished) -> dict:

@@ -1,8 +1,9 @@
-"""What the pool's fork server imports once for all its workers: importing this module is the preload.
+"""What the pool's workers are forked from, imported once for all of them: importing this module is the preload.
 
 The fork server (:func:`mcdf.pipeline.executors.pool_context`) imports the modules named by
 :func:`mcdf.pipeline.executors.preload_modules`, this one first, and forks every worker from
-that state. Here it imports the item's code, the library API, mcdf's own stages (the ``mcdf``
+that state; on Linux the ``mcdf`` command imports it itself, just before it forks the workers
+from its own process (:func:`mcdf.pipeline.executors.prepare_pool`). Here it imports the item's code, the library API, mcdf's own stages (the ``mcdf``
 entry points of the mcdf distribution, found here, in the server, so that the process that
 starts it need not list the entry points first) and the modules an item imports only on first
 use (the SVG sandbox, Pillow's decoders, the encoder's slot order and fit checks), which each

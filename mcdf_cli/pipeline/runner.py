@@ -85,14 +85,14 @@ def run(config: PipelineConfig | Mapping | str | os.PathLike, *, executor: str |
     run_t0 = time.perf_counter()
     details: dict[str, Any] = {"kind": kind}
     try:
-        with bar:
-            if the_plan.todo:
+        if the_plan.todo and kind == "process":  # the bar's thread starts once the workers are forked
+            details["workers"] = run_pool(the_plan.todo, config, workers, finished, progress=bar)
+        elif the_plan.todo:
+            with bar:
                 if kind == "inprocess":
                     details["workers"] = 1
                     for item in the_plan.todo:
                         finished(item, process_item(item, config, registry))
-                elif kind == "process":
-                    details["workers"] = run_pool(the_plan.todo, config, workers, finished)
                 else:
                     details.update(run_dask(the_plan.todo, config, address, workers, finished))
     except KeyboardInterrupt:
