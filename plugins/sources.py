@@ -420,13 +420,18 @@ def _area_reduced(image: np.ndarray, k: int) -> np.ndarray:
     return _reduce_premultiplied(image, max(out_w, out_h))
 
 
-#: The child program that renders an SVG (stdin: a JSON line of options, then the UTF-8 text).
+#: The child program that renders an SVG. Its stdin (:func:`_child_input`): a line ``WIDTH HEIGHT
+#: DPI STACK SKIP_SYSTEM_FONTS FOLDER_BYTES``, the resources folder (that many bytes of UTF-8),
+#: then the SVG's UTF-8 text. Not JSON: importing :mod:`json` (and the regular expressions and
+#: enums it imports) was 24 of the child's 48 ms of CPU before it drew anything, once per SVG.
 _RESVG_CHILD = r"""
-import json, threading
+import threading
 _raw = sys.stdin.buffer.read()
-_head, _, _svg = _raw.partition(b"\n")
-_options = json.loads(_head)
-_stack = _options.pop("stack")
+_head, _, _rest = _raw.partition(b"\n")
+_width, _height, _dpi, _stack, _skip, _folder_bytes = _head.split()
+_options = {"width": int(_width), "height": int(_height), "dpi": float(_dpi), "skip_system_fonts": _skip == b"1",
+            "resources_dir": _rest[:int(_folder_bytes)].decode("utf-8", "surrogateescape")}
+_stack, _svg = int(_stack), _rest[int(_folder_bytes):]
 import resvg_py
 # resvg recurses once per nesting level: 300 nested <g> overflow the main thread's 8 MiB stack
 # (SIGSEGV). A thread with a large stack renders every depth its parser accepts (1024 levels).
@@ -453,15 +458,11 @@ SVG_STACK_BYTES = 256 << 20
 
 def _render_isolated(path: Path, text: str, folder: Path, width: int, height: int, limit: int) -> bytes:
     """PNG bytes of ``text`` rendered by resvg in a limited child process; InputImageError on any failure."""
-    import json
-
     from mcdf import budget
     from mcdf.sandbox import ChildFailed, run_child
 
     stack = min(SVG_STACK_BYTES, max(1 << 20, limit // 4))
-    options = {"resources_dir": str(folder), "skip_system_fonts": True, "dpi": 96.0,  # CSS's 96: resvg-py's
-               "width": int(width), "height": int(height), "stack": stack}           # default 0 fails on mm
-    payload = json.dumps(options).encode() + b"\n" + text.encode("utf-8")
+    payload = _child_input(text, folder, width, height, stack)
     try:
         return run_child(_RESVG_CHILD, payload, max_memory=limit, max_seconds=budget.MAX_SVG_SECONDS,
                          modules=("resvg_py",))
@@ -470,6 +471,17 @@ def _render_isolated(path: Path, text: str, folder: Path, width: int, height: in
             raise InputImageError(f"{path}: invalid SVG ({exc.detail})") from None
         raise InputImageError(f"{path}: SVG renderer {exc.detail}; the SVG is too large, too deep or "
                               f"malformed") from None
+
+
+def _child_input(text: str, folder: Path, width: int, height: int, stack: int) -> bytes:
+    """The stdin of :data:`_RESVG_CHILD`: resvg's options, the resources folder, the SVG's text.
+
+    The options: the size, CSS's 96 dpi (resvg-py's default 0 fails on mm), no system fonts,
+    and the stack of the rendering thread.
+    """
+    folder_bytes = str(folder).encode("utf-8", "surrogateescape")
+    head = f"{int(width)} {int(height)} {96.0!r} {int(stack)} 1 {len(folder_bytes)}\n".encode()
+    return head + folder_bytes + text.encode("utf-8")
 
 
 #: Byte-order marks and the codecs they select (the longest first: UTF-32-LE's starts like UTF-16-LE's).
