@@ -52,9 +52,13 @@ def signed_distance(mask: np.ndarray) -> np.ndarray:
         return np.full(mask.shape, -FAR, np.float32)
     if mask.all():
         return np.full(mask.shape, FAR, np.float32)
-    inside = distance_to(~mask)
-    outside = distance_to(mask)
-    return np.where(mask, inside - 0.5, 0.5 - outside).astype(np.float32)
+    # The same float32 numbers as np.where(mask, inside - 0.5, 0.5 - outside), in the EDTs' own arrays.
+    inside = cv2.distanceTransform(mask.view(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    outside = cv2.distanceTransform((~mask).view(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    np.subtract(np.float32(0.5), outside, out=outside)
+    inside -= np.float32(0.5)
+    np.copyto(outside, inside, where=mask)
+    return outside
 
 
 def nearest_source(mask: np.ndarray, *, at: tuple[np.ndarray, np.ndarray] | None = None,
@@ -473,7 +477,9 @@ def _subpixel_signed_distance(mask, observed, labels, palette, tolerance, limit,
             np.multiply(dx, dx, out=part)
             part += np.square(dy)
             np.sqrt(part, out=part)
-            np.copyto(part, _hypot(dx, dy), where=part < limit * 1.001 + 0.01)
+            # (only those pixels: near a limit of a few pixels, a third or less of the box)
+            near_limit = np.flatnonzero((part < limit * 1.001 + 0.01).ravel())
+            part.ravel()[near_limit] = _hypot(dx.ravel()[near_limit], dy.ravel()[near_limit])
     if tangent > 0:
         where = None if tangent_where is None else tangent_where[box]
         _tangent_distance(dist, to_edge, labels, crop, (y0, x0), ex, ey, qx, qy, ux, uy, tangent, keep, where,
@@ -593,8 +599,12 @@ def _tangent_distance(dist, to_edge, labels, edge, origin, ex, ey, qx, qy, ux, u
     at = (ey - origin[0] + r) * fw + (ex - origin[1] + r)
     plane[at] = np.arange(n, dtype=np.int32)
     # Each edge pixel's segment (point x, y and unit normal x, y), the last one far away: none.
+    # (one row of 16 bytes per segment: np.take along axis 0 gathers all four in one read, a third
+    # faster than four gathers)
     far = np.float32(1e7)
-    segment = tuple(np.append(v, end).astype(np.float32) for v, end in ((qx, far), (qy, far), (ux, 1.0), (uy, 0.0)))
+    segment = np.empty((n + 1, 4), np.float32)
+    for column, (v, end) in enumerate(((qx, far), (qy, far), (ux, 1.0), (uy, 0.0))):
+        segment[:n, column], segment[n, column] = v, end
     h = np.float32(half)
     # The edge pixels in each edge pixel's square, in raster order: members[first[i]:][:listed[i]].
     square = np.array([dy * fw + dx for dy in range(-r, r + 1) for dx in range(-r, r + 1)], np.intp)
@@ -693,10 +703,10 @@ def _tangent_distance(dist, to_edge, labels, edge, origin, ex, ey, qx, qy, ux, u
 
 def _segment_distance(x, y, k, segment, half):
     """Distances (float32) from the points ``(x, y)`` to the tangent segments ``k`` (:func:`_tangent_distance`)."""
-    sx, sy, snx, sny = segment
-    vx = np.subtract(x, sx[k])
-    vy = np.subtract(y, sy[k])
-    nx, ny = snx[k], sny[k]
+    s = np.take(segment, k, axis=0)
+    vx = np.subtract(x, s[:, 0])
+    vy = np.subtract(y, s[:, 1])
+    nx, ny = s[:, 2], s[:, 3]
     across = vx * nx
     across += vy * ny
     along = vy * nx

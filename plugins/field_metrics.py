@@ -128,10 +128,15 @@ def relsdf2_field(outline: Outline, **_) -> np.ndarray:
 
 def _squared_relative_distance(outline: Outline, scale: float) -> np.ndarray:
     """``(f / w)^2 / scale^2``, ``f = w - d``, up to :data:`RELSDF2_AVERAGED_UP_TO` (RelSDF 2 and 3)."""
-    w = outline.half_width.astype(np.float32)
-    f = np.maximum(w - outline.signed_distance, 0.0)
-    ratio = f / (w * np.float32(scale))
-    return np.minimum(ratio * ratio, np.float32(RELSDF2_AVERAGED_UP_TO)).astype(np.float32)
+    # The same operations in place: one array besides the scaled widths (the widths are
+    # read, never written).
+    w = np.asarray(outline.half_width, np.float32)
+    ratio = np.subtract(w, outline.signed_distance)
+    np.maximum(ratio, 0.0, out=ratio)
+    ratio /= w * np.float32(scale)
+    np.multiply(ratio, ratio, out=ratio)
+    np.minimum(ratio, np.float32(RELSDF2_AVERAGED_UP_TO), out=ratio)
+    return ratio.astype(np.float32, copy=False)
 
 
 def relsdf3_field(outline: Outline, **_) -> np.ndarray:

@@ -67,8 +67,14 @@ def region_channels(
         # The field saturates `spread` pixels from the edge: only distances up to there count,
         # and only on the box the distance returns (beyond it, FAR with the mask's sign: the
         # saturated values, one table lookup of the mask).
+        # One colour among this ID's regions (most IDs): the nearest region's colour is that one,
+        # and the distance need not say which region each pixel's edge pixel belongs to.
+        # (Regions of this ID absent from the map, if any, change nothing: the lookup below
+        # finds present regions only, so it gives the same answer, just slower.)
+        colours = np.unique(region_lut_index[region_ids == k + 1])
         near = {}
-        sd = layer.signed_distance(mask, limit=spread, memo=memo, boxed=True, nearest=near)
+        sd = layer.signed_distance(mask, limit=spread, memo=memo, boxed=True,
+                                   nearest=near if len(colours) > 1 else None)
         if isinstance(sd, tuple):  # (a layer without a source returns the plain distance)
             sd, (y0, y1, x0, x1) = sd
         else:
@@ -76,13 +82,14 @@ def region_channels(
         if (y0, y1, x0, x1) == (0, h, 0, w):
             n = _normalised(sd, spread)
         else:
-            n = cv2.LUT(mask.view(np.uint8), _normalised(_FAR_BY_SIDE, spread))
-            n[y0:y1, x0:x1] = _normalised(sd, spread)
+            # The saturated values around the box, the box's own normalised in place there.
+            n = np.empty((h, w), np.float32)
+            far = _normalised(_FAR_BY_SIDE, spread)
+            for part in (np.s_[:y0], np.s_[y1:], np.s_[y0:y1, :x0], np.s_[y0:y1, x1:]):
+                if mask[part].size:
+                    cv2.LUT(mask[part].view(np.uint8), far, dst=n[part])
+            _normalised(sd, spread, out=n[y0:y1, x0:x1])
         fields[k] = cv2.resize(n, (width, height), interpolation=cv2.INTER_AREA)
-        # One colour among this ID's regions (most IDs): the nearest region's colour is that one.
-        # (Regions of this ID absent from the map, if any, change nothing: the lookup below
-        # finds present regions only, so it gives the same answer, just slower.)
-        colours = np.unique(region_lut_index[region_ids == k + 1])
         if len(colours) == 1:
             indices[k] = colours[0]
             continue
@@ -118,9 +125,9 @@ def _nearest_region_pixel(mask: np.ndarray, rows: np.ndarray, cols: np.ndarray, 
     return found
 
 
-def _normalised(sd: np.ndarray, spread: float) -> np.ndarray:
-    """``clip(0.5 + sd / (2 spread), 0, 1)`` in float32 (a new array)."""
-    n = np.divide(sd, np.float32(2.0 * spread), dtype=np.float32)
+def _normalised(sd: np.ndarray, spread: float, out: np.ndarray | None = None) -> np.ndarray:
+    """``clip(0.5 + sd / (2 spread), 0, 1)`` in float32 (a new array, or into ``out``)."""
+    n = np.divide(sd, np.float32(2.0 * spread), out=out, dtype=np.float32)
     n += np.float32(0.5)  # in float32 and in place
     np.maximum(np.float32(0.0), n, out=n)  # np.clip's bits (no NaN here), in half its time
     np.minimum(n, np.float32(1.0), out=n)
