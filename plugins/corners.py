@@ -1190,8 +1190,9 @@ def _fit_side(chain, sd, gx, gy, px, short=False):
     """
     ends = np.hypot(*(chain[-1] - chain[0]).astype(np.float64))
     margin = 1.5 * px + 1.0
-    if short:  # a side too short for that: as much as leaves 3 points, at least 2 px
-        margin = min(margin, max(2.0, 0.5 * (ends - 3.0)))
+    if short:  # a side too short for that: as much as leaves 3 points, at least 2 px (a hair under half
+        # of ends - 3: a side of an odd number of pixels kept only 2 of its centres, OpenMoji 1F6D1's P counter)
+        margin = min(margin, max(2.0, 0.5 * (ends - 3.0) - 0.01))
     centres = chain.astype(np.float64) + 0.5
     keep = (np.hypot(*(centres - centres[0]).T) > margin) & (np.hypot(*(centres - centres[-1]).T) > margin)
     if keep.sum() < 3:

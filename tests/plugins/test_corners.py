@@ -314,7 +314,9 @@ def test_the_corners_of_small_letters_are_sharpened():
     plain = mcdf.encode(source, size=256, fit=False)
     sharp = mcdf.encode(source, size=256, fit=False, corners=corners.polygon_corners)
     truth = mcdf.load_image(stop, input_size=2048).astype(float)
-    for x, y in [(1333.0, 955.0), (869.0, 955.0)]:  # corners of the T's bar and of the S (at 2048)
+    # corners of the T's bar and of the S, and the P's counter's lower left (at 2048), whose lower side
+    # of 12 px kept 2 of its centres in the short fit until the margin left 3 for sides of odd lengths
+    for x, y in [(1333.0, 955.0), (869.0, 955.0), (1333.0, 992.0)]:
         box = (int(x) - 16, int(y) - 16, 32, 32)
         yy, xx = np.mgrid[:32, :32] + 0.5
         disc = np.hypot(xx - 16 - x % 1, yy - 16 - y % 1) <= 8
@@ -324,4 +326,19 @@ def test_the_corners_of_small_letters_are_sharpened():
             got = render_region(image, 2048, 2048, box).astype(float)
             over = [p[..., :3] * p[..., 3:] / 255 + 255 * (1 - p[..., 3:] / 255) for p in (got, want)]
             errors.append(float(np.abs(over[0] - over[1])[disc].mean()))
-        assert errors[1] < 0.5 * errors[0], ((x, y), errors)  # 8.4 -> 0.9, 8.5 -> 2.3 measured
+        assert errors[1] < 0.5 * errors[0], ((x, y), errors)  # 8.4 -> 0.9, 8.5 -> 2.3, 15.1 -> 1.3 measured
+
+
+def test_a_short_side_of_an_odd_length_keeps_three_edge_points():
+    """``_fit_side(short=True)`` leaves out as much at each end as leaves 3 points: a straight chain of
+    12 pixels (ends 11 px apart) kept only 2 before, and gave no line."""
+    sd = np.zeros((20, 30), np.float32)
+    sd[:10] = 1.0  # inside above row 10: the edge runs along the top of row 10's pixels
+    sd[10:] = -1.0
+    sd[9] = 0.5
+    gy, gx = np.gradient(sd)
+    for length in (11, 12, 13):
+        chain = np.stack([np.arange(5, 5 + length), np.full(length, 9)], -1)
+        fit = corners._fit_side(chain, sd, gx, gy, 2.0, short=True)
+        assert fit is not None, length
+        assert abs(abs(float(fit[0][1])) - 1.0) < 1e-6 and fit[3] < 0.05
