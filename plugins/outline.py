@@ -212,24 +212,21 @@ def default_max_line_half_width(shape: tuple[int, int]) -> float:
 def thick_colours(flat: FlatImage, colours: np.ndarray) -> np.ndarray:
     """Which of the dark palette colours ``colours`` are areas, not lines (a bool per palette entry).
 
-    A colour is thick when its pixels' area over its edge length (half the width, for a
-    line) exceeds :func:`default_max_line_half_width`: a dark background or a large dark
-    fill. Two outline colours meet along a boundary no field stores (the outline's colour is
-    a nearest-texel index), so such an area is better a region beside the dark lines. The
-    thinnest colour always stays.
+    A colour is thick when the median distance from its pixels to the nearest pixel of another
+    colour exceeds :func:`default_max_line_half_width`: a line's is a quarter of its width, a dark
+    background's or a large dark fill's tens of pixels. Two outline colours meet along a boundary
+    no field stores (the outline's colour is a nearest-texel index), so such an area is better a
+    region beside the dark lines. The thinnest colour always stays.
     """
     thick = np.zeros(len(flat.palette), bool)
-    limit = default_max_line_half_width(flat.labels.shape)
-    kernel = np.ones((3, 3), np.uint8)
-    half_widths = []
+    depths = []
     for c in colours:
         mask = (flat.labels == c).view(np.uint8)
-        area = int(np.count_nonzero(mask))
-        edge = area - int(np.count_nonzero(cv2.erode(mask, kernel, borderType=cv2.BORDER_REPLICATE)))
-        half_widths.append(area / max(edge, 1))
-    half_widths = np.asarray(half_widths)
-    thick[colours] = half_widths > limit
-    thick[colours[np.argmin(half_widths)]] = False
+        depth = cv2.distanceTransform(mask, cv2.DIST_L2, 3)  # (the exact EDT's few ulps do not matter here)
+        depths.append(float(np.median(depth[mask.view(bool)])) if mask.any() else 0.0)
+    depths = np.asarray(depths)
+    thick[colours] = depths > default_max_line_half_width(flat.labels.shape)
+    thick[colours[np.argmin(depths)]] = False
     return thick
 
 

@@ -136,12 +136,15 @@ def test_several_outline_colours_encode_format_1_1():
     assert np.array_equal(again.outline_indices, image.outline_indices) and np.array_equal(again.lut, image.lut)
 
 
-def test_an_image_that_is_all_outline_of_two_colours():
+def test_an_image_that_is_all_dark():
     rgba = np.zeros((32, 32, 4), np.uint8)
     rgba[..., 3] = 255
-    rgba[:, 16:, :3] = (60, 35, 20)  # black left half, dark brown right half
+    image = mcdf.encode(rgba, size=16)  # all outline: the colour layer is transparent background
+    assert image.params.outline_colour == testing.BLACK
+    assert tuple(mcdf.render(image, width=32, background=testing.WHITE)[16, 16, :3]) == pytest.approx((0, 0, 0), abs=2)
+    rgba[:, 16:, :3] = (60, 35, 20)  # black left half, dark brown right half: two areas, not lines
     image = mcdf.encode(rgba, size=16)
-    assert image.info["outline_colours"] == 2
+    assert "outline_colours" not in image.info  # one of them is a region (plugins.outline.thick_colours)
     out = mcdf.render(image, width=32, background=testing.WHITE)
     assert tuple(out[16, 4, :3]) == pytest.approx((0, 0, 0), abs=2)
     assert tuple(out[16, 28, :3]) == pytest.approx((60, 35, 20), abs=2)
