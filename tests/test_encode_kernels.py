@@ -434,3 +434,79 @@ def test_region_indices_are_the_nearest_regions_where_they_show():
     for rgba in (testing.smiley(128), spots):
         mcdf.encode(rgba, size=96, fit=False, registry=registry)
     assert seen and all(same for same, _ in seen) and max(share for _, share in seen) <= 0.005
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_region_fields_are_the_whole_images_distances(seed):
+    """Each region field is its ID's limited distance on the whole image, normalised and area-reduced:
+    the field plane filled around the distance's box by a table of the mask and normalised in place
+    inside it (a plane left unwritten anywhere, or a box put in the wrong place, differs)."""
+    from mcdf.api import connected_regions
+    from mcdf.plugins import regions as regsdf
+    from mcdf.stages import FlatImage
+
+    rng = np.random.default_rng(seed)
+    boxed_somewhere = False
+    for i in range(16):
+        h, w = (int(v) for v in rng.integers(24, 96, 2))
+        labels, palette, source = _antialiased_labels(rng, h, w, int(rng.integers(2, 5)))
+        if i % 4 == 0:  # a small blob far from the image's border: a small box
+            labels[:] = 0
+            y, x = int(rng.integers(0, h)), int(rng.integers(0, w))
+            labels[max(y - 3, 0) : y + 3, max(x - 4, 0) : x + 4] = 1
+        layer = FlatImage(labels=labels, palette=palette, source=source)
+        regions, colours = connected_regions(labels, min_area=1)
+        ids = (np.arange(len(colours)) % 4 + 1).astype(np.uint8)
+        spread, size = 3.0, (max(w // 2, 1), max(h // 2, 1))
+        fields, indices = regsdf.region_channels(layer, regions, ids, colours, spread=spread, size=size)
+        id_map = ids[regions]
+        for k in range(4):
+            mask = id_map == k + 1
+            if not mask.any():
+                assert not fields[k].any() and not indices[k].any()
+                continue
+            _, box = layer.signed_distance(mask, limit=spread, boxed=True)
+            boxed_somewhere |= box != (0, h, 0, w)
+            whole = layer.signed_distance(mask, limit=spread)
+            expected = cv2.resize(np.clip(0.5 + whole / np.float32(2 * spread), 0, 1).astype(np.float32), size,
+                                  interpolation=cv2.INTER_AREA)
+            # (within 1e-6: OpenCV's exact EDT, taken where a mask has no edge pixel, may differ by an
+            # ulp from call to call)
+            np.testing.assert_allclose(fields[k], expected, rtol=0, atol=1e-6)
+    assert boxed_somewhere
+
+
+def test_squared_relative_distance_is_the_formula():
+    """RelSDF 2/3's ``min((max(w - d, 0) / (w R))^2, 2.25)`` computed in place: the same float32 numbers
+    as the formula, for float32 and float64 distances alike."""
+    from mcdf.plugins.field_metrics import RELSDF2_AVERAGED_UP_TO, _squared_relative_distance
+    from mcdf.stages import Outline
+
+    rng = np.random.default_rng(3)
+    w = rng.uniform(0.5, 9.0, (40, 50)).astype(np.float32)
+    for dtype in (np.float32, np.float64):
+        sd = rng.uniform(-80.0, 10.0, w.shape).astype(dtype)
+        outline = Outline(mask=sd > 0, skeleton=sd > 5, signed_distance=sd, half_width=w, colour=(0, 0, 0, 255),
+                          regions=None)
+        f = np.maximum(w - sd, 0.0)
+        ratio = f / (w * np.float32(5.0))
+        expected = np.minimum(ratio * ratio, np.float32(RELSDF2_AVERAGED_UP_TO)).astype(np.float32)
+        got = _squared_relative_distance(outline, 5.0)
+        assert got.dtype == np.float32 and np.array_equal(got, expected)
+        assert np.array_equal(outline.half_width, w)  # the widths are read, not written
+
+
+def test_signed_distance_is_the_two_edts():
+    """``signed_distance``: the EDT inside less a half, a half less the EDT outside, on whole masks and on
+    strided views of one (within an ulp: OpenCV's exact EDT is not always bit-identical between calls)."""
+    from mcdf.distance import signed_distance
+
+    rng = np.random.default_rng(4)
+    big = cv2.GaussianBlur(rng.random((120, 150)).astype(np.float32), (0, 0), 6) > 0.5
+    for mask in (big, big[7:101, 13:140]):
+        inside = cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+        outside = cv2.distanceTransform((~mask).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+        sd = signed_distance(mask)
+        assert sd.dtype == np.float32 and sd.shape == mask.shape
+        np.testing.assert_allclose(sd, np.where(mask, inside - 0.5, 0.5 - outside), rtol=1e-6, atol=0)
+        assert (sd[mask] >= 0.5).all() and (sd[~mask] <= -0.5).all()
