@@ -76,7 +76,50 @@ def main(argv=None):
         prepare_pool()
     from mcdf.cli.app import cli
 
-    cli.main(args=argv, prog_name="mcdf")
+    if args[:2] != ["pipeline", "run"]:
+        cli.main(args=argv, prog_name="mcdf")
+        return
+    try:
+        cli.main(args=argv, prog_name="mcdf")
+    except SystemExit as exc:
+        _exit_without_teardown(exc)
+        raise
+
+
+def _exit_without_teardown(exc: SystemExit) -> None:
+    """End the process now with ``exc``'s status, skipping the interpreter's teardown; return where unsafe.
+
+    With numpy, OpenCV, Pillow and the stages loaded, freeing every module at exit took
+    0.14 s of CPU (0.4 s of wall on a busy machine) after a pipeline run had written
+    everything: the last step of the quick start. The exit handlers still run (atexit, as at a
+    normal exit: multiprocessing's, logging's, coverage's), stdout and stderr are flushed, and
+    then ``os._exit``. Only where no other thread is left (a normal exit would wait for it) and
+    the exit handlers can be run (CPython's ``atexit._run_exitfuncs``); else the caller raises
+    ``exc`` as usual. What the teardown would have done besides is garbage: every output is
+    written and closed by then (the items' in their own processes, the summary atomically).
+    """
+    import atexit
+    import os
+    import threading
+
+    run_exit_handlers = getattr(atexit, "_run_exitfuncs", None)
+    if run_exit_handlers is None or threading.active_count() != 1:
+        return
+    code = exc.code
+    if code is None:
+        status = 0
+    elif isinstance(code, int):
+        status = code
+    else:  # as the interpreter does with a SystemExit that is not a number: print it, exit 1
+        print(code, file=sys.stderr)
+        status = 1
+    run_exit_handlers()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # closed, or a broken pipe: as at a normal exit, nothing to do
+            pass
+    os._exit(status & 0xFF)
 
 
 def __getattr__(name: str):

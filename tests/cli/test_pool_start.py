@@ -43,23 +43,22 @@ def test_pipeline_run_prepares_the_pool_first(tmp_path):
         "    calls.append(sorted(m for m in ('click', 'numpy', 'mcdf.pipeline.config') if m in sys.modules))\n"
         "    original()\n"
         "executors.prepare_pool = prepare\n"
+        "import atexit\n"  # a run ends with os._exit after the exit handlers (mcdf.cli._exit_without_teardown)
+        "atexit.register(lambda: print('CALLS', calls[0] if calls else None, 'BLAS', os.environ.get('OPENBLAS_NUM_THREADS')))\n"
         "from mcdf.cli import main\n"
-        "try:\n"
-        "    main(['pipeline', 'run', sys.argv[1]])\n"
-        "except SystemExit as exc:\n"
-        "    print('EXIT', exc.code, 'CALLS', calls[0] if calls else None, 'BLAS', os.environ.get('OPENBLAS_NUM_THREADS'))\n"
+        "main(['pipeline', 'run', sys.argv[1]])\n"
     )
     out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "missing.toml")], capture_output=True,
                          text=True, timeout=120, env=_without_thread_settings())
-    assert "EXIT 2 CALLS []" in out.stdout, out.stdout + out.stderr  # prepared, before click, numpy or the config
+    assert out.returncode == 2 and "CALLS []" in out.stdout, out.stdout + out.stderr  # prepared, before click, numpy or the config
     if LINUX_FORK:  # set before numpy is imported, so that its BLAS starts no thread pool in the workers' parent
         assert "BLAS 1" in out.stdout, out.stdout
     assert out.stderr.count("\n") == 1 and "missing.toml" in out.stderr  # and the error is one line as before
 
 
 #: Runs ``mcdf pipeline run CONFIG [ARGS...]`` through mcdf.cli.main and prints, as JSON, how the pool
-#: started: the start method of each pool, whether a fork server started, this process's thread count
-#: at each of its forks, and the exit status. ``--thread`` first starts a thread that outlives the run.
+#: started: the start method of each pool, whether a fork server started and this process's thread count
+#: at each of its forks. ``--thread`` first starts a thread that outlives the run.
 PROBE = textwrap.dedent("""
     import json, os, sys, threading
     import multiprocessing.forkserver
@@ -90,12 +89,10 @@ PROBE = textwrap.dedent("""
         args = args[1:]
         stop = threading.Event()
         threading.Thread(target=stop.wait, daemon=True).start()
+    import atexit  # a run ends with os._exit after the exit handlers (mcdf.cli._exit_without_teardown)
+    atexit.register(lambda: print("PROBE " + json.dumps(seen)))
     from mcdf.cli import main
-    try:
-        main(["pipeline", "run", *args])
-    except SystemExit as exc:
-        seen["exit"] = exc.code
-    print("PROBE " + json.dumps(seen))
+    main(["pipeline", "run", *args])
 """)
 
 
@@ -129,7 +126,7 @@ def _probe(tmp_path, *args) -> tuple[dict, dict]:
     out = subprocess.run([sys.executable, "-c", PROBE, *args, str(config)], capture_output=True, text=True,
                          timeout=300, cwd=tmp_path, env=_without_thread_settings())
     line = next((x for x in out.stdout.splitlines() if x.startswith("PROBE ")), None)
-    assert line is not None, out.stdout + out.stderr
+    assert out.returncode == 0 and line is not None, out.stdout + out.stderr
     return json.loads(line[6:]), json.loads((tmp_path / "out" / "summary.json").read_text())
 
 
@@ -139,7 +136,7 @@ def test_pool_workers_fork_from_the_command_with_one_thread(tmp_path, progress):
     """No fork server: the command, having loaded the stages and the config, is the workers' parent,
     and has one thread when it forks them; the progress bar's thread starts after."""
     seen, summary = _probe(tmp_path, "--progress" if progress else "--no-progress")
-    assert seen["exit"] in (None, 0) and summary["counts"]["done"] == 2, seen
+    assert summary["counts"]["done"] == 2, seen
     assert seen["methods"] == ["fork"] and seen["servers"] == 0, seen
     assert seen["threads_at_fork"] == [1, 1], seen  # two workers, each forked while the command had one thread
     renders = sorted(p.name for p in (tmp_path / "out").glob("*.png"))
@@ -150,5 +147,5 @@ def test_pool_workers_fork_from_the_command_with_one_thread(tmp_path, progress):
 def test_a_command_with_a_second_thread_uses_the_fork_server(tmp_path):
     """A process with another thread is not forked (the thread's locks would stay held in the workers)."""
     seen, summary = _probe(tmp_path, "--thread", "--no-progress")
-    assert seen["exit"] in (None, 0) and summary["counts"]["done"] == 2, seen
+    assert summary["counts"]["done"] == 2, seen
     assert seen["methods"] == ["forkserver"] and seen["threads_at_fork"] == [], seen
