@@ -39,8 +39,8 @@ def runs_process_pool(args: list[str]) -> bool:
     """Whether ``args`` (without the program name) are a ``pipeline run`` that may use the process pool.
 
     True unless ``--executor`` names another executor or help is asked for; the config's own
-    ``[run] executor`` is not known yet (a config that runs in process leaves the fork server
-    idle, as :func:`mcdf.pipeline.executors.start_pool_server` says).
+    ``[run] executor`` is not known yet (where a fork server is started early, a config that
+    runs in process leaves it idle, as :func:`mcdf.pipeline.executors.start_pool_server` says).
 
     Examples
     --------

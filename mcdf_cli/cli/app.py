@@ -1,7 +1,7 @@
 """The ``mcdf`` click group: the root command, whose built-in commands are imported on first use.
 
-:mod:`mcdf.cli` is its front door (``mcdf.cli.main``, ``mcdf.cli.cli``): it may start the
-process pool's fork server before this module and click are imported.
+:mod:`mcdf.cli` is its front door (``mcdf.cli.main``, ``mcdf.cli.cli``): it prepares the process
+pool (:func:`mcdf.pipeline.executors.prepare_pool`) before this module and click are imported.
 """
 
 from __future__ import annotations

@@ -28,10 +28,12 @@ encoded image (``NAME.mcdf``, or with ``output.mcdf = false`` a copy in the stam
 so changing only a render's width, or adding an export, re-renders or re-exports only.
 
 Executors: ``inprocess``; ``process`` (the default), a local pool of processes, one per core,
-forked from a clean fork server that imports the encoder once (spawned where the OS has no
-fork server); ``dask``, a Dask distributed cluster (``pip install 'mcdf[dask]'``). Work items
-are a path and the config, so nothing big is pickled; with a pool or a cluster the
-workers load the installed plugins themselves (a custom ``registry`` needs ``inprocess``).
+forked from the ``mcdf`` command itself on Linux (which has loaded the stages and the config
+by then: :func:`mcdf.pipeline.executors.prepare_pool`), else from a clean fork server that
+imports the encoder once (spawned where the OS has no fork server); ``dask``, a Dask
+distributed cluster (``pip install 'mcdf[dask]'``). Work items are a path and the config, so
+nothing big is pickled; workers from a fork server or a cluster load the installed plugins
+themselves (a custom ``registry`` needs ``inprocess``).
 """
 
 import importlib
