@@ -132,12 +132,27 @@ def flatten_colours(
         # palette colours explains (three meet where a stroke's edge crosses a fill's).
         # An edge pixel's alpha is its coverage, not its colour's: opaque from alpha_threshold.
         edge_keys = _opaque_keys(key.ravel()[unexplained], alpha_threshold)
-        extra_keys, extra_counts, _ = _by_frequency(edge_keys)
+        extra_keys, extra_counts, edge_rank = _by_frequency(edge_keys)
         extra_keys = _palette_keys(extra_keys)
-        reps, _ = _merge_colours(extra_keys, extra_counts, merge_threshold, min_area, max_colours - len(palette_keys))
+        reps, group = _merge_colours(extra_keys, extra_counts, merge_threshold, min_area, max_colours - len(palette_keys))
         candidates = extra_keys[reps]
         to_known = np.linalg.norm(_to_lab(candidates)[:, None, :] - _to_lab(palette_keys)[None], axis=2)
         distinct = to_known.min(axis=1) > merge_threshold
+        if not chosen:
+            # Clean art: a thin band of a colour between two others (a white gap 1-3 px wide between
+            # red and blue) has no flat pixel, and its edge pixels are mixes of the band's colour and
+            # the fill beside it, a run of values each far from the others: only the band's colour is
+            # a colour, the rest are its blends with a known one.
+            known_pm = premultiplied(_palette_rgba(palette_keys))
+            exactly = np.full(len(extra_keys), -1, np.int64)
+            exactly[reps] = np.arange(len(reps))
+            together = _sharing_parts(exactly[edge_rank], unexplained, key.shape, len(reps))
+            distinct &= ~_mixes_of_others(premultiplied(_palette_rgba(candidates)), known_pm, unmix_tolerance,
+                                          together)
+            # ... and the band's colour is its purest pixels', not its most frequent mix's: a white band
+            # 2 px wide beside light grey has as many pixels of (239, 239, 239) as of white, 6 delta E apart.
+            candidates = _purest_members(extra_keys, extra_counts, group, reps, distinct, known_pm, min_area,
+                                         unmix_tolerance)
         edge_lab = _to_lab(_palette_keys(edge_keys))
         banded = np.zeros_like(distinct)
         if chosen:
@@ -404,6 +419,105 @@ def _banded_colours(edge_lab: np.ndarray, candidate_lab: np.ndarray, asked: np.n
         in_parts, pixels = _pixels_in_large_parts(mask.reshape(shape), min_area)
         result.append(pixels > 0 and in_parts >= BANDED_SHARE * pixels)
     return np.array(result, bool)
+
+
+def _mixes_of_others(candidates: np.ndarray, known: np.ndarray, tolerance: float,
+                     together: np.ndarray | None = None) -> np.ndarray:
+    """Which edge-only ``candidates`` (bool per candidate) are a mix of another candidate and a colour.
+
+    ``candidates`` (C, 4) and ``known`` (K, 4) are premultiplied RGBA in [0, 1]. A candidate is a
+    mix if it lies within ``tolerance`` of the segment from some other candidate to a known colour
+    or a third candidate, strictly between the two (a mix of two known colours is no candidate:
+    :func:`_label_blends` explained it), and, where ``together`` ((C, C) bool: most of the first's
+    pixels lie in the same connected parts as the second's, :func:`_sharing_parts`) is given, its
+    pixels lie with that other candidate's. Only a candidate that is the mix of none is the colour of
+    a band: its blends with the fills beside it lie on the lines from it to them, and beside it. (Thin
+    strokes of many colours apart from each other are each a colour, whatever mixes of each other
+    their colours happen to be.)
+    """
+    n = len(candidates)
+    mixed = np.zeros(n, bool)
+    if n < 2:
+        return mixed
+    for i in range(n):
+        others = np.delete(np.arange(n), i)
+        if together is not None:
+            others = others[together[i, others]]
+            if not others.size:
+                continue
+        a = candidates[others][:, None, :]  # one end: another candidate (whose pixels lie with this one's)
+        b = np.concatenate([candidates[others], known])[None]  # the other: a known colour or a third candidate
+        axis = b - a
+        length2 = np.einsum("ijk,ijk->ij", axis, axis)
+        t = np.einsum("ijk,ijk->ij", candidates[i] - a, axis) / np.maximum(length2, 1e-12)
+        residual = np.linalg.norm(candidates[i] - a - np.clip(t, 0, 1)[..., None] * axis, axis=2)
+        mixed[i] = bool(_on_segment(residual, t, np.linalg.norm(candidates[i] - a, axis=2), tolerance).any())
+    return mixed
+
+
+#: Share of an edge-only candidate's pixels that must lie in the connected parts holding another's for the
+#: two to count as one band's (:func:`_sharing_parts`).
+SHARED_PARTS = 0.5
+
+
+def _sharing_parts(candidate_of: np.ndarray, pixels: np.ndarray, shape: tuple, n: int) -> np.ndarray:
+    """(n, n) bool: whether :data:`SHARED_PARTS` of candidate i's pixels lie in 8-connected parts that hold some of j's.
+
+    ``candidate_of`` is the candidate (-1: none) of each of the flat indices ``pixels`` into an image of
+    ``shape``: the pixels of exactly the candidate's colour (a colour merged into it may be another
+    stroke's blend: a stroke of 179, 159, 87 and one of 131, 248, 119 on red, whose blends pass through
+    the first). The parts are those of all of ``pixels`` together: a band with its blends is one.
+    """
+    mask = np.zeros(shape[0] * shape[1], np.uint8)
+    mask[pixels] = 1
+    mine = candidate_of >= 0
+    count, parts = cv2.connectedComponents(mask.reshape(shape), connectivity=8)
+    part = parts.ravel()[pixels[mine]].astype(np.int64)
+    presence = np.bincount(candidate_of[mine].astype(np.int64) * count + part, minlength=n * count).reshape(n, count)
+    shared = presence @ (presence > 0).T.astype(np.int64)  # [i, j]: i's pixels in parts that hold some of j's
+    return shared >= SHARED_PARTS * np.maximum(presence.sum(axis=1), 1)[:, None]
+
+
+#: A colour is a mix of two others (:func:`_on_segment`) only if its distance from their segment is at most
+#: this share of its distance from the end it is measured from: a colour near that end is near it, whatever
+#: the other end (a dark grey band's pixels of (36, 39, 40) beside its most frequent (33, 33, 33) lie within
+#: the unmixing tolerance of the segment from them to transparent black).
+MIX_OFFSET_SHARE = 0.25
+
+
+def _on_segment(residual: np.ndarray, t: np.ndarray, travelled: np.ndarray, tolerance: float) -> np.ndarray:
+    """Whether a colour lies strictly between the two ends of a segment: its ``residual`` distance from it within
+    ``tolerance`` and :data:`MIX_OFFSET_SHARE` of its distance ``travelled`` from the first end, at ``t`` in (0, 1)."""
+    return (residual <= np.minimum(tolerance, MIX_OFFSET_SHARE * travelled)) & (t > 0) & (t < 1)
+
+
+def _purest_members(keys: np.ndarray, counts: np.ndarray, group: np.ndarray, reps: np.ndarray, asked: np.ndarray,
+                    known: np.ndarray, min_area: int, tolerance: float) -> np.ndarray:
+    """The ``asked`` edge-only candidates' colours, each its group's purest member: ``keys[reps]`` with those replaced.
+
+    ``keys`` and ``counts`` are the edge-only colours by frequency, ``group`` the candidate (index into
+    ``reps``) each joined (:func:`_merge_colours`), ``known`` the palette, premultiplied. A member of
+    at least ``min_area`` pixels of which the candidate is a mix with a known colour (within
+    ``tolerance`` of the segment from the member to it, strictly between) is purer: the band's colour
+    that the candidate's pixels blend with the fill beside it. The farthest such member is taken.
+    """
+    candidates = keys[reps].copy()
+    for j in np.flatnonzero(asked):
+        members = np.flatnonzero((group == j) & (counts >= min_area))
+        members = members[members != reps[j]]
+        if not members.size:
+            continue
+        c = premultiplied(_palette_rgba(keys[reps[j] : reps[j] + 1]))[0]
+        m = premultiplied(_palette_rgba(keys[members]))  # (M, 4)
+        axis = known[None] - m[:, None, :]  # (M, K, 4): from the member to each known colour
+        length2 = np.einsum("ijk,ijk->ij", axis, axis)
+        t = np.einsum("ijk,ijk->ij", c - m[:, None, :], axis) / np.maximum(length2, 1e-12)
+        residual = np.linalg.norm(c - m[:, None, :] - np.clip(t, 0, 1)[..., None] * axis, axis=2)
+        purer = _on_segment(residual, t, np.linalg.norm(c - m, axis=1)[:, None], tolerance).any(axis=1)
+        if purer.any():
+            far = np.linalg.norm(m[purer] - c, axis=1)
+            candidates[j] = keys[members[purer][np.argmax(far)]]
+    return candidates
 
 
 def _pixels_in_large_parts(mask: np.ndarray, min_pixels: int) -> tuple[int, int]:

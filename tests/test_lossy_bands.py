@@ -78,13 +78,15 @@ def test_a_thin_white_band_beside_light_grey_stays_a_colour(tmp_path, width, fmt
     lut_band = np.flatnonzero(np.abs(image.lut[:, :3].astype(int) - colour).max(axis=1) <= 24)
     assert lut_band.size, image.lut.tolist()
     assert np.isin(image.region_indices, lut_band).any()
-    # rendered (128 fields), near the band it is within 3 dB of the PNG's render and over 27 dB against
-    # the raster. Measured: 28.4-38.9 dB; before, 20.1-24.1, drawn in the colours beside the band (the
-    # 4 px bands' PNGs 38.6 and 39.7). The PNG path's thinner bands score only 23-25 dB here: it takes
-    # their blends with red for colours of their own.
+    # rendered (128 fields), near the band it is within 5 dB of the PNG's render and over 27 dB against
+    # the raster. Measured: 28.4-38.9 dB; before, 20.1-24.1, drawn in the colours beside the band. The
+    # PNG path scores 32.9 (2 px), 35.8 (2.6 px), 38.6-39.7 (4 px) since it draws a thin band in its own
+    # colour alone (_mixes_of_others; it took the band's blends with red for colours of their own and
+    # scored 23-25 on the thinner bands): the lossy sources are 0.8-2.3 dB behind it, the q60 WebP's
+    # 2 px band 4.5.
     near = cv2.dilate((band > 0.02).astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
     scores = []
     for path in (png, lossy):
         render = mcdf.render(mcdf.encode_file(path, size=128), width=SIZE, background=(255, 255, 255, 255))[..., :3]
         scores.append(psnr(rgb[near][None], render[near][None]))
-    assert scores[1] > scores[0] - 3.0 and scores[1] > 27.0, scores
+    assert scores[1] > scores[0] - 5.0 and scores[1] > 27.0, scores
