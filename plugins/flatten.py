@@ -1040,10 +1040,15 @@ def _lossy_edges(known: np.ndarray, observed: np.ndarray, palette: np.ndarray, *
         thin_here = thin[mine]
         if thin_here.any():
             inside = np.where(thin_here, -_edge_offset(ux, uy, luma_cover[mine]), inside)
-        if ALONG_EDGE_REACH and not (exact_alpha and translucent):
-            # (Not for a lossy WebP with its exact alpha: VP8's loop filter smooths its blocks'
-            # edges already, and averaging cost OpenMoji 1F3F7's q60 WebP 1.5 dB.)
-            inside = _along_edge(inside, ux, uy, ay, ax, other[mine], coverage.shape, fixed=thin_here)
+        if ALONG_EDGE_REACH:
+            fixed = thin_here
+            if exact_alpha and translucent:
+                # A lossy WebP with its exact alpha: the pixels whose own alpha, or luma read as a
+                # sharp edge's, gives their coverage keep it and predict no other's (averaged, OpenMoji
+                # 1F3F7's long straight edges on the pixel grid went soft: -1.5 dB over white, -5.1 over
+                # black); the rest are averaged as a JPEG's are (they were left as they were).
+                fixed = fixed | by_alpha[mine] | (by_luma if SHARP_AGREEMENT and LUMA_STEP < 1 else False)
+            inside = _along_edge(inside, ux, uy, ay, ax, other[mine], coverage.shape, fixed=fixed)
         sharp[mine] = _box_coverage(inside, ux, uy)
     sharp = np.where(other == own, 1.0, np.where(by_alpha, cover, sharp)).astype(np.float32)
     cleaned[band] = straight[other] + sharp[:, None] * (straight[own] - straight[other])
