@@ -73,8 +73,10 @@ of the corners that gain there pay for it (:data:`BUDGET`). Each
 outline corner has candidates, tried at once and the best kept: its edges' ``X_i`` with the
 drawn edge on the fitted edge line (``a_i`` = 1) or where the stored field puts it (``a_i``
 fitted), and for a bent corner the same for its straight lines; a tip of curves is also refitted
-from its sides' edge points near the tip (:data:`SHORT_REACH`: a curve and its tangents), a model
-that is kept only where it beats the corner's own by :data:`PREFERENCE` (:func:`_pick`). Zone
+from its sides' edge points near the tip (:data:`SHORT_REACH`: a curve and its tangents), and a
+straight corner's lines from its sides' edge points near the tip (:data:`NEAR_SPAN`), models that
+are kept only where they beat the corner's own by :data:`PREFERENCE`, over all pixels at 2x and
+drawn at 8x (:func:`_pick`). Zone
 texels are rounded to 8 bits so that the filtered edge stays on the line (:func:`_rounded`).
 
 **Small features** (a letter's corners): a side too short for the fit's margins (a texel and a
@@ -150,7 +152,8 @@ TIP_NARROW = 0.25
 #: and the channels of the others written again (their zones and rings change), then checked again.
 CHECK_ROUNDS = 2
 #: Share of a corner's score without the channels by which a model other than its own (a refit
-#: near the tip, a bent corner's lines) must beat it at input resolution to be kept (:func:`_pick`).
+#: near the tip, a bent corner's lines, a straight corner's lines from near the tip) must beat it to be
+#: kept: its score over all pixels at input resolution plus drawn at 8x, averaged back (:func:`_pick`).
 PREFERENCE = 0.1
 #: Share of the gains at input resolution of the corners that gain there which the corners that cost
 #: there but gain at 8x may spend (:func:`_costly`).
@@ -279,17 +282,24 @@ def polygon_corners(
     strokes = [o[0] for o in options]
     if check and strokes:  # the best candidate of each at input resolution (all tried at once, by rank;
         # the channels rounded to the nearest step: the rounding for the filtered edge is for the result)
-        margins = []
+        margins, wide = [], []
+        others = {len(corners) + i for i, o in enumerate(options) if len(o) > 2}  # other models: drawn at 8x too
         for rank in range(max(len(o) for o in options)):
             candidate = [o[min(rank, len(o) - 1)] for o in options]
             channels, stored = _channels(corners, candidate, fields, spread, scale, original, pairs, rounding=False)
             new = {len(corners) + i for i, o in enumerate(options) if len(o) > rank}  # the others' are scored
+            fine, overall = {}, {}
             got = {} if channels is None else _scores(channels, corners, candidate, fields, stored, *checking,
-                                                       clear=clear, observed=observed, only=new, memo=memo)
+                                                       clear=clear, observed=observed, only=new, memo=memo,
+                                                       fine=fine, every=others, overall=overall)
             margins.append([np.subtract(*got.get(len(corners) + i, (0.0, 0.0))[::-1]) for i in range(len(strokes))])
+            # the other models' margins: over all pixels at 2x and drawn at 8x, averaged back (the same units)
+            both = {j: tuple(np.add(overall.get(j, got[j]), fine.get(j, (0.0, 0.0)))) for j in got}
+            wide.append([np.subtract(*both.get(len(corners) + i, (0.0, 0.0))[::-1]) for i in range(len(strokes))])
             if rank == 0:
-                without = [got.get(len(corners) + i, (0.0, 0.0))[0] for i in range(len(strokes))]
-        strokes = [o[_pick([margins[r][i] for r in range(len(o))], without[i])] for i, o in enumerate(options)]
+                without = [both.get(len(corners) + i, (0.0, 0.0))[0] for i in range(len(strokes))]
+        strokes = [o[_pick([margins[r][i] for r in range(len(o))], [wide[r][i] for r in range(len(o))], without[i])]
+                   for i, o in enumerate(options)]
         strokes = _placed(strokes, corners, fields, spread, scale, original, pairs, checking, clear=clear,
                           observed=observed, memo=memo)
     current = None  # the channels of the corners as they are, once drawn
@@ -380,17 +390,20 @@ def _shifted(stroke, shift):
     return (vertex + axis, tuple(moved(e) for e in lines), *rest)
 
 
-def _pick(margins, without) -> int:
-    """The candidate of an outline corner to keep, from each one's margin at input resolution (score
-    with the channels less score without, ``without``): the better of the corner's own two fits
-    (ranks 0 and 1), unless another model of it (its tip refitted near the tip, its straight lines:
-    ranks 2 on) is better by :data:`PREFERENCE` of the score without: the check at 2x tells the
-    models apart by a few per cent where their tips differ at 8x (OpenMoji 1F34D's leaves: a short
-    fit 2 % better at 2x, 55 % worse in the disc at 8x)."""
+def _pick(margins, wide, without) -> int:
+    """The candidate of an outline corner to keep: the better of the corner's own two fits (ranks 0
+    and 1) by their margins at input resolution (``margins``: score with the channels less score
+    without), unless another model of it (its tip refitted near the tip, its straight lines, its lines
+    from near the tip: ranks 2 on) is better than that one by :data:`PREFERENCE` of the score without
+    (``without``) in ``wide``: the margins over all pixels at 2x plus those drawn at 8x, averaged back.
+    The check at 2x tells the models apart by a few per cent where their tips differ at 8x (OpenMoji
+    1F34D's leaves: a short fit 2 % better at 2x, 55 % worse in the disc at 8x), and between ink and
+    transparency, where a dark background's pixels count (``clear``), their margins all tie at 0
+    (1F34D's gap tip at (1319, 391): its lines from near the tip, 21.7 -> 7.1 levels in its disc)."""
     best = int(np.argmin(margins[:2]))
     if len(margins) > 2:
-        other = 2 + int(np.argmin(margins[2:]))
-        if margins[other] < margins[best] - PREFERENCE * without:
+        other = 2 + int(np.argmin(wide[2:]))
+        if wide[other] < wide[best] - PREFERENCE * without:
             return other
     return best
 
@@ -476,7 +489,7 @@ def _corner_key(corner, stroke: bool) -> tuple:
 
 
 def _scores(channels, corners, strokes, fields, stored, slot_map, distances, outline_sd, scale, clear=None,
-            observed=None, only=None, memo=None, fine=None, every=False) -> dict:
+            observed=None, only=None, memo=None, fine=None, every=False, overall=None) -> dict:
     """How far from the source each corner (numbered region corners first, then outline corners)
     draws the pixels around it at input resolution: {number: (without, with the channels)}.
 
@@ -493,7 +506,9 @@ def _scores(channels, corners, strokes, fields, stored, slot_map, distances, out
     ``only``: the numbers of the corners to score (default all); ``memo``: a dict that keeps the
     source's coverage of each window between calls (it depends on the window alone); ``fine``: a
     dict to which the costly corners' scores drawn at 8x are added (:data:`FINE`, :func:`_costly`), and
-    with ``every`` those of every corner scored (:func:`_placed`)."""
+    with ``every`` those of every corner scored (:func:`_placed`), or with a set ``every`` those of the
+    outline corners of these numbers only; ``overall``: a dict to which the outline
+    corners' scores over all pixels are added where the pixels away from transparency gave theirs."""
     if not corners and not strokes:
         return {}
     sx, sy = scale
@@ -553,10 +568,13 @@ def _scores(channels, corners, strokes, fields, stored, slot_map, distances, out
             if clear is not None:  # over a dark background: the worse of the two
                 dark = near & ~clear[rows, cols]
                 before_dark, after_dark = _error(before, truth, dark, weight), _error(after, truth, dark, weight)
+                if overall is not None:
+                    overall[i] = score
                 if after_dark - before_dark > score[1] - score[0]:
                     score = (before_dark, after_dark)
             scores[i] = score
-            if fine is not None and (every or score[1] > score[0] + 1e-6):  # costly (or ``every``): drawn at 8x too
+            drawn = i in every if isinstance(every, (set, frozenset)) else every or score[1] > score[0] + 1e-6
+            if fine is not None and drawn:  # costly (or ``every``): drawn at 8x too
                 fu, fv = _fine(rows, cols, scale)
                 x, before_f = _outline_drawn(squares, slopes, fu, fv, (sx * FINE, sy * FINE))
                 x1, x2 = ((OUTLINE_RANGE + 1.0) * _remap(c, fu, fv) - 1.0 for c in k)
@@ -1285,42 +1303,104 @@ def _outline_corners(outline, field, px, min_turn, min_side, straightness, curve
             if reach > TIP_REACH:
                 continue
             convex = _is_convex(vertex, lines, sd, px)
-            vx, vy = vertex[0] / sx, vertex[1] / sy
-            x0, x1 = max(0, int(vx - 7)), min(w, int(vx + 8))
-            y0, y1 = max(0, int(vy - 7)), min(h, int(vy + 8))
-            if x0 >= x1 or y0 >= y1:
+            got = _stroke_fits(vertex, lines, convex, x_stored, scale, px)
+            if got is None or not (convex or not _pinched(mask, vertex, lines, px / max(got[0][0][1], got[0][1][1]))):
                 continue
-            ty, tx = np.mgrid[y0:y1, x0:x1] + 0.5
-            dist = np.hypot(tx - vx, ty - vy)
-            d = [_pseudo_distance(e, tx * sx, ty * sy) / px for e in lines]  # texels, positive inside
-            xs = x_stored[y0:y1, x0:x1]
-            sign = 1.0 if convex else -1.0
-            fits, offsets = [], []
-            for i in (0, 1):
-                sel = ((np.abs(d[i]) < 2.0) & (sign * d[1 - i] > 2.0) & (xs < 0.9 * OUTLINE_RANGE)
-                       & (dist > 1.0) & (dist < 7.0))
-                if sel.sum() < 4:
-                    break
-                # X = 1 - b d: the drawn edge (X = 1 at cutoff 0.5) on the fitted edge line, the
-                # slope b (1 / w) a least-squares fit
-                di, xi = d[i][sel], xs[sel]
-                b = float(di @ (1.0 - xi) / max(float(di @ di), 1e-9))
-                rms = float(np.sqrt(np.mean((1.0 - b * di - xi) ** 2)))
-                if DEBUG:
-                    print("fit", vertex, i, int(sel.sum()), b, rms)
-                if not (b > 0.05 and rms < FIT_RMS):
-                    break
-                fits.append((1.0, b))
-                # the other candidate: X = a - b d, the offset fitted as well (the edge line
-                # where the stored field puts it; the check at input resolution picks one)
-                slope, offset = np.polyfit(di, xi, 1)
-                offsets.append((float(offset), float(-slope)) if -slope > 0.05 else (1.0, b))
-            if len(fits) == 2 and (convex or not _pinched(mask, vertex, lines, px / max(fits[0][1], fits[1][1]))):
-                if twin:  # a bent corner's straight lines: the other candidates of the tip of curves there
-                    twin[0][4].append((vertex, lines, tuple(fits), tuple(offsets)))
-                else:
-                    found.append((vertex, lines, tuple(fits), tuple(offsets), []))
+            fits, offsets = got
+            if twin:  # a bent corner's straight lines: the other candidates of the tip of curves there
+                twin[0][4].append((vertex, lines, fits, offsets))
+                continue
+            others = []
+            near = _near_lines(vertex, lines, edge, px) if len(lines[0]) == 2 else None
+            if near is not None:  # the same corner's lines from the edge near its tip: another candidate
+                refit = _stroke_fits(near[0], near[1], convex, x_stored, scale, px)
+                if refit is not None:
+                    others.append((near[0], near[1], *refit))
+            found.append((vertex, lines, fits, offsets, others))
     return found
+
+
+def _stroke_fits(vertex, lines, convex, x_stored, scale, px):
+    """``(fits, offsets)`` of an outline corner's two edges (:func:`_outline_corners`): each edge's
+    ``(a, b)`` of ``X = a - b d`` with ``a`` = 1 and with ``a`` fitted as well, from the stored ``f / w``
+    (``x_stored``, (h, w)) at the texels beside that edge 1 to 7 texels from the vertex; or None where
+    the texels do not follow the fit (a line thinner than the fit's reach, a junction)."""
+    h, w = x_stored.shape
+    sx, sy = scale
+    vx, vy = vertex[0] / sx, vertex[1] / sy
+    x0, x1 = max(0, int(vx - 7)), min(w, int(vx + 8))
+    y0, y1 = max(0, int(vy - 7)), min(h, int(vy + 8))
+    if x0 >= x1 or y0 >= y1:
+        return None
+    ty, tx = np.mgrid[y0:y1, x0:x1] + 0.5
+    dist = np.hypot(tx - vx, ty - vy)
+    d = [_pseudo_distance(e, tx * sx, ty * sy) / px for e in lines]  # texels, positive inside
+    xs = x_stored[y0:y1, x0:x1]
+    sign = 1.0 if convex else -1.0
+    fits, offsets = [], []
+    for i in (0, 1):
+        sel = ((np.abs(d[i]) < 2.0) & (sign * d[1 - i] > 2.0) & (xs < 0.9 * OUTLINE_RANGE)
+               & (dist > 1.0) & (dist < 7.0))
+        if sel.sum() < 4:
+            return None
+        # X = 1 - b d: the drawn edge (X = 1 at cutoff 0.5) on the fitted edge line, the
+        # slope b (1 / w) a least-squares fit
+        di, xi = d[i][sel], xs[sel]
+        b = float(di @ (1.0 - xi) / max(float(di @ di), 1e-9))
+        rms = float(np.sqrt(np.mean((1.0 - b * di - xi) ** 2)))
+        if DEBUG:
+            print("fit", vertex, i, int(sel.sum()), b, rms)
+        if not (b > 0.05 and rms < FIT_RMS):
+            return None
+        fits.append((1.0, b))
+        # the other candidate: X = a - b d, the offset fitted as well (the edge line
+        # where the stored field puts it; the check at input resolution picks one)
+        slope, offset = np.polyfit(di, xi, 1)
+        offsets.append((float(offset), float(-slope)) if -slope > 0.05 else (1.0, b))
+    return tuple(fits), tuple(offsets)
+
+
+#: Pixels from a straight outline corner's vertex between which its sides' edge points give the lines
+#: of its near-tip candidate (:func:`_near_lines`): past the first pixel or so, where the sub-pixel
+#: distance sees both sides, and short of where the side's own fit starts (a texel and a half and a
+#: pixel from the tip, :func:`_fit_side`).
+NEAR_SPAN = (1.5, 6.0)
+
+
+def _near_lines(vertex, lines, edge, px):
+    """``(vertex, lines)`` of a straight outline corner from its sides' edge points near the tip
+    (:data:`NEAR_SPAN`, scaled by ``px`` / 2), or None. A side's line is fitted to the whole side
+    away from its ends: where the side bends near the tip (a gap's tip between strokes whose edges
+    are offset curves, OpenMoji 1F34D's (1319, 391): the art's edge 0.3 px off the line 2 px from
+    the vertex), it is a chord, and the tip is drawn off its axis. ``edge``: the contour's sub-pixel
+    edge points."""
+    lo, hi = (v * 0.5 * px for v in NEAR_SPAN)
+    out = []
+    for i in (0, 1):
+        n, c = lines[i]
+        other = lines[1 - i]
+        own = np.abs(c - edge @ n)
+        on = (own < 0.75) & (own < np.abs(other[1] - edge @ other[0]))  # on this side's line, not the other's
+        along = (edge - vertex) @ np.array([-n[1], n[0]])
+        # the side runs from the vertex whichever way its edge points lie (a convex or a concave corner)
+        sel = max((on & (sign * along >= lo) & (sign * along <= hi) for sign in (1.0, -1.0)), key=np.sum)
+        if sel.sum() < 4:
+            return None
+        vx, vy, _, _ = cv2.fitLine(edge[sel].astype(np.float32), cv2.DIST_L2, 0, 0.01, 0.01).ravel()
+        fitted = np.array([vy, -vx], np.float64)
+        if fitted @ n < 0:
+            fitted = -fitted
+        offset = float(np.mean(edge[sel] @ fitted))
+        if float(np.degrees(np.arccos(np.clip(fitted @ n, -1.0, 1.0)))) > 15.0:
+            return None
+        out.append((fitted, offset))
+    (n1, c1), (n2, c2) = out
+    if abs(n1[0] * n2[1] - n1[1] * n2[0]) < 1e-6:
+        return None
+    moved = np.linalg.solve(np.array([n1, n2]), np.array([c1, c2]))
+    if np.hypot(*(moved - vertex)) > px:
+        return None
+    return moved, tuple(out)
 
 
 def _pinched(mask, vertex, lines, half) -> bool:

@@ -298,3 +298,52 @@ def test_the_check_keys_a_corners_scores_by_what_it_is():
     assert corners._corner_key(corner, False) == corners._corner_key(copy, False)
     assert corners._corner_key(corner, False) != corners._corner_key(corner, True)
     assert corners._corner_key(corner, False) != corners._corner_key((vertex + 0.5, (edge, edge), 0, 1), False)
+
+
+PINEAPPLE = ROOT / "examples" / "openmoji" / "1F34D.svg"
+
+
+def test_a_gap_tip_whose_sides_bend_near_it_takes_the_lines_from_near_the_tip():
+    """The gap between 1F34D's strokes at (1319, 391) (at 2048): its sides bend near the tip (the art's
+    edge 0.3 px off the whole side's line 2 px from the vertex), so the side fits' crossing drew the tip
+    short and off its axis. The lines refitted to the edge points near the tip (``_near_lines``) are a
+    candidate, which the check picks by its 2x and 8x margins: the window lies between ink and
+    transparency, where a dark background's zero margin made every candidate tie."""
+    from mcdf.evaluation.metrics import render_region
+
+    source = mcdf.load_image(PINEAPPLE, input_size=512)
+    plain = mcdf.encode(source, size=256, fit=False)
+    sharp = mcdf.encode(source, size=256, fit=False, corners=corners.polygon_corners)
+    truth = mcdf.load_image(PINEAPPLE, input_size=2048)
+    x, y = 1319.0, 391.0
+    box = (int(x) - 16, int(y) - 16, 32, 32)
+    crop = truth[box[1]:box[1] + 32, box[0]:box[0] + 32]
+    centre = [(16.0 + x - int(x), 16.0 + y - int(y))]
+    before = disc_error(render_region(plain, 2048, 2048, box), crop, centre)
+    after = disc_error(render_region(sharp, 2048, 2048, box), crop, centre)
+    assert after < 0.5 * before, (before, after)  # 22.8 -> 7.1 measured (21.7 with the side fits' lines)
+
+
+def test_the_near_lines_follow_the_sides_where_they_bend_near_the_tip():
+    """Edge points of a 40-degree tip whose sides turn by 4 degrees at 6 px from the vertex: the
+    lines from near the tip are the near parts' (to a hundredth of a degree), the whole sides' far off."""
+    vertex = np.array([100.0, 100.0])
+    half = np.radians(20.0)
+    points, lines = [], []
+    for sign in (1.0, -1.0):
+        far = np.array([np.cos(sign * half), np.sin(sign * half)])  # along the side, away from the tip
+        bend = sign * np.radians(4.0)
+        rot = np.array([[np.cos(bend), -np.sin(bend)], [np.sin(bend), np.cos(bend)]])
+        near = rot @ far  # the first 6 px run 4 degrees off the far part's direction
+        u = np.arange(0.5, 30.0, 0.5)
+        knee = vertex + 6.0 * near
+        points.append(np.where(u[:, None] <= 6.0, vertex + u[:, None] * near, knee + (u[:, None] - 6.0) * far))
+        normal = sign * np.array([far[1], -far[0]])  # outward: away from the tip's inside
+        lines.append((normal, float(normal @ knee)))  # the far part's line (through the knee)
+    edge = np.concatenate(points)
+    got = corners._near_lines(vertex, tuple(lines), edge, px=2.0)
+    assert got is not None
+    moved, refit = got
+    assert np.hypot(*(moved - vertex)) < 0.05
+    for (n, _), (n0, _) in zip(refit, lines):
+        assert abs(np.degrees(np.arccos(np.clip(n @ n0, -1, 1))) - 4.0) < 0.01
