@@ -1278,8 +1278,6 @@ def _outline_corners(outline, field, px, min_turn, min_side, straightness, curve
     sd = np.asarray(outline.signed_distance, np.float32)
     gy, gx = np.gradient(np.where(np.abs(sd) < 8, sd, np.sign(sd) * 8).astype(np.float32))
     contours, _ = cv2.findContours(mask.view(np.uint8), cv2.RETR_LIST, cv2.CHAIN_APPROX_NONE)
-    h, w = field.shape
-    sx, sy = scale
     x_stored = field.astype(np.float64) * OUTLINE_RANGE
     found = []
     for contour in contours:
