@@ -92,8 +92,9 @@ def flatten_colours(
     spread = cv2.morphologyEx(keyed, cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8))
     noise = compression_noise(spread)
     chosen = {}
+    automatic = merge_threshold is None
     if merge_threshold is None and rgba.shape[0] * rgba.shape[1] >= MIN_NOISE_PIXELS:
-        near_edges = (compression_noise(spread, within=EDGE_NOISE_REACH, wobble=QUIET_SPREAD)
+        near_edges = (compression_noise(spread, within=EDGE_NOISE_REACH, wobble=QUIET_SPREAD, image=keyed)
                       if noise <= NOISE_LEVEL else 0.0)
         chosen = noise_settings(noise, near_edges)
         merge_threshold = chosen.get("merge_threshold", MERGE_THRESHOLD)
@@ -114,7 +115,11 @@ def flatten_colours(
     colours, counts, colour_of_pixel = _by_frequency(key[flat])
     colours = _palette_keys(colours)
     peaks = PEAK_DISTANCE if chosen else None  # a lossy source: a second peak is a colour, however near
-    representatives, palette_id = _merge_colours(colours, counts, merge_threshold, min_area, max_colours, peaks)
+    distinct = None
+    if automatic and not chosen and noise <= NOISE_LEVEL:
+        distinct = _exact_colours(colours, colour_of_pixel, spread[flat], merge_threshold)
+    representatives, palette_id = _merge_colours(colours, counts, merge_threshold, min_area, max_colours, peaks,
+                                                 distinct)
     seeds = np.full(key.shape, -1, np.int32)
     seeds[flat] = palette_id[colour_of_pixel]
     palette_keys = colours[representatives]
@@ -231,7 +236,8 @@ QUIET_SPREAD = 24
 WOBBLE = 4
 
 
-def compression_noise(spread: np.ndarray, within: int | None = None, wobble: int = WOBBLE) -> float:
+def compression_noise(spread: np.ndarray, within: int | None = None, wobble: int = WOBBLE,
+                      image: np.ndarray | None = None) -> float:
     """The share (per cent) of the pixels that are no edge whose 3x3 neighbourhood wobbles.
 
     ``spread`` is the (H, W, 4) uint8 morphological gradient (3x3 max - min, per channel)
@@ -242,7 +248,13 @@ def compression_noise(spread: np.ndarray, within: int | None = None, wobble: int
     are left out of the count. ``within`` (pixels): count only the pixels this near an edge,
     where a codec's blocks carry the edge's error (a JPEG of large flat areas is exact in
     most of them: the share of all quiet pixels can be as low as clean art's); ``wobble``:
-    the largest spread counted (ringing beside an edge is larger than a flat area's wobble).
+    the largest spread counted (ringing beside an edge is larger than a flat area's wobble);
+    ``image``: the (H, W, 4) input the spread is of; given, a pixel within :data:`STEP_REACH`
+    of two exactly flat pixels (spread 0) whose colours differ by more than :data:`WOBBLE`
+    levels in some channel is not counted: it is the antialiasing of a clean edge between two
+    close colours (cel shading, a translucent fill over another), which spreads over fewer
+    levels than :data:`QUIET_SPREAD`, while a codec's wobble lies between flat pixels of one
+    colour, or of colours a level or two apart (the blocks of a JPEG).
     """
     spread = np.ascontiguousarray(spread)
 
@@ -255,8 +267,25 @@ def compression_noise(spread: np.ndarray, within: int | None = None, wobble: int
     if within is not None:
         away &= cv2.dilate(edges, np.ones((2 * within + 1, 2 * within + 1), np.uint8)) > 0
     quiet = int(np.count_nonzero(away))
-    wobbling = int(np.count_nonzero(away & (spread.view(np.uint32)[..., 0] != 0) & ~any_above(wobble)))
+    wobbling = away & (spread.view(np.uint32)[..., 0] != 0) & ~any_above(wobble)
+    if image is not None and wobbling.any():
+        wobbling &= ~_between_close_flats(image, spread)
+    wobbling = int(np.count_nonzero(wobbling))
     return 100.0 * wobbling / quiet if quiet else 0.0
+
+
+#: Pixels within which two exactly flat pixels of different colours make a wobbling pixel a clean
+#: edge's antialiasing (:func:`compression_noise`): a 1-2 px ramp and the 3x3 spread beside it.
+STEP_REACH = 3
+
+
+def _between_close_flats(image: np.ndarray, spread: np.ndarray) -> np.ndarray:
+    """Per pixel: some two exactly flat pixels within :data:`STEP_REACH` differ by more than :data:`WOBBLE` levels."""
+    exact = (spread.view(np.uint32)[..., 0] == 0).view(np.uint8)[..., None]
+    window = np.ones((2 * STEP_REACH + 1, 2 * STEP_REACH + 1), np.uint8)
+    highest = cv2.dilate(image * exact, window)  # non-flat pixels count as 0 for the highest, 255 for the lowest
+    lowest = cv2.erode(image | ((1 - exact) * np.uint8(255)), window)
+    return cv2.threshold(cv2.subtract(highest, lowest), WOBBLE, 255, cv2.THRESH_BINARY)[1].view(np.uint32)[..., 0] != 0
 
 
 #: :func:`compression_noise` within :data:`EDGE_NOISE_REACH` pixels of an edge, of spreads up to
@@ -1351,7 +1380,7 @@ def _unmix(observed: np.ndarray, nearest: np.ndarray, palette: np.ndarray, *, to
 PEAK_DISTANCE = MERGE_THRESHOLD
 
 
-def _merge_colours(colours, counts, threshold, min_area, max_colours, peaks=None):
+def _merge_colours(colours, counts, threshold, min_area, max_colours, peaks=None, distinct=None):
     """Group colours (sorted by decreasing count) around representatives.
 
     Returns the representatives' indices into ``colours`` (in palette order) and, per
@@ -1359,7 +1388,8 @@ def _merge_colours(colours, counts, threshold, min_area, max_colours, peaks=None
     ``peaks`` (see :data:`PEAK_DISTANCE`, a lossy source): no colour that is a peak of the
     histogram joins a representative farther than this, and each member then joins the
     nearest representative that may take it (not the first, most frequent, within the
-    threshold).
+    threshold). ``distinct`` (bool per colour, see :func:`_exact_colours`): colours that join
+    no other, the same way.
     """
     lab = _to_lab(colours)
     palette_id = np.full(len(colours), -1, np.int32)
@@ -1368,6 +1398,9 @@ def _merge_colours(colours, counts, threshold, min_area, max_colours, peaks=None
         frequent = np.flatnonzero(counts[: 4 * max_colours] >= max(min_area, 1))
         near = np.linalg.norm(lab[frequent][:, None, :] - lab[frequent][None, :, :], axis=2) <= peaks
         peak[frequent[~np.tril(near, -1).any(axis=1)]] = True  # no more frequent colour near it
+    if distinct is not None:
+        peak |= distinct
+        peaks = 0.0 if peaks is None else peaks
     representatives: list[int] = []
     # One vectorised pass per palette entry; bounded so that noisy photos stay fast.
     for i in range(min(len(colours), 4 * max_colours)):
@@ -1403,6 +1436,39 @@ def _merge_colours(colours, counts, threshold, min_area, max_colours, peaks=None
         d = np.linalg.norm(lab[rest][:, None, :] - lab[reps][None, :, :], axis=2)
         palette_id[rest] = np.argmin(d, axis=1)
     return np.array(representatives, np.int64), palette_id
+
+
+#: Exactly flat pixels (3x3 neighbourhood of one colour) that make a clean source's colour a colour of its
+#: own, however near another (:func:`_exact_colours`).
+EXACT_AREA = 16
+#: CIELAB delta E under which two drawn colours of clean art are one (:func:`_exact_colours`): about the
+#: smallest difference a viewer sees between two flat patches.
+JUST_NOTICEABLE = 2.3
+
+
+def _exact_colours(colours: np.ndarray, colour_of_pixel: np.ndarray, flat_spread: np.ndarray,
+                   threshold: float) -> np.ndarray | None:
+    """Which flat colours of clean art are colours, not blends, however near another: a bool per colour, or None.
+
+    A colour of at least :data:`EXACT_AREA` exactly flat pixels (``flat_spread``, the flat pixels'
+    3x3 spread, all 0) was drawn: antialiasing never fills a 3x3 neighbourhood with one blend.
+    A cel shade 8-16 levels darker than its fill, or black strokes on a near-black sky, are such
+    pairs, under the merge ``threshold`` (delta E) apart. None where no two of them are that near:
+    the merge then goes as it always has.
+    """
+    exact = flat_spread.reshape(len(colour_of_pixel), -1).view(np.uint32)[:, 0] == 0
+    drawn = np.bincount(colour_of_pixel[exact], minlength=len(colours)) >= EXACT_AREA
+    which = np.flatnonzero(drawn)
+    if which.size < 2:
+        return None
+    lab = _to_lab(colours[which])
+    distance = np.linalg.norm(lab[:, None, :] - lab[None, :, :], axis=2)
+    # One a viewer cannot tell from a more frequent one (a fill over itself at 80 % opacity, a level
+    # off by rounding) is that colour.
+    same = np.tril(distance <= JUST_NOTICEABLE, -1).any(axis=1)
+    drawn[which[same]] = False
+    distance = distance[~same][:, ~same]
+    return drawn if np.triu(distance <= threshold, 1).any() else None
 
 
 #: Colour-distance units per alpha level: alpha 0 to 255 spans 100, as CIELAB L from black to white.
