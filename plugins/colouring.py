@@ -7,9 +7,11 @@ other must also differ; that graph need not be planar. Regions of the same colou
 share an ID even when close: their fields merge, their colour is the same.
 
 Search order: greedy DSATUR (:func:`dsatur`, on the near pairs' arrays), then networkx's
-other greedy strategies, then an exact backtracking search with a step budget. Fallback when four IDs cannot separate every pair: a minimum-conflict
-assignment that lets the weakest pairs (fewest pixels within reach) share an ID; the
-pairs are reported in :attr:`Colouring.conflicts` and the encoder warns about them.
+other greedy strategies, then an exact backtracking search with a step budget. Fallback
+when four IDs cannot separate every pair: a least-cost assignment (:func:`_least_cost`:
+branch and bound on the graph's 4-core, with a step budget) that lets the weakest pairs
+(fewest pixel pairs within reach) share an ID; the pairs are reported in
+:attr:`Colouring.conflicts` and the encoder warns about them.
 """
 
 from __future__ import annotations
@@ -30,6 +32,12 @@ if TYPE_CHECKING:  # networkx is imported where a graph is built or searched, no
 _STRATEGIES = ("DSATUR", "largest_first", "smallest_last", "connected_sequential_bfs")
 SEARCH_BUDGET = 200_000
 MAX_SEARCH_NODES = 600
+#: Branch-and-bound steps of the fallback's least-cost search, all parts of the core together.
+#: (The generated cartoons' and OpenMoji's fallback cores, up to 17 nodes, need at most 660;
+#: a step costs tens of microseconds on a dense 40-node core.)
+LEAST_COST_BUDGET = 2_000
+#: Parts of the fallback's core larger than this get single-node moves only.
+MAX_EXACT_NODES = 80
 
 
 def region_graph(regions: np.ndarray, region_colours: np.ndarray, *, reach: float):
@@ -180,7 +188,8 @@ def colour_graph(graph: nx.Graph) -> Colouring:
     colours = _backtrack(graph, SEARCH_BUDGET) if len(nodes) <= MAX_SEARCH_NODES else None
     if colours is not None:
         return Colouring(ids=_as_ids(colours, nodes), method="backtracking")
-    colours = _min_conflict(graph)
+    # The least weight left sharing an ID, searched from the greedy assignment (never worse).
+    colours, _ = _least_cost(graph, _min_conflict(graph), LEAST_COST_BUDGET)
     conflicts = sorted(
         (min(a, b), max(a, b), int(d["weight"])) for a, b, d in graph.edges(data=True) if colours[a] == colours[b]
     )
@@ -306,6 +315,156 @@ def _min_conflict(graph: nx.Graph) -> dict:
                 cost[colours[m]] += d["weight"]
             colours[node] = int(np.argmin(cost))
     return colours
+
+
+def _peel(graph: nx.Graph) -> tuple[list, list]:
+    """The nodes of the 4-core, and the others in the order they were peeled off.
+
+    A node with fewer than four neighbours left always finds a free ID once they are coloured,
+    so colouring the core first and the peeled nodes back in reverse order costs nothing more:
+    the least cost of the graph is the least cost of its core.
+    """
+    degree = {n: graph.degree(n) for n in graph.nodes}
+    queue = sorted(n for n, d in degree.items() if d < N_REGION_IDS)
+    peeled, gone = [], set()
+    while queue:
+        node = queue.pop()
+        if node in gone:
+            continue
+        gone.add(node)
+        peeled.append(node)
+        for m in graph[node]:
+            if m not in gone:
+                degree[m] -= 1
+                if degree[m] == N_REGION_IDS - 1:
+                    queue.append(m)
+    return sorted(n for n in graph.nodes if n not in gone), peeled
+
+
+def _least_cost(graph: nx.Graph, start: dict, budget: int) -> tuple[dict, bool]:
+    """IDs of least total conflict weight (pixel pairs within reach), by branch and bound from ``start``, within ``budget`` steps.
+
+    The core (:func:`_peel`) is searched one connected part at a time; nodes in a static order
+    (each next the one most heavily tied to those before it), IDs tried cheapest first and a new
+    ID only as the lowest unused one (the four are interchangeable). A branch stops when its cost
+    plus, for every node still open, its cheapest ID against the nodes already coloured reaches
+    the best known. Past the budget (or in a part of more than :data:`MAX_EXACT_NODES`) the best
+    found so far is kept; it is never worse than ``start`` improved by single-node moves.
+
+    Returns
+    -------
+    colours : dict
+        ID (0..3) of every node.
+    complete : bool
+        Whether every part was searched to the end: the cost is then the least there is.
+    """
+    import networkx as nx
+
+    core, peeled = _peel(graph)
+    colours = dict(start)
+    steps_left, complete = budget, True
+    for part in sorted((sorted(p) for p in nx.connected_components(graph.subgraph(core))), key=lambda p: p[0]):
+        index = {n: i for i, n in enumerate(part)}
+        adj = [[(index[m], int(d["weight"])) for m, d in graph[n].items() if m in index] for n in part]
+        best = _improved([colours[n] for n in part], adj)
+        best_cost = _total(best, adj)
+        if best_cost and (len(part) > MAX_EXACT_NODES or steps_left <= 0):
+            complete = False
+        elif best_cost:
+            best, best_cost, used = _branch_and_bound(adj, best, best_cost, steps_left)
+            complete &= used <= steps_left
+            steps_left -= used
+        colours.update(zip(part, best))
+    present = set(core)
+    for node in reversed(peeled):  # fewer than four neighbours present before it: a free ID
+        taken = {colours[m] for m in graph[node] if m in present}
+        if colours[node] in taken:
+            colours[node] = min(c for c in range(N_REGION_IDS) if c not in taken)
+        present.add(node)
+    return colours, complete
+
+
+def _total(colours: list, adj: list) -> int:
+    return sum(w for a, edges in enumerate(adj) for b, w in edges if a < b and colours[a] == colours[b])
+
+
+def _improved(colours: list, adj: list, passes: int = 20) -> list:
+    """Single-node moves to the cheapest ID until none helps (or ``passes`` rounds)."""
+    colours = list(colours)
+    for _ in range(passes):
+        moved = False
+        for a, edges in enumerate(adj):
+            cost = [0] * N_REGION_IDS
+            for b, w in edges:
+                cost[colours[b]] += w
+            c = min(range(N_REGION_IDS), key=cost.__getitem__)
+            if cost[c] < cost[colours[a]]:
+                colours[a] = c
+                moved = True
+        if not moved:
+            break
+    return colours
+
+
+def _branch_and_bound(adj: list, best: list, best_cost: int, budget: int) -> tuple[list, int, int]:
+    """Least-cost IDs of one connected graph (``adj``: (neighbour, cost) lists); see :func:`_least_cost`.
+
+    Returns the best IDs, their cost and the steps taken (``budget + 1`` when cut short).
+    """
+    n = len(adj)
+    strength = [sum(w for _, w in edges) for edges in adj]
+    order = [max(range(n), key=lambda a: (strength[a], -a))]
+    tie = [0] * n
+    position = {order[0]: 0}
+    for b, w in adj[order[0]]:
+        tie[b] += w
+    while len(order) < n:
+        a = max((a for a in range(n) if a not in position), key=lambda a: (tie[a], strength[a], -a))
+        position[a] = len(order)
+        order.append(a)
+        for b, w in adj[a]:
+            tie[b] += w
+    # Only the nodes after a node in the order see its ID: their costs per ID against the
+    # coloured nodes, and the cheapest of them, kept up to date (the bound in O(degree) a step).
+    later = [[(b, w) for b, w in adj[a] if position[b] > position[a]] for a in range(n)]
+    costs = [[0] * N_REGION_IDS for _ in range(n)]
+    cheapest = [0] * n
+    colours = [0] * n
+    state = {"best": list(best), "cost": best_cost, "steps": 0}
+
+    def solve(i: int, cost: int, rest: int, allowed: int) -> None:
+        # rest: the cheapest IDs of the open nodes summed; allowed: the IDs used so far and one more
+        if i == n:
+            if cost < state["cost"]:
+                state["best"], state["cost"] = list(colours), cost
+            return
+        state["steps"] += 1
+        if state["steps"] > budget:
+            return
+        node = order[i]
+        here = costs[node]
+        rest -= cheapest[node]
+        for c in sorted(range(allowed), key=here.__getitem__):
+            new = cost + here[c]
+            if new + rest >= state["cost"]:
+                break  # cheapest first: the rest cost as much or more
+            grown = 0
+            for b, w in later[node]:
+                costs[b][c] += w
+                low = min(costs[b])
+                grown += low - cheapest[b]
+                cheapest[b] = low
+            if new + rest + grown < state["cost"]:
+                colours[node] = c
+                solve(i + 1, new, rest + grown, min(max(allowed, c + 2), N_REGION_IDS))
+            for b, w in later[node]:
+                costs[b][c] -= w
+                cheapest[b] = min(costs[b])
+            if state["steps"] > budget:
+                return
+
+    solve(0, 0, 0, 1)
+    return state["best"], state["cost"], state["steps"]
 
 
 @hookimpl
