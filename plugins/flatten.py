@@ -94,8 +94,10 @@ def flatten_colours(
     chosen = {}
     automatic = merge_threshold is None
     if merge_threshold is None and rgba.shape[0] * rgba.shape[1] >= MIN_NOISE_PIXELS:
-        near_edges = (compression_noise(spread, within=EDGE_NOISE_REACH, wobble=QUIET_SPREAD, image=keyed)
+        near_edges = (compression_noise(spread, within=EDGE_NOISE_REACH, wobble=QUIET_SPREAD)
                       if noise <= NOISE_LEVEL else 0.0)
+        if near_edges > EDGE_NOISE_LEVEL:  # lossy, or clean edges between close colours: which?
+            near_edges = compression_noise(spread, within=EDGE_NOISE_REACH, wobble=QUIET_SPREAD, image=keyed)
         chosen = noise_settings(noise, near_edges)
         merge_threshold = chosen.get("merge_threshold", MERGE_THRESHOLD)
         flat_tolerance = max(flat_tolerance, chosen.get("flat_tolerance", flat_tolerance))
@@ -117,7 +119,7 @@ def flatten_colours(
     peaks = PEAK_DISTANCE if chosen else None  # a lossy source: a second peak is a colour, however near
     distinct = None
     if automatic and not chosen and noise <= NOISE_LEVEL:
-        distinct = _exact_colours(colours, colour_of_pixel, spread[flat], merge_threshold)
+        distinct = _exact_colours(colours, counts, colour_of_pixel, spread, flat, merge_threshold)
     representatives, palette_id = _merge_colours(colours, counts, merge_threshold, min_area, max_colours, peaks,
                                                  distinct)
     seeds = np.full(key.shape, -1, np.int32)
@@ -1446,25 +1448,32 @@ EXACT_AREA = 16
 JUST_NOTICEABLE = 2.3
 
 
-def _exact_colours(colours: np.ndarray, colour_of_pixel: np.ndarray, flat_spread: np.ndarray,
-                   threshold: float) -> np.ndarray | None:
+def _exact_colours(colours: np.ndarray, counts: np.ndarray, colour_of_pixel: np.ndarray, spread: np.ndarray,
+                   flat: np.ndarray, threshold: float) -> np.ndarray | None:
     """Which flat colours of clean art are colours, not blends, however near another: a bool per colour, or None.
 
-    A colour of at least :data:`EXACT_AREA` exactly flat pixels (``flat_spread``, the flat pixels'
-    3x3 spread, all 0) was drawn: antialiasing never fills a 3x3 neighbourhood with one blend.
-    A cel shade 8-16 levels darker than its fill, or black strokes on a near-black sky, are such
-    pairs, under the merge ``threshold`` (delta E) apart. None where no two of them are that near:
-    the merge then goes as it always has.
+    ``colours`` and ``counts`` are the flat pixels' colours by frequency, ``colour_of_pixel`` each
+    flat pixel's, ``spread`` the image's 3x3 spread and ``flat`` its flat pixels. A colour of at
+    least :data:`EXACT_AREA` exactly flat pixels (spread 0) was drawn: antialiasing never fills a
+    3x3 neighbourhood with one blend. A cel shade 8-16 levels darker than its fill, or black
+    strokes on a near-black sky, are such pairs, under the merge ``threshold`` (delta E) apart.
+    Of two drawn colours a viewer cannot tell apart (:data:`JUST_NOTICEABLE`: a fill over itself
+    at 80 % opacity, a level off by rounding) the less frequent is not one. None where no two are
+    near: the merge then goes as it always has.
     """
-    exact = flat_spread.reshape(len(colour_of_pixel), -1).view(np.uint32)[:, 0] == 0
+    def distances(which):  # CIELAB delta E between the colours ``which``
+        lab = _to_lab(colours[which])
+        return np.linalg.norm(lab[:, None, :] - lab[None, :, :], axis=2)
+
+    frequent = np.flatnonzero(counts >= EXACT_AREA)[: 4 * MAX_PALETTE]
+    if frequent.size < 2 or not np.triu(distances(frequent) <= threshold, 1).any():
+        return None  # (the usual case, without counting exact pixels)
+    exact = (spread.view(np.uint32)[..., 0] == 0)[flat]
     drawn = np.bincount(colour_of_pixel[exact], minlength=len(colours)) >= EXACT_AREA
     which = np.flatnonzero(drawn)
     if which.size < 2:
         return None
-    lab = _to_lab(colours[which])
-    distance = np.linalg.norm(lab[:, None, :] - lab[None, :, :], axis=2)
-    # One a viewer cannot tell from a more frequent one (a fill over itself at 80 % opacity, a level
-    # off by rounding) is that colour.
+    distance = distances(which)
     same = np.tril(distance <= JUST_NOTICEABLE, -1).any(axis=1)
     drawn[which[same]] = False
     distance = distance[~same][:, ~same]
