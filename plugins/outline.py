@@ -222,7 +222,7 @@ def thick_colours(flat: FlatImage, colours: np.ndarray) -> np.ndarray:
     depths = []
     for c in colours:
         mask = (flat.labels == c).view(np.uint8)
-        depth = cv2.distanceTransform(mask, cv2.DIST_L2, 3)  # (the exact EDT's few ulps do not matter here)
+        depth = cv2.distanceTransform(mask, cv2.DIST_L2, 3)  # (approximate: it tells a line from an area)
         depths.append(float(np.median(depth[mask.view(bool)])) if mask.any() else 0.0)
     depths = np.asarray(depths)
     thick[colours] = depths > default_max_line_half_width(flat.labels.shape)
@@ -739,7 +739,9 @@ def extract_outline(flat: FlatImage, *, max_luminance: float = 0.02, line_colour
     flat : FlatImage
     max_luminance : float, optional
         Opaque palette colours at most this bright (relative luminance) are outline
-        colours. The default takes black and near-black strokes.
+        colours. The default takes black and near-black strokes. Of two or more such
+        colours, those that are areas, not lines (a dark sky behind black strokes:
+        :func:`thick_colours`), are left to the regions.
     line_colours : {'dark', 'thin'}, optional
         'dark' (the default): the outline is every pixel of a dark colour, as above.
         'thin': also every thin, elongated stroke of any other opaque colour (a red line
