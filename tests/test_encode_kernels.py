@@ -356,6 +356,18 @@ def _antialiased_labels(rng, h, w, colours):
     return labels, palette, np.clip(np.rint(source), 0, 255).astype(np.uint8)
 
 
+def _random_case(rng, low, high, small_blob):
+    """(h, w, labels, palette, source): :func:`_antialiased_labels` of 2-4 colours at a random size in
+    [low, high), or with ``small_blob`` its labels one small blob far from the image's border (a small window)."""
+    h, w = (int(v) for v in rng.integers(low, high, 2))
+    labels, palette, source = _antialiased_labels(rng, h, w, int(rng.integers(2, 5)))
+    if small_blob:
+        labels[:] = 0
+        y, x = int(rng.integers(0, h)), int(rng.integers(0, w))
+        labels[max(y - 3, 0) : y + 3, max(x - 4, 0) : x + 4] = 1
+    return h, w, labels, palette, source
+
+
 @pytest.mark.parametrize("seed", [0, 1])
 def test_limited_subpixel_distance_is_the_whole_images(seed):
     """With a limit the distance works on a window around the boundary: within the limit the
@@ -365,12 +377,7 @@ def test_limited_subpixel_distance_is_the_whole_images(seed):
 
     rng = np.random.default_rng(seed)
     for i in range(40):
-        h, w = (int(v) for v in rng.integers(8, 90, 2))
-        labels, palette, source = _antialiased_labels(rng, h, w, int(rng.integers(2, 5)))
-        if i % 4 == 0:  # a small blob far from the image's border: a small window
-            labels[:] = 0
-            y, x = int(rng.integers(0, h)), int(rng.integers(0, w))
-            labels[max(y - 3, 0) : y + 3, max(x - 4, 0) : x + 4] = 1
+        h, w, labels, palette, source = _random_case(rng, 8, 90, small_blob=i % 4 == 0)
         observed, pm = premultiplied(source).reshape(-1, 4), premultiplied(palette)
         for k in np.unique(labels):
             mask = labels == k
@@ -448,12 +455,7 @@ def test_region_fields_are_the_whole_images_distances(seed):
     rng = np.random.default_rng(seed)
     boxed_somewhere = False
     for i in range(16):
-        h, w = (int(v) for v in rng.integers(24, 96, 2))
-        labels, palette, source = _antialiased_labels(rng, h, w, int(rng.integers(2, 5)))
-        if i % 4 == 0:  # a small blob far from the image's border: a small box
-            labels[:] = 0
-            y, x = int(rng.integers(0, h)), int(rng.integers(0, w))
-            labels[max(y - 3, 0) : y + 3, max(x - 4, 0) : x + 4] = 1
+        h, w, labels, palette, source = _random_case(rng, 24, 96, small_blob=i % 4 == 0)
         layer = FlatImage(labels=labels, palette=palette, source=source)
         regions, colours = connected_regions(labels, min_area=1)
         ids = (np.arange(len(colours)) % 4 + 1).astype(np.uint8)
